@@ -1,0 +1,251 @@
+//! FIR filter design and the frequency-translating FIR decimator.
+//!
+//! The decimator implements GNU Radio's `freq_xlating_fir_filter`: for output `m` with
+//! window start `s = s0 + m·D`,
+//! `y[m] = Σ_{j<L} h[j]·x[s+j]·e^{−j2πf(s+j)} = e^{−j2πfs} · Σ_j (h[j]e^{−j2πfj})·x[s+j]`,
+//! so the mixer folds into one fixed complex table and the per-output phasor comes from
+//! the sample index ([`super::nco`]). Output `m` stands for the window's centre,
+//! `s + (L−1)/2`: the filter's delay is accounted for by that time, not by a shift.
+
+use super::kernels::{Sample, split_table};
+use super::nco::mixer_phasor;
+use crate::iq::{IqChunk, IqData};
+use crate::{Error, Result};
+use num_complex::{Complex32, Complex64};
+use std::f64::consts::{PI, TAU};
+
+/// Windowed-sinc (Blackman) low-pass taps, unit gain at DC.
+///
+/// `cutoff` is the −6 dB frequency in cycles per sample (0 < cutoff < 0.5).
+pub fn design_lowpass(num_taps: usize, cutoff: f64) -> Vec<f32> {
+    let n = num_taps.max(1);
+    let mid = (n - 1) as f64 / 2.0;
+    let mut h: Vec<f64> = (0..n)
+        .map(|i| {
+            let x = i as f64 - mid;
+            let sinc = if x.abs() < 1e-12 { 2.0 * cutoff } else { (TAU * cutoff * x).sin() / (PI * x) };
+            let w = if n == 1 {
+                1.0
+            } else {
+                let r = i as f64 / (n - 1) as f64;
+                0.42 - 0.5 * (TAU * r).cos() + 0.08 * (2.0 * TAU * r).cos()
+            };
+            sinc * w
+        })
+        .collect();
+    let g: f64 = h.iter().sum();
+    h.iter_mut().for_each(|v| *v /= g);
+    h.into_iter().map(|v| v as f32).collect()
+}
+
+/// Triangular taps of length `2D−1` (a boxcar of `D` convolved with itself), unit DC
+/// gain: nulls at every multiple of `1/D` cycles/sample, so a decimator by `D` using them
+/// sends nothing from those frequencies onto DC.
+pub fn triangular_taps(d: usize) -> Vec<f32> {
+    let d = d.max(1);
+    let len = 2 * d - 1;
+    let mut h: Vec<f64> = (0..len).map(|i| (d - (i as i64 - (d as i64 - 1)).unsigned_abs() as usize) as f64).collect();
+    let g: f64 = h.iter().sum();
+    h.iter_mut().for_each(|v| *v /= g);
+    h.into_iter().map(|v| v as f32).collect()
+}
+
+/// Complex frequency response `Σ h[j] e^{−j2πfj}` of real taps at `f` cycles/sample,
+/// with the linear-phase delay `(L−1)/2` removed (so it is real for symmetric taps).
+pub fn response(h: &[f32], f: f64) -> Complex64 {
+    let mid = (h.len() as f64 - 1.0) / 2.0;
+    h.iter().enumerate().map(|(j, &v)| Complex64::from_polar(v as f64, -TAU * f * (j as f64 - mid))).sum()
+}
+
+/// Frequency-translating FIR decimator: moves `freq` (cycles/sample) to 0 Hz, low-pass
+/// filters with real taps `h`, keeps every `D`-th output (see the module docs).
+#[derive(Debug, Clone)]
+pub struct FreqXlatingFirDecimator {
+    taps_len: usize,
+    decim: usize,
+    freq: f64,
+    tre: Vec<f32>,
+    tim: Vec<f32>,
+    /// Stream index of the next output's window start.
+    next_start: u64,
+    /// f32 copy of samples `[hist_first, …)` not yet fully used.
+    hist: Vec<f32>,
+    hist_first: u64,
+    scratch: Vec<f32>,
+    produced: u64,
+    start0: u64,
+}
+
+impl FreqXlatingFirDecimator {
+    /// A decimator by `decim` with taps `h`, shifting `freq` cycles/sample to 0.
+    pub fn new(h: &[f32], decim: usize, freq: f64) -> Result<Self> {
+        if h.is_empty() || decim == 0 {
+            return Err(Error::config("FIR decimator needs at least one tap and a decimation ≥ 1"));
+        }
+        if !freq.is_finite() || freq.abs() >= 0.5 {
+            return Err(Error::config(format!("frequency {freq} cycles/sample is outside (−0.5, 0.5)")));
+        }
+        let table: Vec<Complex64> =
+            h.iter().enumerate().map(|(j, &v)| Complex64::from_polar(v as f64, -TAU * freq * j as f64)).collect();
+        let (tre, tim) = split_table(&table);
+        Ok(FreqXlatingFirDecimator {
+            taps_len: h.len(),
+            decim,
+            freq,
+            tre,
+            tim,
+            next_start: 0,
+            hist: Vec::new(),
+            hist_first: 0,
+            scratch: Vec::new(),
+            produced: 0,
+            start0: 0,
+        })
+    }
+
+    /// Decimation factor.
+    pub fn decimation(&self) -> usize {
+        self.decim
+    }
+
+    /// Number of taps.
+    pub fn taps_len(&self) -> usize {
+        self.taps_len
+    }
+
+    /// Stream position (input samples, fractional) that output `m` stands for.
+    pub fn center_of(&self, m: u64) -> f64 {
+        self.start0 as f64 + (m * self.decim as u64) as f64 + (self.taps_len as f64 - 1.0) / 2.0
+    }
+
+    /// Outputs produced so far.
+    pub fn produced(&self) -> u64 {
+        self.produced
+    }
+
+    /// Forgets the history; the next output's window starts at `start`.
+    pub fn reset(&mut self, start: u64) {
+        self.next_start = start;
+        self.start0 = start;
+        self.hist.clear();
+        self.hist_first = start;
+        self.produced = 0;
+    }
+
+    /// Processes a chunk of the stream, appending outputs to `out`.
+    pub fn process(&mut self, chunk: &IqChunk, out: &mut Vec<Complex32>) {
+        let s = chunk.data.scale();
+        match &chunk.data {
+            IqData::Ci8(v) => self.process_native(chunk.first_sample, v, s, out),
+            IqData::Ci16(v) => self.process_native(chunk.first_sample, v, s, out),
+            IqData::Cf32(v) => self.process_native(chunk.first_sample, v, s, out),
+        }
+    }
+
+    /// Processes interleaved samples `x` whose first sample has stream index `first`.
+    /// Chunks must be contiguous; outputs are scaled by `scale`.
+    pub fn process_native<T: Sample>(&mut self, first: u64, x: &[T], scale: f32, out: &mut Vec<Complex32>) {
+        let len = (x.len() / 2) as u64;
+        let end = first + len;
+        let l = self.taps_len as u64;
+        if self.hist.is_empty() {
+            self.hist_first = first;
+        }
+        while self.next_start + l <= end {
+            let s = self.next_start;
+            let d = if s >= first {
+                let a = 2 * (s - first) as usize;
+                T::cdot(&x[a..a + 2 * l as usize], &self.tre, &self.tim)
+            } else {
+                // The window straddles the chunk boundary: assemble it in f32.
+                self.scratch.clear();
+                let h0 = 2 * (s - self.hist_first) as usize;
+                self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
+                let need = 2 * (s + l - first) as usize;
+                self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
+                let mut d = f32::cdot(&self.scratch, &self.tre, &self.tim);
+                d.re /= scale;
+                d.im /= scale;
+                d
+            };
+            let p = mixer_phasor(self.freq, s as i64);
+            let y = Complex64::new(d.re as f64, d.im as f64) * p * scale as f64;
+            out.push(Complex32::new(y.re as f32, y.im as f32));
+            self.produced += 1;
+            self.next_start += self.decim as u64;
+        }
+        // Keep what the next window needs, as f32 at full scale.
+        let keep_from = self.next_start.max(self.hist_first);
+        let mut new_hist = std::mem::take(&mut self.scratch);
+        new_hist.clear();
+        if keep_from < end {
+            if keep_from < first {
+                let h0 = 2 * (keep_from - self.hist_first) as usize;
+                new_hist.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
+                new_hist.extend(x.iter().map(|v| v.to_f32() * scale));
+            } else {
+                let a = 2 * (keep_from - first) as usize;
+                new_hist.extend(x[a..].iter().map(|v| v.to_f32() * scale));
+            }
+            self.hist_first = keep_from;
+        } else {
+            self.hist_first = end;
+        }
+        self.scratch = std::mem::replace(&mut self.hist, new_hist);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::iq::StreamClock;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn lowpass_has_unit_dc_and_rejects_stopband() {
+        let h = design_lowpass(101, 0.1);
+        assert!((response(&h, 0.0).re - 1.0).abs() < 1e-6);
+        assert!(response(&h, 0.2).norm() < 1e-3);
+        let t = triangular_taps(8);
+        assert_eq!(t.len(), 15);
+        assert!(response(&t, 1.0 / 8.0).norm() < 1e-6);
+    }
+
+    /// Naive reference: mix every sample, filter, decimate.
+    fn naive(x: &[f32], h: &[f32], d: usize, f: f64) -> Vec<Complex64> {
+        let n = x.len() / 2;
+        let mixed: Vec<Complex64> =
+            (0..n).map(|i| Complex64::new(x[2 * i] as f64, x[2 * i + 1] as f64) * mixer_phasor(f, i as i64)).collect();
+        let mut out = vec![];
+        let mut s = 0;
+        while s + h.len() <= n {
+            out.push((0..h.len()).map(|j| mixed[s + j] * h[j] as f64).sum());
+            s += d;
+        }
+        out
+    }
+
+    #[test]
+    fn matches_naive_and_any_chunking() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let x: Vec<f32> = (0..2 * 1000).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let h = design_lowpass(37, 0.05);
+        let want = naive(&x, &h, 5, 0.137);
+        let clock = StreamClock { start_us: 0, sample_rate_hz: 1.0 };
+        for chunk in [1000usize, 7, 1, 64, 333] {
+            let mut dec = FreqXlatingFirDecimator::new(&h, 5, 0.137).unwrap();
+            let mut out = vec![];
+            let whole = IqChunk { first_sample: 0, clock, data: IqData::Cf32(x.clone()), flagged: vec![] };
+            let mut rest = whole;
+            while !rest.is_empty() {
+                let (a, b) = rest.split(chunk);
+                dec.process(&a, &mut out);
+                rest = b;
+            }
+            assert_eq!(out.len(), want.len(), "chunk {chunk}");
+            for (a, b) in out.iter().zip(&want) {
+                assert!((Complex64::new(a.re as f64, a.im as f64) - b).norm() < 1e-4, "chunk {chunk}");
+            }
+        }
+    }
+}

@@ -1,0 +1,42 @@
+//! Numerically controlled oscillator phase from the sample index.
+//!
+//! Mixing phases are computed from the absolute sample index, never accumulated, so a
+//! 100 GB recording has the same phase accuracy at its end as at its start.
+
+use num_complex::Complex64;
+use std::f64::consts::TAU;
+
+/// Fractional part of `f·n` cycles, for a frequency `f` in cycles per sample and a
+/// sample index `n` (which may be large or negative), in `[0, 1)`.
+pub fn cycles_frac(f: f64, n: i64) -> f64 {
+    const SPLIT: i64 = 1 << 24;
+    let hi = n.div_euclid(SPLIT);
+    let lo = n.rem_euclid(SPLIT);
+    let f_hi = (f * SPLIT as f64).rem_euclid(1.0);
+    ((f_hi * hi as f64).rem_euclid(1.0) + (f * lo as f64).rem_euclid(1.0)).rem_euclid(1.0)
+}
+
+/// `exp(−j·2π·f·n)`: the mixer phasor that moves frequency `f` (cycles/sample) to 0.
+pub fn mixer_phasor(f: f64, n: i64) -> Complex64 {
+    let (s, c) = (TAU * cycles_frac(f, n)).sin_cos();
+    Complex64::new(c, -s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_phase_is_exact_far_out() {
+        // f = p/q exactly representable enough; the truth from integer arithmetic.
+        let (p, q) = (123_457i128, 1_048_576i128); // q a power of two: f is exact in f64
+        let f = p as f64 / q as f64;
+        for n in [0i64, 1, 12345, -7, 1 << 40, (1 << 45) + 3, -(1 << 41)] {
+            let want = ((p * n as i128).rem_euclid(q)) as f64 / q as f64;
+            let got = cycles_frac(f, n);
+            let d = (got - want).abs();
+            assert!(d.min(1.0 - d) < 1e-9, "n {n}: {got} vs {want}");
+        }
+        assert!((mixer_phasor(0.25, 1) - Complex64::new(0.0, -1.0)).norm() < 1e-12);
+    }
+}
