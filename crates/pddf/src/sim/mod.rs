@@ -1,1 +1,9 @@
-//! Simulator.
+//! The simulator: every input of the pipeline from a described scenario, with the truth.
+//!
+//! [`recording`] makes IQ of a switched array receiving a tag, with the impairments a
+//! HackRF shows. Seeded and reproducible: the same scenario and seed give the same bytes.
+
+pub mod eval;
+pub mod recording;
+
+pub use recording::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};

@@ -1,0 +1,502 @@
+//! Simulated recordings of an `M`-antenna switched array receiving a CW or pulsed tag.
+//!
+//! Per sample `n` (time `t = n/Fs`), with antenna `k(n)` connected:
+//! `x[n] = s·( A·p(t)·g_k(t)·e^{jθ(n)} + w[n] )`, then IQ imbalance, DC offset and
+//! quantisation, where
+//! - `A = √γ`, `γ = 10^{(SNR_1kHz − 10·log10(Fs/1 kHz))/10}` the per-sample SNR, `w` unit
+//!   complex white Gaussian noise (DESIGN.md, "Signal-to-noise");
+//! - `g_k = e^{jκcos(α(t)−β_k)} + b·e^{jψ}·e^{jκcos(α(t)+Δ−β_k)}` the array response
+//!   (direct wave plus an optional multipath wave), blended from the previous antenna's
+//!   over a switching transient `e^{−m/τ}`;
+//! - `θ(n) = 2π(f_tag − f_c + δf)t + π·ḟ·t² + φ_pn(t) + φ0`: carrier offset `δf`, drift
+//!   `ḟ`, Wiener phase noise;
+//! - `p(t)` 1 for a CW tag, a pulse train for a pulsed tag;
+//! - `s` scales the total rms to the ADC fill.
+
+use crate::angle::wrap_360;
+use crate::array::{ArrayConfig, radius_from_side, wavelength_m};
+use crate::iq::{Datatype, IqData, Recording};
+use crate::{Error, Result};
+use num_complex::Complex64;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// How the true bearing (degrees, array frame) moves over the recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum BearingSchedule {
+    /// One bearing throughout.
+    Fixed {
+        /// Bearing, degrees.
+        deg: f64,
+    },
+    /// Steps of `step_deg` every `interval_s`.
+    Steps {
+        /// First bearing, degrees.
+        start_deg: f64,
+        /// Step, degrees.
+        step_deg: f64,
+        /// Time between steps, s.
+        interval_s: f64,
+    },
+    /// A constant-rate sweep.
+    Sweep {
+        /// Bearing at t = 0, degrees.
+        start_deg: f64,
+        /// Rate, degrees per second (either sign).
+        rate_deg_s: f64,
+    },
+    /// The paper's anechoic-chamber test: the array rotated by `by_deg` at `at_s`.
+    Flip {
+        /// Bearing before the rotation, degrees.
+        start_deg: f64,
+        /// Rotation, degrees (180 in the paper).
+        by_deg: f64,
+        /// Time of the rotation, s.
+        at_s: f64,
+    },
+}
+
+impl BearingSchedule {
+    /// The true bearing at `t_s` seconds from the start, degrees in `[0, 360)`.
+    pub fn bearing_at(&self, t_s: f64) -> f64 {
+        wrap_360(match *self {
+            BearingSchedule::Fixed { deg } => deg,
+            BearingSchedule::Steps { start_deg, step_deg, interval_s } => {
+                start_deg + step_deg * (t_s / interval_s.max(1e-9)).floor()
+            }
+            BearingSchedule::Sweep { start_deg, rate_deg_s } => start_deg + rate_deg_s * t_s,
+            BearingSchedule::Flip { start_deg, by_deg, at_s } => start_deg + if t_s >= at_s { by_deg } else { 0.0 },
+        })
+    }
+}
+
+/// A second wave: a reflection of relative amplitude `rel_amp` arriving `offset_deg` away.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Multipath {
+    /// Amplitude relative to the direct wave.
+    pub rel_amp: f64,
+    /// Arrival bearing relative to the direct wave, degrees.
+    pub offset_deg: f64,
+    /// Phase relative to the direct wave, degrees.
+    pub phase_deg: f64,
+}
+
+/// A pulsed tag: `width_s` on every `period_s`, first pulse at `first_s`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pulse {
+    /// Pulse width, s.
+    pub width_s: f64,
+    /// Pulse period, s.
+    pub period_s: f64,
+    /// Start of the first pulse, s.
+    pub first_s: f64,
+}
+
+impl Pulse {
+    /// True while the tag transmits.
+    pub fn on(&self, t_s: f64) -> bool {
+        let u = (t_s - self.first_s).rem_euclid(self.period_s);
+        t_s >= self.first_s && u < self.width_s
+    }
+}
+
+/// What a real HackRF adds. The default is a clean receiver; [`Impairments::hackrf`]
+/// gives realistic values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Impairments {
+    /// ADC fill: total rms in full-scale units (0.15 ≈ 19 LSB of int8).
+    pub fill_rms: f64,
+    /// DC offset relative to the total rms (complex: re, im).
+    pub dc_offset: [f64; 2],
+    /// IQ gain imbalance, dB.
+    pub iq_gain_db: f64,
+    /// IQ phase imbalance, degrees.
+    pub iq_phase_deg: f64,
+    /// Switching transient time constant, samples (0 = ideal switch).
+    pub transient_samples: f64,
+    /// Carrier offset of the tag relative to its nominal frequency, Hz.
+    pub carrier_offset_hz: f64,
+    /// Carrier drift, Hz/s.
+    pub drift_hz_per_s: f64,
+    /// Wiener phase noise, degrees rms after one second.
+    pub phase_noise_deg_per_sqrt_s: f64,
+    /// An optional multipath wave.
+    pub multipath: Option<Multipath>,
+}
+
+impl Default for Impairments {
+    fn default() -> Self {
+        Impairments {
+            fill_rms: 0.15,
+            dc_offset: [0.0, 0.0],
+            iq_gain_db: 0.0,
+            iq_phase_deg: 0.0,
+            transient_samples: 0.0,
+            carrier_offset_hz: 0.0,
+            drift_hz_per_s: 0.0,
+            phase_noise_deg_per_sqrt_s: 0.0,
+            multipath: None,
+        }
+    }
+}
+
+impl Impairments {
+    /// A HackRF One as found in the field: DC spike, 0.3 dB / 1.5° IQ imbalance, a short
+    /// switching transient, 35 Hz carrier offset drifting 2 Hz/s, some phase noise.
+    pub fn hackrf() -> Impairments {
+        Impairments {
+            fill_rms: 0.12,
+            dc_offset: [0.6, -0.4],
+            iq_gain_db: 0.3,
+            iq_phase_deg: 1.5,
+            transient_samples: 3.0,
+            carrier_offset_hz: 35.0,
+            drift_hz_per_s: 2.0,
+            phase_noise_deg_per_sqrt_s: 2.0,
+            multipath: None,
+        }
+    }
+}
+
+/// A complete description of a simulated recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RecordingScenario {
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Centre frequency, Hz.
+    pub center_freq_hz: f64,
+    /// Tag's nominal frequency, Hz.
+    pub tag_freq_hz: f64,
+    /// Antennas `M`.
+    pub antennas: usize,
+    /// Samples per dwell `N`.
+    pub dwell_samples: u64,
+    /// Radius in metres; when absent, from `radius_wavelengths` or `spacing_wavelengths`.
+    pub radius_m: Option<f64>,
+    /// Radius in wavelengths.
+    pub radius_wavelengths: Option<f64>,
+    /// Neighbour spacing in wavelengths (default 0.22, the paper's square).
+    pub spacing_wavelengths: f64,
+    /// Switch offset, samples.
+    pub switch_offset_samples: u64,
+    /// Length, seconds.
+    pub duration_s: f64,
+    /// SNR in a 1 kHz band, dB.
+    pub snr_db_1khz: f64,
+    /// Datatype written.
+    pub datatype: Datatype,
+    /// UNIX time of the first sample, µs.
+    pub start_us: i64,
+    /// RNG seed.
+    pub seed: u64,
+    /// True bearing over time.
+    pub bearing: BearingSchedule,
+    /// Receiver impairments.
+    pub impairments: Impairments,
+    /// A pulsed tag (absent: continuous).
+    pub pulse: Option<Pulse>,
+    /// Transmitter off between these times (s), e.g. the paper's switched-off third.
+    pub off_intervals_s: Vec<[f64; 2]>,
+}
+
+impl Default for RecordingScenario {
+    fn default() -> Self {
+        RecordingScenario {
+            sample_rate_hz: 2e6,
+            center_freq_hz: 150.0e6,
+            tag_freq_hz: 150.1e6,
+            antennas: 4,
+            dwell_samples: 1515,
+            radius_m: None,
+            radius_wavelengths: None,
+            spacing_wavelengths: 0.22,
+            switch_offset_samples: 0,
+            duration_s: 2.0,
+            snr_db_1khz: 30.0,
+            datatype: Datatype::Ci8,
+            start_us: 1_765_702_800_000_000,
+            seed: 1,
+            bearing: BearingSchedule::Fixed { deg: 40.0 },
+            impairments: Impairments::default(),
+            pulse: None,
+            off_intervals_s: Vec::new(),
+        }
+    }
+}
+
+impl RecordingScenario {
+    /// The array radius in metres.
+    pub fn radius(&self) -> f64 {
+        let lambda = wavelength_m(self.tag_freq_hz);
+        self.radius_m
+            .or(self.radius_wavelengths.map(|r| r * lambda))
+            .unwrap_or_else(|| radius_from_side(self.antennas, self.spacing_wavelengths * lambda))
+    }
+
+    /// The recording this scenario describes, with its data at `data_path`.
+    pub fn recording(&self, data_path: std::path::PathBuf) -> Recording {
+        Recording {
+            data_path,
+            datatype: self.datatype,
+            sample_rate_hz: self.sample_rate_hz,
+            center_freq_hz: self.center_freq_hz,
+            tag_freq_hz: self.tag_freq_hz,
+            start_us: self.start_us,
+            array: self.array(),
+        }
+    }
+
+    /// The array.
+    pub fn array(&self) -> ArrayConfig {
+        ArrayConfig {
+            antennas: self.antennas,
+            radius_m: self.radius(),
+            dwell_samples: self.dwell_samples,
+            switch_offset_samples: self.switch_offset_samples,
+        }
+    }
+
+    /// Per-sample SNR `γ` (linear).
+    pub fn snr_per_sample(&self) -> f64 {
+        10f64.powf((self.snr_db_1khz - 10.0 * (self.sample_rate_hz / 1e3).log10()) / 10.0)
+    }
+
+    /// Total samples.
+    pub fn total_samples(&self) -> u64 {
+        (self.duration_s * self.sample_rate_hz).round().max(0.0) as u64
+    }
+
+    /// True when the tag transmits at `t_s`.
+    pub fn tag_on(&self, t_s: f64) -> bool {
+        !self.off_intervals_s.iter().any(|iv| t_s >= iv[0] && t_s < iv[1])
+            && self.pulse.as_ref().is_none_or(|p| p.on(t_s))
+    }
+
+    /// Checks the scenario.
+    pub fn validate(&self) -> Result<()> {
+        self.array().validate()?;
+        let fs = self.sample_rate_hz;
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(Error::config("sample rate must be positive"));
+        }
+        if (self.tag_freq_hz - self.center_freq_hz).abs() >= fs / 2.0 {
+            return Err(Error::config("the tag frequency lies outside the captured band"));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(Error::config("duration must be positive"));
+        }
+        if !self.snr_db_1khz.is_finite() {
+            return Err(Error::config("SNR must be a number"));
+        }
+        if let Some(p) = &self.pulse
+            && !(p.width_s > 0.0 && p.period_s > p.width_s)
+        {
+            return Err(Error::config("pulse width must be positive and shorter than the period"));
+        }
+        Ok(())
+    }
+}
+
+const BLOCK: u64 = 256;
+
+/// Streams the samples of a scenario, block by block, in bounded memory.
+pub struct RecordingGenerator {
+    sc: RecordingScenario,
+    array: ArrayConfig,
+    kappa: f64,
+    rng: Xoshiro256PlusPlus,
+    next: u64,
+    total: u64,
+    amp: f64,
+    scale: f64,
+    noise_scale: f64,
+    phi0: f64,
+    pn: f64,
+    pn_step: f64,
+    mu: Complex64,
+    nu: Complex64,
+    dc: Complex64,
+    cur_dwell: u64,
+    g_now: Complex64,
+    g_prev: Complex64,
+    trans_decay: f64,
+    trans: Complex64,
+}
+
+impl RecordingGenerator {
+    /// A generator for `sc` (validated).
+    pub fn new(sc: &RecordingScenario) -> Result<Self> {
+        sc.validate()?;
+        let array = sc.array();
+        let kappa = array.kappa(sc.tag_freq_hz);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(sc.seed);
+        let gamma = sc.snr_per_sample();
+        let imp = &sc.impairments;
+        let duty = sc.pulse.as_ref().map_or(1.0, |p| p.width_s / p.period_s);
+        let rms = (1.0 + gamma * duty).sqrt();
+        let scale = imp.fill_rms / rms;
+        let g = 10f64.powf(imp.iq_gain_db / 20.0);
+        let ph = imp.iq_phase_deg.to_radians();
+        let mu = (Complex64::new(1.0, 0.0) + Complex64::from_polar(g, -ph)) / 2.0;
+        let nu = (Complex64::new(1.0, 0.0) - Complex64::from_polar(g, ph)) / 2.0;
+        let pn_step = imp.phase_noise_deg_per_sqrt_s.to_radians() * (BLOCK as f64 / sc.sample_rate_hz).sqrt();
+        let phi0 = rng.random_range(0.0..TAU);
+        Ok(RecordingGenerator {
+            sc: sc.clone(),
+            array,
+            kappa,
+            rng,
+            next: 0,
+            total: sc.total_samples(),
+            amp: gamma.sqrt(),
+            scale,
+            noise_scale: std::f64::consts::FRAC_1_SQRT_2,
+            phi0,
+            pn: 0.0,
+            pn_step,
+            mu,
+            nu,
+            dc: Complex64::new(imp.dc_offset[0], imp.dc_offset[1]) * imp.fill_rms,
+            cur_dwell: u64::MAX,
+            g_now: Complex64::new(0.0, 0.0),
+            g_prev: Complex64::new(0.0, 0.0),
+            trans_decay: if imp.transient_samples > 0.0 { (-1.0 / imp.transient_samples).exp() } else { 0.0 },
+            trans: Complex64::new(0.0, 0.0),
+        })
+    }
+
+    /// Samples left to generate.
+    pub fn remaining(&self) -> u64 {
+        self.total - self.next
+    }
+
+    /// Total samples.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// The array response `g_k` at `t_s` for antenna `k`.
+    fn response(&self, k: usize, t_s: f64) -> Complex64 {
+        let a = self.sc.bearing.bearing_at(t_s).to_radians();
+        let b = self.array.antenna_angle(k);
+        let mut g = Complex64::from_polar(1.0, self.kappa * (a - b).cos());
+        if let Some(mp) = &self.sc.impairments.multipath {
+            let a2 = a + mp.offset_deg.to_radians();
+            g += Complex64::from_polar(mp.rel_amp, mp.phase_deg.to_radians() + self.kappa * (a2 - b).cos());
+        }
+        g
+    }
+
+    /// Appends up to `n` samples to `out` (replacing its content); returns how many.
+    pub fn fill(&mut self, out: &mut IqData, n: usize) -> usize {
+        let n = (n as u64).min(self.remaining()) as usize;
+        match out {
+            IqData::Ci8(v) => v.clear(),
+            IqData::Ci16(v) => v.clear(),
+            IqData::Cf32(v) => v.clear(),
+        }
+        let fs = self.sc.sample_rate_hz;
+        let f_off = self.sc.tag_freq_hz - self.sc.center_freq_hz + self.sc.impairments.carrier_offset_hz;
+        let drift = self.sc.impairments.drift_hz_per_s;
+        let end = self.next + n as u64;
+        while self.next < end {
+            let b0 = self.next;
+            let b1 = ((b0 / BLOCK + 1) * BLOCK).min(end);
+            // Exact phase at the block start, increments within (phase noise spread over it).
+            let t0 = b0 as f64 / fs;
+            let theta0 = TAU * (f_off * t0 + 0.5 * drift * t0 * t0).rem_euclid(1.0) + self.phi0 + self.pn;
+            let step_pn = if self.pn_step > 0.0 && b1 == (b0 / BLOCK + 1) * BLOCK {
+                let d: f64 = self.rng.sample::<f64, _>(StandardNormal) * self.pn_step;
+                self.pn += d;
+                d / (b1 - b0) as f64
+            } else {
+                0.0
+            };
+            let w = TAU * (f_off + drift * t0) / fs + step_pn;
+            let mut ph = Complex64::from_polar(1.0, theta0);
+            let rot = Complex64::from_polar(1.0, w);
+            for s in b0..b1 {
+                let d = self.array.dwell_of(s);
+                if d != self.cur_dwell {
+                    let k = self.array.antenna_of_dwell(d);
+                    let tc = (self.array.dwell_start(d) as f64 + self.array.dwell_samples as f64 / 2.0) / fs;
+                    self.g_prev = self.g_now;
+                    self.g_now = self.response(k, tc.max(0.0));
+                    if self.cur_dwell == u64::MAX {
+                        self.g_prev = self.g_now;
+                    }
+                    self.trans = self.g_prev - self.g_now;
+                    self.cur_dwell = d;
+                }
+                let t = s as f64 / fs;
+                let on = self.sc.tag_on(t);
+                let g = self.g_now + self.trans;
+                self.trans *= self.trans_decay;
+                let sig = if on { g * ph * self.amp } else { Complex64::new(0.0, 0.0) };
+                let nr: f64 = self.rng.sample(StandardNormal);
+                let ni: f64 = self.rng.sample(StandardNormal);
+                let x = (sig + Complex64::new(nr, ni) * self.noise_scale) * self.scale;
+                let y = self.mu * x + self.nu * x.conj() + self.dc;
+                match out {
+                    IqData::Ci8(v) => {
+                        v.push((y.re * 128.0).round().clamp(-128.0, 127.0) as i8);
+                        v.push((y.im * 128.0).round().clamp(-128.0, 127.0) as i8);
+                    }
+                    IqData::Ci16(v) => {
+                        v.push((y.re * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
+                        v.push((y.im * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
+                    }
+                    IqData::Cf32(v) => {
+                        v.push(y.re as f32);
+                        v.push(y.im as f32);
+                    }
+                }
+                ph *= rot;
+            }
+            self.next = b1;
+        }
+        n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedules() {
+        let s = BearingSchedule::Steps { start_deg: 350.0, step_deg: 20.0, interval_s: 1.0 };
+        assert_eq!(s.bearing_at(0.5), 350.0);
+        assert_eq!(s.bearing_at(1.5), 10.0);
+        let f = BearingSchedule::Flip { start_deg: 50.0, by_deg: 180.0, at_s: 2.0 };
+        assert_eq!(f.bearing_at(2.1), 230.0);
+        let w = BearingSchedule::Sweep { start_deg: 10.0, rate_deg_s: -90.0 };
+        assert_eq!(w.bearing_at(1.0), 280.0);
+    }
+
+    #[test]
+    fn reproducible_and_scaled() {
+        let sc = RecordingScenario { duration_s: 0.01, ..Default::default() };
+        let mut a = RecordingGenerator::new(&sc).unwrap();
+        let mut b = RecordingGenerator::new(&sc).unwrap();
+        let (mut x, mut y) = (IqData::new(Datatype::Ci8), IqData::new(Datatype::Ci8));
+        a.fill(&mut x, 5000);
+        b.fill(&mut y, 5000);
+        let (IqData::Ci8(x), IqData::Ci8(y)) = (x, y) else { panic!() };
+        assert_eq!(x, y);
+        let rms = (x.iter().map(|&v| (v as f64 / 128.0).powi(2)).sum::<f64>() / 5000.0).sqrt();
+        assert!((rms - 0.15).abs() < 0.01, "{rms}");
+    }
+
+    #[test]
+    fn pulses() {
+        let p = Pulse { width_s: 0.02, period_s: 1.0, first_s: 0.3 };
+        assert!(!p.on(0.1) && p.on(0.31) && !p.on(0.33) && p.on(1.305));
+    }
+}
