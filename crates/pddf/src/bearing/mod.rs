@@ -1,1 +1,132 @@
-//! Bearing records.
+//! Bearing records: the CSV contract, calibration, and the recording → bearings run.
+//!
+//! The bearings CSV (DESIGN.md) has the header `timestamp_us,bearing_deg,confidence`
+//! followed by `sigma_deg` (predicted 1-σ error) and `snr_db_1khz` (estimated SNR in a
+//! 1 kHz band). Rows are written as they are computed and flushed after every chunk, so
+//! an interrupted run keeps every row already made.
+
+pub mod calibration;
+
+pub use calibration::Calibration;
+
+use crate::Result;
+use crate::doa::{BearingEstimate, BearingEstimator};
+use crate::iq::{IqChunk, IqSource};
+use std::io::Write;
+
+/// The bearings CSV header.
+pub const BEARINGS_HEADER: &str = "timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz";
+
+/// Writes bearing rows to any writer.
+pub struct BearingWriter<W: Write> {
+    w: W,
+    rows: u64,
+}
+
+impl<W: Write> BearingWriter<W> {
+    /// Writes the header.
+    pub fn new(mut w: W) -> std::io::Result<Self> {
+        writeln!(w, "{BEARINGS_HEADER}")?;
+        Ok(BearingWriter { w, rows: 0 })
+    }
+
+    /// Writes one row (never a NaN: non-finite rows are skipped).
+    pub fn write(&mut self, b: &BearingEstimate) -> std::io::Result<()> {
+        if !(b.bearing_deg.is_finite() && b.confidence.is_finite()) {
+            return Ok(());
+        }
+        writeln!(
+            self.w,
+            "{},{:.3},{:.4},{:.3},{:.2}",
+            b.timestamp_us, b.bearing_deg, b.confidence, b.sigma_deg, b.snr_db_1khz
+        )?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Flushes what was written.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// The inner writer.
+    pub fn into_inner(self) -> W {
+        self.w
+    }
+}
+
+/// What a run saw.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunSummary {
+    /// Samples read.
+    pub samples: u64,
+    /// Bearings written.
+    pub bearings: u64,
+    /// Bearings with confidence ≥ 0.5.
+    pub confident: u64,
+}
+
+/// Runs `est` over every chunk of `src`, applying `cal`, handing each bearing to `sink`
+/// and calling `tick` after every chunk (progress, flushing, warnings). Stops early,
+/// keeping everything done, when `sink` or `tick` returns an error.
+pub fn run_bearings(
+    src: &mut dyn IqSource,
+    est: &mut dyn BearingEstimator,
+    cal: &Calibration,
+    sink: &mut dyn FnMut(&BearingEstimate) -> std::io::Result<()>,
+    tick: &mut dyn FnMut(&mut dyn IqSource, &RunSummary) -> std::io::Result<()>,
+) -> Result<RunSummary> {
+    let clock = src.clock();
+    let mut chunk = IqChunk::new(crate::iq::Datatype::Ci8, clock);
+    let mut out = Vec::new();
+    let mut sum = RunSummary::default();
+    let io = |e: std::io::Error| crate::Error::io("output", e);
+    let mut emit = |out: &mut Vec<BearingEstimate>, sum: &mut RunSummary| -> Result<()> {
+        for b in out.drain(..) {
+            let b = cal.apply(&b);
+            sink(&b).map_err(io)?;
+            sum.bearings += 1;
+            if b.confidence >= 0.5 {
+                sum.confident += 1;
+            }
+        }
+        Ok(())
+    };
+    while src.read_chunk(&mut chunk)? {
+        sum.samples += chunk.len() as u64;
+        est.process(&chunk, &mut out);
+        emit(&mut out, &mut sum)?;
+        tick(src, &sum).map_err(io)?;
+    }
+    est.finish(&mut out);
+    emit(&mut out, &mut sum)?;
+    tick(src, &sum).map_err(io)?;
+    Ok(sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_rows_without_nan() {
+        let mut w = BearingWriter::new(Vec::new()).unwrap();
+        let b = BearingEstimate {
+            timestamp_us: 12,
+            center_sample: 0.0,
+            bearing_deg: 10.5,
+            confidence: 0.9,
+            sigma_deg: 1.0,
+            snr_db_1khz: 20.0,
+        };
+        w.write(&b).unwrap();
+        w.write(&BearingEstimate { bearing_deg: f64::NAN, ..b }).unwrap();
+        let s = String::from_utf8(w.into_inner()).unwrap();
+        assert_eq!(s, format!("{BEARINGS_HEADER}\n12,10.500,0.9000,1.000,20.00\n"));
+    }
+}

@@ -15,6 +15,7 @@ pub mod confidence;
 pub mod doppler;
 
 pub use coherent::{CoherentConfig, CoherentEstimator};
+pub use doppler::{DopplerConfig, DopplerEstimator};
 
 use crate::iq::IqChunk;
 

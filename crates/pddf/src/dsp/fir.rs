@@ -74,6 +74,12 @@ pub struct FreqXlatingFirDecimator {
     scratch: Vec<f32>,
     produced: u64,
     start0: u64,
+    /// `Σ_j h[j]e^{−j2πfj}`: what a DC offset contributes to every output.
+    table_sum: Complex64,
+    /// Outputs averaged into the DC estimate (0 = no DC removal).
+    dc_len: u64,
+    dc: Complex64,
+    dc_count: u64,
 }
 
 impl FreqXlatingFirDecimator {
@@ -87,6 +93,7 @@ impl FreqXlatingFirDecimator {
         }
         let table: Vec<Complex64> =
             h.iter().enumerate().map(|(j, &v)| Complex64::from_polar(v as f64, -TAU * freq * j as f64)).collect();
+        let table_sum: Complex64 = table.iter().sum();
         let (tre, tim) = split_table(&table);
         Ok(FreqXlatingFirDecimator {
             taps_len: h.len(),
@@ -100,7 +107,19 @@ impl FreqXlatingFirDecimator {
             scratch: Vec::new(),
             produced: 0,
             start0: 0,
+            table_sum,
+            dc_len: 0,
+            dc: Complex64::new(0.0, 0.0),
+            dc_count: 0,
         })
+    }
+
+    /// Removes the input's DC offset (the HackRF's spike), estimated as the running mean
+    /// of the input over the last `outputs` output windows. Use it only when the shifted
+    /// frequency is well away from 0 Hz.
+    pub fn with_dc_removal(mut self, outputs: u64) -> Self {
+        self.dc_len = outputs;
+        self
     }
 
     /// Decimation factor.
@@ -153,9 +172,14 @@ impl FreqXlatingFirDecimator {
         }
         while self.next_start + l <= end {
             let s = self.next_start;
-            let d = if s >= first {
+            // The dot product at full scale.
+            let (acc, mean) = if s >= first {
                 let a = 2 * (s - first) as usize;
-                T::cdot(&x[a..a + 2 * l as usize], &self.tre, &self.tim)
+                let d = T::cdot(&x[a..a + 2 * l as usize], &self.tre, &self.tim);
+                (
+                    Complex64::new(d.re as f64, d.im as f64) * scale as f64,
+                    Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
+                )
             } else {
                 // The window straddles the chunk boundary: assemble it in f32.
                 self.scratch.clear();
@@ -163,13 +187,18 @@ impl FreqXlatingFirDecimator {
                 self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
                 let need = 2 * (s + l - first) as usize;
                 self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
-                let mut d = f32::cdot(&self.scratch, &self.tre, &self.tim);
-                d.re /= scale;
-                d.im /= scale;
-                d
+                let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
+                (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
             };
+            let mut acc = acc;
+            if self.dc_len > 0 {
+                self.dc_count += 1;
+                let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
+                self.dc += (mean / l as f64 - self.dc) * w;
+                acc -= self.dc * self.table_sum;
+            }
             let p = mixer_phasor(self.freq, s as i64);
-            let y = Complex64::new(d.re as f64, d.im as f64) * p * scale as f64;
+            let y = acc * p;
             out.push(Complex32::new(y.re as f32, y.im as f32));
             self.produced += 1;
             self.next_start += self.decim as u64;

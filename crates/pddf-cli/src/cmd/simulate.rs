@@ -1,0 +1,300 @@
+//! `pddf simulate`: make inputs with known truth.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use pddf::iq::{Datatype, IqData, parse_start_time};
+use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// What to simulate.
+#[derive(Subcommand, Debug)]
+pub enum SimulateCommand {
+    /// A SigMF recording of a switched array receiving a tag, plus a truth CSV.
+    Recording(RecordingArgs),
+    /// A moving platform and a tag: track, bearings and truth (issue "Locating the tag").
+    Survey,
+}
+
+/// Bearing schedules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Schedule {
+    /// One bearing (`--bearing`).
+    Fixed,
+    /// Steps of `--step-deg` every `--step-interval` seconds.
+    Steps,
+    /// A sweep at `--sweep-rate` degrees per second.
+    Sweep,
+    /// The array rotated by `--flip-by` degrees at `--flip-at` seconds (default: halfway).
+    Flip,
+}
+
+/// Impairment presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ImpairmentPreset {
+    /// A clean receiver (only int8 quantisation for ci8).
+    None,
+    /// A HackRF One: DC spike, IQ imbalance, switching transient, carrier offset and drift, phase noise.
+    Hackrf,
+}
+
+/// Options of `pddf simulate recording`.
+#[derive(Args, Debug)]
+pub struct RecordingArgs {
+    /// Output base name: writes NAME.sigmf-meta, NAME.sigmf-data and NAME.truth.csv.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// A TOML scenario file; the options below override it.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Sample rate, Hz.
+    #[arg(long)]
+    pub sample_rate: Option<f64>,
+    /// Centre frequency, Hz.
+    #[arg(long)]
+    pub center_freq: Option<f64>,
+    /// Tag frequency, Hz.
+    #[arg(long)]
+    pub tag_freq: Option<f64>,
+    /// Antennas (3–16).
+    #[arg(long)]
+    pub antennas: Option<usize>,
+    /// Samples per dwell.
+    #[arg(long)]
+    pub dwell: Option<u64>,
+    /// Array radius, metres.
+    #[arg(long)]
+    pub radius: Option<f64>,
+    /// Array radius in wavelengths.
+    #[arg(long)]
+    pub radius_wavelengths: Option<f64>,
+    /// Spacing of neighbouring antennas in wavelengths (default 0.22).
+    #[arg(long)]
+    pub spacing_wavelengths: Option<f64>,
+    /// Switch offset, samples.
+    #[arg(long)]
+    pub switch_offset: Option<u64>,
+    /// Duration, seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// SNR in a 1 kHz band, dB.
+    #[arg(long)]
+    pub snr: Option<f64>,
+    /// Datatype: ci8, ci16_le, cf32_le.
+    #[arg(long)]
+    pub datatype: Option<String>,
+    /// RNG seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Start time: ISO 8601 UTC or UNIX seconds.
+    #[arg(long)]
+    pub start: Option<String>,
+    /// Bearing schedule.
+    #[arg(long, value_enum)]
+    pub schedule: Option<Schedule>,
+    /// (First) bearing, degrees.
+    #[arg(long)]
+    pub bearing: Option<f64>,
+    /// Step size for `steps`, degrees.
+    #[arg(long, default_value_t = 45.0)]
+    pub step_deg: f64,
+    /// Time between steps, seconds.
+    #[arg(long, default_value_t = 0.5)]
+    pub step_interval: f64,
+    /// Sweep rate, degrees per second.
+    #[arg(long, default_value_t = 90.0)]
+    pub sweep_rate: f64,
+    /// Rotation of the `flip` schedule, degrees.
+    #[arg(long, default_value_t = 180.0)]
+    pub flip_by: f64,
+    /// Time of the flip, seconds (default: halfway).
+    #[arg(long)]
+    pub flip_at: Option<f64>,
+    /// Impairment preset.
+    #[arg(long, value_enum)]
+    pub impairments: Option<ImpairmentPreset>,
+    /// A multipath wave: REL_AMP,OFFSET_DEG,PHASE_DEG.
+    #[arg(long)]
+    pub multipath: Option<String>,
+    /// A pulsed tag: WIDTH_S,PERIOD_S[,FIRST_S].
+    #[arg(long)]
+    pub pulse: Option<String>,
+    /// Transmitter off between START_S,END_S (repeatable).
+    #[arg(long)]
+    pub off: Vec<String>,
+}
+
+fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().with_context(|| format!("{what}: '{x}' is not a number")))
+        .collect::<Result<_>>()?;
+    if !n.contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+        bail!("{what}: expected {}–{} finite numbers separated by commas, got '{s}'", n.start(), n.end());
+    }
+    Ok(v)
+}
+
+/// The scenario the options describe.
+pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
+    let mut sc = match &a.scenario {
+        Some(p) => {
+            let t = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str(&t).with_context(|| format!("{}: not a valid scenario", p.display()))?
+        }
+        None => RecordingScenario::default(),
+    };
+    macro_rules! set {
+        ($f:ident, $v:expr) => {
+            if let Some(v) = $v {
+                sc.$f = v;
+            }
+        };
+    }
+    set!(sample_rate_hz, a.sample_rate);
+    set!(center_freq_hz, a.center_freq);
+    if let Some(f) = a.tag_freq {
+        sc.tag_freq_hz = f;
+    } else if a.center_freq.is_some() && a.scenario.is_none() {
+        sc.tag_freq_hz = sc.center_freq_hz + 100e3;
+    }
+    set!(antennas, a.antennas);
+    set!(dwell_samples, a.dwell);
+    if a.radius.is_some() {
+        sc.radius_m = a.radius;
+    }
+    if a.radius_wavelengths.is_some() {
+        sc.radius_wavelengths = a.radius_wavelengths;
+    }
+    set!(spacing_wavelengths, a.spacing_wavelengths);
+    set!(switch_offset_samples, a.switch_offset);
+    set!(duration_s, a.duration);
+    set!(snr_db_1khz, a.snr);
+    set!(seed, a.seed);
+    if let Some(d) = &a.datatype {
+        sc.datatype = Datatype::parse(d)?;
+    }
+    if let Some(s) = &a.start {
+        sc.start_us = parse_start_time(s)?;
+    }
+    let start = a.bearing.unwrap_or(match &sc.bearing {
+        BearingSchedule::Fixed { deg } => *deg,
+        BearingSchedule::Steps { start_deg, .. }
+        | BearingSchedule::Sweep { start_deg, .. }
+        | BearingSchedule::Flip { start_deg, .. } => *start_deg,
+    });
+    match a.schedule {
+        Some(Schedule::Fixed) => sc.bearing = BearingSchedule::Fixed { deg: start },
+        Some(Schedule::Steps) => {
+            sc.bearing = BearingSchedule::Steps { start_deg: start, step_deg: a.step_deg, interval_s: a.step_interval }
+        }
+        Some(Schedule::Sweep) => sc.bearing = BearingSchedule::Sweep { start_deg: start, rate_deg_s: a.sweep_rate },
+        Some(Schedule::Flip) => {
+            sc.bearing = BearingSchedule::Flip {
+                start_deg: start,
+                by_deg: a.flip_by,
+                at_s: a.flip_at.unwrap_or(sc.duration_s / 2.0),
+            }
+        }
+        None => {
+            if let (Some(b), BearingSchedule::Fixed { .. }) = (a.bearing, &sc.bearing) {
+                sc.bearing = BearingSchedule::Fixed { deg: b };
+            }
+        }
+    }
+    match a.impairments {
+        Some(ImpairmentPreset::Hackrf) => sc.impairments = Impairments::hackrf(),
+        Some(ImpairmentPreset::None) => sc.impairments = Impairments::default(),
+        None => {}
+    }
+    if let Some(m) = &a.multipath {
+        let v = floats(m, "--multipath", 2..=3)?;
+        sc.impairments.multipath =
+            Some(Multipath { rel_amp: v[0], offset_deg: v[1], phase_deg: v.get(2).copied().unwrap_or(0.0) });
+    }
+    if let Some(p) = &a.pulse {
+        let v = floats(p, "--pulse", 2..=3)?;
+        sc.pulse = Some(Pulse { width_s: v[0], period_s: v[1], first_s: v.get(2).copied().unwrap_or(0.1) });
+    }
+    for o in &a.off {
+        let v = floats(o, "--off", 2..=2)?;
+        sc.off_intervals_s.push([v[0], v[1]]);
+    }
+    sc.validate()?;
+    Ok(sc)
+}
+
+/// Writes the recording of `sc` to `base` (.sigmf-meta, .sigmf-data, .truth.csv).
+pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool) -> Result<PathBuf> {
+    if let Some(dir) = base.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
+    }
+    let b = base.to_string_lossy();
+    let (meta, data, truth) = (
+        PathBuf::from(format!("{b}.sigmf-meta")),
+        PathBuf::from(format!("{b}.sigmf-data")),
+        PathBuf::from(format!("{b}.truth.csv")),
+    );
+    let mut g = RecordingGenerator::new(sc)?;
+    let pb = crate::progress::count_bar(g.total(), "simulating");
+    if !show_progress {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    // Write the data under a temporary name, rename when complete.
+    let tmp = PathBuf::from(format!("{b}.sigmf-data.part"));
+    let f = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    let mut buf = IqData::new(sc.datatype);
+    while g.remaining() > 0 {
+        let n = g.fill(&mut buf, 1 << 16);
+        let bytes: &[u8] = match &buf {
+            IqData::Ci8(v) => bytemuck::cast_slice(v),
+            IqData::Ci16(v) => bytemuck::cast_slice(v),
+            IqData::Cf32(v) => bytemuck::cast_slice(v),
+        };
+        w.write_all(bytes).with_context(|| format!("writing {}", tmp.display()))?;
+        pb.inc(n as u64);
+    }
+    w.flush()?;
+    drop(w);
+    std::fs::rename(&tmp, &data)?;
+    pb.finish_and_clear();
+    let rec = sc.recording(data.clone());
+    let mut extra = serde_json::Map::new();
+    extra.insert("pddf:scenario".into(), serde_json::to_value(sc)?);
+    rec.write_meta(&meta, "pddf simulated recording", extra)?;
+    // Truth: the bearing every millisecond (and at the end).
+    let mut t = std::io::BufWriter::new(
+        std::fs::File::create(&truth).with_context(|| format!("cannot create {}", truth.display()))?,
+    );
+    writeln!(t, "timestamp_us,bearing_deg")?;
+    let n_ms = (sc.duration_s * 1e3).floor() as u64;
+    for i in 0..=n_ms {
+        let ts = i as f64 * 1e-3;
+        writeln!(t, "{},{:.4}", sc.start_us + i as i64 * 1000, sc.bearing.bearing_at(ts))?;
+    }
+    t.flush()?;
+    Ok(meta)
+}
+
+/// Runs the command.
+pub fn run(c: SimulateCommand) -> Result<()> {
+    match c {
+        SimulateCommand::Recording(a) => {
+            let sc = scenario(&a)?;
+            let meta = write_recording(&sc, &a.out, true)?;
+            eprintln!(
+                "pddf: wrote {} ({} samples, {} antennas, {:.1} Hz rotation, SNR {:.1} dB in 1 kHz)",
+                meta.display(),
+                sc.total_samples(),
+                sc.antennas,
+                sc.array().rotation_hz(sc.sample_rate_hz),
+                sc.snr_db_1khz
+            );
+            Ok(())
+        }
+        SimulateCommand::Survey => {
+            bail!("`pddf simulate survey` is not built yet: it belongs to the localizer issue")
+        }
+    }
+}
