@@ -80,6 +80,7 @@ pub struct DopplerEstimator {
     hop: usize,
     bpf_delay: f64,
     tone_amp: f64,
+    per_rot: f64,
     prev: Option<Complex32>,
     /// Sum of the demodulated samples in `d_ring` (whole rotations: its mean, the
     /// residual carrier, has no component at `f_r`) and the phase.
@@ -162,6 +163,7 @@ impl DopplerEstimator {
             hop,
             bpf_delay,
             tone_amp,
+            per_rot,
             prev: None,
             d_sum: 0.0,
             d_ring: VecDeque::with_capacity(block + 1),
@@ -195,14 +197,19 @@ impl DopplerEstimator {
             res += (b - fit).powi(2);
         }
         let var_r = res / (k - 3.0).max(1.0);
+        // Per-sample phase noise from the spread of the demodulated samples (pure noise
+        // gives π²/3), credited with at most one rotation of independent samples.
+        let dm = self.ring.iter().map(|r| r.2).sum::<f64>() / k;
+        let var_d = self.ring.iter().map(|r| (r.2 - dm).powi(2)).sum::<f64>() / (k - 1.0).max(1.0);
+        let k_eff = k.min(self.per_rot.max(3.0));
         let alpha = -TAU * self.nu * self.c0 - x.arg();
         // σ² = 2σ_r²/(K·A²) for the phase of a tone of the predicted amplitude A; an
         // amplitude far from A (noise, a pulse edge) counts as error too.
         let amp = self.tone_amp.max(1e-12);
-        let var = 2.0 * var_r / (k * amp * amp);
+        let var = (2.0 * var_r / (k * amp * amp)).max(var_d / (k_eff * amp * amp));
         let ratio = tone.norm() / amp;
         let var_amp = if ratio > 0.0 { ratio.ln().powi(2) } else { f64::INFINITY };
-        let sigma_deg = (var + 0.25 * var_amp).sqrt().min(PI).to_degrees();
+        let sigma_deg = (var + var_amp).sqrt().min(PI).to_degrees();
         let tc = self.ring.iter().map(|r| r.0).sum::<f64>() / k - self.bpf_delay;
         let snr = if var_r > 0.0 { 10.0 * (amp * amp / 2.0 / var_r).log10() } else { 99.0 };
         if !alpha.is_finite() {

@@ -317,7 +317,10 @@ pub struct RecordingGenerator {
     scale: f64,
     noise_scale: f64,
     phi0: f64,
-    pn: f64,
+    pn_rng: Xoshiro256PlusPlus,
+    pn_block: u64,
+    pn_start: f64,
+    pn_inc: f64,
     pn_step: f64,
     mu: Complex64,
     nu: Complex64,
@@ -358,7 +361,10 @@ impl RecordingGenerator {
             scale,
             noise_scale: std::f64::consts::FRAC_1_SQRT_2,
             phi0,
-            pn: 0.0,
+            pn_rng: Xoshiro256PlusPlus::seed_from_u64(sc.seed ^ 0x9e37_79b9_7f4a_7c15),
+            pn_block: u64::MAX,
+            pn_start: 0.0,
+            pn_inc: 0.0,
             pn_step,
             mu,
             nu,
@@ -410,14 +416,20 @@ impl RecordingGenerator {
             let b1 = ((b0 / BLOCK + 1) * BLOCK).min(end);
             // Exact phase at the block start, increments within (phase noise spread over it).
             let t0 = b0 as f64 / fs;
-            let theta0 = TAU * (f_off * t0 + 0.5 * drift * t0 * t0).rem_euclid(1.0) + self.phi0 + self.pn;
-            let step_pn = if self.pn_step > 0.0 && b1 == (b0 / BLOCK + 1) * BLOCK {
-                let d: f64 = self.rng.sample::<f64, _>(StandardNormal) * self.pn_step;
-                self.pn += d;
-                d / (b1 - b0) as f64
-            } else {
-                0.0
-            };
+            // Phase noise: one Wiener increment per block, from its own RNG stream, spread
+            // linearly over the block (so any chunking gives the same samples).
+            let bi = b0 / BLOCK;
+            if bi != self.pn_block {
+                if self.pn_block != u64::MAX {
+                    self.pn_start += self.pn_inc;
+                }
+                self.pn_inc =
+                    if self.pn_step > 0.0 { self.pn_rng.sample::<f64, _>(StandardNormal) * self.pn_step } else { 0.0 };
+                self.pn_block = bi;
+            }
+            let step_pn = self.pn_inc / BLOCK as f64;
+            let pn = self.pn_start + step_pn * (b0 - bi * BLOCK) as f64;
+            let theta0 = TAU * (f_off * t0 + 0.5 * drift * t0 * t0).rem_euclid(1.0) + self.phi0 + pn;
             let w = TAU * (f_off + drift * t0) / fs + step_pn;
             let mut ph = Complex64::from_polar(1.0, theta0);
             let rot = Complex64::from_polar(1.0, w);
