@@ -1,0 +1,227 @@
+//! The `pddf` command end to end: every command and the bad inputs of the bearings issue.
+
+use assert_cmd::Command;
+use std::path::Path;
+
+fn pddf() -> Command {
+    Command::cargo_bin("pddf").unwrap()
+}
+
+fn simulate(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let base = dir.join(name);
+    let mut c = pddf();
+    c.args(["simulate", "recording", "--out"]).arg(&base).args(["--duration", "0.5", "--snr", "30"]).args(extra);
+    c.assert().success();
+    base
+}
+
+fn rows(csv: &str) -> Vec<(i64, f64, f64)> {
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().starts_with("timestamp_us,bearing_deg,confidence"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[1].parse().unwrap(), f[2].parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn simulate_then_bearings_both_methods() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "rec", &["--bearing", "123", "--impairments", "hackrf"]);
+    assert!(dir.path().join("rec.truth.csv").exists());
+    for method in ["coherent", "doppler"] {
+        let out = dir.path().join(format!("{method}.csv"));
+        pddf()
+            .arg("bearings")
+            .arg(format!("{}.sigmf-meta", base.display()))
+            .args(["--method", method, "--output"])
+            .arg(&out)
+            .assert()
+            .success();
+        let r = rows(&std::fs::read_to_string(&out).unwrap());
+        assert!(r.len() > 100, "{method}: {} rows", r.len());
+        let good: Vec<_> = r.iter().filter(|x| x.2 >= 0.5).collect();
+        assert!(good.len() > r.len() * 9 / 10);
+        for x in good {
+            assert!(pddf::angle::diff_deg(x.1, 123.0).abs() < 10.0, "{method}: {}", x.1);
+        }
+        // Timestamps increase and lie within the recording.
+        assert!(r.windows(2).all(|w| w[1].0 > w[0].0));
+        assert!(r[0].0 >= 1_765_702_800_000_000);
+    }
+}
+
+#[test]
+fn raw_file_and_stdin_give_the_same_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "rec", &["--bearing", "250", "--tag-freq", "149950000"]);
+    let data = format!("{}.sigmf-data", base.display());
+    let opts = [
+        "--datatype",
+        "cs8",
+        "--sample-rate",
+        "2e6",
+        "--center-freq",
+        "150e6",
+        "--tag-freq",
+        "149.95e6",
+        "--dwell",
+        "1515",
+        "--start",
+        "1765702800",
+    ];
+    let a = pddf().arg("bearings").arg(&data).args(opts).output().unwrap();
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let b = pddf().args(["bearings", "-"]).args(opts).pipe_stdin(&data).unwrap().output().unwrap();
+    assert!(b.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let r = rows(&String::from_utf8(a.stdout).unwrap());
+    assert!(r.iter().filter(|x| x.2 > 0.5).all(|x| pddf::angle::diff_deg(x.1, 250.0).abs() < 10.0));
+}
+
+#[test]
+fn calibrate_finds_switch_and_mounting_offsets() {
+    let dir = tempfile::tempdir().unwrap();
+    // True switch offset 2000 samples and the array mounted 20° off: the recording says
+    // offset 0, so uncalibrated bearings are wrong.
+    let base = simulate(dir.path(), "cal", &["--bearing", "70", "--switch-offset", "2000"]);
+    let meta = format!("{}.sigmf-meta", base.display());
+    let text = std::fs::read_to_string(&meta)
+        .unwrap()
+        .replace("\"pddf:switch_offset_samples\": 2000", "\"pddf:switch_offset_samples\": 0");
+    std::fs::write(&meta, text).unwrap();
+    let cal = dir.path().join("cal.toml");
+    // Known bearing 90°: so the mounting offset is +20°.
+    pddf().args(["calibrate", &meta, "--bearing", "90", "--output"]).arg(&cal).assert().success();
+    let out = pddf().args(["bearings", &meta, "--calibration"]).arg(&cal).output().unwrap();
+    assert!(out.status.success());
+    let r = rows(&String::from_utf8(out.stdout).unwrap());
+    let good: Vec<_> = r.iter().filter(|x| x.2 >= 0.5).collect();
+    assert!(good.len() > 100);
+    for x in good {
+        assert!(pddf::angle::diff_deg(x.1, 90.0).abs() < 5.0, "{}", x.1);
+    }
+    let c = std::fs::read_to_string(&cal).unwrap();
+    // The blind alignment is good to about 1 % of a dwell (1515 samples).
+    let off: i64 = c.lines().find_map(|l| l.strip_prefix("switch_offset_samples = ")).unwrap().parse().unwrap();
+    assert!((off - 2000).abs() <= 15, "{c}");
+}
+
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = pddf().args(args).output().unwrap();
+    assert!(!out.status.success(), "{args:?} succeeded");
+    let err = String::from_utf8_lossy(&out.stderr);
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let p = |n: &str| d.join(n).display().to_string();
+    // Missing file.
+    fails_with(&["bearings", &p("nope.sigmf-meta")], &["nope"]);
+    // Broken JSON.
+    std::fs::write(d.join("bad.sigmf-meta"), "{ \"global\": ").unwrap();
+    std::fs::write(d.join("bad.sigmf-data"), [0u8; 64]).unwrap();
+    fails_with(&["bearings", &p("bad.sigmf-meta")], &["bad.sigmf-meta", "JSON"]);
+    // Unknown datatype.
+    std::fs::write(d.join("dt.sigmf-meta"), r#"{"global":{"core:datatype":"cu8","core:sample_rate":2e6}}"#).unwrap();
+    std::fs::write(d.join("dt.sigmf-data"), [0u8; 64]).unwrap();
+    fails_with(&["bearings", &p("dt.sigmf-meta")], &["cu8"]);
+    // Missing dwell.
+    let base = simulate(d, "ok", &[]);
+    let meta = format!("{}.sigmf-meta", base.display());
+    let t = std::fs::read_to_string(&meta).unwrap();
+    let no_dwell: String = t.lines().filter(|l| !l.contains("pddf:dwell_samples")).collect::<Vec<_>>().join("\n");
+    std::fs::write(d.join("nodwell.sigmf-meta"), no_dwell).unwrap();
+    std::fs::copy(format!("{}.sigmf-data", base.display()), d.join("nodwell.sigmf-data")).unwrap();
+    fails_with(&["bearings", &p("nodwell.sigmf-meta")], &["pddf:dwell_samples", "--dwell"]);
+    // Empty data file.
+    std::fs::write(d.join("empty.raw"), b"").unwrap();
+    let raw = [
+        "--datatype",
+        "ci8",
+        "--sample-rate",
+        "2e6",
+        "--center-freq",
+        "150e6",
+        "--tag-freq",
+        "150.1e6",
+        "--dwell",
+        "1515",
+    ];
+    let mut a = vec!["bearings", &*Box::leak(p("empty.raw").into_boxed_str())];
+    a.extend(raw);
+    fails_with(&a, &["empty.raw", "empty"]);
+    // Unknown option value; output that cannot be created; tag outside the band.
+    fails_with(&["bearings", &meta, "--method", "music"], &["music"]);
+    fails_with(&["bearings", &meta, "--output", "/nonexistent-dir/x.csv"], &["/nonexistent-dir/x.csv"]);
+    fails_with(&["bearings", &meta, "--tag-freq", "160e6"], &["outside the captured band"]);
+    fails_with(&["calibrate", &meta, "--bearing", "nan"], &["number"]);
+}
+
+#[test]
+fn truncated_and_nan_input_go_on_and_say_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "f", &["--datatype", "cf32", "--bearing", "300"]);
+    let data = format!("{}.sigmf-data", base.display());
+    let mut bytes = std::fs::read(&data).unwrap();
+    // A stretch of NaNs in the middle, and a truncated last sample.
+    let nan = f32::NAN.to_le_bytes();
+    for i in (400_000..480_000).step_by(4) {
+        bytes[i..i + 4].copy_from_slice(&nan);
+    }
+    bytes.truncate(bytes.len() - 3);
+    std::fs::write(&data, &bytes).unwrap();
+    let out = pddf().args(["bearings", &format!("{}.sigmf-meta", base.display())]).output().unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("NaN") && err.contains("partial sample"), "{err}");
+    let csv = String::from_utf8(out.stdout).unwrap();
+    assert!(!csv.to_lowercase().contains("nan"));
+    let r = rows(&csv);
+    assert!(r.len() > 100);
+    // No row from the flagged stretch (samples 50 000..60 000 = 25..30 ms).
+    let t0 = 1_765_702_800_000_000i64;
+    assert!(!r.iter().any(|x| (t0 + 26_000..t0 + 29_000).contains(&x.0)));
+}
+
+#[test]
+fn demo_quick_writes_its_files_and_reuses_the_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("mine.txt"), "keep me").unwrap();
+    let o = pddf().args(["demo", "--quick", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("coherent") && stdout.contains("doppler"));
+    assert!(out.join("chamber-coherent.csv").exists() && out.join("chamber-summary.csv").exists());
+    assert_eq!(std::fs::read_to_string(out.join("mine.txt")).unwrap(), "keep me");
+    // Two peaks 180° apart.
+    let s = std::fs::read_to_string(out.join("chamber-summary.csv")).unwrap();
+    for line in s.lines().skip(1) {
+        let sep: f64 = line.split(',').nth(4).unwrap().parse().unwrap();
+        assert!((sep - 180.0).abs() <= 10.0, "{line}");
+    }
+    fails_with(&["demo", "--out", "/proc/nope/demo"], &["/proc/nope/demo"]);
+}
+
+#[test]
+fn every_command_has_help() {
+    for c in [
+        &["--help"][..],
+        &["bearings", "--help"],
+        &["simulate", "recording", "--help"],
+        &["calibrate", "--help"],
+        &["demo", "--help"],
+    ] {
+        pddf().args(c).assert().success();
+    }
+}
