@@ -1,1 +1,62 @@
-fn main() {}
+//! Throughput of the bearing pipeline on a 20 MS/s ci8 recording held in memory.
+//!
+//! `cargo bench -p pddf --bench kernels` prints samples per second for the default
+//! (coherent) and the doppler method on one core, for the paper's 4 antennas with
+//! N = 150 (f_r ≈ 33 kHz) and N = 15150 (f_r = 330 Hz).
+
+use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
+use pddf::iq::{Datatype, IqChunk, IqData, StreamClock};
+use pddf::sim::{RecordingGenerator, RecordingScenario};
+use std::time::Instant;
+
+fn main() {
+    let fs = 20e6;
+    for dwell in [150u64, 15150] {
+        let sc = RecordingScenario {
+            sample_rate_hz: fs,
+            dwell_samples: dwell,
+            tag_freq_hz: 150.2e6,
+            duration_s: 0.5,
+            snr_db_1khz: 20.0,
+            datatype: Datatype::Ci8,
+            ..Default::default()
+        };
+        let mut g = RecordingGenerator::new(&sc).unwrap();
+        let mut chunks = Vec::new();
+        let clock = StreamClock { start_us: 0, sample_rate_hz: fs };
+        let mut first = 0;
+        while g.remaining() > 0 {
+            let mut c = IqChunk::new(Datatype::Ci8, clock);
+            let n = g.fill(&mut c.data, 1 << 16);
+            c.first_sample = first;
+            first += n as u64;
+            chunks.push(c);
+        }
+        let total: usize = chunks.iter().map(|c| c.len()).sum();
+        let rec = sc.recording("mem".into());
+        for name in ["coherent", "doppler"] {
+            let mut best = f64::INFINITY;
+            let mut rows = 0;
+            for _ in 0..5 {
+                let mut est: Box<dyn BearingEstimator> = match name {
+                    "coherent" => Box::new(CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap()),
+                    _ => Box::new(DopplerEstimator::new(&rec, &DopplerConfig::default()).unwrap()),
+                };
+                let mut out = Vec::new();
+                let t = Instant::now();
+                for c in &chunks {
+                    est.process(c, &mut out);
+                }
+                est.finish(&mut out);
+                best = best.min(t.elapsed().as_secs_f64());
+                rows = out.len();
+            }
+            println!(
+                "{name:9} ci8 20 MS/s, M=4, N={dwell:5}: {:7.0} MS/s on one core ({:.1}× real time, {rows} bearings)",
+                total as f64 / best / 1e6,
+                total as f64 / best / fs
+            );
+        }
+        let _ = IqData::new(Datatype::Ci8);
+    }
+}

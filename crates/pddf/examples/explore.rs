@@ -1,4 +1,5 @@
-//! Scratch: RMS against the bound over a few scenarios, both estimators.
+//! RMS error of both estimators against the Cramér–Rao bound over a few scenarios.
+//! `cargo run --release -p pddf --example explore [seconds]`.
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::sim::eval::{crlb_deg, error_stats, run_on_scenario};
 use pddf::sim::{BearingSchedule, RecordingScenario};

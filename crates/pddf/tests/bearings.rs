@@ -21,6 +21,7 @@ fn window_samples(sc: &RecordingScenario) -> f64 {
     (coherent(sc).window_dwells() * sc.dwell_samples) as f64
 }
 
+#[allow(clippy::too_many_arguments)]
 fn scenario(
     m: usize,
     fs: f64,

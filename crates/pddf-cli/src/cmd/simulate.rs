@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 #[derive(Subcommand, Debug)]
 pub enum SimulateCommand {
     /// A SigMF recording of a switched array receiving a tag, plus a truth CSV.
-    Recording(RecordingArgs),
+    Recording(Box<RecordingArgs>),
     /// A moving platform and a tag: track, bearings and truth (issue "Locating the tag").
     Survey,
 }

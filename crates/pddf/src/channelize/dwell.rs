@@ -12,7 +12,7 @@
 
 use crate::array::ArrayConfig;
 use crate::dsp::kernels::{Dot, Sample, split_table};
-use crate::dsp::nco::mixer_phasor;
+use crate::dsp::nco::PhasorStepper;
 use crate::iq::{IqChunk, IqData};
 use crate::{Error, Result};
 use num_complex::Complex64;
@@ -50,7 +50,6 @@ impl DwellSum {
 #[derive(Debug, Clone)]
 pub struct DwellIntegrator {
     array: ArrayConfig,
-    freq: f64,
     guard: u64,
     half1: u64,
     tre: Vec<f32>,
@@ -66,6 +65,7 @@ pub struct DwellIntegrator {
     acc: [Dot; 2],
     acc_flag: bool,
     started: bool,
+    phasor: PhasorStepper,
 }
 
 impl DwellIntegrator {
@@ -93,7 +93,6 @@ impl DwellIntegrator {
         let dc_len = ((0.05 * dwell_rate) as u64).max(64);
         Ok(DwellIntegrator {
             array: array.clone(),
-            freq,
             guard,
             half1,
             tre,
@@ -107,6 +106,7 @@ impl DwellIntegrator {
             acc: [Dot::default(); 2],
             acc_flag: false,
             started: false,
+            phasor: PhasorStepper::new(freq, n as i64),
         })
     }
 
@@ -206,7 +206,7 @@ impl DwellIntegrator {
             let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
             self.dc += (raw - self.dc) * w;
         }
-        let p = mixer_phasor(self.freq, nd);
+        let p = self.phasor.at(nd);
         let mut h = [0usize, 1].map(|i| Complex64::new(self.acc[i].re as f64, self.acc[i].im as f64) * s);
         if self.dc_enabled {
             for (hi, ts) in h.iter_mut().zip(self.table_sum) {
@@ -232,6 +232,7 @@ impl DwellIntegrator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dsp::nco::mixer_phasor;
     use crate::iq::StreamClock;
 
     /// Naive reference: mix each sample and add up each half of each dwell.

@@ -139,6 +139,7 @@ pub struct CoherentEstimator {
     next_start: Option<u64>,
     df_hold: f64,
     scratch: Vec<DwellSum>,
+    fresh: Vec<DwellSum>,
     zk: Vec<Complex64>,
 }
 
@@ -195,6 +196,7 @@ impl CoherentEstimator {
             next_start: None,
             df_hold: 0.0,
             scratch: Vec::new(),
+            fresh: Vec::new(),
             zk: vec![Complex64::new(0.0, 0.0); a.antennas],
         })
     }
@@ -438,12 +440,14 @@ impl CoherentEstimator {
 
 impl BearingEstimator for CoherentEstimator {
     fn process(&mut self, chunk: &IqChunk, out: &mut Vec<BearingEstimate>) {
-        let mut sums = Vec::new();
-        self.integ.process(chunk, &mut sums);
-        for d in sums {
+        let mut fresh = std::mem::take(&mut self.fresh);
+        fresh.clear();
+        self.integ.process(chunk, &mut fresh);
+        for d in fresh.drain(..) {
             self.push_dwell(d);
             self.emit_ready(out, false);
         }
+        self.fresh = fresh;
     }
 
     fn finish(&mut self, out: &mut Vec<BearingEstimate>) {

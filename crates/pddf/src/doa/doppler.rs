@@ -56,7 +56,7 @@ impl Default for DopplerConfig {
 /// and the DFT over whole rotations nulls the DC and every harmonic of `f_r`.
 pub fn decimations(rotation: u64, t1: f64, t_tot: f64) -> (usize, usize) {
     let t_tot = t_tot.max(1.0);
-    let divisors = |n: u64| -> Vec<u64> { (1..=n).filter(|d| n % d == 0).collect() };
+    let divisors = |n: u64| -> Vec<u64> { (1..=n).filter(|d| n.is_multiple_of(*d)).collect() };
     let best = divisors(rotation).into_iter().filter(|&d| d as f64 <= t_tot).max().unwrap_or(1);
     if (best as f64) < 0.5 * t_tot {
         // No divisor near: plain decimations (the DFT then leaks a little).

@@ -8,7 +8,7 @@
 //! `s + (L−1)/2`: the filter's delay is accounted for by that time, not by a shift.
 
 use super::kernels::{Sample, split_table};
-use super::nco::mixer_phasor;
+use super::nco::PhasorStepper;
 use crate::iq::{IqChunk, IqData};
 use crate::{Error, Result};
 use num_complex::{Complex32, Complex64};
@@ -63,7 +63,6 @@ pub fn response(h: &[f32], f: f64) -> Complex64 {
 pub struct FreqXlatingFirDecimator {
     taps_len: usize,
     decim: usize,
-    freq: f64,
     tre: Vec<f32>,
     tim: Vec<f32>,
     /// Stream index of the next output's window start.
@@ -80,6 +79,7 @@ pub struct FreqXlatingFirDecimator {
     dc_len: u64,
     dc: Complex64,
     dc_count: u64,
+    phasor: PhasorStepper,
 }
 
 impl FreqXlatingFirDecimator {
@@ -98,7 +98,6 @@ impl FreqXlatingFirDecimator {
         Ok(FreqXlatingFirDecimator {
             taps_len: h.len(),
             decim,
-            freq,
             tre,
             tim,
             next_start: 0,
@@ -111,6 +110,7 @@ impl FreqXlatingFirDecimator {
             dc_len: 0,
             dc: Complex64::new(0.0, 0.0),
             dc_count: 0,
+            phasor: PhasorStepper::new(freq, decim as i64),
         })
     }
 
@@ -197,7 +197,7 @@ impl FreqXlatingFirDecimator {
                 self.dc += (mean / l as f64 - self.dc) * w;
                 acc -= self.dc * self.table_sum;
             }
-            let p = mixer_phasor(self.freq, s as i64);
+            let p = self.phasor.at(s as i64);
             let y = acc * p;
             out.push(Complex32::new(y.re as f32, y.im as f32));
             self.produced += 1;
@@ -227,6 +227,7 @@ impl FreqXlatingFirDecimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dsp::nco::mixer_phasor;
     use crate::iq::StreamClock;
     use rand::{RngExt, SeedableRng};
 

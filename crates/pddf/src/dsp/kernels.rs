@@ -146,7 +146,8 @@ mod tests {
     fn cdot_matches_naive_for_all_types_and_lengths() {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
         for len in [0usize, 1, 3, 8, 17, 100, 1023] {
-            let t: Vec<Complex64> = (0..len).map(|_| Complex64::from_polar(1.0, rng.random_range(0.0..6.28))).collect();
+            let t: Vec<Complex64> =
+                (0..len).map(|_| Complex64::from_polar(1.0, rng.random_range(0.0..std::f64::consts::TAU))).collect();
             let (tre, tim) = split_table(&t);
             let xi8: Vec<i8> = (0..2 * len).map(|_| rng.random_range(-128..=127) as i8).collect();
             let xf: Vec<f32> = xi8.iter().map(|&v| v as f32).collect();

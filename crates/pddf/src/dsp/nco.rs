@@ -22,6 +22,39 @@ pub fn mixer_phasor(f: f64, n: i64) -> Complex64 {
     Complex64::new(c, -s)
 }
 
+/// Mixer phasors at `n0, n0 + step, n0 + 2·step, …` by complex recursion, re-synced to
+/// the exact index phase every 256 steps (so no `sin_cos` per output, and no drift).
+#[derive(Debug, Clone)]
+pub struct PhasorStepper {
+    f: f64,
+    step: i64,
+    rot: Complex64,
+    next_n: i64,
+    cur: Complex64,
+    count: u32,
+}
+
+impl PhasorStepper {
+    /// A stepper for frequency `f` (cycles/sample) and index step `step`.
+    pub fn new(f: f64, step: i64) -> Self {
+        PhasorStepper { f, step, rot: mixer_phasor(f, step), next_n: i64::MIN, cur: Complex64::new(1.0, 0.0), count: 0 }
+    }
+
+    /// `exp(−j2πfn)`; exact at a re-sync, recursive when `n` is the previous `n + step`.
+    pub fn at(&mut self, n: i64) -> Complex64 {
+        if n != self.next_n || self.count >= 256 {
+            self.cur = mixer_phasor(self.f, n);
+            self.count = 0;
+        } else {
+            self.count += 1;
+        }
+        self.next_n = n + self.step;
+        let p = self.cur;
+        self.cur *= self.rot;
+        p
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -38,5 +71,15 @@ mod tests {
             assert!(d.min(1.0 - d) < 1e-9, "n {n}: {got} vs {want}");
         }
         assert!((mixer_phasor(0.25, 1) - Complex64::new(0.0, -1.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn stepper_matches_exact_phasors() {
+        let mut st = PhasorStepper::new(0.0123456, 150);
+        for i in 0..5000i64 {
+            let n = 7 + 150 * i;
+            assert!((st.at(n) - mixer_phasor(0.0123456, n)).norm() < 1e-12);
+        }
+        assert!((st.at(3) - mixer_phasor(0.0123456, 3)).norm() < 1e-15);
     }
 }

@@ -206,10 +206,10 @@ pub trait IqSource {
 /// seconds (`1765702800.25`). Returns UNIX microseconds.
 pub fn parse_start_time(s: &str) -> Result<i64> {
     let t = s.trim();
-    if let Ok(secs) = t.parse::<f64>() {
-        if secs.is_finite() {
-            return Ok((secs * 1e6).round() as i64);
-        }
+    if let Ok(secs) = t.parse::<f64>()
+        && secs.is_finite()
+    {
+        return Ok((secs * 1e6).round() as i64);
     }
     if let Ok(dt) = chrono::DateTime::parse_from_rfc3339(t) {
         return Ok(dt.timestamp_micros());
