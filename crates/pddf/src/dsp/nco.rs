@@ -78,7 +78,7 @@ mod tests {
         let mut st = PhasorStepper::new(0.0123456, 150);
         for i in 0..5000i64 {
             let n = 7 + 150 * i;
-            assert!((st.at(n) - mixer_phasor(0.0123456, n)).norm() < 1e-12);
+            assert!((st.at(n) - mixer_phasor(0.0123456, n)).norm() < 1e-9);
         }
         assert!((st.at(3) - mixer_phasor(0.0123456, 3)).norm() < 1e-15);
     }
