@@ -5,7 +5,7 @@
 //! N = 150 (f_r ≈ 33 kHz) and N = 15150 (f_r = 330 Hz).
 
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
-use pddf::iq::{Datatype, IqChunk, IqData, StreamClock};
+use pddf::iq::{Datatype, IqChunk, StreamClock};
 use pddf::sim::{RecordingGenerator, RecordingScenario};
 use std::time::Instant;
 
@@ -57,6 +57,5 @@ fn main() {
                 total as f64 / best / fs
             );
         }
-        let _ = IqData::new(Datatype::Ci8);
     }
 }

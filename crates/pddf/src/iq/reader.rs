@@ -22,7 +22,6 @@ pub struct FileSource {
     next_sample: u64,
     bytes_read: u64,
     total_bytes: Option<u64>,
-    carry: Vec<u8>,
     warnings: Vec<String>,
     nonfinite_total: u64,
     done: bool,
@@ -62,7 +61,6 @@ impl FileSource {
             next_sample: 0,
             bytes_read: 0,
             total_bytes,
-            carry: Vec::new(),
             warnings: Vec::new(),
             nonfinite_total: 0,
             done: false,
@@ -128,34 +126,19 @@ impl IqSource for FileSource {
             chunk.data = IqData::new(self.datatype);
         }
         // Read into the chunk's own storage, viewed as bytes.
-        let got = {
-            let mut tmp = std::mem::take(&mut self.carry);
-            let n = match &mut chunk.data {
-                IqData::Ci8(v) => {
-                    v.resize(want, 0);
-                    let b: &mut [u8] = bytemuck::cast_slice_mut(v.as_mut_slice());
-                    let c = tmp.len();
-                    b[..c].copy_from_slice(&tmp);
-                    c + self.fill_into(b, c)?
-                }
-                IqData::Ci16(v) => {
-                    v.resize(want / 2, 0);
-                    let b: &mut [u8] = bytemuck::cast_slice_mut(v.as_mut_slice());
-                    let c = tmp.len();
-                    b[..c].copy_from_slice(&tmp);
-                    c + self.fill_into(b, c)?
-                }
-                IqData::Cf32(v) => {
-                    v.resize(want / 4, 0.0);
-                    let b: &mut [u8] = bytemuck::cast_slice_mut(v.as_mut_slice());
-                    let c = tmp.len();
-                    b[..c].copy_from_slice(&tmp);
-                    c + self.fill_into(b, c)?
-                }
-            };
-            tmp.clear();
-            self.carry = tmp;
-            n
+        let got = match &mut chunk.data {
+            IqData::Ci8(v) => {
+                v.resize(want, 0);
+                self.fill(bytemuck::cast_slice_mut(v.as_mut_slice()))?
+            }
+            IqData::Ci16(v) => {
+                v.resize(want / 2, 0);
+                self.fill(bytemuck::cast_slice_mut(v.as_mut_slice()))?
+            }
+            IqData::Cf32(v) => {
+                v.resize(want / 4, 0.0);
+                self.fill(bytemuck::cast_slice_mut(v.as_mut_slice()))?
+            }
         };
         self.bytes_read += got as u64;
         let whole = got / bps;
@@ -222,12 +205,6 @@ impl IqSource for FileSource {
 
     fn progress(&self) -> (u64, Option<u64>) {
         (self.bytes_read, self.total_bytes)
-    }
-}
-
-impl FileSource {
-    fn fill_into(&mut self, b: &mut [u8], from: usize) -> Result<usize> {
-        self.fill(&mut b[from..])
     }
 }
 

@@ -4,7 +4,7 @@ use super::recording::{RecordingGenerator, RecordingScenario};
 use crate::Result;
 use crate::angle::diff_deg;
 use crate::doa::{BearingEstimate, BearingEstimator};
-use crate::iq::{IqChunk, IqData, StreamClock};
+use crate::iq::{IqChunk, StreamClock};
 
 /// Every bearing of `est` on the scenario's samples, generated in memory in chunks of
 /// `chunk` samples, with the true bearing at its timestamp.
@@ -25,7 +25,6 @@ pub fn run_on_scenario(
         est.process(&c, &mut out);
     }
     est.finish(&mut out);
-    let _ = IqData::new(sc.datatype);
     Ok(out
         .into_iter()
         .map(|b| {
