@@ -46,3 +46,49 @@ impl Error {
 
 /// The library's result type.
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Warnings gathered while reading a file: the first few are kept word for word (they name
+/// the file and line), the rest are counted, so a file with a million bad rows does not
+/// flood the terminal.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Warnings {
+    kept: Vec<String>,
+    total: usize,
+}
+
+impl Warnings {
+    /// Warnings kept word for word.
+    pub const KEEP: usize = 8;
+
+    /// Records a warning.
+    pub fn push(&mut self, msg: impl Into<String>) {
+        if self.kept.len() < Self::KEEP {
+            self.kept.push(msg.into());
+        }
+        self.total += 1;
+    }
+
+    /// Number of warnings recorded.
+    pub fn len(&self) -> usize {
+        self.total
+    }
+
+    /// No warning recorded.
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// The kept warnings, then a line counting the others.
+    pub fn lines(&self) -> Vec<String> {
+        let mut v = self.kept.clone();
+        if self.total > self.kept.len() {
+            v.push(format!("… and {} more like these", self.total - self.kept.len()));
+        }
+        v
+    }
+
+    /// Moves the warnings out, leaving none.
+    pub fn take(&mut self) -> Warnings {
+        std::mem::take(self)
+    }
+}

@@ -19,6 +19,8 @@ pub mod channelize;
 pub mod doa;
 pub mod dsp;
 pub mod error;
+pub mod geo;
+pub mod gps;
 pub mod iq;
 pub mod sim;
 

@@ -1,0 +1,88 @@
+//! Track CSV: `timestamp_us,lat_deg,lon_deg,alt_m,heading_deg` (DESIGN.md).
+//!
+//! Columns are found by name, in any order; `alt_m` and `heading_deg` may be missing or
+//! empty. A row that cannot be read (garbage, a NaN, a latitude beyond ±90°) is skipped
+//! with a warning naming the line.
+
+use super::{Fix, HeadingSample, Track};
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// The track CSV header.
+pub const TRACK_HEADER: &str = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg";
+
+/// Parses a track CSV held in memory.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
+    let name = path.display();
+    let text = String::from_utf8_lossy(bytes);
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let Some((_, header)) = lines.next() else {
+        return Err(Error::format(path, "empty file: expected a header line"));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |n: &str| cols.iter().position(|c| *c == n);
+    let (Some(it), Some(ilat), Some(ilon)) = (find("timestamp_us"), find("lat_deg"), find("lon_deg")) else {
+        return Err(Error::format(
+            path,
+            format!("line 1: header must name timestamp_us, lat_deg and lon_deg (found '{header}')"),
+        ));
+    };
+    let (ialt, ihdg) = (find("alt_m"), find("heading_deg"));
+    let mut track = Track::default();
+    for (i, line) in lines {
+        let lineno = i + 1;
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |k: usize| f.get(k).copied().unwrap_or("");
+        let num = |k: usize| get(k).parse::<f64>().ok().filter(|v| v.is_finite());
+        let t = get(it).parse::<i64>().ok().or_else(|| num(it).map(|v| v.round() as i64));
+        let (Some(t), Some(lat), Some(lon)) = (t, num(ilat), num(ilon)) else {
+            track.warnings.push(format!("{name}:{lineno}: cannot read time, latitude or longitude; row skipped"));
+            continue;
+        };
+        if lat.abs() > 90.0 || lon.abs() > 360.0 {
+            track.warnings.push(format!("{name}:{lineno}: latitude/longitude out of range; row skipped"));
+            continue;
+        }
+        let alt = ialt.and_then(num);
+        track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
+        if let Some(k) = ihdg {
+            match (get(k), num(k)) {
+                ("", _) => {}
+                (_, Some(h)) => track.headings.push(HeadingSample { timestamp_us: t, heading_deg: h }),
+                (s, None) => track.warnings.push(format!("{name}:{lineno}: heading '{s}' unreadable; ignored")),
+            }
+        }
+    }
+    if !track.headings.is_empty() {
+        track.heading_source = Some("heading_deg column".into());
+    }
+    Ok(track)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_rows_and_skips_garbage() {
+        let csv = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg\n\
+                   1000000,52.1,5.2,3.0,90\n\
+                   2000000,52.1001,5.2,,\n\
+                   garbage line\n\
+                   3000000,NaN,5.2,,\n\
+                   4000000,52.1002,5.2,1,abc\n";
+        let t = parse(Path::new("t.csv"), csv.as_bytes()).unwrap();
+        assert_eq!(t.fixes.len(), 3);
+        assert_eq!(t.headings.len(), 1);
+        assert_eq!(t.fixes[1].alt_m, None);
+        let w = t.warnings.lines().join("\n");
+        assert!(w.contains("t.csv:4") && w.contains("t.csv:5") && w.contains("t.csv:6"), "{w}");
+    }
+
+    #[test]
+    fn missing_column_is_an_error() {
+        let e = parse(Path::new("t.csv"), b"timestamp_us,lat_deg\n1,2\n").unwrap_err().to_string();
+        assert!(e.contains("t.csv") && e.contains("lon_deg"), "{e}");
+        assert!(parse(Path::new("t.csv"), b"").is_err());
+    }
+}

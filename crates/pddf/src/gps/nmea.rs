@@ -1,0 +1,310 @@
+//! NMEA 0183 logs: positions from RMC/GGA (dated by RMC or ZDA), heading from HDT, or
+//! from HDG made true with its magnetic variation (or RMC's when HDG has none).
+//!
+//! Framing, checksums and the standard sentences are the `nmea` crate's; HDG, which the
+//! crate does not know, is read here from the crate's framed fields. Everything else a
+//! chartplotter mixes in (depth, wind, route, satellites, AIS, `#` comments, logger
+//! prefixes before the `$`) is skipped. A sentence with a bad checksum or fields that do
+//! not parse is skipped with a warning naming the line.
+//!
+//! Heading sentences carry no time. A heading is stamped by spreading the headings seen
+//! between two timed sentences (RMC, GGA, ZDA) evenly over that interval, which is right
+//! for a 10 Hz compass between 1 Hz fixes to within one compass period.
+
+use super::{Fix, HeadingSample, Track};
+use crate::error::Result;
+use chrono::{NaiveDate, NaiveTime, Timelike};
+use nmea::sentences::FixType;
+use nmea::{ParseResult, SentenceType};
+use std::path::Path;
+
+const DAY_US: i64 = 86_400_000_000;
+
+/// Parses an NMEA log held in memory.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
+    let mut st = State::default();
+    let text = String::from_utf8_lossy(bytes);
+    for (i, raw) in text.lines().enumerate() {
+        st.line(path, i + 1, raw);
+    }
+    st.finish(path)
+}
+
+#[derive(Default)]
+struct State {
+    track: Track,
+    date: Option<NaiveDate>,
+    /// Fixes whose date is not yet known: time of day in µs.
+    undated: Vec<(i64, Fix)>,
+    last_time_us: Option<i64>,
+    /// Headings (true, degrees) waiting for the next timed sentence.
+    pending_hdt: Vec<f64>,
+    pending_hdg: Vec<f64>,
+    hdt: Vec<HeadingSample>,
+    hdg: Vec<HeadingSample>,
+    variation_deg: Option<f64>,
+    hdg_without_variation: usize,
+    void_fixes: usize,
+}
+
+fn tod_us(t: NaiveTime) -> i64 {
+    t.num_seconds_from_midnight() as i64 * 1_000_000 + (t.nanosecond() as i64 / 1000).min(999_999)
+}
+
+fn date_us(d: NaiveDate) -> i64 {
+    d.and_hms_opt(0, 0, 0).map_or(0, |dt| dt.and_utc().timestamp_micros())
+}
+
+impl State {
+    fn line(&mut self, path: &Path, lineno: usize, raw: &str) {
+        let name = path.display();
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            return;
+        }
+        let Some(start) = line.find('$') else {
+            if !line.contains('!') {
+                self.track.warnings.push(format!("{name}:{lineno}: not an NMEA sentence; skipped"));
+            }
+            return;
+        };
+        let s = &line[start..];
+        let framed = match nmea::parse_nmea_sentence(s) {
+            Ok(f) => f,
+            Err(_) => {
+                self.track.warnings.push(format!("{name}:{lineno}: malformed NMEA sentence; skipped"));
+                return;
+            }
+        };
+        if framed.checksum != framed.calc_checksum() {
+            self.track.warnings.push(format!("{name}:{lineno}: NMEA checksum mismatch; sentence skipped"));
+            return;
+        }
+        if framed.message_id == SentenceType::HDG {
+            self.hdg_sentence(framed.data);
+            return;
+        }
+        let wanted =
+            matches!(framed.message_id, SentenceType::RMC | SentenceType::GGA | SentenceType::ZDA | SentenceType::HDT);
+        if !wanted {
+            return;
+        }
+        match nmea::parse_str(s) {
+            Ok(ParseResult::RMC(r)) => {
+                if let Some(v) = r.magnetic_variation {
+                    self.variation_deg = Some(v as f64);
+                }
+                let Some(t) = r.fix_time.map(tod_us) else { return };
+                if let Some(d) = r.fix_date {
+                    self.set_date(d, t);
+                }
+                let valid = r.status_of_fix != nmea::sentences::rmc::RmcStatusOfFix::Invalid;
+                match (r.lat, r.lon) {
+                    (Some(lat), Some(lon)) if valid => self.fix(t, lat, lon, None),
+                    _ => {
+                        self.void_fixes += 1;
+                        self.timed(t);
+                    }
+                }
+            }
+            Ok(ParseResult::GGA(g)) => {
+                let Some(t) = g.fix_time.map(tod_us) else { return };
+                let valid = !matches!(g.fix_type, None | Some(FixType::Invalid));
+                match (g.latitude, g.longitude) {
+                    (Some(lat), Some(lon)) if valid => {
+                        let alt = g.altitude.map(|a| a as f64 + g.geoid_separation.unwrap_or(0.0) as f64);
+                        self.fix(t, lat, lon, alt)
+                    }
+                    _ => {
+                        self.void_fixes += 1;
+                        self.timed(t);
+                    }
+                }
+            }
+            Ok(ParseResult::ZDA(z)) => {
+                if let Some(t) = z.utc_time.map(tod_us) {
+                    if let Some(d) = z.utc_date() {
+                        self.set_date(d, t);
+                    }
+                    self.timed(t);
+                }
+            }
+            Ok(ParseResult::HDT(h)) => {
+                if let Some(v) = h.heading.map(|v| v as f64).filter(|v| v.is_finite()) {
+                    self.pending_hdt.push(v);
+                }
+            }
+            Ok(_) => {}
+            Err(_) => self
+                .track
+                .warnings
+                .push(format!("{name}:{lineno}: fields of {:?} unreadable; skipped", framed.message_id)),
+        }
+    }
+
+    /// HDG: magnetic heading, deviation, E/W, variation, E/W.
+    fn hdg_sentence(&mut self, data: &str) {
+        let f: Vec<&str> = data.split(',').collect();
+        let num = |k: usize| f.get(k).and_then(|s| s.trim().parse::<f64>().ok()).filter(|v| v.is_finite());
+        let signed = |k: usize| num(k).map(|v| if f.get(k + 1).map(|s| s.trim()) == Some("W") { -v } else { v });
+        let Some(mag) = num(0) else { return };
+        let dev = signed(1).unwrap_or(0.0);
+        let var = match signed(3).or(self.variation_deg) {
+            Some(v) => v,
+            None => {
+                self.hdg_without_variation += 1;
+                0.0
+            }
+        };
+        self.pending_hdg.push(mag + dev + var);
+    }
+
+    /// A date arrives with a sentence at time of day `now_tod`: date what came before it.
+    fn set_date(&mut self, d: NaiveDate, now_tod: i64) {
+        if self.date.is_none() {
+            let base = date_us(d);
+            // A time logged before midnight, dated by a sentence after it.
+            let abs = |tod: i64| base + tod - if tod > now_tod + DAY_US / 2 { DAY_US } else { 0 };
+            for (tod, mut fix) in std::mem::take(&mut self.undated) {
+                fix.timestamp_us = abs(tod);
+                self.track.fixes.push(fix);
+            }
+            self.last_time_us = self.last_time_us.map(abs);
+        }
+        self.date = Some(d);
+    }
+
+    /// Absolute time for a time of day: the current date, rolled over past midnight.
+    fn absolute(&mut self, tod: i64) -> Option<i64> {
+        let d = self.date?;
+        let mut t = date_us(d) + tod;
+        if let Some(last) = self.last_time_us
+            && t < last - DAY_US / 2
+        {
+            t += DAY_US;
+            self.date = d.succ_opt();
+        }
+        Some(t)
+    }
+
+    fn timed(&mut self, tod: i64) {
+        let Some(t) = self.absolute(tod) else {
+            // Undated: headings so far will be spread once a date is known.
+            if self.last_time_us.is_none() {
+                self.pending_hdt.clear();
+                self.pending_hdg.clear();
+            }
+            self.last_time_us = Some(tod);
+            return;
+        };
+        match self.last_time_us {
+            Some(t0) if t > t0 => {
+                spread(&mut self.pending_hdt, &mut self.hdt, t0, t);
+                spread(&mut self.pending_hdg, &mut self.hdg, t0, t);
+                self.last_time_us = Some(t);
+            }
+            Some(_) => {}
+            None => {
+                // Headings before the first timed sentence cannot be placed.
+                self.pending_hdt.clear();
+                self.pending_hdg.clear();
+                self.last_time_us = Some(t);
+            }
+        }
+    }
+
+    fn fix(&mut self, tod: i64, lat: f64, lon: f64, alt: Option<f64>) {
+        let fix = Fix { timestamp_us: 0, lat_deg: lat, lon_deg: lon, alt_m: alt };
+        match self.absolute(tod) {
+            Some(t) => self.track.fixes.push(Fix { timestamp_us: t, ..fix }),
+            None => self.undated.push((tod, fix)),
+        }
+        self.timed(tod);
+    }
+
+    fn finish(mut self, path: &Path) -> Result<Track> {
+        let name = path.display();
+        if !self.undated.is_empty() {
+            self.track.warnings.push(format!(
+                "{name}: no RMC or ZDA date anywhere; {} fixes dated 1970-01-01 (times of day kept)",
+                self.undated.len()
+            ));
+            for (tod, f) in self.undated.drain(..) {
+                self.track.fixes.push(Fix { timestamp_us: tod, ..f });
+            }
+        }
+        // RMC and GGA of the same second describe one fix: merge them (height from GGA).
+        self.track.fixes.sort_by_key(|f| f.timestamp_us);
+        let mut merged: Vec<Fix> = Vec::with_capacity(self.track.fixes.len());
+        for f in self.track.fixes.drain(..) {
+            match merged.last_mut() {
+                Some(m) if m.timestamp_us == f.timestamp_us => m.alt_m = m.alt_m.or(f.alt_m),
+                _ => merged.push(f),
+            }
+        }
+        self.track.fixes = merged;
+        if self.void_fixes > 0 {
+            self.track.warnings.push(format!("{name}: {} sentences without a valid fix skipped", self.void_fixes));
+        }
+        if !self.hdt.is_empty() {
+            self.track.headings = self.hdt;
+            self.track.heading_source = Some("NMEA HDT (true heading)".into());
+        } else if !self.hdg.is_empty() {
+            self.track.headings = self.hdg;
+            self.track.heading_source = Some("NMEA HDG (magnetic) + variation".into());
+            if self.hdg_without_variation > 0 {
+                self.track.warnings.push(format!(
+                    "{name}: {} HDG sentences without a magnetic variation (none from RMC either): taken as true",
+                    self.hdg_without_variation
+                ));
+            }
+        }
+        Ok(self.track)
+    }
+}
+
+fn spread(pending: &mut Vec<f64>, out: &mut Vec<HeadingSample>, t0: i64, t1: i64) {
+    let k = pending.len() as i64;
+    for (i, h) in pending.drain(..).enumerate() {
+        let t = t0 + (t1 - t0) * (i as i64 + 1) / (k + 1);
+        out.push(HeadingSample { timestamp_us: t, heading_deg: crate::angle::wrap_360(h) });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_checksum(body: &str) -> String {
+        let c = body.bytes().fold(0u8, |a, b| a ^ b);
+        format!("${body}*{c:02X}")
+    }
+
+    #[test]
+    fn rmc_gga_hdg_with_variation() {
+        let lines = [
+            "# a comment".to_string(),
+            with_checksum("SDHDG,100.0,,,1.5,E"),
+            with_checksum("GPGGA,235959,5251.0094,N,00518.8172,E,1,12,0.60,-4,M,46.8,M,,"),
+            with_checksum("SDHDG,100.0,,,1.5,E"),
+            with_checksum("GPRMC,000000,A,5251.0093,N,00518.8170,E,5.6,230.5,210818,1.4,E,A"),
+            with_checksum("SDHDG,101.0,,,,"),
+            with_checksum("WIMWV,57.5,R,13.0,N,A"),
+            "$GPRMC,000001,A,5251.0093,N,00518.8170,E,5.6,230.5,210818,1.4,E,A*00".to_string(),
+            "random garbage".to_string(),
+            with_checksum("GPRMC,000001,A,5251.0000,N,00518.8000,E,5.6,230.5,210818,1.4,E,A"),
+        ];
+        let t = parse(Path::new("b.nmea"), lines.join("\r\n").as_bytes()).unwrap().finish(Path::new("b.nmea")).unwrap();
+        assert_eq!(t.fixes.len(), 3, "{:?}", t.fixes);
+        // The GGA before midnight is dated the day before the RMC's date.
+        assert_eq!(t.fixes[1].timestamp_us - t.fixes[0].timestamp_us, 1_000_000);
+        assert!((t.fixes[0].alt_m.unwrap() - 42.8).abs() < 1e-4);
+        assert_eq!(t.headings.len(), 2);
+        assert!((t.headings[0].heading_deg - 101.5).abs() < 1e-9);
+        // No variation in the HDG: RMC's 1.4° E is used.
+        assert!((t.headings[1].heading_deg - 102.4).abs() < 1e-4);
+        let w = t.warnings.lines().join("\n");
+        assert!(w.contains("b.nmea:8") && w.contains("checksum"), "{w}");
+        assert!(w.contains("b.nmea:9"), "{w}");
+    }
+}
