@@ -274,7 +274,7 @@ mod tests {
         let pt = PoseTrack::new(&walk(10, Some(0.5)), &TrackOptions::default(), "w").unwrap();
         // Headings alternate 0.5° and 359.5°: halfway is 0°, not 180°.
         let h = pt.pose_at(1_500_000).unwrap().heading_rad.to_degrees();
-        assert!(h < 1e-6 || h > 360.0 - 1e-6, "{h}");
+        assert!(!(1e-6..=360.0 - 1e-6).contains(&h), "{h}");
     }
 
     #[test]
