@@ -23,5 +23,6 @@ pub mod geo;
 pub mod gps;
 pub mod iq;
 pub mod sim;
+pub mod track;
 
 pub use error::{Error, Result};

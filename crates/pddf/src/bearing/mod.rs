@@ -6,8 +6,10 @@
 //! an interrupted run keeps every row already made.
 
 pub mod calibration;
+pub mod reader;
 
 pub use calibration::Calibration;
+pub use reader::{BearingRecord, read_bearings};
 
 use crate::Result;
 use crate::doa::{BearingEstimate, BearingEstimator};

@@ -32,9 +32,36 @@ pub fn confidence_from_sigma(sigma_deg: f64) -> f64 {
     erf(CONFIDENCE_HALF_WIDTH_DEG / (std::f64::consts::SQRT_2 * sigma_deg)).clamp(0.0, 1.0)
 }
 
+/// The predicted 1-σ error, degrees, that a confidence stands for: the inverse of
+/// [`confidence_from_sigma`] (∞ at 0, 0 at 1), for files that carry no `sigma_deg`.
+pub fn sigma_from_confidence(c: f64) -> f64 {
+    if c.is_nan() || c <= 0.0 {
+        return f64::INFINITY;
+    }
+    if c >= 1.0 {
+        return 0.0;
+    }
+    // erf(x) = c by bisection on x = δ/(√2σ), then σ = δ/(√2 x).
+    let (mut lo, mut hi) = (0.0f64, 6.0f64);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if erf(mid) < c { lo = mid } else { hi = mid }
+    }
+    CONFIDENCE_HALF_WIDTH_DEG / (std::f64::consts::SQRT_2 * 0.5 * (lo + hi))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sigma_round_trip() {
+        for s in [4.0, 7.5, 14.8, 40.0] {
+            assert!((sigma_from_confidence(confidence_from_sigma(s)) - s).abs() < 1e-3 * s, "{s}");
+        }
+        assert!(sigma_from_confidence(0.0).is_infinite());
+        assert_eq!(sigma_from_confidence(1.0), 0.0);
+    }
 
     #[test]
     fn erf_values() {

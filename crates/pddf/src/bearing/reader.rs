@@ -1,0 +1,109 @@
+//! Reading a bearings CSV back: the localizer's input.
+//!
+//! Columns are found by name; `timestamp_us`, `bearing_deg` and `confidence` are
+//! required, `sigma_deg` (the predicted 1-σ error, when the estimator wrote one) is used
+//! when present. A row that cannot be read — garbage, a NaN, a confidence outside
+//! `[0, 1]` — is skipped with a warning naming the file and line; rows out of time order
+//! are sorted, with a warning.
+
+use crate::error::{Error, Result, Warnings};
+use std::io::BufRead;
+use std::path::Path;
+
+/// One bearing read from a file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BearingRecord {
+    /// UNIX time, µs.
+    pub timestamp_us: i64,
+    /// Bearing, degrees clockwise from the array's forward axis.
+    pub bearing_deg: f64,
+    /// Confidence in `[0, 1]`.
+    pub confidence: f64,
+    /// Predicted 1-σ error, degrees, when the file has it.
+    pub sigma_deg: Option<f64>,
+}
+
+/// Reads a bearings CSV from `r`; `path` names it in messages.
+pub fn read_bearings(path: &Path, r: impl BufRead) -> Result<(Vec<BearingRecord>, Warnings)> {
+    let name = path.display();
+    let mut warnings = Warnings::default();
+    let mut lines = r.lines().enumerate();
+    let header = loop {
+        match lines.next() {
+            None => {
+                return Err(Error::format(path, "empty file: expected the header timestamp_us,bearing_deg,confidence"));
+            }
+            Some((_, Err(e))) => return Err(Error::io(path, e)),
+            Some((_, Ok(l))) if l.trim().is_empty() || l.starts_with('#') => continue,
+            Some((_, Ok(l))) => break l,
+        }
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |n: &str| cols.iter().position(|c| *c == n);
+    let (Some(it), Some(ib), Some(ic)) = (find("timestamp_us"), find("bearing_deg"), find("confidence")) else {
+        return Err(Error::format(
+            path,
+            format!("line 1: header must name timestamp_us, bearing_deg and confidence (found '{header}')"),
+        ));
+    };
+    let is = find("sigma_deg");
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let line = line.map_err(|e| Error::io(path, e))?;
+        let lineno = i + 1;
+        if line.trim().is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |k: usize| f.get(k).copied().unwrap_or("");
+        let t = get(it).parse::<i64>().ok();
+        let b = get(ib).parse::<f64>().ok().filter(|v| v.is_finite());
+        let c = get(ic).parse::<f64>().ok().filter(|v| !v.is_nan());
+        let (Some(t), Some(b), Some(c)) = (t, b, c) else {
+            warnings.push(format!("{name}:{lineno}: cannot read timestamp, bearing or confidence; row skipped"));
+            continue;
+        };
+        if !(0.0..=1.0).contains(&c) {
+            warnings.push(format!("{name}:{lineno}: confidence {c} outside [0, 1]; row skipped"));
+            continue;
+        }
+        let sigma = is.and_then(|k| get(k).parse::<f64>().ok()).filter(|s| s.is_finite() && *s > 0.0);
+        out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma });
+    }
+    if out.windows(2).any(|w| w[1].timestamp_us < w[0].timestamp_us) {
+        warnings.push(format!("{name}: rows are out of time order; sorted them"));
+        out.sort_by_key(|r| r.timestamp_us);
+    }
+    Ok((out, warnings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_and_skips_bad_rows() {
+        let csv = "timestamp_us,bearing_deg,confidence,sigma_deg\n\
+                   3,10.0,0.9,2.0\n\
+                   1,20.0,0.8,\n\
+                   xx,yy\n\
+                   4,NaN,0.9,1\n\
+                   5,30,1.5,1\n\
+                   6,40,0.2,NaN\n";
+        let (rows, w) = read_bearings(Path::new("b.csv"), csv.as_bytes()).unwrap();
+        assert_eq!(rows.iter().map(|r| r.timestamp_us).collect::<Vec<_>>(), vec![1, 3, 6]);
+        assert_eq!(rows[1].sigma_deg, Some(2.0));
+        assert_eq!(rows[0].sigma_deg, None);
+        let w = w.lines().join("\n");
+        for l in ["b.csv:4", "b.csv:5", "b.csv:6", "outside [0, 1]", "sorted"] {
+            assert!(w.contains(l), "{l} not in {w}");
+        }
+    }
+
+    #[test]
+    fn missing_column_and_empty_file() {
+        let e = read_bearings(Path::new("b.csv"), "timestamp_us,bearing_deg\n1,2\n".as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("b.csv") && e.to_string().contains("confidence"));
+        assert!(read_bearings(Path::new("b.csv"), "".as_bytes()).is_err());
+    }
+}

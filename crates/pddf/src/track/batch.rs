@@ -1,0 +1,417 @@
+//! The batch estimator: robust maximum likelihood over all windows, the noise model it
+//! learns from its residuals, and the Cramér–Rao bound of the track's geometry.
+//!
+//! Parameters θ = (E, N, b): tag east and north (m) and the array heading offset (rad,
+//! with a Gaussian prior of 1-σ `heading_offset_sd_rad`, which keeps it finite where the
+//! geometry cannot tell it from a position shift). Each window's residual
+//! `r = wrap(z + b − atan2(E − e, N − n))`, scaled by its total σ `s = √(σ² + floor²)`,
+//! enters a Huber (`k = 1.5`) or Andrews (`k = 1.339`, redescending) loss — the
+//! M-estimators of Lenth (1981) for telemetry fixes. The fit starts from the best cells
+//! of a coarse grid over the search square and refines by damped Gauss–Newton with
+//! iteratively reweighted least squares.
+//!
+//! Fisher information of the geometry, per window: `g gᵀ/s²` with
+//! `g = ∂r/∂θ = (−(N−n)/d², (E−e)/d², 1)`; summed, multiplied by the tempering λ, plus
+//! the prior on b. Its inverse is the Cramér–Rao bound on (E, N, b) for the noise model;
+//! the batch covariance is the same matrix at the estimate.
+
+use super::NoiseModel;
+use super::observe::Window;
+use crate::angle::wrap_pi;
+
+/// The robust loss.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Loss {
+    /// Huber, k = 1.5: quadratic core, linear tails.
+    #[default]
+    Huber,
+    /// Andrews' sine, k = 1.339: redescending, wild bearings get zero weight.
+    Andrews,
+}
+
+impl Loss {
+    /// ρ(u).
+    pub fn rho(self, u: f64) -> f64 {
+        match self {
+            Loss::Huber => {
+                let k = 1.5;
+                if u.abs() <= k { 0.5 * u * u } else { k * u.abs() - 0.5 * k * k }
+            }
+            Loss::Andrews => {
+                let k = 1.339;
+                if u.abs() <= std::f64::consts::PI * k { k * k * (1.0 - (u / k).cos()) } else { 2.0 * k * k }
+            }
+        }
+    }
+
+    /// IRLS weight ψ(u)/u.
+    pub fn weight(self, u: f64) -> f64 {
+        match self {
+            Loss::Huber => {
+                let k = 1.5;
+                if u.abs() <= k { 1.0 } else { k / u.abs() }
+            }
+            Loss::Andrews => {
+                let k = 1.339;
+                let x = u / k;
+                if x.abs() < 1e-8 {
+                    1.0
+                } else if x.abs() <= std::f64::consts::PI {
+                    x.sin() / x
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// Settings of the batch fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchConfig {
+    /// The loss.
+    pub loss: Loss,
+    /// Fit the heading offset.
+    pub heading_offset: bool,
+    /// Prior 1-σ of the heading offset, radians.
+    pub heading_offset_sd_rad: f64,
+    /// Centre of the search square (east, north), m.
+    pub center_en: (f64, f64),
+    /// Side of the search square, m.
+    pub size_m: f64,
+}
+
+impl Default for BatchConfig {
+    fn default() -> Self {
+        BatchConfig {
+            loss: Loss::Huber,
+            heading_offset: true,
+            heading_offset_sd_rad: 10f64.to_radians(),
+            center_en: (0.0, 0.0),
+            size_m: 2000.0,
+        }
+    }
+}
+
+/// A batch fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchFit {
+    /// Tag east, m.
+    pub east_m: f64,
+    /// Tag north, m.
+    pub north_m: f64,
+    /// Heading offset, radians.
+    pub heading_offset_rad: f64,
+    /// Covariance of (E, N, b) from the Fisher information at the fit.
+    pub cov: [[f64; 3]; 3],
+    /// Final robust cost.
+    pub cost: f64,
+    /// Gauss–Newton iterations of the winning start.
+    pub iterations: u32,
+}
+
+impl BatchFit {
+    /// The (E, N) block of the covariance.
+    pub fn cov_en(&self) -> [[f64; 2]; 2] {
+        [[self.cov[0][0], self.cov[0][1]], [self.cov[1][0], self.cov[1][1]]]
+    }
+}
+
+fn total_sigma(w: &Window, noise: &NoiseModel) -> f64 {
+    w.sigma_rad.hypot(noise.floor_rad)
+}
+
+fn residual(w: &Window, e: f64, n: f64, b: f64) -> f64 {
+    wrap_pi(w.z_rad + b - (e - w.east_m).atan2(n - w.north_m))
+}
+
+/// Robust cost of θ (without the λ tempering, which scales it uniformly).
+pub fn cost(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, th: [f64; 3]) -> f64 {
+    let mut c = 0.0;
+    for w in windows {
+        c += cfg.loss.rho(residual(w, th[0], th[1], th[2]) / total_sigma(w, noise));
+    }
+    c * noise.temper + prior_cost(cfg, th[2])
+}
+
+fn prior_cost(cfg: &BatchConfig, b: f64) -> f64 {
+    if cfg.heading_offset { 0.5 * (b / cfg.heading_offset_sd_rad).powi(2) } else { 0.0 }
+}
+
+/// Fisher information of (E, N, b) at θ for the noise model (tempered, with the prior).
+pub fn fisher(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, th: [f64; 3]) -> [[f64; 3]; 3] {
+    let mut j = [[0.0; 3]; 3];
+    for w in windows {
+        let (de, dn) = (th[0] - w.east_m, th[1] - w.north_m);
+        let d2 = (de * de + dn * dn).max(1e-6);
+        let g = [-dn / d2, de / d2, 1.0];
+        let s2 = total_sigma(w, noise).powi(2);
+        for r in 0..3 {
+            for c in 0..3 {
+                j[r][c] += g[r] * g[c] / s2;
+            }
+        }
+    }
+    for row in j.iter_mut() {
+        for v in row.iter_mut() {
+            *v *= noise.temper;
+        }
+    }
+    if cfg.heading_offset {
+        j[2][2] += 1.0 / cfg.heading_offset_sd_rad.powi(2);
+    } else {
+        j[2] = [0.0, 0.0, 1.0];
+        j[0][2] = 0.0;
+        j[1][2] = 0.0;
+    }
+    j
+}
+
+/// Inverse of a symmetric 3×3 matrix (`None` when singular).
+pub fn inv3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let c = |r: usize, k: usize| {
+        let (r1, r2) = ((r + 1) % 3, (r + 2) % 3);
+        let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
+        m[r1][k1] * m[r2][k2] - m[r1][k2] * m[r2][k1]
+    };
+    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
+    if !det.is_finite() || det.abs() < 1e-300 {
+        return None;
+    }
+    let mut out = [[0.0; 3]; 3];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (k, v) in row.iter_mut().enumerate() {
+            *v = c(k, r) / det;
+        }
+    }
+    Some(out)
+}
+
+/// The Cramér–Rao bound on (E, N, b) at θ: the inverse Fisher information.
+pub fn crlb(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, th: [f64; 3]) -> Option<[[f64; 3]; 3]> {
+    inv3(&fisher(windows, noise, cfg, th))
+}
+
+/// Robust ML fit over all windows; `None` with fewer than two windows.
+pub fn fit(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig) -> Option<BatchFit> {
+    if windows.len() < 2 {
+        return None;
+    }
+    // Coarse grid over the search square, on a thinned set of windows for speed.
+    let stride = windows.len().div_ceil(1500);
+    let thin: Vec<Window> = windows.iter().step_by(stride).copied().collect();
+    let k = 48usize;
+    let cell = cfg.size_m / k as f64;
+    let mut cells: Vec<(f64, [f64; 3])> = Vec::with_capacity(k * k);
+    for i in 0..k {
+        for j in 0..k {
+            let th = [
+                cfg.center_en.0 - cfg.size_m / 2.0 + cell * (i as f64 + 0.5),
+                cfg.center_en.1 - cfg.size_m / 2.0 + cell * (j as f64 + 0.5),
+                0.0,
+            ];
+            cells.push((cost(&thin, noise, cfg, th), th));
+        }
+    }
+    cells.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut best: Option<(f64, [f64; 3], u32)> = None;
+    for &(_, start) in cells.iter().take(6) {
+        let (th, c, it) = gauss_newton(windows, noise, cfg, start);
+        if best.is_none_or(|b| c < b.0) {
+            best = Some((c, th, it));
+        }
+    }
+    let (c, th, it) = best?;
+    let cov = inv3(&fisher(windows, noise, cfg, th))?;
+    Some(BatchFit { east_m: th[0], north_m: th[1], heading_offset_rad: th[2], cov, cost: c, iterations: it })
+}
+
+fn gauss_newton(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, start: [f64; 3]) -> ([f64; 3], f64, u32) {
+    let mut th = start;
+    let mut c = cost(windows, noise, cfg, th);
+    let mut mu = 1e-3;
+    let mut iters = 0;
+    for it in 0..100 {
+        iters = it + 1;
+        let mut h = [[0.0; 3]; 3];
+        let mut g = [0.0; 3];
+        for w in windows {
+            let (de, dn) = (th[0] - w.east_m, th[1] - w.north_m);
+            let d2 = (de * de + dn * dn).max(1e-6);
+            let s = total_sigma(w, noise);
+            let r = residual(w, th[0], th[1], th[2]);
+            let wt = cfg.loss.weight(r / s) / (s * s);
+            let jr = [-dn / d2, de / d2, 1.0];
+            for a in 0..3 {
+                g[a] += wt * jr[a] * r;
+                for b in 0..3 {
+                    h[a][b] += wt * jr[a] * jr[b];
+                }
+            }
+        }
+        for a in 0..3 {
+            g[a] *= noise.temper;
+            for b in 0..3 {
+                h[a][b] *= noise.temper;
+            }
+        }
+        if cfg.heading_offset {
+            g[2] += th[2] / cfg.heading_offset_sd_rad.powi(2);
+            h[2][2] += 1.0 / cfg.heading_offset_sd_rad.powi(2);
+        } else {
+            h[2] = [0.0, 0.0, 1.0];
+            h[0][2] = 0.0;
+            h[1][2] = 0.0;
+            g[2] = 0.0;
+        }
+        let mut improved = false;
+        for _ in 0..20 {
+            let mut hd = h;
+            for (a, row) in hd.iter_mut().enumerate() {
+                row[a] *= 1.0 + mu;
+            }
+            let Some(inv) = inv3(&hd) else { break };
+            let step: Vec<f64> = (0..3).map(|a| -(0..3).map(|b| inv[a][b] * g[b]).sum::<f64>()).collect();
+            let cand =
+                [th[0] + step[0], th[1] + step[1], if cfg.heading_offset { wrap_pi(th[2] + step[2]) } else { 0.0 }];
+            let cc = cost(windows, noise, cfg, cand);
+            if cc <= c {
+                let small = step[0].hypot(step[1]) < 1e-4 && step[2].abs() < 1e-7;
+                th = cand;
+                let dc = c - cc;
+                c = cc;
+                mu = (mu * 0.3).max(1e-9);
+                improved = true;
+                if small || dc < 1e-10 * (1.0 + c) {
+                    return (th, c, iters);
+                }
+                break;
+            }
+            mu *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (th, c, iters)
+}
+
+/// Learns the noise model from the residuals of a fit: the floor σ that makes the median
+/// squared standardised residual that of a χ²₁ (0.455), and the tempering λ from the
+/// residuals' autocorrelation across windows (Bartlett-weighted sum up to where it
+/// falls below 0.05). The outlier share is kept from `base`.
+pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel) -> NoiseModel {
+    let n = windows.len();
+    if n < 8 {
+        return *base;
+    }
+    let r: Vec<f64> = windows.iter().map(|w| residual(w, th[0], th[1], th[2])).collect();
+    let med_u2 = |floor: f64| {
+        let mut u2: Vec<f64> =
+            windows.iter().zip(&r).map(|(w, r)| r * r / (w.sigma_rad.powi(2) + floor * floor)).collect();
+        u2.sort_by(f64::total_cmp);
+        u2[n / 2]
+    };
+    let mut floor = 0.0;
+    if med_u2(0.0) > 0.455 {
+        let (mut lo, mut hi) = (0.0f64, 0.5f64);
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if med_u2(mid) > 0.455 { lo = mid } else { hi = mid }
+        }
+        floor = hi;
+    }
+    let floor = floor.max(base.floor_rad.min(0.25f64.to_radians()));
+    let u: Vec<f64> = windows.iter().zip(&r).map(|(w, r)| (r / w.sigma_rad.hypot(floor)).clamp(-3.0, 3.0)).collect();
+    let mean = u.iter().sum::<f64>() / n as f64;
+    let var = u.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+    let mut rho = Vec::new();
+    if var > 0.0 {
+        for k in 1..n / 4 {
+            let c = (0..n - k).map(|i| (u[i] - mean) * (u[i + k] - mean)).sum::<f64>() / (n as f64 * var);
+            if c < 0.05 {
+                break;
+            }
+            rho.push(c);
+        }
+    }
+    let kk = rho.len() as f64 + 1.0;
+    let f = 1.0 + 2.0 * rho.iter().enumerate().map(|(i, c)| (1.0 - (i as f64 + 1.0) / kk) * c).sum::<f64>();
+    let f = f.clamp(1.0, (n as f64 / 3.0).max(1.0));
+    NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    fn line_windows(sigma_deg: f64, seed: u64, bias_deg: f64) -> Vec<Window> {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let g = Normal::new(0.0, sigma_deg.to_radians()).unwrap();
+        // An L-shaped path past a tag at (50, 120).
+        (0..300)
+            .map(|k| {
+                let (e, n) = if k < 150 { (k as f64, 0.0) } else { (150.0, (k - 150) as f64) };
+                let az = (50.0 - e).atan2(120.0 - n);
+                Window {
+                    t_us: k * 1_000_000,
+                    east_m: e,
+                    north_m: n,
+                    z_rad: wrap_pi(az - bias_deg.to_radians() + g.sample(&mut rng)),
+                    sigma_rad: sigma_deg.to_radians(),
+                    n: 300,
+                    confidence: 0.9,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn batch_errors_match_the_bound_over_seeds() {
+        let noise = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+        let cfg = BatchConfig { size_m: 400.0, ..Default::default() };
+        let (mut se2, mut bound2) = (0.0, 0.0);
+        let runs = 40;
+        for seed in 0..runs {
+            let ws = line_windows(2.0, seed, 3.0);
+            let f = fit(&ws, &noise, &cfg).unwrap();
+            se2 += (f.east_m - 50.0).powi(2) + (f.north_m - 120.0).powi(2);
+            let b = crlb(&ws, &noise, &cfg, [50.0, 120.0, 3f64.to_radians()]).unwrap();
+            bound2 += b[0][0] + b[1][1];
+        }
+        let ratio = (se2 / bound2).sqrt();
+        assert!((0.8..1.2).contains(&ratio), "RMS / CRLB = {ratio}");
+    }
+
+    #[test]
+    fn learns_a_floor_and_correlation() {
+        // Windows that claim 0.2° but scatter by 2°, in runs of 5 equal errors.
+        let mut ws = line_windows(2.0, 7, 0.0);
+        for k in 0..ws.len() {
+            ws[k].sigma_rad = 0.2f64.to_radians();
+            if k % 5 != 0 {
+                ws[k].z_rad = ws[k - k % 5].z_rad - (ws[k - k % 5].east_m - ws[k].east_m) * 0.0;
+            }
+        }
+        let noise = learn_noise(&ws, [50.0, 120.0, 0.0], &NoiseModel::default());
+        assert!(noise.floor_rad.to_degrees() > 1.0, "{noise:?}");
+        assert!(noise.temper < 0.6, "{noise:?}");
+        let white = learn_noise(&line_windows(2.0, 8, 0.0), [50.0, 120.0, 0.0], &NoiseModel::default());
+        assert!(white.temper > 0.8, "{white:?}");
+    }
+
+    #[test]
+    fn andrews_ignores_wild_windows() {
+        let mut ws = line_windows(1.0, 3, 0.0);
+        for w in ws.iter_mut().step_by(7) {
+            w.z_rad = wrap_pi(w.z_rad + 1.5);
+        }
+        let noise = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+        let cfg = BatchConfig { loss: Loss::Andrews, size_m: 400.0, ..Default::default() };
+        let f = fit(&ws, &noise, &cfg).unwrap();
+        assert!((f.east_m - 50.0).hypot(f.north_m - 120.0) < 2.0, "{f:?}");
+    }
+}

@@ -1,0 +1,627 @@
+//! The particle filter: one step per observation window, read like the textbook —
+//! move, reweight, summarise, resample when the effective sample size falls.
+//!
+//! Weights are kept as logs. A window's log-likelihood is multiplied by the noise
+//! model's `temper` λ ≤ 1: bearing errors that are correlated over many windows (array
+//! flex, vibration, slow multipath) carry less information than independent ones, and
+//! λ = 1/(1 + 2Σρₖ) is the effective-sample-size correction for that correlation, so the
+//! cloud stays as wide as the data warrant.
+//!
+//! A stationary tag is a static parameter, and resampling alone would leave ever fewer
+//! distinct particles. After each resampling the cloud is therefore *moved* by
+//! Metropolis–Hastings steps (resample–move, Gilks & Berzuini 2001) whose target is the
+//! whole posterior so far: the prior, every past window (kept as a [`History`] of
+//! groups pooled over a few metres of platform motion, at most `history_groups` of them)
+//! and the part of the current window already applied. Blind jitter (Liu–West,
+//! "roughening") would forget the past windows a little at every resampling and let the
+//! cloud drift after the latest bearing; an MH move keeps the posterior exact.
+//! A window sharp enough to leave fewer than `resample_below·N` effective particles is
+//! applied in fractions (adaptive tempering) with a resample–move between them, so an
+//! early, narrow bearing never throws away the particles a later one needs. A moving tag
+//! (random walk, paper model) is diversified by its own motion noise instead.
+
+use super::likelihood::{VonMisesMixture, gaussian_ln};
+use super::motion::{FilterRng, MotionModel, Particles};
+use super::observe::Window;
+use super::resample::{Scheme, normalize, resample};
+use super::{Estimate, NoiseModel};
+use crate::angle::wrap_pi;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+
+/// The bearing likelihood.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Likelihood {
+    /// Von Mises of each window's σ (with the noise floor) plus a uniform outlier share.
+    VonMises,
+    /// The paper's Gaussian of a fixed σ, radians, on the wrapped residual.
+    Gaussian {
+        /// 1-σ, radians.
+        sigma_rad: f64,
+    },
+}
+
+/// The starting cloud.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Prior {
+    /// Uniform over a square `size_m` on a side centred at `(east, north)`, laid out as a
+    /// jittered lattice.
+    Grid {
+        /// Centre east, m.
+        east_m: f64,
+        /// Centre north, m.
+        north_m: f64,
+        /// Side, m.
+        size_m: f64,
+    },
+    /// Along the ray from `(east, north)` at azimuth `z_rad ± sigma_rad`, out to `range_m`.
+    Wedge {
+        /// Apex east, m.
+        east_m: f64,
+        /// Apex north, m.
+        north_m: f64,
+        /// Azimuth, radians.
+        z_rad: f64,
+        /// Half-width (1-σ), radians.
+        sigma_rad: f64,
+        /// Farthest range, m.
+        range_m: f64,
+    },
+}
+
+/// Settings of one filter run.
+#[derive(Debug, Clone)]
+pub struct FilterConfig {
+    /// Number of particles.
+    pub particles: usize,
+    /// Seed of the filter's generator.
+    pub seed: u64,
+    /// Resample when ESS < this fraction of the particles.
+    pub resample_below: f64,
+    /// Resampling scheme.
+    pub scheme: Scheme,
+    /// Move the cloud by MH after resampling (stationary tags) and temper sharp windows.
+    pub rejuvenate: bool,
+    /// MH sweeps per move.
+    pub mh_sweeps: usize,
+    /// Most history groups kept for the MH target.
+    pub history_groups: usize,
+    /// Estimate the array heading offset as a state.
+    pub heading_offset: bool,
+    /// Prior 1-σ of the heading offset, radians.
+    pub heading_offset_sd_rad: f64,
+    /// The likelihood.
+    pub likelihood: Likelihood,
+    /// The starting cloud.
+    pub prior: Prior,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            particles: 100_000,
+            seed: 1,
+            resample_below: 0.5,
+            scheme: Scheme::Systematic,
+            rejuvenate: true,
+            mh_sweeps: 2,
+            history_groups: 96,
+            heading_offset: true,
+            heading_offset_sd_rad: 10f64.to_radians(),
+            likelihood: Likelihood::VonMises,
+            prior: Prior::Grid { east_m: 0.0, north_m: 0.0, size_m: 2000.0 },
+        }
+    }
+}
+
+/// A particle filter over tag position (and heading offset).
+pub struct ParticleFilter {
+    cfg: FilterConfig,
+    noise: NoiseModel,
+    motion: Box<dyn MotionModel>,
+    p: Particles,
+    logw: Vec<f64>,
+    w: Vec<f64>,
+    /// The current window's log-likelihood per particle.
+    ll: Vec<f64>,
+    idx: Vec<usize>,
+    scratch: Vec<f64>,
+    rng: FilterRng,
+    last_t_us: Option<i64>,
+    resamples: u64,
+    updates: u64,
+    history: History,
+    /// Log target of each particle under the current MH target (valid after a move).
+    mh_scale: f64,
+    accepted: u64,
+    proposed: u64,
+    bounds: Option<(f64, f64, f64, f64)>,
+}
+
+impl ParticleFilter {
+    /// Draws the starting cloud.
+    pub fn new(cfg: FilterConfig, noise: NoiseModel, motion: Box<dyn MotionModel>) -> Self {
+        let n = cfg.particles.max(1);
+        let mut rng = FilterRng::seed_from_u64(cfg.seed);
+        let bounds = match cfg.prior {
+            Prior::Grid { east_m, north_m, size_m } => {
+                Some((east_m - size_m / 2.0, east_m + size_m / 2.0, north_m - size_m / 2.0, north_m + size_m / 2.0))
+            }
+            Prior::Wedge { .. } => None,
+        };
+        let mut p = Particles::default();
+        match cfg.prior {
+            Prior::Grid { east_m, north_m, size_m } => {
+                let side = (n as f64).sqrt().ceil() as usize;
+                let cell = size_m / side as f64;
+                // A jittered lattice, cells visited in a random order so any prefix is uniform.
+                for k in 0..n {
+                    let c = k % (side * side);
+                    let (i, j) = (c % side, c / side);
+                    p.e.push(east_m - size_m / 2.0 + cell * (i as f64 + rng.random::<f64>()));
+                    p.n.push(north_m - size_m / 2.0 + cell * (j as f64 + rng.random::<f64>()));
+                }
+            }
+            Prior::Wedge { east_m, north_m, z_rad, sigma_rad, range_m } => {
+                for _ in 0..n {
+                    let r = range_m * rng.random::<f64>().sqrt().max(1e-3);
+                    let g: f64 = StandardNormal.sample(&mut rng);
+                    let a = z_rad + sigma_rad * g;
+                    p.e.push(east_m + r * a.sin());
+                    p.n.push(north_m + r * a.cos());
+                }
+            }
+        }
+        for _ in 0..n {
+            let g: f64 = StandardNormal.sample(&mut rng);
+            p.b.push(if cfg.heading_offset { cfg.heading_offset_sd_rad * g } else { 0.0 });
+        }
+        p.refresh_trig();
+        ParticleFilter {
+            cfg,
+            noise,
+            motion,
+            p,
+            logw: vec![0.0; n],
+            w: vec![1.0 / n as f64; n],
+            ll: Vec::with_capacity(n),
+            idx: Vec::with_capacity(n),
+            scratch: Vec::with_capacity(n),
+            rng,
+            last_t_us: None,
+            resamples: 0,
+            updates: 0,
+            history: History::default(),
+            mh_scale: 1.0,
+            accepted: 0,
+            proposed: 0,
+            bounds,
+        }
+    }
+
+    /// The particles and their current normalised weights.
+    pub fn cloud(&self) -> (&Particles, &[f64]) {
+        (&self.p, &self.w)
+    }
+
+    /// Resamplings so far.
+    pub fn resamples(&self) -> u64 {
+        self.resamples
+    }
+
+    /// Particle updates (particles × windows) so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The motion model's name.
+    pub fn motion_name(&self) -> String {
+        self.motion.name()
+    }
+
+    /// Weighted mean and covariance of position and heading offset.
+    fn estimate(&self, t_us: i64, ess: f64) -> Estimate {
+        let (m, c) = moments(&self.p, &self.w);
+        Estimate {
+            t_us,
+            east_m: m[0],
+            north_m: m[1],
+            cov: [[c[0][0], c[0][1]], [c[1][0], c[1][1]]],
+            ess,
+            heading_offset_rad: m[2],
+            heading_offset_sd_rad: c[2][2].max(0.0).sqrt(),
+        }
+    }
+
+    /// MH acceptance rate so far.
+    pub fn acceptance(&self) -> f64 {
+        if self.proposed == 0 { 0.0 } else { self.accepted as f64 / self.proposed as f64 }
+    }
+
+    fn static_target(&self) -> bool {
+        self.cfg.rejuvenate && !self.motion.moves()
+    }
+
+    /// One filter step on window `win`: move, reweight, summarise, resample if needed.
+    pub fn step(&mut self, win: &Window) -> Estimate {
+        if let Some(t0) = self.last_t_us {
+            let dt = (win.t_us - t0) as f64 * 1e-6;
+            if dt > 0.0 {
+                self.motion.propagate(&mut self.p, dt, &mut self.rng);
+            }
+        }
+        self.last_t_us = Some(win.t_us);
+        let n = self.p.len() as f64;
+        let target = self.cfg.resample_below * n;
+        let lik = self.window_lik(win);
+        let mut remaining = 1.0f64;
+        let mut applied = 0.0f64;
+        let mut stages = 0;
+        loop {
+            self.loglik(win, &lik);
+            let mut phi = remaining;
+            if self.static_target() && stages < 30 && self.ess_with(phi) < target {
+                // Bisect for the fraction that leaves the ESS at the target.
+                let (mut lo, mut hi) = (0.0, remaining);
+                for _ in 0..12 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.ess_with(mid) >= target { lo = mid } else { hi = mid }
+                }
+                phi = lo.max(remaining * 0.02);
+            }
+            for (l, &d) in self.logw.iter_mut().zip(&self.ll) {
+                *l += phi * d;
+            }
+            remaining -= phi;
+            applied += phi;
+            stages += 1;
+            if remaining <= 1e-12 {
+                break;
+            }
+            normalize(&self.logw, &mut self.w);
+            self.resample_and_move(Some((win, &lik, applied)));
+        }
+        let (_, ess) = normalize(&self.logw, &mut self.w);
+        let est = self.estimate(win.t_us, ess);
+        if self.static_target() {
+            self.history.push(win, lik.1, self.noise.outlier, self.cfg.history_groups);
+        }
+        if ess < target {
+            self.resample_and_move(None);
+        }
+        est
+    }
+
+    /// The window's likelihood and its total σ.
+    fn window_lik(&self, win: &Window) -> (VonMisesMixture, f64) {
+        let sigma = win.sigma_rad.hypot(self.noise.floor_rad);
+        (VonMisesMixture::new(sigma, self.noise.outlier), sigma)
+    }
+
+    /// ESS of the current weights after adding `phi` times the window's log-likelihood.
+    fn ess_with(&mut self, phi: f64) -> f64 {
+        self.scratch.clear();
+        self.scratch.extend(self.logw.iter().zip(&self.ll).map(|(l, d)| l + phi * d));
+        let (_, ess) = normalize(&self.scratch, &mut self.w);
+        ess
+    }
+
+    /// Each particle's tempered log-likelihood of `win`, into `self.ll`.
+    fn loglik(&mut self, win: &Window, lik: &(VonMisesMixture, f64)) {
+        let p = &self.p;
+        self.updates += p.len() as u64;
+        self.ll.clear();
+        let lam = self.noise.temper;
+        match self.cfg.likelihood {
+            Likelihood::VonMises => {
+                let (sz, cz) = win.z_rad.sin_cos();
+                let (pe, pn) = (win.east_m, win.north_m);
+                let lk = lik.0;
+                self.ll
+                    .extend((0..p.len()).map(|i| lam * vm_ln(&lk, sz, cz, pe, pn, p.e[i], p.n[i], p.cb[i], p.sb[i])));
+            }
+            Likelihood::Gaussian { sigma_rad } => {
+                self.ll.extend((0..p.len()).map(|i| {
+                    let az = (p.e[i] - win.east_m).atan2(p.n[i] - win.north_m);
+                    let r = wrap_pi(win.z_rad + p.b[i] - az);
+                    lam * gaussian_ln(r, sigma_rad)
+                }));
+            }
+        }
+    }
+
+    /// Log of the MH target at one state: prior + history + `applied` of the current window.
+    fn log_target(&self, cur: Option<(&Window, &(VonMisesMixture, f64), f64)>, e: f64, n: f64, b: f64) -> f64 {
+        if let Some((e0, e1, n0, n1)) = self.bounds
+            && !(e >= e0 && e <= e1 && n >= n0 && n <= n1)
+        {
+            return f64::NEG_INFINITY;
+        }
+        let mut lt = 0.0;
+        if self.cfg.heading_offset {
+            lt -= 0.5 * (b / self.cfg.heading_offset_sd_rad).powi(2);
+        }
+        let (sb, cb) = b.sin_cos();
+        let lam = self.noise.temper;
+        for g in &self.history.groups {
+            lt += lam * vm_ln(&g.lik, g.sz, g.cz, g.e, g.n, e, n, cb, sb);
+        }
+        if let Some((win, lik, applied)) = cur {
+            let (sz, cz) = win.z_rad.sin_cos();
+            lt += applied * lam * vm_ln(&lik.0, sz, cz, win.east_m, win.north_m, e, n, cb, sb);
+        }
+        lt
+    }
+
+    fn resample_and_move(&mut self, cur: Option<(&Window, &(VonMisesMixture, f64), f64)>) {
+        let (_, cov) = moments(&self.p, &self.w);
+        resample(self.cfg.scheme, &self.w, &mut self.rng, &mut self.idx);
+        self.p.gather(&self.idx, &mut self.scratch);
+        self.resamples += 1;
+        let n = self.p.len();
+        self.logw.iter_mut().for_each(|l| *l = 0.0);
+        self.w.iter_mut().for_each(|w| *w = 1.0 / n as f64);
+        if !self.static_target() || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+            return;
+        }
+        let d = if self.cfg.heading_offset { 3 } else { 2 };
+        let l = cholesky3(&cov, d);
+        // Random-walk MH with the cloud's covariance, scale adapted towards ~30 % acceptance.
+        let base = 2.38 / (d as f64).sqrt();
+        let mut lt: Vec<f64> = (0..n).map(|i| self.log_target(cur, self.p.e[i], self.p.n[i], self.p.b[i])).collect();
+        for _ in 0..self.cfg.mh_sweeps {
+            let s = base * self.mh_scale;
+            let mut acc = 0u64;
+            for i in 0..n {
+                let g: [f64; 3] = [
+                    StandardNormal.sample(&mut self.rng),
+                    StandardNormal.sample(&mut self.rng),
+                    if d == 3 { StandardNormal.sample(&mut self.rng) } else { 0.0 },
+                ];
+                let mut y = [self.p.e[i], self.p.n[i], self.p.b[i]];
+                for r in 0..d {
+                    let mut k = 0.0;
+                    for (c, gv) in g.iter().enumerate().take(r + 1) {
+                        k += l[r][c] * gv;
+                    }
+                    y[r] += s * k;
+                }
+                let lt_new = self.log_target(cur, y[0], y[1], y[2]);
+                if lt_new - lt[i] >= self.rng.random::<f64>().max(1e-300).ln() {
+                    self.p.e[i] = y[0];
+                    self.p.n[i] = y[1];
+                    self.p.b[i] = y[2];
+                    let (sb, cb) = y[2].sin_cos();
+                    self.p.cb[i] = cb;
+                    self.p.sb[i] = sb;
+                    lt[i] = lt_new;
+                    acc += 1;
+                }
+            }
+            self.updates += 2 * n as u64 * (self.history.groups.len() as u64 + 1);
+            self.accepted += acc;
+            self.proposed += n as u64;
+            let rate = acc as f64 / n as f64;
+            if rate < 0.15 {
+                self.mh_scale = (self.mh_scale * 0.6).max(0.01);
+            } else if rate > 0.45 {
+                self.mh_scale = (self.mh_scale * 1.5).min(2.0);
+            }
+        }
+    }
+}
+
+/// `λ`-free log-likelihood of one window (or history group) for a particle, by dot
+/// products: `cos(z + b − az) = (cos(z+b)·ΔN + sin(z+b)·ΔE)/d`.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn vm_ln(lik: &VonMisesMixture, sz: f64, cz: f64, pe: f64, pn: f64, e: f64, n: f64, cb: f64, sb: f64) -> f64 {
+    let de = e - pe;
+    let dn = n - pn;
+    let d2 = de * de + dn * dn;
+    let c = cz * cb - sz * sb;
+    let s = sz * cb + cz * sb;
+    let cos_r = if d2 > 1e-12 { (c * dn + s * de) / d2.sqrt() } else { 0.0 };
+    lik.ln_density_cos(cos_r)
+}
+
+/// Past windows for the MH target, pooled into groups over short stretches of the path.
+///
+/// Windows whose platform positions lie within `merge_m` of a group's first window join
+/// it (information-weighted mean direction, information summed); when the groups exceed
+/// the limit, `merge_m` doubles and neighbours are merged, so a long run keeps a bounded
+/// history whose groups are short against the range to the tag.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    /// The groups.
+    pub groups: Vec<Group>,
+    merge_m: f64,
+}
+
+/// One group of past windows.
+#[derive(Debug, Clone, Copy)]
+pub struct Group {
+    /// Platform east (information-weighted), m.
+    pub e: f64,
+    /// Platform north, m.
+    pub n: f64,
+    sz: f64,
+    cz: f64,
+    s_sum: f64,
+    c_sum: f64,
+    info: f64,
+    e_sum: f64,
+    n_sum: f64,
+    e0: f64,
+    n0: f64,
+    outlier: f64,
+    lik: VonMisesMixture,
+}
+
+impl Group {
+    fn new(win: &Window, sigma: f64, outlier: f64) -> Group {
+        let info = 1.0 / (sigma * sigma);
+        let (s, c) = win.z_rad.sin_cos();
+        let mut g = Group {
+            e: win.east_m,
+            n: win.north_m,
+            sz: s,
+            cz: c,
+            s_sum: info * s,
+            c_sum: info * c,
+            info,
+            e_sum: info * win.east_m,
+            n_sum: info * win.north_m,
+            e0: win.east_m,
+            n0: win.north_m,
+            outlier,
+            lik: VonMisesMixture::new(sigma, outlier),
+        };
+        g.refresh();
+        g
+    }
+
+    fn absorb(&mut self, o: &Group) {
+        self.s_sum += o.s_sum;
+        self.c_sum += o.c_sum;
+        self.info += o.info;
+        self.e_sum += o.e_sum;
+        self.n_sum += o.n_sum;
+        self.refresh();
+    }
+
+    fn refresh(&mut self) {
+        let z = self.s_sum.atan2(self.c_sum);
+        (self.sz, self.cz) = z.sin_cos();
+        self.e = self.e_sum / self.info;
+        self.n = self.n_sum / self.info;
+        self.lik = VonMisesMixture::new(1.0 / self.info.sqrt(), self.outlier);
+    }
+}
+
+impl History {
+    fn push(&mut self, win: &Window, sigma: f64, outlier: f64, max_groups: usize) {
+        if self.merge_m == 0.0 {
+            self.merge_m = 2.0;
+        }
+        let g = Group::new(win, sigma, outlier);
+        match self.groups.last_mut() {
+            Some(last) if (win.east_m - last.e0).hypot(win.north_m - last.n0) < self.merge_m => last.absorb(&g),
+            _ => self.groups.push(g),
+        }
+        while self.groups.len() > max_groups.max(2) {
+            self.merge_m *= 2.0;
+            let old = std::mem::take(&mut self.groups);
+            for g in old {
+                match self.groups.last_mut() {
+                    Some(last) if (g.e0 - last.e0).hypot(g.n0 - last.n0) < self.merge_m => last.absorb(&g),
+                    _ => self.groups.push(g),
+                }
+            }
+        }
+    }
+}
+
+/// Weighted mean and covariance of (E, N, b).
+pub fn moments(p: &Particles, w: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
+    let mut m = [0.0; 3];
+    for i in 0..p.len() {
+        m[0] += w[i] * p.e[i];
+        m[1] += w[i] * p.n[i];
+        m[2] += w[i] * p.b[i];
+    }
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..p.len() {
+        let d = [p.e[i] - m[0], p.n[i] - m[1], p.b[i] - m[2]];
+        for r in 0..3 {
+            for k in r..3 {
+                c[r][k] += w[i] * d[r] * d[k];
+            }
+        }
+    }
+    for r in 0..3 {
+        for k in 0..r {
+            c[r][k] = c[k][r];
+        }
+    }
+    (m, c)
+}
+
+/// Lower Cholesky factor of the leading `d×d` block (jittered when not positive definite).
+fn cholesky3(c: &[[f64; 3]; 3], d: usize) -> [[f64; 3]; 3] {
+    let mut l = [[0.0; 3]; 3];
+    for i in 0..d {
+        for j in 0..=i {
+            let mut s = c[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                l[i][i] = s.max(1e-12 * (1.0 + c[i][i].abs())).sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    l
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::track::motion::Stationary;
+
+    /// Windows from a circle of radius 60 m around a tag at (10, 20), σ = 1°.
+    fn circle_windows(bias_rad: f64) -> Vec<Window> {
+        let mut rng = FilterRng::seed_from_u64(9);
+        (0..400)
+            .map(|k| {
+                let a = k as f64 / 400.0 * std::f64::consts::TAU;
+                let (e, n) = (60.0 * a.sin(), 60.0 * a.cos());
+                let az = (10.0 - e).atan2(20.0 - n);
+                let g: f64 = StandardNormal.sample(&mut rng);
+                Window {
+                    t_us: k * 500_000,
+                    east_m: e,
+                    north_m: n,
+                    z_rad: wrap_pi(az - bias_rad + 1f64.to_radians() * g),
+                    sigma_rad: 1f64.to_radians(),
+                    n: 100,
+                    confidence: 0.9,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn converges_on_a_circle_and_finds_the_heading_offset() {
+        for seed in 1..=3 {
+            let cfg = FilterConfig { particles: 20_000, seed, ..Default::default() };
+            let mut f = ParticleFilter::new(cfg, NoiseModel::default(), Box::new(Stationary));
+            let mut last = None;
+            for w in circle_windows(4f64.to_radians()) {
+                last = Some(f.step(&w));
+            }
+            let e = last.unwrap();
+            let err = (e.east_m - 10.0).hypot(e.north_m - 20.0);
+            let sd = (e.cov[0][0] + e.cov[1][1]).sqrt();
+            assert!(err < 4.0 * sd.max(0.05), "seed {seed}: error {err} m, sd {sd} m");
+            assert!(err < 1.0, "seed {seed}: error {err} m");
+            assert!((e.heading_offset_rad.to_degrees() - 4.0).abs() < 0.5, "{}", e.heading_offset_rad.to_degrees());
+        }
+    }
+
+    #[test]
+    fn wild_bearings_do_not_collapse_the_cloud() {
+        let mut ws = circle_windows(0.0);
+        for (k, w) in ws.iter_mut().enumerate() {
+            if k % 10 == 3 {
+                w.z_rad = wrap_pi(w.z_rad + 2.0);
+            }
+        }
+        let cfg = FilterConfig { particles: 20_000, ..Default::default() };
+        let mut f = ParticleFilter::new(cfg, NoiseModel::default(), Box::new(Stationary));
+        let e = ws.iter().map(|w| f.step(w)).last().unwrap();
+        assert!((e.east_m - 10.0).hypot(e.north_m - 20.0) < 1.5, "{e:?}");
+    }
+}

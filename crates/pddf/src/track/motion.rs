@@ -1,0 +1,200 @@
+//! Particles and the target motion models that move them between observations.
+//!
+//! The state of one particle is the tag's position `(E, N)` in metres in the local
+//! frame, the array's heading offset `b` in radians (the angle from the heading the track
+//! gives to the array's true forward axis), and, for the paper's model only, the tag's
+//! velocity `(vE, vN)` in m/s. The models:
+//! - [`Stationary`]: the tag does not move (a resting or denning animal, a test beacon).
+//! - [`RandomWalk`]: Brownian motion of the position with speed scale `q`:
+//!   `ΔE, ΔN ~ N(0, q²·Δt)`, so the tag strays `q·√t` metres in `t` seconds
+//!   (q = 0.1 m/√s: ~6 m in an hour… of steady wandering).
+//! - [`PaperBrownian`]: the paper's model (section III-C), velocity random walk
+//!   `U_n = U_{n−1} + Q`, `Q ~ N(0, 25·Δt)` per axis, and `S_n = S_{n−1} + U_n·Δt + Z`,
+//!   `Z ~ N(0, 0.5·Δt)` per axis (variances of 25 and 0.5 at its 1 s steps).
+
+use rand_distr::{Distribution, StandardNormal};
+
+/// Particles as columns.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    /// Tag east, m.
+    pub e: Vec<f64>,
+    /// Tag north, m.
+    pub n: Vec<f64>,
+    /// Heading offset, radians.
+    pub b: Vec<f64>,
+    /// cos b.
+    pub cb: Vec<f64>,
+    /// sin b.
+    pub sb: Vec<f64>,
+    /// Tag velocity east, m/s (paper model only; empty otherwise).
+    pub ve: Vec<f64>,
+    /// Tag velocity north, m/s (paper model only; empty otherwise).
+    pub vn: Vec<f64>,
+}
+
+impl Particles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.e.len()
+    }
+
+    /// No particle.
+    pub fn is_empty(&self) -> bool {
+        self.e.is_empty()
+    }
+
+    /// Recomputes the cached cos/sin of the heading offsets.
+    pub fn refresh_trig(&mut self) {
+        self.cb.clear();
+        self.sb.clear();
+        for &b in &self.b {
+            let (s, c) = b.sin_cos();
+            self.cb.push(c);
+            self.sb.push(s);
+        }
+    }
+
+    /// Replaces the particles by the ones at `idx` (a resampling), using `scratch`.
+    pub fn gather(&mut self, idx: &[usize], scratch: &mut Vec<f64>) {
+        fn g(v: &mut Vec<f64>, idx: &[usize], s: &mut Vec<f64>) {
+            if v.is_empty() {
+                return;
+            }
+            s.clear();
+            s.extend(idx.iter().map(|&i| v[i]));
+            std::mem::swap(v, s);
+        }
+        g(&mut self.e, idx, scratch);
+        g(&mut self.n, idx, scratch);
+        g(&mut self.b, idx, scratch);
+        g(&mut self.cb, idx, scratch);
+        g(&mut self.sb, idx, scratch);
+        g(&mut self.ve, idx, scratch);
+        g(&mut self.vn, idx, scratch);
+    }
+}
+
+/// How the tag moves between two observations `dt_s` apart.
+pub trait MotionModel: Send + Sync {
+    /// Moves every particle forward by `dt_s` seconds.
+    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng);
+    /// A short name for messages.
+    fn name(&self) -> String;
+    /// Whether the positions change at all (a stationary filter needs roughening instead).
+    fn moves(&self) -> bool;
+}
+
+/// The random number generator of the filter (seeded; reproducible across platforms).
+pub type FilterRng = rand_xoshiro::Xoshiro256PlusPlus;
+
+#[inline]
+fn normal(rng: &mut FilterRng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+/// The tag does not move.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stationary;
+
+impl MotionModel for Stationary {
+    fn propagate(&self, _: &mut Particles, _: f64, _: &mut FilterRng) {}
+    fn name(&self) -> String {
+        "stationary".into()
+    }
+    fn moves(&self) -> bool {
+        false
+    }
+}
+
+/// Brownian motion of the position with speed scale `speed_mps` (m/√s).
+#[derive(Debug, Clone, Copy)]
+pub struct RandomWalk {
+    /// Speed scale q, m/√s.
+    pub speed_mps: f64,
+}
+
+impl MotionModel for RandomWalk {
+    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng) {
+        let s = self.speed_mps * dt_s.max(0.0).sqrt();
+        for i in 0..p.len() {
+            p.e[i] += s * normal(rng);
+            p.n[i] += s * normal(rng);
+        }
+    }
+    fn name(&self) -> String {
+        format!("random walk ({} m/√s)", self.speed_mps)
+    }
+    fn moves(&self) -> bool {
+        self.speed_mps > 0.0
+    }
+}
+
+/// The paper's velocity random walk (variances per second: 25 for velocity, 0.5 for position).
+#[derive(Debug, Clone, Copy)]
+pub struct PaperBrownian {
+    /// Velocity variance per second, (m/s)².
+    pub velocity_var: f64,
+    /// Position variance per second, m².
+    pub position_var: f64,
+}
+
+impl Default for PaperBrownian {
+    fn default() -> Self {
+        PaperBrownian { velocity_var: 25.0, position_var: 0.5 }
+    }
+}
+
+impl MotionModel for PaperBrownian {
+    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng) {
+        let dt = dt_s.max(0.0);
+        let (sv, sp) = ((self.velocity_var * dt).sqrt(), (self.position_var * dt).sqrt());
+        if p.ve.len() != p.len() {
+            p.ve = vec![0.0; p.len()];
+            p.vn = vec![0.0; p.len()];
+        }
+        for i in 0..p.len() {
+            p.ve[i] += sv * normal(rng);
+            p.vn[i] += sv * normal(rng);
+            p.e[i] += p.ve[i] * dt + sp * normal(rng);
+            p.n[i] += p.vn[i] * dt + sp * normal(rng);
+        }
+    }
+    fn name(&self) -> String {
+        "paper Brownian velocity".into()
+    }
+    fn moves(&self) -> bool {
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn random_walk_spreads_as_root_t() {
+        let mut p = Particles { e: vec![0.0; 20_000], n: vec![0.0; 20_000], ..Default::default() };
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let m = RandomWalk { speed_mps: 0.5 };
+        for _ in 0..100 {
+            m.propagate(&mut p, 0.04, &mut rng);
+        }
+        // 4 s at 0.5 m/√s: σ = 1 m per axis.
+        let var = p.e.iter().map(|x| x * x).sum::<f64>() / p.len() as f64;
+        assert!((var - 1.0).abs() < 0.05, "{var}");
+        Stationary.propagate(&mut p, 10.0, &mut rng);
+    }
+
+    #[test]
+    fn gather_copies_every_column() {
+        let mut p = Particles { e: vec![1.0, 2.0], n: vec![3.0, 4.0], b: vec![0.1, 0.2], ..Default::default() };
+        p.refresh_trig();
+        p.gather(&[1, 1], &mut Vec::new());
+        assert_eq!(p.e, vec![2.0, 2.0]);
+        assert_eq!(p.b, vec![0.2, 0.2]);
+        assert!((p.sb[0] - 0.2f64.sin()).abs() < 1e-15);
+        assert!(p.ve.is_empty());
+    }
+}

@@ -1,0 +1,284 @@
+//! From bearings and poses to observation windows: every bearing used, none counted twice.
+//!
+//! Each bearing is placed at the platform's pose at its own timestamp and turned into a
+//! world azimuth `z = heading + bearing` (radians clockwise from true north; the array's
+//! heading offset is the localizer's to estimate). Consecutive bearings are pooled into
+//! a window while the platform moves less than `window_max_move_m` and the window spans
+//! less than `window_max_s`: over so short a baseline every bearing sees the tag from the
+//! same place, so the window's robust mean carries all their information (for white
+//! errors the mean of `n` bearings of σ has σ/√n) at a fraction of the filter's cost.
+//!
+//! Within a window each bearing weighs `1/σᵢ²`, σᵢ from its `sigma_deg` or, without it,
+//! from its confidence ([`sigma_from_confidence`]); bearings below `min_confidence` are
+//! dropped (DESIGN.md: 0.5 is the line between use and don't; the default keeps weaker
+//! ones, which their weight already discounts). The mean is re-weighted with Huber
+//! weights against the window's own scatter, so a stray bearing cannot pull it, and its
+//! σ is the larger of the sandwich (empirical) and the model variance. A window whose
+//! bearings are uniform (Rayleigh test) carries no direction and is dropped.
+
+use crate::angle::wrap_pi;
+use crate::bearing::BearingRecord;
+use crate::doa::confidence::sigma_from_confidence;
+use crate::gps::PoseTrack;
+use serde::{Deserialize, Serialize};
+
+/// How bearings are pooled.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WindowOptions {
+    /// Longest window, s.
+    pub window_max_s: f64,
+    /// Farthest the platform may move within a window, m.
+    pub window_max_move_m: f64,
+    /// Bearings below this confidence are not used.
+    pub min_confidence: f64,
+    /// Smallest σ credited to one bearing, degrees.
+    pub min_sigma_deg: f64,
+    /// Pool at all (false: one window per bearing, as the paper preset does after its own
+    /// down-sampling).
+    pub pool: bool,
+}
+
+impl Default for WindowOptions {
+    fn default() -> Self {
+        WindowOptions { window_max_s: 1.0, window_max_move_m: 1.0, min_confidence: 0.2, min_sigma_deg: 0.5, pool: true }
+    }
+}
+
+/// One observation: a pooled bearing from one place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Centre time (weighted), UNIX µs.
+    pub t_us: i64,
+    /// Platform east, m.
+    pub east_m: f64,
+    /// Platform north, m.
+    pub north_m: f64,
+    /// World azimuth of the tag with zero heading offset, radians, `(-π, π]`.
+    pub z_rad: f64,
+    /// 1-σ of `z_rad` from the bearings' own scatter and predicted errors, radians.
+    pub sigma_rad: f64,
+    /// Bearings pooled.
+    pub n: u32,
+    /// Mean confidence of the pooled bearings.
+    pub confidence: f64,
+}
+
+/// What pooling saw.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WindowStats {
+    /// Bearings read.
+    pub bearings: usize,
+    /// Bearings used in a window.
+    pub used: usize,
+    /// Bearings without a pose (outside the track, or in a GPS gap).
+    pub no_pose: usize,
+    /// Bearings below the confidence threshold.
+    pub low_confidence: usize,
+    /// Windows dropped because their bearings had no common direction.
+    pub uniform_windows: usize,
+}
+
+/// Pools `bearings` (in time order) into windows along `poses`.
+pub fn build_windows(
+    bearings: &[BearingRecord],
+    poses: &PoseTrack,
+    opts: &WindowOptions,
+) -> (Vec<Window>, WindowStats) {
+    let mut stats = WindowStats { bearings: bearings.len(), ..Default::default() };
+    let mut out = Vec::new();
+    let mut acc = Pool::default();
+    let max_us = (opts.window_max_s * 1e6) as i64;
+    for b in bearings {
+        let Some(p) = poses.pose_at(b.timestamp_us) else {
+            stats.no_pose += 1;
+            acc.flush(&mut out, &mut stats);
+            continue;
+        };
+        if b.confidence < opts.min_confidence {
+            stats.low_confidence += 1;
+            continue;
+        }
+        let sigma_deg = b.sigma_deg.unwrap_or_else(|| sigma_from_confidence(b.confidence)).max(opts.min_sigma_deg);
+        let sigma = sigma_deg.to_radians().min(std::f64::consts::PI);
+        if let Some(&(t0, e0, n0)) = acc.start.as_ref() {
+            let moved = (p.east_m - e0).hypot(p.north_m - n0);
+            if !opts.pool || b.timestamp_us - t0 >= max_us || moved >= opts.window_max_move_m {
+                acc.flush(&mut out, &mut stats);
+            }
+        }
+        if acc.start.is_none() {
+            acc.start = Some((b.timestamp_us, p.east_m, p.north_m));
+        }
+        acc.push(
+            b.timestamp_us,
+            p.east_m,
+            p.north_m,
+            wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
+            sigma,
+            b.confidence,
+        );
+        stats.used += 1;
+    }
+    acc.flush(&mut out, &mut stats);
+    (out, stats)
+}
+
+#[derive(Default)]
+struct Pool {
+    start: Option<(i64, f64, f64)>,
+    t: Vec<i64>,
+    e: Vec<f64>,
+    n: Vec<f64>,
+    z: Vec<f64>,
+    s: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl Pool {
+    fn push(&mut self, t: i64, e: f64, n: f64, z: f64, s: f64, c: f64) {
+        self.t.push(t);
+        self.e.push(e);
+        self.n.push(n);
+        self.z.push(z);
+        self.s.push(s);
+        self.c.push(c);
+    }
+
+    fn flush(&mut self, out: &mut Vec<Window>, stats: &mut WindowStats) {
+        if !self.t.is_empty() {
+            match pooled(&self.t, &self.e, &self.n, &self.z, &self.s, &self.c) {
+                Some(w) => out.push(w),
+                None => stats.uniform_windows += 1,
+            }
+        }
+        self.start = None;
+        self.t.clear();
+        self.e.clear();
+        self.n.clear();
+        self.z.clear();
+        self.s.clear();
+        self.c.clear();
+    }
+}
+
+/// Robust weighted circular mean of one window; `None` when the bearings are uniform.
+fn pooled(t: &[i64], e: &[f64], n: &[f64], z: &[f64], s: &[f64], c: &[f64]) -> Option<Window> {
+    let k = z.len();
+    let w: Vec<f64> = s.iter().map(|s| 1.0 / (s * s)).collect();
+    let mean_dir = |v: &dyn Fn(usize) -> f64| {
+        let (mut ss, mut cc) = (0.0, 0.0);
+        for i in 0..k {
+            ss += v(i) * z[i].sin();
+            cc += v(i) * z[i].cos();
+        }
+        (ss.atan2(cc), ss.hypot(cc))
+    };
+    if k >= 10 {
+        // Rayleigh test on the unweighted directions: n·R̄² > 3 keeps p < 0.05.
+        let (_, r) = mean_dir(&|_| 1.0);
+        if r * r / k as f64 <= 3.0 {
+            return None;
+        }
+    }
+    let (mut m, _) = mean_dir(&|i| w[i]);
+    let mut h = vec![1.0; k];
+    if k >= 3 {
+        for _ in 0..3 {
+            // Scale of the residuals relative to their predicted σ (median of χ²₁ is 0.455).
+            let mut u2: Vec<f64> = (0..k).map(|i| (wrap_pi(z[i] - m) / s[i]).powi(2)).collect();
+            u2.sort_by(f64::total_cmp);
+            let scale = (u2[k / 2] / 0.455).sqrt().max(1.0);
+            for i in 0..k {
+                let u = wrap_pi(z[i] - m).abs() / (s[i] * scale);
+                h[i] = if u > 2.0 { 2.0 / u } else { 1.0 };
+            }
+            m = mean_dir(&|i| w[i] * h[i]).0;
+        }
+    }
+    let (mut sv, mut svr2, mut tw, mut ew, mut nw) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..k {
+        let v = w[i] * h[i];
+        let r = wrap_pi(z[i] - m);
+        sv += v;
+        svr2 += v * v * r * r;
+        tw += v * (t[i] - t[0]) as f64;
+        ew += v * e[i];
+        nw += v * n[i];
+    }
+    let model_var = 1.0 / w.iter().sum::<f64>();
+    let var = if k >= 5 { (svr2 / (sv * sv) * k as f64 / (k - 1) as f64).max(model_var) } else { model_var };
+    Some(Window {
+        t_us: t[0] + (tw / sv).round() as i64,
+        east_m: ew / sv,
+        north_m: nw / sv,
+        z_rad: m,
+        sigma_rad: var.sqrt(),
+        n: k as u32,
+        confidence: c.iter().sum::<f64>() / k as f64,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gps::{Fix, Track, TrackOptions};
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+
+    fn still_track() -> PoseTrack {
+        let mut t = Track::default();
+        for i in 0..=20 {
+            t.fixes.push(Fix {
+                timestamp_us: i * 1_000_000,
+                lat_deg: 52.0 + 1e-5 * i as f64,
+                lon_deg: 5.0,
+                alt_m: None,
+            });
+        }
+        PoseTrack::new(&t, &TrackOptions::default(), "t").unwrap()
+    }
+
+    #[test]
+    fn pooled_mean_has_sigma_over_root_n_and_shrugs_off_outliers() {
+        let pt = still_track();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let noise = Normal::new(0.0, 5.0).unwrap();
+        let mut bs = Vec::new();
+        for i in 0..3300 {
+            let t = 3000 * i as i64 + 1;
+            // 1.1 m/s north: heading 0°, so the world azimuth is the bearing; 5 % outliers.
+            let b =
+                if rng.random::<f64>() < 0.05 { rng.random_range(0.0..360.0) } else { 30.0 + noise.sample(&mut rng) };
+            bs.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: 0.9, sigma_deg: Some(5.0) });
+        }
+        let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());
+        assert_eq!(st.used, 3300);
+        // 1.1 m/s and 1 m windows: about 0.9 s, ~300 bearings each.
+        assert!((9..=13).contains(&w.len()), "{}", w.len());
+        for win in &w {
+            let err = wrap_pi(win.z_rad - 30f64.to_radians()).to_degrees();
+            let sd = win.sigma_rad.to_degrees();
+            assert!((0.2..0.5).contains(&sd), "σ {sd}");
+            assert!(err.abs() < 4.0 * sd, "err {err} σ {sd}");
+        }
+    }
+
+    #[test]
+    fn noise_only_windows_are_dropped_and_gaps_counted() {
+        let pt = still_track();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(6);
+        let bs: Vec<_> = (0..2000)
+            .map(|i| BearingRecord {
+                timestamp_us: 15_000 * i as i64,
+                bearing_deg: rng.random_range(0.0..360.0),
+                confidence: 0.6,
+                sigma_deg: None,
+            })
+            .collect();
+        let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());
+        assert!(w.len() <= 2, "{} windows from noise", w.len());
+        assert!(st.uniform_windows >= 15);
+        assert!(st.no_pose > 0, "bearings past the track's end have no pose");
+    }
+}

@@ -1,0 +1,153 @@
+//! Weights and resampling, as plain functions (after Chopin's `particles`).
+//!
+//! Log-weights are normalised by subtracting their maximum before exponentiating, so a
+//! run of sharp likelihoods never underflows; the effective sample size of normalised
+//! weights `w` is `1/Σw²`. The resampling schemes return, for each output slot, the index
+//! of the particle copied there; all are unbiased (each particle is copied `N·wᵢ` times
+//! in expectation). Systematic uses one uniform for all slots, stratified one per slot,
+//! multinomial (the textbook's, the noisiest) independent draws.
+
+use rand::{Rng, RngExt};
+
+/// Normalises log-weights in place to weights that sum to 1 (into `w`) and returns
+/// `(ln mean weight, ESS)`. Non-finite log-weights count as zero weight; if every weight
+/// is zero, all are made equal.
+pub fn normalize(logw: &[f64], w: &mut Vec<f64>) -> (f64, f64) {
+    w.clear();
+    let max = logw.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        let n = logw.len().max(1);
+        w.resize(logw.len(), 1.0 / n as f64);
+        return (f64::NEG_INFINITY, logw.len() as f64);
+    }
+    let mut sum = 0.0;
+    w.extend(logw.iter().map(|&l| {
+        let v = if l.is_finite() { (l - max).exp() } else { 0.0 };
+        sum += v;
+        v
+    }));
+    let mut s2 = 0.0;
+    for v in w.iter_mut() {
+        *v /= sum;
+        s2 += *v * *v;
+    }
+    (max + (sum / logw.len() as f64).ln(), 1.0 / s2)
+}
+
+/// Systematic resampling: slot `i` takes the particle whose cumulative weight first
+/// exceeds `(i + u)/N`, one `u ~ U[0,1)` for all.
+pub fn systematic_resample(w: &[f64], u: f64, out: &mut Vec<usize>) {
+    let n = w.len();
+    out.clear();
+    let mut cum = w.first().copied().unwrap_or(0.0);
+    let mut j = 0;
+    for i in 0..n {
+        let target = (i as f64 + u) / n as f64;
+        while cum < target && j + 1 < n {
+            j += 1;
+            cum += w[j];
+        }
+        out.push(j);
+    }
+}
+
+/// Stratified resampling: one uniform per stratum `[i/N, (i+1)/N)`.
+pub fn stratified_resample(w: &[f64], rng: &mut impl Rng, out: &mut Vec<usize>) {
+    let n = w.len();
+    out.clear();
+    let mut cum = w.first().copied().unwrap_or(0.0);
+    let mut j = 0;
+    for i in 0..n {
+        let target = (i as f64 + rng.random::<f64>()) / n as f64;
+        while cum < target && j + 1 < n {
+            j += 1;
+            cum += w[j];
+        }
+        out.push(j);
+    }
+}
+
+/// Multinomial resampling: N independent draws, by sorted uniforms (O(N)).
+pub fn multinomial_resample(w: &[f64], rng: &mut impl Rng, out: &mut Vec<usize>) {
+    let n = w.len();
+    out.clear();
+    // Sorted uniforms from normalised exponential spacings.
+    let mut e: Vec<f64> = (0..=n).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
+    let total: f64 = e.iter().sum();
+    let mut acc = 0.0;
+    for v in e.iter_mut() {
+        acc += *v;
+        *v = acc / total;
+    }
+    let mut cum = w.first().copied().unwrap_or(0.0);
+    let mut j = 0;
+    for &target in e.iter().take(n) {
+        while cum < target && j + 1 < n {
+            j += 1;
+            cum += w[j];
+        }
+        out.push(j);
+    }
+}
+
+/// The resampling scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// One uniform for all slots.
+    #[default]
+    Systematic,
+    /// One uniform per slot.
+    Stratified,
+    /// Independent draws.
+    Multinomial,
+}
+
+/// Resamples by `scheme`.
+pub fn resample(scheme: Scheme, w: &[f64], rng: &mut impl Rng, out: &mut Vec<usize>) {
+    match scheme {
+        Scheme::Systematic => systematic_resample(w, rng.random::<f64>(), out),
+        Scheme::Stratified => stratified_resample(w, rng, out),
+        Scheme::Multinomial => multinomial_resample(w, rng, out),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn normalize_is_stable_and_ess_right() {
+        let mut w = Vec::new();
+        let (_, ess) = normalize(&[-1000.0, -1000.0, -1000.0, -1000.0], &mut w);
+        assert!((ess - 4.0).abs() < 1e-9 && (w[0] - 0.25).abs() < 1e-12);
+        let (_, ess) = normalize(&[0.0, f64::NEG_INFINITY, f64::NAN, 0.0], &mut w);
+        assert!((ess - 2.0).abs() < 1e-9 && w[1] == 0.0 && w[2] == 0.0);
+        let (_, ess) = normalize(&[f64::NEG_INFINITY; 3], &mut w);
+        assert_eq!(ess, 3.0);
+    }
+
+    #[test]
+    fn schemes_are_unbiased() {
+        let w = [0.1, 0.0, 0.6, 0.3];
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        for scheme in [Scheme::Systematic, Scheme::Stratified, Scheme::Multinomial] {
+            let mut counts = [0usize; 4];
+            let mut out = Vec::new();
+            let reps = 20_000;
+            for _ in 0..reps {
+                resample(scheme, &w, &mut rng, &mut out);
+                assert_eq!(out.len(), 4);
+                for &i in &out {
+                    counts[i] += 1;
+                }
+            }
+            for k in 0..4 {
+                let f = counts[k] as f64 / (4 * reps) as f64;
+                assert!((f - w[k]).abs() < 0.01, "{scheme:?} {k}: {f}");
+            }
+            assert_eq!(counts[1], 0);
+        }
+    }
+}
