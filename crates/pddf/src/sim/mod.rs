@@ -5,5 +5,6 @@
 
 pub mod eval;
 pub mod recording;
+pub mod survey;
 
 pub use recording::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};

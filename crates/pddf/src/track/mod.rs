@@ -21,6 +21,7 @@
 pub mod batch;
 pub mod filter;
 pub mod likelihood;
+pub mod locate;
 pub mod motion;
 pub mod observe;
 pub mod resample;

@@ -1,0 +1,365 @@
+//! Survey simulator: a platform moving along a path, a tag, and bearings with the errors
+//! the field has — for testing the localizer against truth.
+//!
+//! The platform follows a closed or back-and-forth polyline at constant speed (line,
+//! circle, figure-8, a UAS lawnmower over a square, or waypoints), heading along its
+//! motion. Bearings at `bearing_rate_hz` are the true relative bearing plus: white error
+//! (`white_deg`), a slow AR(1) error of 1-σ `corr_deg` and time constant `corr_time_s`
+//! (vibration, array flex), a mounting bias (`bias_deg`: the array's forward axis is
+//! `heading + bias`), wild bearings at `outlier_rate`, multipath episodes (an offset of
+//! `multipath_deg` for `multipath_s` seconds, starting at `multipath_rate_hz`), signal-off
+//! intervals and a pulsed tag (between pulses the bearings are noise with confidence
+//! near 0). GPS fixes at `gps_rate_hz` carry white position noise `gps_noise_m`; the
+//! track's heading column carries `heading_noise_deg` (or is left empty, so the course
+//! over ground stands in). Seeded and reproducible.
+
+use crate::angle::wrap_360;
+use crate::bearing::BearingRecord;
+use crate::doa::confidence::confidence_from_sigma;
+use crate::geo::{LatLon, LocalFrame};
+use crate::gps::{Fix, HeadingSample, Track};
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// The platform's path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PathKind {
+    /// Back and forth along a line `path_size_m` long, west to east, centred on the origin.
+    Line,
+    /// A circle of radius `path_size_m` around the origin, clockwise.
+    #[default]
+    Circle,
+    /// A figure-8 (lemniscate of Gerono) `2·path_size_m` wide.
+    Figure8,
+    /// A lawnmower over a square `path_size_m` on a side, lanes `path_size_m/8` apart.
+    Lawnmower,
+    /// Through `waypoints` (east, north in metres), back to the first.
+    Waypoints,
+}
+
+/// A survey scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SurveyScenario {
+    /// Seed.
+    pub seed: u64,
+    /// Origin of the local frame.
+    pub origin_lat_deg: f64,
+    /// Origin of the local frame.
+    pub origin_lon_deg: f64,
+    /// Start time, UNIX µs.
+    pub start_us: i64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Path shape.
+    pub path: PathKind,
+    /// Size of the path, m (see [`PathKind`]).
+    pub path_size_m: f64,
+    /// Path centre (east, north), m.
+    pub path_center_en: (f64, f64),
+    /// Waypoints (east, north), m, for [`PathKind::Waypoints`].
+    pub waypoints: Vec<(f64, f64)>,
+    /// Platform speed, m/s.
+    pub speed_mps: f64,
+    /// Tag east, m.
+    pub tag_east_m: f64,
+    /// Tag north, m.
+    pub tag_north_m: f64,
+    /// Tag random-walk speed scale, m/√s (0: stationary).
+    pub tag_speed_mps: f64,
+    /// Bearings per second.
+    pub bearing_rate_hz: f64,
+    /// White bearing error, degrees.
+    pub white_deg: f64,
+    /// Slow correlated error, degrees (1-σ).
+    pub corr_deg: f64,
+    /// Its time constant, s.
+    pub corr_time_s: f64,
+    /// Mounting bias, degrees.
+    pub bias_deg: f64,
+    /// Share of wild bearings.
+    pub outlier_rate: f64,
+    /// Multipath episodes per second.
+    pub multipath_rate_hz: f64,
+    /// Length of an episode, s.
+    pub multipath_s: f64,
+    /// Offset during an episode, degrees.
+    pub multipath_deg: f64,
+    /// Signal-off intervals `[start, end)`, s from the start.
+    pub off_intervals_s: Vec<(f64, f64)>,
+    /// Pulsed tag: (period, width) in seconds.
+    pub pulse: Option<(f64, f64)>,
+    /// GPS fixes per second.
+    pub gps_rate_hz: f64,
+    /// GPS white position noise per axis, m.
+    pub gps_noise_m: f64,
+    /// Write the heading column (else left empty: course over ground).
+    pub write_heading: bool,
+    /// Heading noise, degrees.
+    pub heading_noise_deg: f64,
+}
+
+impl Default for SurveyScenario {
+    fn default() -> Self {
+        SurveyScenario {
+            seed: 1,
+            origin_lat_deg: 52.0,
+            origin_lon_deg: 5.0,
+            start_us: 1_765_000_000_000_000,
+            duration_s: 300.0,
+            path: PathKind::Circle,
+            path_size_m: 60.0,
+            path_center_en: (0.0, 0.0),
+            waypoints: Vec::new(),
+            speed_mps: 1.4,
+            tag_east_m: 10.0,
+            tag_north_m: 20.0,
+            tag_speed_mps: 0.0,
+            bearing_rate_hz: 330.0,
+            white_deg: 5.0,
+            corr_deg: 1.5,
+            corr_time_s: 3.0,
+            bias_deg: 0.0,
+            outlier_rate: 0.01,
+            multipath_rate_hz: 0.0,
+            multipath_s: 3.0,
+            multipath_deg: 15.0,
+            off_intervals_s: Vec::new(),
+            pulse: None,
+            gps_rate_hz: 1.0,
+            gps_noise_m: 1.0,
+            write_heading: true,
+            heading_noise_deg: 1.0,
+        }
+    }
+}
+
+/// One truth row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurveyTruth {
+    /// UNIX µs.
+    pub timestamp_us: i64,
+    /// Tag east, m.
+    pub tag_east_m: f64,
+    /// Tag north, m.
+    pub tag_north_m: f64,
+    /// Platform east, m (true).
+    pub platform_east_m: f64,
+    /// Platform north, m (true).
+    pub platform_north_m: f64,
+    /// True bearing relative to the reported heading, degrees.
+    pub bearing_deg: f64,
+}
+
+/// What a survey produced.
+#[derive(Debug, Clone)]
+pub struct Survey {
+    /// The local frame.
+    pub frame: LocalFrame,
+    /// GPS track as a file would hold it.
+    pub track: Track,
+    /// Bearings.
+    pub bearings: Vec<BearingRecord>,
+    /// Truth at the GPS rate.
+    pub truth: Vec<SurveyTruth>,
+}
+
+/// The path as a polyline (east, north) and whether it loops.
+pub fn path_polyline(s: &SurveyScenario) -> Vec<(f64, f64)> {
+    let (ce, cn) = s.path_center_en;
+    let r = s.path_size_m;
+    let mut pts = Vec::new();
+    match s.path {
+        PathKind::Line => {
+            pts.push((ce - r / 2.0, cn));
+            pts.push((ce + r / 2.0, cn));
+            pts.push((ce - r / 2.0, cn));
+        }
+        PathKind::Circle => {
+            for k in 0..=720 {
+                let a = k as f64 / 720.0 * TAU;
+                pts.push((ce + r * a.sin(), cn - r * a.cos()));
+            }
+        }
+        PathKind::Figure8 => {
+            for k in 0..=1440 {
+                let a = k as f64 / 1440.0 * TAU;
+                pts.push((ce + r * a.sin(), cn + r * a.sin() * a.cos()));
+            }
+        }
+        PathKind::Lawnmower => {
+            let lanes = 9;
+            for i in 0..lanes {
+                let n = cn - r / 2.0 + r * i as f64 / (lanes - 1) as f64;
+                let (a, b) = (ce - r / 2.0, ce + r / 2.0);
+                if i % 2 == 0 {
+                    pts.push((a, n));
+                    pts.push((b, n));
+                } else {
+                    pts.push((b, n));
+                    pts.push((a, n));
+                }
+            }
+            let back: Vec<_> = pts.iter().rev().skip(1).copied().collect();
+            pts.extend(back);
+        }
+        PathKind::Waypoints => {
+            pts = s.waypoints.clone();
+            if let Some(&f) = pts.first() {
+                pts.push(f);
+            }
+        }
+    }
+    pts
+}
+
+/// Position and heading (radians) at arc length `d` along a looping polyline.
+fn along(pts: &[(f64, f64)], cum: &[f64], d: f64) -> (f64, f64, f64) {
+    let total = *cum.last().unwrap_or(&0.0);
+    if pts.len() < 2 || total <= 0.0 {
+        return (pts.first().map_or(0.0, |p| p.0), pts.first().map_or(0.0, |p| p.1), 0.0);
+    }
+    let d = d.rem_euclid(total);
+    let i = cum.partition_point(|&c| c <= d).clamp(1, pts.len() - 1);
+    let seg = cum[i] - cum[i - 1];
+    let u = if seg > 0.0 { (d - cum[i - 1]) / seg } else { 0.0 };
+    let (a, b) = (pts[i - 1], pts[i]);
+    (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1), (b.0 - a.0).atan2(b.1 - a.1))
+}
+
+/// Runs the scenario.
+pub fn simulate_survey(s: &SurveyScenario) -> Survey {
+    let frame = LocalFrame::new(LatLon { lat_deg: s.origin_lat_deg, lon_deg: s.origin_lon_deg, alt_m: 0.0 });
+    let pts = path_polyline(s);
+    let mut cum = vec![0.0];
+    for w in pts.windows(2) {
+        let l = (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);
+        cum.push(cum.last().unwrap() + l);
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(s.seed);
+    let g = Normal::new(0.0, 1.0).unwrap();
+    let dt = 1.0 / s.bearing_rate_hz;
+    let n = (s.duration_s * s.bearing_rate_hz).round() as usize;
+    let rho = (-dt / s.corr_time_s.max(1e-6)).exp();
+    let mut corr = s.corr_deg * g.sample(&mut rng);
+    let (mut te, mut tn) = (s.tag_east_m, s.tag_north_m);
+    let mut mp_left = 0.0f64;
+    let mut mp_sign = 1.0;
+    let mut bearings = Vec::with_capacity(n);
+    let mut truth = Vec::new();
+    let mut track = Track::default();
+    let gps_dt = 1.0 / s.gps_rate_hz;
+    let mut next_gps = 0.0;
+    let pulse_phase = rng.random::<f64>();
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let t_us = s.start_us + (t * 1e6).round() as i64;
+        let (pe, pn, heading) = along(&pts, &cum, s.speed_mps * t);
+        if s.tag_speed_mps > 0.0 {
+            te += s.tag_speed_mps * dt.sqrt() * g.sample(&mut rng);
+            tn += s.tag_speed_mps * dt.sqrt() * g.sample(&mut rng);
+        }
+        let az = (te - pe).atan2(tn - pn).to_degrees();
+        let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
+        if t >= next_gps {
+            next_gps += gps_dt;
+            let (fe, fn_) = (pe + s.gps_noise_m * g.sample(&mut rng), pn + s.gps_noise_m * g.sample(&mut rng));
+            let (lat, lon) = frame.latlon(fe, fn_);
+            track.fixes.push(Fix { timestamp_us: t_us, lat_deg: lat, lon_deg: lon, alt_m: Some(0.0) });
+            if s.write_heading {
+                let h = wrap_360(heading.to_degrees() + s.heading_noise_deg * g.sample(&mut rng));
+                track.headings.push(HeadingSample { timestamp_us: t_us, heading_deg: h });
+            }
+            truth.push(SurveyTruth {
+                timestamp_us: t_us,
+                tag_east_m: te,
+                tag_north_m: tn,
+                platform_east_m: pe,
+                platform_north_m: pn,
+                bearing_deg: wrap_360(rel + s.bias_deg),
+            });
+        }
+        corr = rho * corr + (1.0 - rho * rho).sqrt() * s.corr_deg * g.sample(&mut rng);
+        if mp_left <= 0.0 && s.multipath_rate_hz > 0.0 && rng.random::<f64>() < s.multipath_rate_hz * dt {
+            mp_left = s.multipath_s;
+            mp_sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        }
+        let off = s.off_intervals_s.iter().any(|&(a, b)| t >= a && t < b)
+            || s.pulse.is_some_and(|(p, w)| ((t / p + pulse_phase) % 1.0) * p >= w);
+        let row = if off {
+            BearingRecord {
+                timestamp_us: t_us,
+                bearing_deg: rng.random_range(0.0..360.0),
+                confidence: 0.15 * rng.random::<f64>(),
+                sigma_deg: Some(100.0),
+            }
+        } else if rng.random::<f64>() < s.outlier_rate {
+            BearingRecord {
+                timestamp_us: t_us,
+                bearing_deg: rng.random_range(0.0..360.0),
+                confidence: confidence_from_sigma(s.white_deg),
+                sigma_deg: Some(s.white_deg),
+            }
+        } else {
+            let mp = if mp_left > 0.0 { mp_sign * s.multipath_deg } else { 0.0 };
+            let sigma = if mp_left > 0.0 { s.white_deg * 1.5 } else { s.white_deg };
+            BearingRecord {
+                timestamp_us: t_us,
+                bearing_deg: wrap_360(rel + s.white_deg * g.sample(&mut rng) + corr + mp),
+                confidence: confidence_from_sigma(sigma),
+                sigma_deg: Some(sigma),
+            }
+        };
+        mp_left -= dt;
+        bearings.push(row);
+    }
+    if !s.write_heading {
+        track.heading_source = None;
+    } else {
+        track.heading_source = Some("heading_deg column".into());
+    }
+    Survey { frame, track, bearings, truth }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn circle_bearings_point_at_the_tag() {
+        let s = SurveyScenario {
+            duration_s: 20.0,
+            white_deg: 0.0,
+            corr_deg: 0.0,
+            outlier_rate: 0.0,
+            gps_noise_m: 0.0,
+            ..Default::default()
+        };
+        let sv = simulate_survey(&s);
+        assert_eq!(sv.bearings.len(), 6600);
+        assert_eq!(sv.track.fixes.len(), 20);
+        for (tr, b) in sv.truth.iter().zip(sv.bearings.iter().step_by(330)) {
+            assert!(crate::angle::diff_deg(tr.bearing_deg, b.bearing_deg).abs() < 1e-9);
+            // Heading + bearing points from the platform to the tag.
+            let h = sv.track.headings.iter().find(|h| h.timestamp_us == tr.timestamp_us).unwrap().heading_deg;
+            let az = (tr.tag_east_m - tr.platform_east_m).atan2(tr.tag_north_m - tr.platform_north_m).to_degrees();
+            assert!(crate::angle::diff_deg(h + b.bearing_deg, az).abs() < 4.0, "heading noise only");
+        }
+    }
+
+    #[test]
+    fn every_path_moves_at_the_speed() {
+        for path in [PathKind::Line, PathKind::Circle, PathKind::Figure8, PathKind::Lawnmower] {
+            let s = SurveyScenario { path, duration_s: 30.0, gps_noise_m: 0.0, ..Default::default() };
+            let sv = simulate_survey(&s);
+            let f = &sv.truth;
+            let d =
+                (f[11].platform_east_m - f[10].platform_east_m).hypot(f[11].platform_north_m - f[10].platform_north_m);
+            assert!((d - 1.4).abs() < 0.1, "{path:?}: {d}");
+        }
+    }
+}

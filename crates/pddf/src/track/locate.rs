@@ -1,0 +1,328 @@
+//! One localization run: bearings + poses → windows → batch fit and noise model →
+//! particle filter (or the batch fit alone), with the paper's filter as a preset.
+//!
+//! Default: bearings pooled into windows ([`super::observe`]); a batch fit learns the
+//! noise model (floor, tempering) from its residuals; the particle filter runs with a
+//! stationary tag, the heading offset as a state, the von Mises + outlier likelihood and
+//! resample–move. `Preset::Paper` is the paper's filter (section III-C): one bearing per
+//! second (its 1 Hz down-sampling), a Gaussian likelihood of fixed σ, the velocity
+//! Brownian motion, the course over ground trusted as the array heading (the caller
+//! sets the track options), no heading offset, no confidence, multinomial resampling at
+//! 50 % ESS.
+
+use super::batch::{self, BatchConfig, BatchFit, Loss};
+use super::filter::{FilterConfig, Likelihood, ParticleFilter, Prior};
+use super::motion::{MotionModel, PaperBrownian, RandomWalk, Stationary};
+use super::observe::{Window, WindowOptions, WindowStats, build_windows};
+use super::resample::Scheme;
+use super::{Estimate, NoiseModel};
+use crate::bearing::BearingRecord;
+use crate::error::{Error, Result};
+use crate::gps::PoseTrack;
+
+/// Which filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Preset {
+    /// Ours.
+    #[default]
+    Default,
+    /// The paper's.
+    Paper,
+}
+
+/// Which estimator gives the answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// The particle filter.
+    #[default]
+    Filter,
+    /// The robust batch fit.
+    Batch,
+}
+
+/// The tag's motion model.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Motion {
+    /// Stationary.
+    #[default]
+    Stationary,
+    /// Random walk, speed scale m/√s.
+    RandomWalk(f64),
+}
+
+/// Settings of a run.
+#[derive(Debug, Clone)]
+pub struct LocateConfig {
+    /// Filter or batch.
+    pub method: Method,
+    /// Ours or the paper's.
+    pub preset: Preset,
+    /// Particles.
+    pub particles: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Tag motion.
+    pub motion: Motion,
+    /// Side of the starting square, m.
+    pub grid_size_m: f64,
+    /// Centre of the starting square (east, north); default: the first fix.
+    pub grid_center_en: Option<(f64, f64)>,
+    /// Start from a wedge along the first confident window instead of the square.
+    pub wedge: bool,
+    /// Estimate the heading offset.
+    pub heading_offset: bool,
+    /// Its prior 1-σ, degrees.
+    pub heading_offset_sd_deg: f64,
+    /// Outlier share of the likelihood.
+    pub outlier: f64,
+    /// A noise model to use instead of learning one.
+    pub noise: Option<NoiseModel>,
+    /// Pooling.
+    pub windows: WindowOptions,
+    /// Batch loss.
+    pub loss: Loss,
+    /// The paper preset's Gaussian σ, degrees.
+    pub paper_sigma_deg: f64,
+}
+
+impl Default for LocateConfig {
+    fn default() -> Self {
+        LocateConfig {
+            method: Method::Filter,
+            preset: Preset::Default,
+            particles: 100_000,
+            seed: 1,
+            motion: Motion::Stationary,
+            grid_size_m: 2000.0,
+            grid_center_en: None,
+            wedge: false,
+            heading_offset: true,
+            heading_offset_sd_deg: 10.0,
+            outlier: 0.02,
+            noise: None,
+            windows: WindowOptions::default(),
+            loss: Loss::Huber,
+            paper_sigma_deg: 10.0,
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct LocateResult {
+    /// One estimate per filter step (for the batch method: the final one only).
+    pub estimates: Vec<Estimate>,
+    /// The batch fit (also run before the filter, to learn the noise).
+    pub batch: Option<BatchFit>,
+    /// The noise model used.
+    pub noise: NoiseModel,
+    /// The windows fused.
+    pub windows: Vec<Window>,
+    /// Pooling statistics.
+    pub stats: WindowStats,
+    /// A thinned sample of the final particle cloud (east, north).
+    pub cloud: Vec<(f64, f64)>,
+    /// Particle updates done.
+    pub updates: u64,
+    /// Things worth telling the user.
+    pub notes: Vec<String>,
+}
+
+impl LocateResult {
+    /// The final estimate.
+    pub fn last(&self) -> Option<&Estimate> {
+        self.estimates.last()
+    }
+}
+
+/// The paper's 1 Hz down-sampling: the first bearing of every whole second, as it is.
+pub fn paper_windows(bearings: &[BearingRecord], poses: &PoseTrack, sigma_rad: f64) -> Vec<Window> {
+    let mut out = Vec::new();
+    let mut last_sec = i64::MIN;
+    for b in bearings {
+        let sec = b.timestamp_us.div_euclid(1_000_000);
+        if sec == last_sec {
+            continue;
+        }
+        let Some(p) = poses.pose_at(b.timestamp_us) else { continue };
+        last_sec = sec;
+        out.push(Window {
+            t_us: b.timestamp_us,
+            east_m: p.east_m,
+            north_m: p.north_m,
+            z_rad: crate::angle::wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
+            sigma_rad,
+            n: 1,
+            confidence: b.confidence,
+        });
+    }
+    out
+}
+
+/// Runs the localizer; `on_step` sees every estimate as it is made (progress, live output).
+pub fn locate(
+    bearings: &[BearingRecord],
+    poses: &PoseTrack,
+    cfg: &LocateConfig,
+    on_step: &mut dyn FnMut(&Estimate, usize, usize),
+) -> Result<LocateResult> {
+    let mut notes = Vec::new();
+    let paper = cfg.preset == Preset::Paper;
+    let (windows, stats) = if paper {
+        let w = paper_windows(bearings, poses, cfg.paper_sigma_deg.to_radians());
+        let st = WindowStats { bearings: bearings.len(), used: w.len(), ..Default::default() };
+        (w, st)
+    } else {
+        build_windows(bearings, poses, &cfg.windows)
+    };
+    if windows.len() < 2 {
+        return Err(Error::config(format!(
+            "only {} usable observation windows from {} bearings ({} without a pose, {} below confidence {}): \
+             nothing to locate from",
+            windows.len(),
+            stats.bearings,
+            stats.no_pose,
+            stats.low_confidence,
+            cfg.windows.min_confidence
+        )));
+    }
+    if stats.no_pose > 0 {
+        notes.push(format!("{} bearings outside the track's span or in GPS gaps were not fused", stats.no_pose));
+    }
+    let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
+    let center = cfg.grid_center_en.unwrap_or((fe, fn_));
+    let bcfg = BatchConfig {
+        loss: cfg.loss,
+        heading_offset: cfg.heading_offset && !paper,
+        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+        center_en: center,
+        size_m: cfg.grid_size_m,
+    };
+    // Batch fit, learning the noise model from its residuals (twice: the floor changes
+    // the weights, the weights change the fit).
+    let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
+    let mut noise = cfg.noise.unwrap_or(base);
+    let mut fit = None;
+    if !paper {
+        for _ in 0..2 {
+            fit = batch::fit(&windows, &noise, &bcfg);
+            if cfg.noise.is_some() {
+                break;
+            }
+            if let Some(f) = &fit {
+                noise = batch::learn_noise(&windows, [f.east_m, f.north_m, f.heading_offset_rad], &base);
+            }
+        }
+        if cfg.noise.is_none() {
+            fit = batch::fit(&windows, &noise, &bcfg);
+        }
+    } else {
+        noise = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+    }
+    if cfg.method == Method::Batch {
+        let f = fit.ok_or_else(|| Error::config("the batch fit failed (degenerate geometry)"))?;
+        let est = Estimate {
+            t_us: windows.last().map_or(0, |w| w.t_us),
+            east_m: f.east_m,
+            north_m: f.north_m,
+            cov: f.cov_en(),
+            ess: f64::NAN,
+            heading_offset_rad: f.heading_offset_rad,
+            heading_offset_sd_rad: f.cov[2][2].max(0.0).sqrt(),
+        };
+        on_step(&est, windows.len(), windows.len());
+        return Ok(LocateResult {
+            estimates: vec![est],
+            batch: Some(f),
+            noise,
+            windows,
+            stats,
+            cloud: Vec::new(),
+            updates: 0,
+            notes,
+        });
+    }
+    let prior = if cfg.wedge && !paper {
+        let first = windows.iter().find(|w| w.confidence >= 0.5).unwrap_or(&windows[0]);
+        Prior::Wedge {
+            east_m: first.east_m,
+            north_m: first.north_m,
+            z_rad: first.z_rad,
+            sigma_rad: first.sigma_rad.hypot(noise.floor_rad).hypot(cfg.heading_offset_sd_deg.to_radians()),
+            range_m: cfg.grid_size_m * std::f64::consts::FRAC_1_SQRT_2,
+        }
+    } else {
+        Prior::Grid { east_m: center.0, north_m: center.1, size_m: cfg.grid_size_m }
+    };
+    let fcfg = FilterConfig {
+        particles: cfg.particles,
+        seed: cfg.seed,
+        resample_below: 0.5,
+        scheme: if paper { Scheme::Multinomial } else { Scheme::Systematic },
+        rejuvenate: !paper,
+        heading_offset: cfg.heading_offset && !paper,
+        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+        likelihood: if paper {
+            Likelihood::Gaussian { sigma_rad: cfg.paper_sigma_deg.to_radians() }
+        } else {
+            Likelihood::VonMises
+        },
+        prior,
+        ..FilterConfig::default()
+    };
+    let motion: Box<dyn MotionModel> = match (paper, cfg.motion) {
+        (true, _) => Box::new(PaperBrownian::default()),
+        (false, Motion::Stationary) => Box::new(Stationary),
+        (false, Motion::RandomWalk(q)) => Box::new(RandomWalk { speed_mps: q }),
+    };
+    let mut pf = ParticleFilter::new(fcfg, noise, motion);
+    let mut estimates = Vec::with_capacity(windows.len());
+    let total = windows.len();
+    for (i, w) in windows.iter().enumerate() {
+        let e = pf.step(w);
+        on_step(&e, i + 1, total);
+        estimates.push(e);
+    }
+    let (p, wts) = pf.cloud();
+    let stride = (p.len() / 3000).max(1);
+    let cloud = (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect();
+    if let Some(last) = estimates.last()
+        && !(last.east_m.is_finite() && last.north_m.is_finite())
+    {
+        return Err(Error::config("the filter lost every particle (no finite estimate)"));
+    }
+    Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gps::TrackOptions;
+    use crate::sim::survey::{SurveyScenario, simulate_survey};
+
+    #[test]
+    fn default_beats_paper_on_a_circle() {
+        let s = SurveyScenario { duration_s: 120.0, ..Default::default() };
+        let sv = simulate_survey(&s);
+        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+        let cfg = LocateConfig { particles: 20_000, ..Default::default() };
+        let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
+        let (te, tn) = poses
+            .frame
+            .en(sv.frame.latlon(s.tag_east_m, s.tag_north_m).0, sv.frame.latlon(s.tag_east_m, s.tag_north_m).1);
+        let e = r.last().unwrap();
+        let err = (e.east_m - te).hypot(e.north_m - tn);
+        assert!(err < 3.0, "ours: {err} m");
+        let paper = LocateConfig { preset: Preset::Paper, ..cfg };
+        let cog = PoseTrack::new(
+            &sv.track,
+            &TrackOptions { heading: crate::gps::pose::HeadingMode::Cog, ..Default::default() },
+            "sim",
+        )
+        .unwrap();
+        let rp = locate(&sv.bearings, &cog, &paper, &mut |_, _, _| {}).unwrap();
+        let ep = rp.last().unwrap();
+        let errp = (ep.east_m - te).hypot(ep.north_m - tn);
+        assert!(err < errp, "ours {err} m, paper {errp} m");
+    }
+}
