@@ -2,6 +2,7 @@
 //! to exit codes. Messages and progress go to standard error, data to files or stdout.
 
 mod cmd;
+mod plot;
 mod progress;
 
 use clap::{Parser, Subcommand};
@@ -21,6 +22,8 @@ enum Command {
     Simulate(cmd::simulate::SimulateCommand),
     /// Bearings CSV from a recording or a stream.
     Bearings(cmd::bearings::BearingsArgs),
+    /// The tag's position from bearings and the platform's track.
+    Locate(Box<cmd::locate::LocateArgs>),
     /// Find the switch offset and mounting offset from a recording with a known bearing.
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// The main job with no input: the paper's experiments, simulated end to end.
@@ -33,6 +36,7 @@ fn main() {
         Command::Simulate(c) => cmd::simulate::run(c),
         Command::Bearings(a) => cmd::bearings::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Locate(a) => cmd::locate::run(*a),
         Command::Demo(a) => cmd::demo::run(a),
     };
     if let Err(e) = result {

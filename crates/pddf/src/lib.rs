@@ -22,6 +22,7 @@ pub mod error;
 pub mod geo;
 pub mod gps;
 pub mod iq;
+pub mod output;
 pub mod sim;
 pub mod track;
 

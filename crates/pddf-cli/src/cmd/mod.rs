@@ -3,7 +3,9 @@
 pub mod bearings;
 pub mod calibrate;
 pub mod demo;
+pub mod locate;
 pub mod simulate;
+pub mod survey;
 
 use clap::Args;
 use pddf::iq::{Datatype, RecordingParams, parse_start_time};

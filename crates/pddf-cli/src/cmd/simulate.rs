@@ -12,9 +12,11 @@ use std::path::{Path, PathBuf};
 pub enum SimulateCommand {
     /// A SigMF recording of a switched array receiving a tag, plus a truth CSV.
     Recording(Box<RecordingArgs>),
-    /// A moving platform and a tag: track, bearings and truth (issue "Locating the tag").
-    Survey,
+    /// A moving platform and a tag: track CSV, bearings CSV and truth CSV.
+    Survey(Box<SurveyArgs>),
 }
+
+pub use super::survey::SurveyArgs;
 
 /// Bearing schedules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -293,8 +295,6 @@ pub fn run(c: SimulateCommand) -> Result<()> {
             );
             Ok(())
         }
-        SimulateCommand::Survey => {
-            bail!("`pddf simulate survey` is not built yet: it belongs to the localizer issue")
-        }
+        SimulateCommand::Survey(a) => super::survey::run(*a),
     }
 }

@@ -8,9 +8,12 @@
 //! - [`RandomWalk`]: Brownian motion of the position with speed scale `q`:
 //!   `ΔE, ΔN ~ N(0, q²·Δt)`, so the tag strays `q·√t` metres in `t` seconds
 //!   (q = 0.1 m/√s: ~6 m in an hour… of steady wandering).
-//! - [`PaperBrownian`]: the paper's model (section III-C), velocity random walk
-//!   `U_n = U_{n−1} + Q`, `Q ~ N(0, 25·Δt)` per axis, and `S_n = S_{n−1} + U_n·Δt + Z`,
-//!   `Z ~ N(0, 0.5·Δt)` per axis (variances of 25 and 0.5 at its 1 s steps).
+//! - [`PaperBrownian`]: the paper's model (section III-C): "the target is assumed to be
+//!   moving in a random direction at a random speed at each time step", `U_n ~ N(0, 25)`
+//!   per axis drawn afresh each step, `S_n = S_{n−1} + U_n·Δt + Z`, `Z ~ N(0, 0.5·Δt)`.
+//!   Read literally, its equation `U_n = U_{n−1} + Q` accumulates velocity without bound
+//!   (σ ≈ 55 m/s after two minutes) and the cloud flies apart; the paper's reported
+//!   errors fit the fresh-velocity reading, which is the one implemented.
 
 use rand_distr::{Distribution, StandardNormal};
 
@@ -153,9 +156,10 @@ impl MotionModel for PaperBrownian {
             p.ve = vec![0.0; p.len()];
             p.vn = vec![0.0; p.len()];
         }
+        let sv = sv / dt.sqrt().max(1e-9);
         for i in 0..p.len() {
-            p.ve[i] += sv * normal(rng);
-            p.vn[i] += sv * normal(rng);
+            p.ve[i] = sv * normal(rng);
+            p.vn[i] = sv * normal(rng);
             p.e[i] += p.ve[i] * dt + sp * normal(rng);
             p.n[i] += p.vn[i] * dt + sp * normal(rng);
         }

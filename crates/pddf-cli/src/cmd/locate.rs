@@ -1,0 +1,380 @@
+//! `pddf locate`: bearings + track → the tag's position with its 95 % ellipse.
+
+use crate::plot;
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use pddf::bearing::read_bearings;
+use pddf::gps::pose::HeadingMode;
+use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate};
+use pddf::track::batch::{self, BatchConfig, Loss};
+use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Estimators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// The particle filter.
+    Filter,
+    /// Robust batch maximum likelihood.
+    Batch,
+}
+
+/// Filter presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// Ours: every bearing, confidence-weighted, heading offset estimated, resample–move.
+    Default,
+    /// The paper's filter: 1 Hz, Gaussian, velocity Brownian motion, course as heading.
+    Paper,
+}
+
+/// Tag motion models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MotionArg {
+    /// The tag does not move.
+    Stationary,
+    /// Brownian motion with `--speed-scale` m/√s.
+    RandomWalk,
+}
+
+/// Heading sources.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HeadingArg {
+    /// The file's heading if any, else the course over ground.
+    Auto,
+    /// The file's heading only.
+    File,
+    /// The course over ground.
+    Cog,
+}
+
+/// Options of `pddf locate`.
+#[derive(Args, Debug)]
+pub struct LocateArgs {
+    /// Bearings CSV.
+    #[arg(long)]
+    pub bearings: PathBuf,
+    /// Track: CSV, GPX or NMEA.
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Estimates CSV (default: standard output).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
+    /// Particles.
+    #[arg(long, default_value_t = 100_000)]
+    pub particles: usize,
+    /// Estimator.
+    #[arg(long, value_enum, default_value_t = MethodArg::Filter)]
+    pub method: MethodArg,
+    /// Filter preset.
+    #[arg(long, value_enum, default_value_t = PresetArg::Default)]
+    pub preset: PresetArg,
+    /// Tag motion model.
+    #[arg(long, value_enum, default_value_t = MotionArg::Stationary)]
+    pub motion: MotionArg,
+    /// Speed scale of the random walk, m/√s.
+    #[arg(long, default_value_t = 0.1)]
+    pub speed_scale: f64,
+    /// Side of the starting square, m (the paper used 200 and 2000).
+    #[arg(long, default_value_t = 2000.0)]
+    pub grid_size: f64,
+    /// Centre of the starting square "lat,lon" (default: the first fix).
+    #[arg(long)]
+    pub center: Option<String>,
+    /// Start from a wedge along the first confident bearings instead of the square.
+    #[arg(long)]
+    pub wedge: bool,
+    /// Do not estimate the array's heading offset (take the heading as exact).
+    #[arg(long)]
+    pub no_heading_offset: bool,
+    /// Prior 1-σ of the heading offset, degrees.
+    #[arg(long, default_value_t = 10.0)]
+    pub heading_offset_sd: f64,
+    /// Heading source (the paper preset uses the course over ground).
+    #[arg(long, value_enum)]
+    pub heading: Option<HeadingArg>,
+    /// Longest GPS gap bridged, s.
+    #[arg(long, default_value_t = 15.0)]
+    pub max_gap: f64,
+    /// Bearings below this confidence are not used.
+    #[arg(long, default_value_t = 0.2)]
+    pub min_confidence: f64,
+    /// Batch loss.
+    #[arg(long, value_enum, default_value_t = LossArg::Huber)]
+    pub loss: LossArg,
+    /// Print the Cramér–Rao bound of the geometry (at the truth with --truth, else at the estimate).
+    #[arg(long)]
+    pub crlb: bool,
+    /// Truth CSV (from `pddf simulate survey`): prints the error, adds an error plot.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// GeoJSON output.
+    #[arg(long)]
+    pub geojson: Option<PathBuf>,
+    /// KML output.
+    #[arg(long)]
+    pub kml: Option<PathBuf>,
+    /// PNG map (with --truth also FILE-error.png).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Losses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LossArg {
+    /// Huber.
+    Huber,
+    /// Andrews' sine.
+    Andrews,
+}
+
+fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
+    let v: Vec<f64> = s.split(',').filter_map(|x| x.trim().parse::<f64>().ok()).collect();
+    match v.as_slice() {
+        [a, b] if a.is_finite() && b.is_finite() => Ok((*a, *b)),
+        _ => bail!("{what}: expected 'a,b', got '{s}'"),
+    }
+}
+
+/// The last tag position of a truth CSV, as latitude/longitude.
+pub fn read_truth(path: &Path) -> Result<(f64, f64)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let (Some(ilat), Some(ilon)) =
+        (header.iter().position(|c| *c == "tag_lat_deg"), header.iter().position(|c| *c == "tag_lon_deg"))
+    else {
+        bail!("{}: line 1: truth CSV needs tag_lat_deg and tag_lon_deg columns", path.display());
+    };
+    let last = lines.rfind(|l| !l.trim().is_empty()).with_context(|| format!("{}: no truth rows", path.display()))?;
+    let f: Vec<&str> = last.split(',').collect();
+    let get = |k: usize| f.get(k).and_then(|s| s.parse::<f64>().ok()).filter(|v| v.is_finite());
+    match (get(ilat), get(ilon)) {
+        (Some(a), Some(b)) => Ok((a, b)),
+        _ => bail!("{}: last row: unreadable tag position", path.display()),
+    }
+}
+
+/// Runs `pddf locate`.
+pub fn run(a: LocateArgs) -> Result<()> {
+    if a.particles == 0 || a.particles > 20_000_000 {
+        bail!("--particles must be between 1 and 20,000,000");
+    }
+    if !(a.grid_size > 0.0 && a.grid_size.is_finite()) {
+        bail!("--grid-size must be a positive number of metres");
+    }
+    let track = load_track(&a.track).with_context(|| format!("reading track {}", a.track.display()))?;
+    for w in track.warnings.lines() {
+        eprintln!("pddf: warning: {w}");
+    }
+    let paper = a.preset == PresetArg::Paper;
+    let heading = match a.heading {
+        Some(HeadingArg::Auto) => HeadingMode::Auto,
+        Some(HeadingArg::File) => HeadingMode::File,
+        Some(HeadingArg::Cog) => HeadingMode::Cog,
+        None if paper => HeadingMode::Cog,
+        None => HeadingMode::Auto,
+    };
+    let topts = TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() };
+    let poses = PoseTrack::new(&track, &topts, &a.track.display().to_string())?;
+    eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
+    let file = std::fs::File::open(&a.bearings).with_context(|| format!("opening {}", a.bearings.display()))?;
+    let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
+    for w in warns.lines() {
+        eprintln!("pddf: warning: {w}");
+    }
+    let center = match &a.center {
+        Some(c) => {
+            let (lat, lon) = pair(c, "--center")?;
+            Some(poses.frame.en(lat, lon))
+        }
+        None => None,
+    };
+    let cfg = LocateConfig {
+        method: if a.method == MethodArg::Batch { Method::Batch } else { Method::Filter },
+        preset: if paper { Preset::Paper } else { Preset::Default },
+        particles: a.particles,
+        seed: a.seed,
+        motion: match a.motion {
+            MotionArg::Stationary => Motion::Stationary,
+            MotionArg::RandomWalk => Motion::RandomWalk(a.speed_scale),
+        },
+        grid_size_m: a.grid_size,
+        grid_center_en: center,
+        wedge: a.wedge,
+        heading_offset: !a.no_heading_offset,
+        heading_offset_sd_deg: a.heading_offset_sd,
+        loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
+        windows: pddf::track::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
+        ..LocateConfig::default()
+    };
+    let pb = crate::progress::count_bar(0, "locating");
+    let mut out: Box<dyn Write> = match &a.output {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
+    writeln!(out, "{ESTIMATES_HEADER}")?;
+    let mut werr: Option<std::io::Error> = None;
+    let t0 = std::time::Instant::now();
+    let r = locate(&bearings, &poses, &cfg, &mut |e, i, n| {
+        if werr.is_none()
+            && let Err(x) = write_estimate(&mut out, &poses.frame, e)
+        {
+            werr = Some(x);
+        }
+        if i == 1 {
+            pb.set_length(n as u64);
+        }
+        pb.set_position(i as u64);
+    })?;
+    pb.finish_and_clear();
+    if let Some(e) = werr {
+        return Err(e).context("writing estimates");
+    }
+    out.flush().context("writing estimates")?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    report(&a, &r, &poses, elapsed)?;
+    outputs(&a, &r, &poses)
+}
+
+fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> Result<()> {
+    for n in &r.notes {
+        eprintln!("pddf: note: {n}");
+    }
+    let e = r.last().context("no estimate")?;
+    let el = e.ellipse95();
+    let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
+    eprintln!(
+        "pddf: {} bearings → {} windows ({} used, {} below confidence, {} without a pose, {} noise-only windows)",
+        r.stats.bearings,
+        r.windows.len(),
+        r.stats.used,
+        r.stats.low_confidence,
+        r.stats.no_pose,
+        r.stats.uniform_windows
+    );
+    eprintln!(
+        "pddf: noise model: floor {:.2}°, tempering λ = {:.3}, outliers {:.0} %",
+        r.noise.floor_rad.to_degrees(),
+        r.noise.temper,
+        r.noise.outlier * 100.0
+    );
+    println_final(lat, lon, e, &el);
+    if a.method == MethodArg::Filter {
+        eprintln!(
+            "pddf: {} particle updates in {elapsed:.2} s ({:.1} M/s)",
+            r.updates,
+            r.updates as f64 / elapsed.max(1e-9) / 1e6
+        );
+    }
+    let (d_start, _) =
+        poses.fixes_en().next().map(|(_, x, y)| ((e.east_m - x).hypot(e.north_m - y), 0)).unwrap_or((0.0, 0));
+    if el.major_m > 0.25 * d_start.max(1.0) && el.major_m > 5.0 * el.minor_m {
+        eprintln!(
+            "pddf: note: the range to the tag is poorly observed from this path (ellipse {:.0} m long)",
+            el.major_m
+        );
+    }
+    let truth = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
+    if let Some((te, tn)) = truth {
+        let (dx, dy) = (e.east_m - te, e.north_m - tn);
+        let inside = pddf::track::Ellipse::contains(&e.cov, 0.95, dx, dy);
+        eprintln!(
+            "pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2}); truth {} the 95 % ellipse",
+            dx.hypot(dy),
+            if inside { "inside" } else { "outside" }
+        );
+    }
+    if a.crlb {
+        let bcfg = BatchConfig {
+            heading_offset: !a.no_heading_offset,
+            heading_offset_sd_rad: a.heading_offset_sd.to_radians(),
+            ..Default::default()
+        };
+        let at = truth.map(|(x, y)| [x, y, 0.0]).unwrap_or([e.east_m, e.north_m, e.heading_offset_rad]);
+        match batch::crlb(&r.windows, &r.noise, &bcfg, at) {
+            Some(c) => eprintln!(
+                "pddf: Cramér–Rao bound at the {}: RMS position {:.2} m (σ east {:.2} m, north {:.2} m), heading offset {:.2}°",
+                if truth.is_some() { "truth" } else { "estimate" },
+                (c[0][0] + c[1][1]).sqrt(),
+                c[0][0].sqrt(),
+                c[1][1].sqrt(),
+                c[2][2].sqrt().to_degrees()
+            ),
+            None => eprintln!("pddf: Cramér–Rao bound: the geometry does not fix the position (singular information)"),
+        }
+    }
+    Ok(())
+}
+
+fn println_final(lat: f64, lon: f64, e: &pddf::track::Estimate, el: &pddf::track::Ellipse) {
+    eprintln!(
+        "pddf: tag at {lat:.7}, {lon:.7}; 95 % ellipse {:.2} m × {:.2} m (semi-axes), major axis {:.0}° from north; heading offset {:.2}° ± {:.2}°",
+        el.major_m,
+        el.minor_m,
+        el.orientation_deg,
+        e.heading_offset_rad.to_degrees(),
+        e.heading_offset_sd_rad.to_degrees()
+    );
+}
+
+fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack) -> Result<()> {
+    let e = r.last().context("no estimate")?;
+    let path: Vec<(f64, f64)> = poses.fixes_en().map(|(_, x, y)| (x, y)).collect();
+    let stride = (r.windows.len() / 60).max(1);
+    let rays: Vec<(f64, f64, f64)> =
+        r.windows.iter().step_by(stride).map(|w| (w.east_m, w.north_m, w.z_rad + e.heading_offset_rad)).collect();
+    let truth = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
+    let ray_m = path.iter().map(|p| (p.0 - e.east_m).hypot(p.1 - e.north_m)).fold(10.0, f64::max) * 1.2;
+    let md = MapData { frame: &poses.frame, path: &path, rays: &rays, ray_m, estimate: e, truth };
+    if let Some(p) = &a.geojson {
+        std::fs::write(p, serde_json::to_string_pretty(&md.geojson())?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.kml {
+        std::fs::write(p, md.kml()).with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.map {
+        let ring = ellipse_ring(e, &e.ellipse95(), 72);
+        let map = plot::Map {
+            title: format!("pddf locate: {}", a.bearings.file_name().and_then(|s| s.to_str()).unwrap_or("")),
+            path: &path,
+            rays: &rays,
+            cloud: &r.cloud,
+            estimate: (e.east_m, e.north_m),
+            ellipse: &ring,
+            truth,
+        };
+        plot::draw_map(p, &map)?;
+        if let Some((te, tn)) = truth {
+            let t0 = r.estimates[0].t_us;
+            let err: Vec<(f64, f64)> = r
+                .estimates
+                .iter()
+                .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.east_m - te).hypot(x.north_m - tn)))
+                .collect();
+            let sd: Vec<(f64, f64)> = r
+                .estimates
+                .iter()
+                .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.cov[0][0] + x.cov[1][1]).max(0.0).sqrt()))
+                .collect();
+            let ep = PathBuf::from(format!("{}-error.png", p.with_extension("").display()));
+            plot::draw_lines(
+                &ep,
+                "error against truth",
+                "time, s",
+                "m",
+                &[("error", err), ("predicted RMS", sd)],
+                false,
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,215 @@
+//! `pddf simulate survey`: a moving platform and a tag — track, bearings and truth CSVs.
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use pddf::bearing::BEARINGS_HEADER;
+use pddf::gps::csv::TRACK_HEADER;
+use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Platform paths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PathArg {
+    /// Back and forth along a line.
+    Line,
+    /// A circle around the path centre.
+    Circle,
+    /// A figure-8.
+    Figure8,
+    /// A UAS lawnmower over a square.
+    Lawnmower,
+    /// Through `--waypoints`.
+    Waypoints,
+}
+
+/// Options of `pddf simulate survey`.
+#[derive(Args, Debug)]
+pub struct SurveyArgs {
+    /// Output prefix: writes PREFIX.track.csv, PREFIX.bearings.csv, PREFIX.truth.csv.
+    #[arg(long, default_value = "survey")]
+    pub out: PathBuf,
+    /// A TOML scenario (fields of the survey scenario); options below override it.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Path shape.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
+    /// Path size, m (line length, circle radius, figure-8 half-width, lawnmower side).
+    #[arg(long)]
+    pub path_size: Option<f64>,
+    /// Waypoints "e1,n1;e2,n2;…" in metres from the origin.
+    #[arg(long)]
+    pub waypoints: Option<String>,
+    /// Platform speed, m/s.
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Duration, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Tag position "east,north" in metres from the origin.
+    #[arg(long)]
+    pub tag: Option<String>,
+    /// Tag random-walk speed scale, m/√s.
+    #[arg(long)]
+    pub tag_speed: Option<f64>,
+    /// White bearing error, degrees.
+    #[arg(long)]
+    pub white: Option<f64>,
+    /// Correlated bearing error, degrees.
+    #[arg(long)]
+    pub corr: Option<f64>,
+    /// Mounting bias, degrees.
+    #[arg(long)]
+    pub bias: Option<f64>,
+    /// Share of wild bearings.
+    #[arg(long)]
+    pub outliers: Option<f64>,
+    /// Signal off between these seconds "a,b".
+    #[arg(long)]
+    pub off: Option<String>,
+    /// Pulsed tag "period,width" in seconds.
+    #[arg(long)]
+    pub pulse: Option<String>,
+    /// Leave the heading column empty (course over ground).
+    #[arg(long)]
+    pub no_heading: bool,
+    /// Seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().ok().unwrap_or_default();
+    match v.as_slice() {
+        [a, b] if a.is_finite() && b.is_finite() => Ok((*a, *b)),
+        _ => anyhow::bail!("{what}: expected two numbers 'a,b', got '{s}'"),
+    }
+}
+
+/// Builds the scenario from the file and options.
+pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
+    let mut s = match &a.scenario {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("{}: not a survey scenario", p.display()))?
+        }
+        None => SurveyScenario::default(),
+    };
+    if let Some(p) = a.path {
+        s.path = match p {
+            PathArg::Line => PathKind::Line,
+            PathArg::Circle => PathKind::Circle,
+            PathArg::Figure8 => PathKind::Figure8,
+            PathArg::Lawnmower => PathKind::Lawnmower,
+            PathArg::Waypoints => PathKind::Waypoints,
+        };
+    }
+    if let Some(w) = &a.waypoints {
+        s.waypoints = w.split(';').map(|p| pair(p, "--waypoints")).collect::<Result<_>>()?;
+        s.path = PathKind::Waypoints;
+    }
+    if s.path == PathKind::Waypoints && s.waypoints.len() < 2 {
+        anyhow::bail!("a waypoint path needs at least two waypoints (--waypoints 'e1,n1;e2,n2')");
+    }
+    macro_rules! set {
+        ($f:ident, $v:expr) => {
+            if let Some(v) = $v {
+                s.$f = v;
+            }
+        };
+    }
+    set!(path_size_m, a.path_size);
+    set!(speed_mps, a.speed);
+    set!(duration_s, a.duration);
+    set!(tag_speed_mps, a.tag_speed);
+    set!(white_deg, a.white);
+    set!(corr_deg, a.corr);
+    set!(bias_deg, a.bias);
+    set!(outlier_rate, a.outliers);
+    set!(seed, a.seed);
+    if let Some(t) = &a.tag {
+        (s.tag_east_m, s.tag_north_m) = pair(t, "--tag")?;
+    }
+    if let Some(o) = &a.off {
+        s.off_intervals_s = vec![pair(o, "--off")?];
+    }
+    if let Some(p) = &a.pulse {
+        s.pulse = Some(pair(p, "--pulse")?);
+    }
+    if a.no_heading {
+        s.write_heading = false;
+    }
+    if !(s.duration_s > 0.0 && s.speed_mps >= 0.0 && s.bearing_rate_hz > 0.0 && s.gps_rate_hz > 0.0) {
+        anyhow::bail!("duration, bearing rate and GPS rate must be positive, speed not negative");
+    }
+    Ok(s)
+}
+
+/// Writes the three CSVs of a survey (each through a temporary file, renamed when complete).
+pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
+    let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
+    let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
+    let write = |path: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>| -> Result<()> {
+        let tmp = PathBuf::from(format!("{}.part", path.display()));
+        let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut w = std::io::BufWriter::new(file);
+        f(&mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+        Ok(())
+    };
+    write(&paths[0], &|w| {
+        writeln!(w, "{TRACK_HEADER}")?;
+        for f in &sv.track.fixes {
+            let h = sv.track.headings.iter().find(|h| h.timestamp_us == f.timestamp_us);
+            let h = h.map(|h| format!("{:.2}", h.heading_deg)).unwrap_or_default();
+            writeln!(w, "{},{:.8},{:.8},{:.1},{h}", f.timestamp_us, f.lat_deg, f.lon_deg, f.alt_m.unwrap_or(0.0))?;
+        }
+        Ok(())
+    })?;
+    write(&paths[1], &|w| {
+        writeln!(w, "{BEARINGS_HEADER}")?;
+        for b in &sv.bearings {
+            writeln!(
+                w,
+                "{},{:.3},{:.4},{:.3},",
+                b.timestamp_us,
+                b.bearing_deg,
+                b.confidence,
+                b.sigma_deg.unwrap_or(f64::NAN)
+            )?;
+        }
+        Ok(())
+    })?;
+    write(&paths[2], &|w| {
+        writeln!(
+            w,
+            "timestamp_us,tag_lat_deg,tag_lon_deg,tag_east_m,tag_north_m,platform_east_m,platform_north_m,bearing_deg"
+        )?;
+        for t in &sv.truth {
+            let (lat, lon) = sv.frame.latlon(t.tag_east_m, t.tag_north_m);
+            writeln!(
+                w,
+                "{},{lat:.8},{lon:.8},{:.3},{:.3},{:.3},{:.3},{:.3}",
+                t.timestamp_us, t.tag_east_m, t.tag_north_m, t.platform_east_m, t.platform_north_m, t.bearing_deg
+            )?;
+        }
+        Ok(())
+    })?;
+    Ok(paths)
+}
+
+/// Runs `pddf simulate survey`.
+pub fn run(a: SurveyArgs) -> Result<()> {
+    let s = scenario(&a)?;
+    let sv = simulate_survey(&s);
+    let paths = write_survey(&sv, &a.out)?;
+    eprintln!(
+        "wrote {}, {} ({} bearings) and {}",
+        paths[0].display(),
+        paths[1].display(),
+        sv.bearings.len(),
+        paths[2].display()
+    );
+    Ok(())
+}

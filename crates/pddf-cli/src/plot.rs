@@ -1,0 +1,181 @@
+//! PNG plots with `plotters` (bitmap backend, embedded DejaVu font registered once).
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: Once = Once::new();
+
+/// Registers the embedded font as "sans-serif" (once per process).
+pub fn init_font() {
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
+    move |e| anyhow!("{}: cannot draw the plot: {e}", path.display())
+}
+
+/// What a map shows, in local metres.
+pub struct Map<'a> {
+    /// Title.
+    pub title: String,
+    /// Platform path.
+    pub path: &'a [(f64, f64)],
+    /// Bearing rays: start (east, north) and world azimuth, radians.
+    pub rays: &'a [(f64, f64, f64)],
+    /// Particle cloud.
+    pub cloud: &'a [(f64, f64)],
+    /// Estimate.
+    pub estimate: (f64, f64),
+    /// 95 % ellipse polygon.
+    pub ellipse: &'a [(f64, f64)],
+    /// Truth.
+    pub truth: Option<(f64, f64)>,
+}
+
+/// Draws a map to a PNG.
+pub fn draw_map(path: &Path, m: &Map) -> Result<()> {
+    init_font();
+    let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(err(path))?;
+    let mut xs: Vec<f64> =
+        m.path.iter().map(|p| p.0).chain([m.estimate.0]).chain(m.ellipse.iter().map(|p| p.0)).collect();
+    let mut ys: Vec<f64> =
+        m.path.iter().map(|p| p.1).chain([m.estimate.1]).chain(m.ellipse.iter().map(|p| p.1)).collect();
+    if let Some(t) = m.truth {
+        xs.push(t.0);
+        ys.push(t.1);
+    }
+    let (x0, x1) =
+        (xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let (y0, y1) =
+        (ys.iter().copied().fold(f64::INFINITY, f64::min), ys.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let span = (x1 - x0).max(y1 - y0).max(10.0) * 1.15;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&m.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(cx - span / 2.0..cx + span / 2.0, cy - span / 2.0..cy + span / 2.0)
+        .map_err(err(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("east, m")
+        .y_desc("north, m")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
+    let ray_len = span * 0.6;
+    for &(e, n, z) in m.rays {
+        chart
+            .draw_series(LineSeries::new(
+                [(e, n), (e + ray_len * z.sin(), n + ray_len * z.cos())],
+                RGBColor(255, 170, 60).mix(0.35),
+            ))
+            .map_err(err(path))?;
+    }
+    chart
+        .draw_series(m.cloud.iter().map(|&(e, n)| Circle::new((e, n), 1, RGBColor(120, 120, 220).mix(0.4).filled())))
+        .map_err(err(path))?
+        .label("particles")
+        .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(120, 120, 220).filled()));
+    chart
+        .draw_series(LineSeries::new(m.path.iter().copied(), BLACK.stroke_width(2)))
+        .map_err(err(path))?
+        .label("path")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(m.ellipse.iter().copied(), RED.stroke_width(2)))
+        .map_err(err(path))?
+        .label("95 % ellipse")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], RED));
+    chart
+        .draw_series([Cross::new(m.estimate, 8, RED.stroke_width(3))])
+        .map_err(err(path))?
+        .label("estimate")
+        .legend(|(x, y)| Cross::new((x, y), 5, RED));
+    if let Some(t) = m.truth {
+        chart
+            .draw_series([TriangleMarker::new(t, 9, GREEN.filled())])
+            .map_err(err(path))?
+            .label("truth")
+            .legend(|(x, y)| TriangleMarker::new((x, y), 5, GREEN.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
+    root.present().map_err(err(path))?;
+    Ok(())
+}
+
+/// A line plot of several series (x, y) with a legend.
+pub fn draw_lines(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+    points: bool,
+) -> Result<()> {
+    init_font();
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(err(path))?;
+    let all = series.iter().flat_map(|s| s.1.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in all {
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+        x1 = x0 + 1.0;
+    }
+    if y0.partial_cmp(&y1) != Some(std::cmp::Ordering::Less) {
+        y1 = y0 + 1.0;
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1 + 0.05 * (y1 - y0))
+        .map_err(err(path))?;
+    chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 14)).draw().map_err(err(path))?;
+    let colors = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+    for (k, (name, pts)) in series.iter().enumerate() {
+        let c = colors[k % colors.len()];
+        if points {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 1, c.filled())))
+                .map_err(err(path))?
+                .label(*name)
+                .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
+                .map_err(err(path))?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], c));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
+    root.present().map_err(err(path))?;
+    Ok(())
+}

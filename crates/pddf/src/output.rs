@@ -1,0 +1,183 @@
+//! Outputs people open elsewhere: the estimates CSV (DESIGN.md), GeoJSON (QGIS) and KML
+//! (Google Earth), all in WGS84 degrees.
+
+use crate::geo::LocalFrame;
+use crate::track::{Ellipse, Estimate};
+use serde_json::json;
+use std::io::Write;
+
+/// The estimates CSV header.
+pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";
+
+/// Writes one estimates row.
+pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+    let (lat, lon) = frame.latlon(e.east_m, e.north_m);
+    writeln!(
+        w,
+        "{},{:.8},{:.8},{:.3},{:.3},{:.3},{:.3},{:.4},{:.1}",
+        e.t_us,
+        lat,
+        lon,
+        e.east_m,
+        e.north_m,
+        e.cov[0][0].max(0.0).sqrt(),
+        e.cov[1][1].max(0.0).sqrt(),
+        e.cov[0][1],
+        e.ess
+    )
+}
+
+/// Points of an ellipse polygon (east, north), closed.
+pub fn ellipse_ring(e: &Estimate, el: &Ellipse, points: usize) -> Vec<(f64, f64)> {
+    let th = el.orientation_deg.to_radians();
+    let (ue, un) = (th.sin(), th.cos());
+    let (ve, vn) = (th.cos(), -th.sin());
+    (0..=points)
+        .map(|k| {
+            let a = k as f64 / points as f64 * std::f64::consts::TAU;
+            let (x, y) = (el.major_m * a.cos(), el.minor_m * a.sin());
+            (e.east_m + x * ue + y * ve, e.north_m + x * un + y * vn)
+        })
+        .collect()
+}
+
+/// What a map shows.
+pub struct MapData<'a> {
+    /// The frame.
+    pub frame: &'a LocalFrame,
+    /// Platform path (east, north).
+    pub path: &'a [(f64, f64)],
+    /// Bearing rays: platform (east, north) and world azimuth (radians).
+    pub rays: &'a [(f64, f64, f64)],
+    /// Ray length, m.
+    pub ray_m: f64,
+    /// The final estimate.
+    pub estimate: &'a Estimate,
+    /// Truth, if known.
+    pub truth: Option<(f64, f64)>,
+}
+
+impl MapData<'_> {
+    fn ll(&self, e: f64, n: f64) -> [f64; 2] {
+        let (lat, lon) = self.frame.latlon(e, n);
+        [lon, lat]
+    }
+
+    /// A GeoJSON FeatureCollection: track, rays, estimate (with properties) and its 95 % ellipse.
+    pub fn geojson(&self) -> serde_json::Value {
+        let el = self.estimate.ellipse95();
+        let mut feats = vec![json!({
+            "type": "Feature",
+            "properties": {"name": "track"},
+            "geometry": {"type": "LineString", "coordinates": self.path.iter().map(|&(e, n)| self.ll(e, n)).collect::<Vec<_>>()}
+        })];
+        for &(e, n, z) in self.rays {
+            feats.push(json!({
+                "type": "Feature",
+                "properties": {"name": "bearing"},
+                "geometry": {"type": "LineString", "coordinates": [self.ll(e, n), self.ll(e + self.ray_m * z.sin(), n + self.ray_m * z.cos())]}
+            }));
+        }
+        let (lat, lon) = self.frame.latlon(self.estimate.east_m, self.estimate.north_m);
+        feats.push(json!({
+            "type": "Feature",
+            "properties": {
+                "name": "estimate", "lat_deg": lat, "lon_deg": lon,
+                "ellipse95_major_m": el.major_m, "ellipse95_minor_m": el.minor_m, "ellipse95_orientation_deg": el.orientation_deg,
+                "heading_offset_deg": self.estimate.heading_offset_rad.to_degrees(),
+            },
+            "geometry": {"type": "Point", "coordinates": [lon, lat]}
+        }));
+        feats.push(json!({
+            "type": "Feature",
+            "properties": {"name": "ellipse95"},
+            "geometry": {"type": "Polygon", "coordinates": [ellipse_ring(self.estimate, &el, 72).iter().map(|&(e, n)| self.ll(e, n)).collect::<Vec<_>>()]}
+        }));
+        if let Some((e, n)) = self.truth {
+            feats.push(json!({"type": "Feature", "properties": {"name": "truth"}, "geometry": {"type": "Point", "coordinates": self.ll(e, n)}}));
+        }
+        json!({"type": "FeatureCollection", "features": feats})
+    }
+
+    /// A KML document with the same content.
+    pub fn kml(&self) -> String {
+        let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| {
+            pts.map(|(e, n)| {
+                let [lon, lat] = self.ll(e, n);
+                format!("{lon:.8},{lat:.8},0")
+            })
+            .collect::<Vec<_>>()
+            .join(" ")
+        };
+        let el = self.estimate.ellipse95();
+        let mut s = String::from(
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\"><Document><name>pddf</name>\n",
+        );
+        s += &format!(
+            "<Placemark><name>track</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
+            coords(&mut self.path.iter().copied())
+        );
+        for &(e, n, z) in self.rays {
+            s += &format!(
+                "<Placemark><name>bearing</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
+                coords(&mut [(e, n), (e + self.ray_m * z.sin(), n + self.ray_m * z.cos())].into_iter())
+            );
+        }
+        s += &format!(
+            "<Placemark><name>estimate</name><description>95 % ellipse {:.1} m × {:.1} m, major axis {:.0}°</description><Point><coordinates>{}</coordinates></Point></Placemark>\n",
+            el.major_m,
+            el.minor_m,
+            el.orientation_deg,
+            coords(&mut std::iter::once((self.estimate.east_m, self.estimate.north_m)))
+        );
+        s += &format!(
+            "<Placemark><name>95 % ellipse</name><Polygon><outerBoundaryIs><LinearRing><coordinates>{}</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>\n",
+            coords(&mut ellipse_ring(self.estimate, &el, 72).into_iter())
+        );
+        if let Some((e, n)) = self.truth {
+            s += &format!(
+                "<Placemark><name>truth</name><Point><coordinates>{}</coordinates></Point></Placemark>\n",
+                coords(&mut std::iter::once((e, n)))
+            );
+        }
+        s += "</Document></kml>\n";
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::LatLon;
+
+    #[test]
+    fn geojson_and_kml_hold_the_estimate() {
+        let frame = LocalFrame::new(LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        let est = Estimate {
+            t_us: 1,
+            east_m: 10.0,
+            north_m: 20.0,
+            cov: [[4.0, 0.0], [0.0, 1.0]],
+            ess: 100.0,
+            heading_offset_rad: 0.0,
+            heading_offset_sd_rad: 0.0,
+        };
+        let m = MapData {
+            frame: &frame,
+            path: &[(0.0, 0.0), (5.0, 5.0)],
+            rays: &[(0.0, 0.0, 0.5)],
+            ray_m: 50.0,
+            estimate: &est,
+            truth: Some((9.0, 21.0)),
+        };
+        let g = m.geojson();
+        assert_eq!(g["features"].as_array().unwrap().len(), 5);
+        let ring = &g["features"][3]["geometry"]["coordinates"][0];
+        assert_eq!(ring[0], ring[72]);
+        assert!(m.kml().contains("<name>estimate</name>"));
+        let mut out = Vec::new();
+        write_estimate(&mut out, &frame, &est).unwrap();
+        let row = String::from_utf8(out).unwrap();
+        assert!(row.starts_with("1,52.0001") && row.contains(",10.000,20.000,2.000,1.000,"), "{row}");
+    }
+}
