@@ -17,6 +17,22 @@ fn f(base: &Path, ext: &str) -> PathBuf {
     PathBuf::from(format!("{}.{ext}", base.display()))
 }
 
+/// Runs `pddf locate` on a survey's bearings and track with the truth; returns stderr.
+fn locate_on(b: &Path, extra: &[&str]) -> String {
+    let out = pddf()
+        .arg("locate")
+        .args(extra)
+        .arg("--bearings")
+        .arg(f(b, "bearings.csv"))
+        .arg("--track")
+        .arg(f(b, "track.csv"))
+        .arg("--truth")
+        .arg(f(b, "truth.csv"))
+        .assert()
+        .success();
+    String::from_utf8_lossy(&out.get_output().stderr).to_string()
+}
+
 fn error_m(stderr: &str) -> f64 {
     let l = stderr.lines().find(|l| l.contains("error against truth")).unwrap_or_else(|| panic!("{stderr}"));
     l.split("truth: ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap()
@@ -57,26 +73,8 @@ fn locate_filter_batch_and_paper_on_a_circle() {
     let gj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("m.geojson")).unwrap()).unwrap();
     assert_eq!(gj["type"], "FeatureCollection");
-    let batch = pddf()
-        .args(["locate", "--method", "batch", "--bearings"])
-        .arg(f(&b, "bearings.csv"))
-        .arg("--track")
-        .arg(f(&b, "track.csv"))
-        .arg("--truth")
-        .arg(f(&b, "truth.csv"))
-        .assert()
-        .success();
-    assert!(error_m(&String::from_utf8_lossy(&batch.get_output().stderr)) < 3.0);
-    let paper = pddf()
-        .args(["locate", "--preset", "paper", "--particles", "20000", "--bearings"])
-        .arg(f(&b, "bearings.csv"))
-        .arg("--track")
-        .arg(f(&b, "track.csv"))
-        .arg("--truth")
-        .arg(f(&b, "truth.csv"))
-        .assert()
-        .success();
-    let p = error_m(&String::from_utf8_lossy(&paper.get_output().stderr));
+    assert!(error_m(&locate_on(&b, &["--method", "batch"])) < 3.0);
+    let p = error_m(&locate_on(&b, &["--preset", "paper", "--particles", "20000", "-o", "/dev/null"]));
     assert!(ours < p, "ours {ours} m, paper preset {p} m");
 }
 
@@ -84,18 +82,8 @@ fn locate_filter_batch_and_paper_on_a_circle() {
 fn signal_off_and_outliers_do_not_drag_the_estimate() {
     let dir = tempfile::tempdir().unwrap();
     let b = survey(dir.path(), "o", &["--duration", "180", "--off", "60,120", "--outliers", "0.1", "--seed", "9"]);
-    let out = pddf()
-        .args(["locate", "--particles", "20000", "--bearings"])
-        .arg(f(&b, "bearings.csv"))
-        .arg("--track")
-        .arg(f(&b, "track.csv"))
-        .arg("--truth")
-        .arg(f(&b, "truth.csv"))
-        .arg("-o")
-        .arg(dir.path().join("e.csv"))
-        .assert()
-        .success();
-    let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    let e = dir.path().join("e.csv");
+    let err = locate_on(&b, &["--particles", "20000", "-o", e.to_str().unwrap()]);
     assert!(error_m(&err) < 3.0 && err.contains("truth inside"), "{err}");
 }
 

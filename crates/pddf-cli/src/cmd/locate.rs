@@ -1,5 +1,6 @@
 //! `pddf locate`: bearings + track → the tag's position with its 95 % ellipse.
 
+use super::pair;
 use crate::plot;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -131,14 +132,6 @@ pub enum LossArg {
     Huber,
     /// Andrews' sine.
     Andrews,
-}
-
-fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
-    let v: Vec<f64> = s.split(',').filter_map(|x| x.trim().parse::<f64>().ok()).collect();
-    match v.as_slice() {
-        [a, b] if a.is_finite() && b.is_finite() => Ok((*a, *b)),
-        _ => bail!("{what}: expected 'a,b', got '{s}'"),
-    }
 }
 
 /// The last tag position of a truth CSV, as latitude/longitude.

@@ -58,3 +58,23 @@ impl RecordingArgs {
         })
     }
 }
+
+/// Comma-separated finite numbers, between `n.start()` and `n.end()` of them; `what`
+/// names the option in the error.
+pub fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> anyhow::Result<Vec<f64>> {
+    use anyhow::Context;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().with_context(|| format!("{what}: '{x}' is not a number")))
+        .collect::<anyhow::Result<_>>()?;
+    if !n.contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+        anyhow::bail!("{what}: expected {}–{} finite numbers separated by commas, got '{s}'", n.start(), n.end());
+    }
+    Ok(v)
+}
+
+/// Two comma-separated finite numbers "a,b".
+pub fn pair(s: &str, what: &str) -> anyhow::Result<(f64, f64)> {
+    let v = floats(s, what, 2..=2)?;
+    Ok((v[0], v[1]))
+}

@@ -1,6 +1,7 @@
 //! `pddf simulate`: make inputs with known truth.
 
-use anyhow::{Context, Result, bail};
+use super::floats;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use pddf::iq::{Datatype, IqData, parse_start_time};
 use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};
@@ -124,17 +125,6 @@ pub struct RecordingArgs {
     /// Transmitter off between START_S,END_S (repeatable).
     #[arg(long)]
     pub off: Vec<String>,
-}
-
-fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> Result<Vec<f64>> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>().with_context(|| format!("{what}: '{x}' is not a number")))
-        .collect::<Result<_>>()?;
-    if !n.contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
-        bail!("{what}: expected {}–{} finite numbers separated by commas, got '{s}'", n.start(), n.end());
-    }
-    Ok(v)
 }
 
 /// The scenario the options describe.

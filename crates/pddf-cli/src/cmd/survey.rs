@@ -1,5 +1,6 @@
 //! `pddf simulate survey`: a moving platform and a tag — track, bearings and truth CSVs.
 
+use super::pair;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::BEARINGS_HEADER;
@@ -77,14 +78,6 @@ pub struct SurveyArgs {
     /// Seed.
     #[arg(long)]
     pub seed: Option<u64>,
-}
-
-fn pair(s: &str, what: &str) -> Result<(f64, f64)> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().ok().unwrap_or_default();
-    match v.as_slice() {
-        [a, b] if a.is_finite() && b.is_finite() => Ok((*a, *b)),
-        _ => anyhow::bail!("{what}: expected two numbers 'a,b', got '{s}'"),
-    }
 }
 
 /// Builds the scenario from the file and options.

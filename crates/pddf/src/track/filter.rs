@@ -131,7 +131,7 @@ pub struct ParticleFilter {
     resamples: u64,
     updates: u64,
     history: History,
-    /// Log target of each particle under the current MH target (valid after a move).
+    /// Scale of the MH proposal, adapted towards ~30 % acceptance.
     mh_scale: f64,
     accepted: u64,
     proposed: u64,

@@ -34,16 +34,16 @@ pub fn normalize(logw: &[f64], w: &mut Vec<f64>) -> (f64, f64) {
     (max + (sum / logw.len() as f64).ln(), 1.0 / s2)
 }
 
-/// Systematic resampling: slot `i` takes the particle whose cumulative weight first
-/// exceeds `(i + u)/N`, one `u ~ U[0,1)` for all.
-pub fn systematic_resample(w: &[f64], u: f64, out: &mut Vec<usize>) {
+/// Walks the cumulative weights once, filling slot `i` with the first particle whose
+/// cumulative weight reaches `target(i)` (targets must not decrease).
+fn inverse_cdf(w: &[f64], out: &mut Vec<usize>, mut target: impl FnMut(usize) -> f64) {
     let n = w.len();
     out.clear();
     let mut cum = w.first().copied().unwrap_or(0.0);
     let mut j = 0;
     for i in 0..n {
-        let target = (i as f64 + u) / n as f64;
-        while cum < target && j + 1 < n {
+        let t = target(i);
+        while cum < t && j + 1 < n {
             j += 1;
             cum += w[j];
         }
@@ -51,20 +51,17 @@ pub fn systematic_resample(w: &[f64], u: f64, out: &mut Vec<usize>) {
     }
 }
 
+/// Systematic resampling: slot `i` takes the particle whose cumulative weight first
+/// exceeds `(i + u)/N`, one `u ~ U[0,1)` for all.
+pub fn systematic_resample(w: &[f64], u: f64, out: &mut Vec<usize>) {
+    let n = w.len() as f64;
+    inverse_cdf(w, out, |i| (i as f64 + u) / n);
+}
+
 /// Stratified resampling: one uniform per stratum `[i/N, (i+1)/N)`.
 pub fn stratified_resample(w: &[f64], rng: &mut impl Rng, out: &mut Vec<usize>) {
-    let n = w.len();
-    out.clear();
-    let mut cum = w.first().copied().unwrap_or(0.0);
-    let mut j = 0;
-    for i in 0..n {
-        let target = (i as f64 + rng.random::<f64>()) / n as f64;
-        while cum < target && j + 1 < n {
-            j += 1;
-            cum += w[j];
-        }
-        out.push(j);
-    }
+    let n = w.len() as f64;
+    inverse_cdf(w, out, |i| (i as f64 + rng.random::<f64>()) / n);
 }
 
 /// Multinomial resampling: N independent draws, by sorted uniforms (O(N)).
@@ -79,15 +76,7 @@ pub fn multinomial_resample(w: &[f64], rng: &mut impl Rng, out: &mut Vec<usize>)
         acc += *v;
         *v = acc / total;
     }
-    let mut cum = w.first().copied().unwrap_or(0.0);
-    let mut j = 0;
-    for &target in e.iter().take(n) {
-        while cum < target && j + 1 < n {
-            j += 1;
-            cum += w[j];
-        }
-        out.push(j);
-    }
+    inverse_cdf(w, out, |i| e[i]);
 }
 
 /// The resampling scheme.
