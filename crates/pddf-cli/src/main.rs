@@ -26,6 +26,8 @@ enum Command {
     Locate(Box<cmd::locate::LocateArgs>),
     /// Find the switch offset and mounting offset from a recording with a known bearing.
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Monte-Carlo evaluation of the localizer: error, ratio to the Cramér–Rao bound, coverage.
+    Evaluate(cmd::evaluate::EvaluateArgs),
     /// The main job with no input: the paper's experiments, simulated end to end.
     Demo(cmd::demo::DemoArgs),
 }
@@ -38,6 +40,7 @@ fn main() {
         Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Locate(a) => cmd::locate::run(*a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Evaluate(a) => cmd::evaluate::run(a),
     };
     if let Err(e) = result {
         if is_broken_pipe(&e) {

@@ -179,3 +179,53 @@ pub fn draw_lines(
     root.present().map_err(err(path))?;
     Ok(())
 }
+
+/// A histogram of several series given as (bin start, count) with bins `width` wide,
+/// drawn as translucent bars over each other.
+pub fn draw_histogram(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    width: f64,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<()> {
+    init_font();
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(err(path))?;
+    let all = series.iter().flat_map(|s| s.1.iter());
+    let (mut x0, mut x1, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 1.0f64);
+    for &(x, y) in all {
+        x0 = x0.min(x);
+        x1 = x1.max(x + width);
+        y1 = y1.max(y);
+    }
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, 0.0..y1 * 1.05)
+        .map_err(err(path))?;
+    chart.configure_mesh().x_desc(xlabel).y_desc("count").label_style(("sans-serif", 14)).draw().map_err(err(path))?;
+    let colors = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+    for (k, (name, bins)) in series.iter().enumerate() {
+        let c = colors[k % colors.len()];
+        chart
+            .draw_series(bins.iter().map(|&(x, y)| Rectangle::new([(x, 0.0), (x + width, y)], c.mix(0.45).filled())))
+            .map_err(err(path))?
+            .label(*name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.mix(0.45).filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
+    root.present().map_err(err(path))?;
+    Ok(())
+}

@@ -210,6 +210,44 @@ fn demo_quick_writes_its_files_and_reuses_the_folder() {
         let sep: f64 = line.split(',').nth(4).unwrap().parse().unwrap();
         assert!((sep - 180.0).abs() <= 10.0, "{line}");
     }
+    // Table I: our default and the paper preset, five rows each, against the paper.
+    let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = table.lines();
+    assert_eq!(lines.next().unwrap(), "data_set,grid,filter,x_error_m,y_error_m,total_error_m,paper_total_error_m");
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    assert_eq!(rows.len(), 10, "{table}");
+    let sets: Vec<&str> = rows.iter().take(5).map(|r| r[0].as_str()).collect();
+    assert_eq!(sets, ["1", "1", "2", "2", "2 tuned"]);
+    for (ours, paper) in rows[..5].iter().zip(&rows[5..]) {
+        assert_eq!((ours[2].as_str(), paper[2].as_str()), ("pddf", "paper-preset"));
+        let num = |r: &Vec<String>, k: usize| r[k].parse::<f64>().unwrap();
+        let total = num(ours, 5);
+        assert!((num(ours, 3).hypot(num(ours, 4)) - total).abs() < 0.01, "{ours:?}");
+        // Within the paper's own result, and no worse than the paper's filter on the same data.
+        assert!(total < num(ours, 6), "{ours:?}");
+        assert!(total <= num(paper, 5), "{ours:?} vs {paper:?}");
+    }
+    for f in [
+        "chamber-histogram.png",
+        "ds1-bearings-full.png",
+        "ds1-bearings-1hz.png",
+        "ds2-bearings-full.png",
+        "ds2-2km-pddf-map.png",
+        "ds2-2km-pddf-map-error.png",
+        "ds1.track.csv",
+        "ds1-bearings.csv",
+    ] {
+        assert!(out.join(f).metadata().map(|m| m.len() > 1000).unwrap_or(false), "{f}");
+    }
+    // Every run is a `pddf locate` command line a user can repeat by hand, with the same result.
+    let cmds = std::fs::read_to_string(out.join("commands.txt")).unwrap();
+    let first = cmds.lines().find(|l| l.starts_with("pddf locate")).unwrap();
+    let o = pddf().args(first.split(' ').skip(1)).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let again: f64 = err.split("error against truth: ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let total: f64 = rows[0][5].parse().unwrap();
+    assert!((again - total).abs() < 0.01, "{again} vs {total}");
     fails_with(&["demo", "--out", "/proc/nope/demo"], &["/proc/nope/demo"]);
 }
 
@@ -221,6 +259,9 @@ fn every_command_has_help() {
         &["simulate", "recording", "--help"],
         &["calibrate", "--help"],
         &["demo", "--help"],
+        &["locate", "--help"],
+        &["evaluate", "--help"],
+        &["simulate", "survey", "--help"],
     ] {
         pddf().args(c).assert().success();
     }

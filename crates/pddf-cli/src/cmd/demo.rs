@@ -1,19 +1,31 @@
-//! `pddf demo`: the paper's experiments, simulated end to end at the IQ level.
+//! `pddf demo`: the paper's experiments (section IV), simulated end to end at the IQ level.
 //!
-//! For now the anechoic-chamber test (section IV-A): a 2.4 GHz source, a 4-antenna array
-//! of 3 cm radius with antenna 2 facing the source, rotated 180° halfway. The recording
-//! is written as SigMF, then read back through `pddf bearings`' own pipeline with both
-//! estimators; the histogram peaks and the error against truth are printed.
+//! 1. The anechoic chamber: a 2.4 GHz source, a 4-antenna array of 3 cm radius with
+//!    antenna 2 facing the source, rotated 180° halfway. The recording is written as SigMF
+//!    and read back through `pddf bearings`' pipeline with both estimators.
+//! 2. Data set 1: a cart pulled at walking speed along a straight path, a 150 MHz tag about
+//!    100 m away, the transmitter off for the middle third, cart vibration and array flex.
+//! 3. Data set 2: the cart circling the tag.
+//!
+//! For the two data sets the survey simulator gives the platform's path, the GPS track and
+//! the bearing the wave arrives from at every instant; the IQ of the switched array is
+//! generated from that and streamed through the same bearing pipeline as a file (with
+//! `--save-iq` it is written as SigMF too). The bearings CSV and the track CSV are then
+//! located with `pddf locate` itself, from the command lines printed in `commands.txt`:
+//! our default and the paper's preset, on a 200 m and a 2 km grid, as in Table I.
 
 use super::bearings::{Method, estimator};
+use super::locate::{Located, execute, parse_args};
+use super::survey::{write_atomic, write_track, write_truth};
+use crate::plot;
 use anyhow::{Context, Result};
 use clap::Args;
 use pddf::angle::{diff_deg, wrap_360};
 use pddf::bearing::{BearingWriter, Calibration, run_bearings};
 use pddf::doa::BearingEstimate;
-use pddf::iq::{FileSource, Recording, RecordingParams};
-use pddf::sim::{BearingSchedule, Impairments, RecordingScenario};
-use std::io::Write;
+use pddf::iq::{FileSource, IqSource, Recording, RecordingParams};
+use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
+use pddf::sim::{BearingSchedule, Impairments, RecordingGenerator, RecordingScenario};
 use std::path::{Path, PathBuf};
 
 /// Options of `pddf demo`.
@@ -22,9 +34,18 @@ pub struct DemoArgs {
     /// Output folder (reused; nothing of yours in it is deleted).
     #[arg(long, default_value = "pddf-demo")]
     pub out: PathBuf,
-    /// Shorter runs (for tests).
+    /// Shorter runs and fewer particles (for tests).
     #[arg(long)]
     pub quick: bool,
+    /// Also write the data sets' IQ as SigMF recordings (about 560 MB each).
+    #[arg(long)]
+    pub save_iq: bool,
+    /// Particles for our filter (the paper preset uses the same number).
+    #[arg(long)]
+    pub particles: Option<usize>,
+    /// Added to every seed of the simulation and the filters (0: the documented run).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// The chamber scenario.
@@ -47,12 +68,94 @@ pub fn chamber_scenario(quick: bool) -> RecordingScenario {
     }
 }
 
+/// One of the paper's outdoor data sets: the survey and the radio that hears it.
+pub struct FieldSet {
+    /// "1" or "2", as in the paper's Table I.
+    pub name: &'static str,
+    /// File prefix in the output folder.
+    pub key: &'static str,
+    /// What it is.
+    pub title: &'static str,
+    /// The platform, the tag and the physical bearing errors.
+    pub survey: SurveyScenario,
+    /// The receiver: a HackRF at 2 MS/s, four antennas on the paper's 0.44 m square.
+    pub radio: RecordingScenario,
+}
+
+/// The radio of both data sets: 150 MHz, 2 MS/s, 1515-sample dwells (330 Hz), HackRF
+/// impairments, 15 dB in 1 kHz (about 6° per bearing).
+pub fn field_radio(seed: u64) -> RecordingScenario {
+    RecordingScenario {
+        sample_rate_hz: 2e6,
+        center_freq_hz: 150.0e6 - 150e3,
+        tag_freq_hz: 150.0e6,
+        antennas: 4,
+        dwell_samples: 1515,
+        snr_db_1khz: 15.0,
+        impairments: Impairments::hackrf(),
+        seed,
+        ..Default::default()
+    }
+}
+
+/// The two outdoor data sets (shorter with `quick`).
+pub fn field_sets(quick: bool, seed: u64) -> Vec<FieldSet> {
+    // Cart errors: the array flexes (a slow AR(1) error) and rattles on the path (a
+    // ripple), and it sits 1.5° off the heading the GPS/compass reports.
+    let cart = SurveyScenario {
+        speed_mps: 1.3,
+        corr_deg: 1.5,
+        corr_time_s: 3.0,
+        ripple_deg: 2.0,
+        ripple_hz: 0.8,
+        bias_deg: 1.5,
+        outlier_rate: 0.0,
+        white_deg: 0.0,
+        gps_noise_m: 1.0,
+        heading_noise_deg: 1.0,
+        ..Default::default()
+    };
+    let d1 = if quick { 60.0 } else { 150.0 };
+    let d2 = if quick { 60.0 } else { 150.0 };
+    vec![
+        FieldSet {
+            name: "1",
+            key: "ds1",
+            title: "data set 1: cart along a straight path, tag 100 m away, transmitter off for the middle third",
+            survey: SurveyScenario {
+                seed: 101 + seed,
+                duration_s: d1,
+                path: PathKind::Line,
+                // Long enough that the cart goes one way only.
+                path_size_m: 1.3 * d1 + 10.0,
+                tag_east_m: 20.0,
+                tag_north_m: 90.0,
+                off_intervals_s: vec![(d1 / 3.0, 2.0 * d1 / 3.0)],
+                ..cart.clone()
+            },
+            radio: field_radio(1001 + seed),
+        },
+        FieldSet {
+            name: "2",
+            key: "ds2",
+            title: "data set 2: cart circling the tag",
+            survey: SurveyScenario {
+                seed: 202 + seed,
+                duration_s: d2,
+                path: PathKind::Circle,
+                path_size_m: 30.0,
+                tag_east_m: 4.0,
+                tag_north_m: -3.0,
+                ..cart
+            },
+            radio: field_radio(2002 + seed),
+        },
+    ]
+}
+
 /// The two highest peaks of a 5° histogram at least 90° apart, degrees (bin centres).
 pub fn two_peaks(bearings: &[f64]) -> (f64, f64) {
-    let mut h = [0usize; 72];
-    for &b in bearings {
-        h[(wrap_360(b) / 5.0) as usize % 72] += 1;
-    }
+    let h = histogram_5deg(bearings);
     let first = (0..72).max_by_key(|&i| h[i]).unwrap_or(0);
     let second = (0..72)
         .filter(|&i| diff_deg(i as f64 * 5.0, first as f64 * 5.0).abs() >= 90.0)
@@ -61,36 +164,216 @@ pub fn two_peaks(bearings: &[f64]) -> (f64, f64) {
     (first as f64 * 5.0 + 2.5, second as f64 * 5.0 + 2.5)
 }
 
-fn run_method(rec: &Recording, method: Method, csv: &Path) -> Result<Vec<BearingEstimate>> {
+fn histogram_5deg(bearings: &[f64]) -> [usize; 72] {
+    let mut h = [0usize; 72];
+    for &b in bearings {
+        h[(wrap_360(b) / 5.0) as usize % 72] += 1;
+    }
+    h
+}
+
+/// Runs the bearing pipeline (the default coherent estimator unless `method` says) on a
+/// source, writing the bearings CSV row by row; returns every bearing.
+fn bearings_to_csv(
+    rec: &Recording,
+    src: &mut dyn IqSource,
+    method: Method,
+    csv: &Path,
+    what: &str,
+) -> Result<Vec<BearingEstimate>> {
     let mut est = estimator(rec, method, 330.0, None, None)?;
-    let mut src = FileSource::open(rec)?;
-    let f = std::fs::File::create(csv).with_context(|| format!("cannot create {}", csv.display()))?;
+    let tmp = PathBuf::from(format!("{}.part", csv.display()));
+    let f = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
     let mut w = BearingWriter::new(std::io::BufWriter::new(f))?;
     let mut all = Vec::new();
+    let pb = crate::progress::bytes_bar(src.progress().1, what);
     run_bearings(
-        &mut src,
+        src,
         est.as_mut(),
         &Calibration::default(),
         &mut |b| {
             all.push(*b);
             w.write(b)
         },
-        &mut |_, _| Ok(()),
+        &mut |s, _| {
+            pb.set_position(s.progress().0);
+            Ok(())
+        },
     )?;
+    pb.finish_and_clear();
     w.flush()?;
+    drop(w);
+    std::fs::rename(&tmp, csv).with_context(|| format!("cannot write {}", csv.display()))?;
     Ok(all)
+}
+
+/// One row of Table I.
+struct Row {
+    data_set: &'static str,
+    key: &'static str,
+    grid: &'static str,
+    grid_m: f64,
+    tuned: bool,
+    paper_total_m: f64,
+}
+
+const TABLE_I: [Row; 5] = [
+    Row { data_set: "1", key: "ds1", grid: "200 m", grid_m: 200.0, tuned: false, paper_total_m: 22.37 },
+    Row { data_set: "1", key: "ds1", grid: "2 km", grid_m: 2000.0, tuned: false, paper_total_m: 22.38 },
+    Row { data_set: "2", key: "ds2", grid: "200 m", grid_m: 200.0, tuned: false, paper_total_m: 8.84 },
+    Row { data_set: "2", key: "ds2", grid: "2 km", grid_m: 2000.0, tuned: false, paper_total_m: 8.87 },
+    Row { data_set: "2 tuned", key: "ds2", grid: "200 m", grid_m: 200.0, tuned: true, paper_total_m: 4.57 },
+];
+
+/// A result of one localizer run.
+struct Outcome {
+    data_set: &'static str,
+    grid: &'static str,
+    filter: &'static str,
+    dx: f64,
+    dy: f64,
+    paper_total_m: f64,
+    inside: bool,
+    secs: f64,
+}
+
+/// The `pddf locate` arguments of one Table I row, as a user would type them.
+fn locate_argv(dir: &Path, row: &Row, paper: bool, particles: usize, center: &str, seed: u64) -> (String, Vec<String>) {
+    let filter = if paper { "paper" } else { "pddf" };
+    let grid = if row.grid_m < 1000.0 { "200m" } else { "2km" };
+    let tuned = if row.tuned { "-tuned" } else { "" };
+    let stem = format!("{}-{grid}{tuned}-{filter}", row.key);
+    let p = |s: String| dir.join(s).display().to_string();
+    let mut argv = vec![
+        "--bearings".into(),
+        p(format!("{}-bearings.csv", row.key)),
+        "--track".into(),
+        p(format!("{}.track.csv", row.key)),
+        "--truth".into(),
+        p(format!("{}.truth.csv", row.key)),
+        "--grid-size".into(),
+        format!("{}", row.grid_m),
+        "--output".into(),
+        p(format!("{stem}-estimates.csv")),
+        "--map".into(),
+        p(format!("{stem}-map.png")),
+        "--particles".into(),
+        format!("{particles}"),
+        "--center".into(),
+        center.into(),
+        "--seed".into(),
+        format!("{}", 1 + seed),
+    ];
+    if paper {
+        argv.extend(["--preset".into(), "paper".into()]);
+    }
+    if row.tuned {
+        // What one tunes knowing the set-up: a rigid mount whose offset is known to a few
+        // degrees, twice the particles; for the paper's filter, its σ matched to the
+        // bearings' own scatter (about 6° here).
+        if paper {
+            argv.extend(["--paper-sigma".into(), "6".into()]);
+        } else {
+            argv.extend(["--heading-offset-sd".into(), "3".into()]);
+        }
+        let i = argv.iter().position(|a| a == "--particles").unwrap_or(0) + 1;
+        argv[i] = format!("{}", particles * 2);
+    }
+    (stem, argv)
 }
 
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+    let t_start = std::time::Instant::now();
+    chamber(&a)?;
+    let particles = a.particles.unwrap_or(if a.quick { 20_000 } else { 100_000 });
+    let mut commands =
+        String::from("# pddf demo: the localizer runs behind results.csv, as `pddf locate` command lines\n");
+    let mut centers = std::collections::HashMap::new();
+    for set in field_sets(a.quick, a.seed) {
+        centers.insert(set.key, field_bearings(&a, &set)?);
+    }
+    let mut outcomes = Vec::new();
+    for paper in [false, true] {
+        for row in &TABLE_I {
+            let (stem, argv) = locate_argv(&a.out, row, paper, particles, &centers[row.key], a.seed);
+            commands.push_str(&format!("pddf locate {}\n", argv.join(" ")));
+            let args = parse_args(argv)?;
+            eprintln!("pddf demo: locating {stem}");
+            let l: Located = execute(&args, true)?;
+            let e = l.result.last().context("the localizer gave no estimate")?;
+            let (te, tn) = l.truth_en.context("no truth")?;
+            let (dx, dy) = (e.east_m - te, e.north_m - tn);
+            outcomes.push(Outcome {
+                data_set: row.data_set,
+                grid: row.grid,
+                filter: if paper { "paper-preset" } else { "pddf" },
+                dx,
+                dy,
+                paper_total_m: row.paper_total_m,
+                inside: pddf::track::Ellipse::contains(&e.cov, 0.95, dx, dy),
+                secs: l.elapsed_s,
+            });
+        }
+    }
+    write_atomic(&a.out.join("commands.txt"), &|w| w.write_all(commands.as_bytes()))?;
+    let results = a.out.join("results.csv");
+    write_atomic(&results, &|w| {
+        writeln!(w, "data_set,grid,filter,x_error_m,y_error_m,total_error_m,paper_total_error_m")?;
+        for o in &outcomes {
+            writeln!(
+                w,
+                "{},{},{},{:.3},{:.3},{:.3},{:.2}",
+                o.data_set,
+                o.grid,
+                o.filter,
+                o.dx.abs(),
+                o.dy.abs(),
+                o.dx.hypot(o.dy),
+                o.paper_total_m
+            )?;
+        }
+        Ok(())
+    })?;
+    println!();
+    println!("Table I, simulated (x = east, y = north; errors of the final estimate against the true tag)");
+    println!(
+        "{:<8} {:<6} {:<13} {:>9} {:>9} {:>9} {:>9} {:>8} {:>7}",
+        "data set", "grid", "filter", "x error", "y error", "total", "paper", "ellipse", "time"
+    );
+    for o in &outcomes {
+        println!(
+            "{:<8} {:<6} {:<13} {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} m {:>8} {:>5.1} s",
+            o.data_set,
+            o.grid,
+            o.filter,
+            o.dx.abs(),
+            o.dy.abs(),
+            o.dx.hypot(o.dy),
+            o.paper_total_m,
+            if o.inside { "holds" } else { "misses" },
+            o.secs
+        );
+    }
+    println!("(\"ellipse\": whether the truth lies inside the run's 95 % ellipse)");
+    eprintln!(
+        "pddf demo: done in {:.0} s; results in {} (results.csv, commands.txt, *.png)",
+        t_start.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// The anechoic-chamber test: SigMF written, read back with both estimators, histogram.
+fn chamber(a: &DemoArgs) -> Result<()> {
     let sc = chamber_scenario(a.quick);
     eprintln!("pddf demo: anechoic chamber — 2.4 GHz source, 4 antennas on a 3 cm circle, array turned 180° halfway");
     let base = a.out.join("chamber");
     let meta = super::simulate::write_recording(&sc, &base, true)?;
     let rec = Recording::open(&meta, &RecordingParams::default())?;
-    let mut summary = std::fs::File::create(a.out.join("chamber-summary.csv"))?;
-    writeln!(summary, "method,bearings,peak1_deg,peak2_deg,peak_separation_deg,rms_error_deg,median_abs_error_deg")?;
+    let mut rows = Vec::new();
+    let mut hist = Vec::new();
     println!(
         "Anechoic chamber (paper: peaks near 50° and 220°, in its own uncalibrated frame; here the truth is 175° then 355°)"
     );
@@ -100,7 +383,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
     for (method, name) in [(Method::Coherent, "coherent"), (Method::Doppler, "doppler")] {
         let csv = a.out.join(format!("chamber-{name}.csv"));
-        let all = run_method(&rec, method, &csv)?;
+        let mut src = FileSource::open(&rec)?;
+        let all = bearings_to_csv(&rec, &mut src, method, &csv, name)?;
         // Leave out the turn itself (±50 ms).
         let flip = sc.duration_s / 2.0;
         let errs: Vec<f64> = all
@@ -112,12 +396,124 @@ pub fn run(a: DemoArgs) -> Result<()> {
         let mut abs: Vec<f64> = errs.iter().map(|e| e.abs()).collect();
         abs.sort_by(f64::total_cmp);
         let med = abs.get(abs.len() / 2).copied().unwrap_or(f64::NAN);
-        let (p1, p2) = two_peaks(&all.iter().map(|b| b.bearing_deg).collect::<Vec<_>>());
+        let b: Vec<f64> = all.iter().map(|b| b.bearing_deg).collect();
+        let (p1, p2) = two_peaks(&b);
         let sep = diff_deg(p1, p2).abs();
         println!("{name:<9} {:>8} {p1:>7.1}° {p2:>7.1}° {sep:>9.1}° {rms:>9.2}° {med:>9.2}°", all.len());
-        writeln!(summary, "{name},{},{p1:.1},{p2:.1},{sep:.1},{rms:.3},{med:.3}", all.len())?;
-        eprintln!("pddf demo: wrote {}", csv.display());
+        rows.push(format!("{name},{},{p1:.1},{p2:.1},{sep:.1},{rms:.3},{med:.3}", all.len()));
+        hist.push((name, b));
     }
-    eprintln!("pddf demo: results in {} (the localizer experiments come with the localizer)", a.out.display());
+    write_atomic(&a.out.join("chamber-summary.csv"), &|w| {
+        writeln!(w, "method,bearings,peak1_deg,peak2_deg,peak_separation_deg,rms_error_deg,median_abs_error_deg")?;
+        for r in &rows {
+            writeln!(w, "{r}")?;
+        }
+        Ok(())
+    })?;
+    let series: Vec<(&str, Vec<(f64, f64)>)> = hist
+        .iter()
+        .map(|(name, b)| {
+            let h = histogram_5deg(b);
+            (*name, (0..72).map(|i| (i as f64 * 5.0, h[i] as f64)).collect())
+        })
+        .collect();
+    plot::draw_histogram(
+        &a.out.join("chamber-histogram.png"),
+        "anechoic chamber: bearings before and after the 180° turn",
+        "bearing, degrees",
+        5.0,
+        &series,
+    )?;
     Ok(())
+}
+
+/// A data set: survey, IQ through the bearing pipeline, track and truth CSVs, plots.
+/// Returns the centre of the path ("lat,lon"), where the starting grids are laid.
+fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
+    eprintln!("pddf demo: {}", set.title);
+    let sv: Survey = simulate_survey(&set.survey);
+    write_track(&sv, &a.out.join(format!("{}.track.csv", set.key)))?;
+    write_truth(&sv, &a.out.join(format!("{}.truth.csv", set.key)))?;
+    let sc = sv.recording_scenario(&set.survey, &set.radio);
+    let csv = a.out.join(format!("{}-bearings.csv", set.key));
+    let what = format!("data set {}: IQ → bearings", set.name);
+    let all = if a.save_iq {
+        let meta = super::simulate::write_recording(&sc, &a.out.join(set.key), true)?;
+        let rec = Recording::open(&meta, &RecordingParams::default())?;
+        let mut src = FileSource::open(&rec)?;
+        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv, &what)?
+    } else {
+        let rec = sc.recording(PathBuf::from("(simulated stream)"));
+        let mut src = RecordingGenerator::new(&sc)?;
+        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv, &what)?
+    };
+    // How good the bearings are while the transmitter is on (against the arrival bearing,
+    // so the cart's flex and ripple, which the localizer must absorb, are not counted).
+    let t0 = sc.start_us;
+    let on: Vec<f64> = all
+        .iter()
+        .filter(|b| sc.tag_on((b.timestamp_us - t0) as f64 * 1e-6) && b.confidence >= 0.5)
+        .map(|b| diff_deg(b.bearing_deg, sc.bearing.bearing_at((b.timestamp_us - t0) as f64 * 1e-6)))
+        .collect();
+    let off_low = all
+        .iter()
+        .filter(|b| !sc.tag_on((b.timestamp_us - t0) as f64 * 1e-6))
+        .map(|b| (b.confidence < 0.5) as usize as f64)
+        .collect::<Vec<_>>();
+    let rms = (on.iter().map(|e| e * e).sum::<f64>() / on.len().max(1) as f64).sqrt();
+    eprintln!(
+        "pddf demo: data set {}: {} bearings ({:.0}/s); signal on: {} confident, RMS {:.1}°{}",
+        set.name,
+        all.len(),
+        all.len() as f64 / set.survey.duration_s,
+        on.len(),
+        rms,
+        if off_low.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; transmitter off: {:.0} % of rows below confidence 0.5",
+                100.0 * off_low.iter().sum::<f64>() / off_low.len() as f64
+            )
+        }
+    );
+    // The paper's figures 6–9: bearing against time at the full rate and at 1 Hz.
+    let secs = |b: &BearingEstimate| (b.timestamp_us - t0) as f64 * 1e-6;
+    let conf: Vec<(f64, f64)> = all.iter().filter(|b| b.confidence >= 0.5).map(|b| (secs(b), b.bearing_deg)).collect();
+    let low: Vec<(f64, f64)> = all.iter().filter(|b| b.confidence < 0.5).map(|b| (secs(b), b.bearing_deg)).collect();
+    let truth: Vec<(f64, f64)> =
+        sv.truth.iter().map(|t| ((t.timestamp_us - t0) as f64 * 1e-6, wrap_360(t.bearing_deg))).collect();
+    plot::draw_lines(
+        &a.out.join(format!("{}-bearings-full.png", set.key)),
+        &format!("data set {}: bearing at the full rate ({:.0} per second)", set.name, 330.0),
+        "time, s",
+        "bearing, degrees",
+        &[("confidence ≥ 0.5", conf), ("confidence < 0.5", low), ("truth", truth.clone())],
+        true,
+    )?;
+    let mut last = i64::MIN;
+    let one_hz: Vec<(f64, f64)> = all
+        .iter()
+        .filter(|b| {
+            let s = b.timestamp_us.div_euclid(1_000_000);
+            let first = s != last;
+            last = s;
+            first
+        })
+        .map(|b| (secs(b), b.bearing_deg))
+        .collect();
+    plot::draw_lines(
+        &a.out.join(format!("{}-bearings-1hz.png", set.key)),
+        &format!("data set {}: bearing down-sampled to 1 Hz, as the paper fused it", set.name),
+        "time, s",
+        "bearing, degrees",
+        &[("1 Hz", one_hz), ("truth", truth)],
+        true,
+    )?;
+    let f = &sv.track.fixes;
+    let mid = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        (lo + hi) / 2.0
+    };
+    Ok(format!("{:.7},{:.7}", mid(&mut f.iter().map(|x| x.lat_deg)), mid(&mut f.iter().map(|x| x.lon_deg))))
 }

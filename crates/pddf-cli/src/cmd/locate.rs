@@ -102,6 +102,9 @@ pub struct LocateArgs {
     /// Bearings below this confidence are not used.
     #[arg(long, default_value_t = 0.2)]
     pub min_confidence: f64,
+    /// The paper preset's Gaussian bearing σ, degrees (its "variance can be adjusted").
+    #[arg(long, default_value_t = 10.0)]
+    pub paper_sigma: f64,
     /// Batch loss.
     #[arg(long, value_enum, default_value_t = LossArg::Huber)]
     pub loss: LossArg,
@@ -153,8 +156,40 @@ pub fn read_truth(path: &Path) -> Result<(f64, f64)> {
     }
 }
 
+/// `pddf locate` options from a command line (without the program and subcommand names):
+/// the demo runs the localizer through exactly what a user would type.
+pub fn parse_args<I: IntoIterator<Item = String>>(argv: I) -> Result<LocateArgs> {
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        a: LocateArgs,
+    }
+    use clap::Parser;
+    let it = std::iter::once("pddf locate".to_string()).chain(argv);
+    Ok(Cli::try_parse_from(it)?.a)
+}
+
+/// What a run of the localizer produced, for callers that go on with it (the demo).
+pub struct Located {
+    /// The localizer's result.
+    pub result: LocateResult,
+    /// The track's poses (and its local frame).
+    pub poses: PoseTrack,
+    /// The truth's last tag position in the local frame, with `--truth`.
+    pub truth_en: Option<(f64, f64)>,
+    /// Wall time of the estimation, s.
+    pub elapsed_s: f64,
+}
+
 /// Runs `pddf locate`.
 pub fn run(a: LocateArgs) -> Result<()> {
+    let l = execute(&a, false)?;
+    report(&a, &l.result, &l.poses, l.elapsed_s)
+}
+
+/// Reads the inputs, runs the localizer, writes the estimates CSV and the map files;
+/// `quiet` leaves out the progress bar and the input notes.
+pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     if a.particles == 0 || a.particles > 20_000_000 {
         bail!("--particles must be between 1 and 20,000,000");
     }
@@ -175,7 +210,9 @@ pub fn run(a: LocateArgs) -> Result<()> {
     };
     let topts = TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() };
     let poses = PoseTrack::new(&track, &topts, &a.track.display().to_string())?;
-    eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
+    if !quiet {
+        eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
+    }
     let file = std::fs::File::open(&a.bearings).with_context(|| format!("opening {}", a.bearings.display()))?;
     let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
     for w in warns.lines() {
@@ -203,10 +240,14 @@ pub fn run(a: LocateArgs) -> Result<()> {
         heading_offset: !a.no_heading_offset,
         heading_offset_sd_deg: a.heading_offset_sd,
         loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
+        paper_sigma_deg: a.paper_sigma,
         windows: pddf::track::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
         ..LocateConfig::default()
     };
     let pb = crate::progress::count_bar(0, "locating");
+    if quiet {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
     let mut out: Box<dyn Write> = match &a.output {
         Some(p) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
@@ -232,9 +273,10 @@ pub fn run(a: LocateArgs) -> Result<()> {
         return Err(e).context("writing estimates");
     }
     out.flush().context("writing estimates")?;
-    let elapsed = t0.elapsed().as_secs_f64();
-    report(&a, &r, &poses, elapsed)?;
-    outputs(&a, &r, &poses)
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    outputs(a, &r, &poses)?;
+    let truth_en = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
+    Ok(Located { result: r, poses, truth_en, elapsed_s })
 }
 
 fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> Result<()> {

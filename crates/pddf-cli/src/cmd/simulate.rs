@@ -174,6 +174,7 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
         BearingSchedule::Steps { start_deg, .. }
         | BearingSchedule::Sweep { start_deg, .. }
         | BearingSchedule::Flip { start_deg, .. } => *start_deg,
+        BearingSchedule::Table { .. } => sc.bearing.bearing_at(0.0),
     });
     match a.schedule {
         Some(Schedule::Fixed) => sc.bearing = BearingSchedule::Fixed { deg: start },
@@ -253,7 +254,12 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
     pb.finish_and_clear();
     let rec = sc.recording(data.clone());
     let mut extra = serde_json::Map::new();
-    extra.insert("pddf:scenario".into(), serde_json::to_value(sc)?);
+    // A tabulated schedule (a survey) would bloat the metadata: its truth CSV holds it.
+    let mut described = sc.clone();
+    if let BearingSchedule::Table { deg, .. } = &mut described.bearing {
+        deg.clear();
+    }
+    extra.insert("pddf:scenario".into(), serde_json::to_value(&described)?);
     rec.write_meta(&meta, "pddf simulated recording", extra)?;
     // Truth: the bearing every millisecond (and at the end).
     let mut t = std::io::BufWriter::new(

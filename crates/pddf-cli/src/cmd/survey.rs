@@ -139,19 +139,20 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     Ok(s)
 }
 
-/// Writes the three CSVs of a survey (each through a temporary file, renamed when complete).
-pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
-    let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
-    let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
-    let write = |path: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>| -> Result<()> {
-        let tmp = PathBuf::from(format!("{}.part", path.display()));
-        let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        let mut w = std::io::BufWriter::new(file);
-        f(&mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-        Ok(())
-    };
-    write(&paths[0], &|w| {
+/// Writes a file through a temporary name, renamed when complete (so that nothing
+/// half-written is left where a result is expected).
+pub fn write_atomic(path: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    let tmp = PathBuf::from(format!("{}.part", path.display()));
+    let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    f(&mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes a survey's track CSV.
+pub fn write_track(sv: &Survey, path: &Path) -> Result<()> {
+    write_atomic(path, &|w| {
         writeln!(w, "{TRACK_HEADER}")?;
         for f in &sv.track.fixes {
             let h = sv.track.headings.iter().find(|h| h.timestamp_us == f.timestamp_us);
@@ -159,22 +160,12 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
             writeln!(w, "{},{:.8},{:.8},{:.1},{h}", f.timestamp_us, f.lat_deg, f.lon_deg, f.alt_m.unwrap_or(0.0))?;
         }
         Ok(())
-    })?;
-    write(&paths[1], &|w| {
-        writeln!(w, "{BEARINGS_HEADER}")?;
-        for b in &sv.bearings {
-            writeln!(
-                w,
-                "{},{:.3},{:.4},{:.3},",
-                b.timestamp_us,
-                b.bearing_deg,
-                b.confidence,
-                b.sigma_deg.unwrap_or(f64::NAN)
-            )?;
-        }
-        Ok(())
-    })?;
-    write(&paths[2], &|w| {
+    })
+}
+
+/// Writes a survey's truth CSV (the tag and platform at every GPS fix).
+pub fn write_truth(sv: &Survey, path: &Path) -> Result<()> {
+    write_atomic(path, &|w| {
         writeln!(
             w,
             "timestamp_us,tag_lat_deg,tag_lon_deg,tag_east_m,tag_north_m,platform_east_m,platform_north_m,bearing_deg"
@@ -188,7 +179,29 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
             )?;
         }
         Ok(())
+    })
+}
+
+/// Writes the three CSVs of a survey: `PREFIX.track.csv`, `.bearings.csv`, `.truth.csv`.
+pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
+    let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
+    let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
+    write_track(sv, &paths[0])?;
+    write_atomic(&paths[1], &|w| {
+        writeln!(w, "{BEARINGS_HEADER}")?;
+        for b in &sv.bearings {
+            writeln!(
+                w,
+                "{},{:.3},{:.4},{:.3},",
+                b.timestamp_us,
+                b.bearing_deg,
+                b.confidence,
+                b.sigma_deg.unwrap_or(f64::NAN)
+            )?;
+        }
+        Ok(())
     })?;
+    write_truth(sv, &paths[2])?;
     Ok(paths)
 }
 

@@ -4,6 +4,7 @@
 //! HackRF shows. Seeded and reproducible: the same scenario and seed give the same bytes.
 
 pub mod eval;
+pub mod montecarlo;
 pub mod recording;
 pub mod survey;
 

@@ -58,6 +58,16 @@ pub enum BearingSchedule {
         /// Time of the rotation, s.
         at_s: f64,
     },
+    /// A tabulated bearing every `step_s` from `start_s` (a moving platform, from
+    /// [`crate::sim::survey`]), interpolated along the shorter arc; held outside the table.
+    Table {
+        /// Time of the first entry, s.
+        start_s: f64,
+        /// Time between entries, s.
+        step_s: f64,
+        /// Bearings, degrees.
+        deg: Vec<f64>,
+    },
 }
 
 impl BearingSchedule {
@@ -70,6 +80,19 @@ impl BearingSchedule {
             }
             BearingSchedule::Sweep { start_deg, rate_deg_s } => start_deg + rate_deg_s * t_s,
             BearingSchedule::Flip { start_deg, by_deg, at_s } => start_deg + if t_s >= at_s { by_deg } else { 0.0 },
+            BearingSchedule::Table { start_s, step_s, ref deg } => {
+                let Some(&last) = deg.last() else { return 0.0 };
+                let u = (t_s - start_s) / step_s.max(1e-12);
+                if u.is_nan() || u <= 0.0 {
+                    deg[0]
+                } else if u >= (deg.len() - 1) as f64 {
+                    last
+                } else {
+                    let i = u.floor() as usize;
+                    let f = u - i as f64;
+                    deg[i] + f * crate::angle::diff_deg(deg[i + 1], deg[i])
+                }
+            }
         })
     }
 }
@@ -477,6 +500,40 @@ impl RecordingGenerator {
     }
 }
 
+/// The generator read as a stream, so that a simulated scenario can run through the bearing
+/// pipeline without being written to disk first (the samples are the ones
+/// [`RecordingGenerator::fill`] writes, in chunks of 2¹⁶).
+impl crate::iq::IqSource for RecordingGenerator {
+    fn clock(&self) -> crate::iq::StreamClock {
+        crate::iq::StreamClock { start_us: self.sc.start_us, sample_rate_hz: self.sc.sample_rate_hz }
+    }
+
+    fn read_chunk(&mut self, chunk: &mut crate::iq::IqChunk) -> Result<bool> {
+        chunk.clock = self.clock();
+        chunk.flagged.clear();
+        chunk.first_sample = self.next;
+        if self.remaining() == 0 {
+            return Ok(false);
+        }
+        if !matches!(
+            (&chunk.data, self.sc.datatype),
+            (IqData::Ci8(_), Datatype::Ci8) | (IqData::Ci16(_), Datatype::Ci16Le) | (IqData::Cf32(_), Datatype::Cf32Le)
+        ) {
+            chunk.data = IqData::new(self.sc.datatype);
+        }
+        Ok(self.fill(&mut chunk.data, 1 << 16) > 0)
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+
+    fn progress(&self) -> (u64, Option<u64>) {
+        let bps = self.sc.datatype.bytes_per_sample() as u64;
+        (self.next * bps, Some(self.total * bps))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -490,6 +547,11 @@ mod tests {
         assert_eq!(f.bearing_at(2.1), 230.0);
         let w = BearingSchedule::Sweep { start_deg: 10.0, rate_deg_s: -90.0 };
         assert_eq!(w.bearing_at(1.0), 280.0);
+        let t = BearingSchedule::Table { start_s: 1.0, step_s: 0.5, deg: vec![350.0, 10.0, 20.0] };
+        assert_eq!(t.bearing_at(0.0), 350.0);
+        assert!((t.bearing_at(1.25) - 0.0).abs() < 1e-9 || (t.bearing_at(1.25) - 360.0).abs() < 1e-9);
+        assert!((t.bearing_at(1.75) - 15.0).abs() < 1e-9);
+        assert_eq!(t.bearing_at(9.0), 20.0);
     }
 
     #[test]
@@ -504,6 +566,26 @@ mod tests {
         assert_eq!(x, y);
         let rms = (x.iter().map(|&v| (v as f64 / 128.0).powi(2)).sum::<f64>() / 5000.0).sqrt();
         assert!((rms - 0.15).abs() < 0.01, "{rms}");
+    }
+
+    #[test]
+    fn stream_matches_fill() {
+        use crate::iq::IqSource;
+        let sc = RecordingScenario { duration_s: 0.05, ..Default::default() };
+        let mut a = RecordingGenerator::new(&sc).unwrap();
+        let mut whole = IqData::new(Datatype::Ci8);
+        a.fill(&mut whole, 1 << 20);
+        let mut b = RecordingGenerator::new(&sc).unwrap();
+        let mut chunk = crate::iq::IqChunk::new(Datatype::Ci8, b.clock());
+        let mut got = Vec::new();
+        while b.read_chunk(&mut chunk).unwrap() {
+            assert_eq!(chunk.first_sample as usize, got.len() / 2);
+            let IqData::Ci8(v) = &chunk.data else { panic!() };
+            got.extend_from_slice(v);
+        }
+        let IqData::Ci8(w) = whole else { panic!() };
+        assert_eq!(got, w);
+        assert_eq!(b.progress(), (200_000, Some(200_000)));
     }
 
     #[test]

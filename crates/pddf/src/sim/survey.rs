@@ -18,6 +18,7 @@ use crate::bearing::BearingRecord;
 use crate::doa::confidence::confidence_from_sigma;
 use crate::geo::{LatLon, LocalFrame};
 use crate::gps::{Fix, HeadingSample, Track};
+use crate::sim::{BearingSchedule, Pulse, RecordingScenario};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -79,6 +80,10 @@ pub struct SurveyScenario {
     pub corr_deg: f64,
     /// Its time constant, s.
     pub corr_time_s: f64,
+    /// Vibration ripple amplitude, degrees (a sinusoid: wheels over a rough path).
+    pub ripple_deg: f64,
+    /// Its frequency, Hz.
+    pub ripple_hz: f64,
     /// Mounting bias, degrees.
     pub bias_deg: f64,
     /// Share of wild bearings.
@@ -123,6 +128,8 @@ impl Default for SurveyScenario {
             white_deg: 5.0,
             corr_deg: 1.5,
             corr_time_s: 3.0,
+            ripple_deg: 0.0,
+            ripple_hz: 0.7,
             bias_deg: 0.0,
             outlier_rate: 0.01,
             multipath_rate_hz: 0.0,
@@ -166,6 +173,33 @@ pub struct Survey {
     pub bearings: Vec<BearingRecord>,
     /// Truth at the GPS rate.
     pub truth: Vec<SurveyTruth>,
+    /// The bearing the wave arrives from in the array frame, one per bearing time: the
+    /// truth plus the physical errors (bias, correlated error, ripple, multipath offset),
+    /// without the receiver's white error or outliers. An IQ simulation of the survey
+    /// ([`Survey::recording_scenario`]) uses it as its bearing schedule.
+    pub schedule: Vec<f64>,
+    /// Start of the first pulse of a pulsed tag, s.
+    pub pulse_first_s: f64,
+}
+
+impl Survey {
+    /// A recording scenario of this survey at the IQ level: `template` gives the radio
+    /// (sample rate, frequencies, array, SNR, impairments, seed); the bearing schedule,
+    /// duration, start time, signal-off intervals and pulses come from the survey.
+    pub fn recording_scenario(&self, s: &SurveyScenario, template: &RecordingScenario) -> RecordingScenario {
+        RecordingScenario {
+            duration_s: s.duration_s,
+            start_us: s.start_us,
+            bearing: BearingSchedule::Table {
+                start_s: 0.0,
+                step_s: 1.0 / s.bearing_rate_hz,
+                deg: self.schedule.clone(),
+            },
+            off_intervals_s: s.off_intervals_s.iter().map(|&(a, b)| [a, b]).collect(),
+            pulse: s.pulse.map(|(period_s, width_s)| Pulse { width_s, period_s, first_s: self.pulse_first_s }),
+            ..template.clone()
+        }
+    }
 }
 
 /// The path as a polyline (east, north) and whether it loops.
@@ -255,6 +289,9 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
     let gps_dt = 1.0 / s.gps_rate_hz;
     let mut next_gps = 0.0;
     let pulse_phase = rng.random::<f64>();
+    // From the seed, not the stream, so that adding the ripple left every other draw alone.
+    let ripple_phase = (s.seed as f64 * 0.618_033_988_749_895).fract() * TAU;
+    let mut schedule = Vec::with_capacity(n);
     for k in 0..n {
         let t = k as f64 * dt;
         let t_us = s.start_us + (t * 1e6).round() as i64;
@@ -290,6 +327,9 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         }
         let off = s.off_intervals_s.iter().any(|&(a, b)| t >= a && t < b)
             || s.pulse.is_some_and(|(p, w)| ((t / p + pulse_phase) % 1.0) * p >= w);
+        let mp = if mp_left > 0.0 { mp_sign * s.multipath_deg } else { 0.0 };
+        let ripple = s.ripple_deg * (TAU * s.ripple_hz * t + ripple_phase).sin();
+        schedule.push(wrap_360(rel + corr + ripple + mp));
         let row = if off {
             BearingRecord {
                 timestamp_us: t_us,
@@ -305,11 +345,10 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
                 sigma_deg: Some(s.white_deg),
             }
         } else {
-            let mp = if mp_left > 0.0 { mp_sign * s.multipath_deg } else { 0.0 };
             let sigma = if mp_left > 0.0 { s.white_deg * 1.5 } else { s.white_deg };
             BearingRecord {
                 timestamp_us: t_us,
-                bearing_deg: wrap_360(rel + s.white_deg * g.sample(&mut rng) + corr + mp),
+                bearing_deg: wrap_360(rel + s.white_deg * g.sample(&mut rng) + corr + ripple + mp),
                 confidence: confidence_from_sigma(sigma),
                 sigma_deg: Some(sigma),
             }
@@ -322,7 +361,8 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
     } else {
         track.heading_source = Some("heading_deg column".into());
     }
-    Survey { frame, track, bearings, truth }
+    let pulse_first_s = s.pulse.map_or(0.0, |(p, _)| (1.0 - pulse_phase) * p % p);
+    Survey { frame, track, bearings, truth, schedule, pulse_first_s }
 }
 
 #[cfg(test)]

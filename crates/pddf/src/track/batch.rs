@@ -323,23 +323,118 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel) -> Noise
         floor = hi;
     }
     let floor = floor.max(base.floor_rad.min(0.25f64.to_radians()));
-    let u: Vec<f64> = windows.iter().zip(&r).map(|(w, r)| (r / w.sigma_rad.hypot(floor)).clamp(-3.0, 3.0)).collect();
+    let f = sandwich_inflation(windows, &r, floor, th);
+    NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+}
+
+/// How much wider the position's sampling covariance is than the model's own `H⁻¹`, from
+/// a sandwich (batch-means) estimate: scores `sᵢ = gᵢ·uᵢ/σᵢ` (`uᵢ` the scaled residual,
+/// clamped to ±3) are summed over time blocks of 0 (each window alone), 1, 2, 4 … s,
+/// `M = Σ_blocks (Σ s)(Σ s)ᵀ` (averaged over four block phases, times `b/(b−3)` for the
+/// three fitted parameters), `V = H⁻¹ M H⁻¹`, and the inflation is the largest
+/// `tr V_EN / tr H⁻¹_EN` over block lengths that leave at least eight blocks — on the
+/// residuals as they are and prewhitened by their AR(1) fit (then scaled by `1/(1−ρ)²`),
+/// whichever is larger. Slow errors (array flex, GPS wander, heading lag) that a window's own
+/// scatter cannot see show up as growth with the block length; an oscillating ripple,
+/// which averages out, does not. Clamped to `[1, n/3]`.
+fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -> f64 {
+    let n = windows.len();
+    let mut h = [[0.0; 3]; 3];
+    let mut gs = Vec::with_capacity(n);
+    let mut u = Vec::with_capacity(n);
+    for (w, &ri) in windows.iter().zip(r) {
+        let (de, dn) = (th[0] - w.east_m, th[1] - w.north_m);
+        let d2 = (de * de + dn * dn).max(1e-6);
+        let s = w.sigma_rad.hypot(floor).max(1e-9);
+        let g = [-dn / d2 / s, de / d2 / s, 1.0 / s];
+        for a in 0..3 {
+            for b in 0..3 {
+                h[a][b] += g[a] * g[b];
+            }
+        }
+        gs.push(g);
+        u.push((ri / s).clamp(-3.0, 3.0));
+    }
+    // A weak prior on the offset keeps H invertible where the geometry cannot tell it.
+    h[2][2] += 1.0 / 10f64.to_radians().powi(2);
+    let Some(hi) = inv3(&h) else { return 1.0 };
+    let base = hi[0][0] + hi[1][1];
+    if base.is_nan() || base <= 0.0 {
+        return 1.0;
+    }
+    // Prewhitening (Andrews & Monahan 1992): an AR(1) fit to the residual series takes
+    // out the slow part, the batch means see what is left, and 1/(1−ρ)² puts it back.
     let mean = u.iter().sum::<f64>() / n as f64;
     let var = u.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-    let mut rho = Vec::new();
-    if var > 0.0 {
-        for k in 1..n / 4 {
-            let c = (0..n - k).map(|i| (u[i] - mean) * (u[i + k] - mean)).sum::<f64>() / (n as f64 * var);
-            if c < 0.05 {
+    let rho = if var > 0.0 {
+        ((1..n).map(|i| (u[i] - mean) * (u[i - 1] - mean)).sum::<f64>() / (n as f64 * var)).clamp(0.0, 0.95)
+    } else {
+        0.0
+    };
+    let white: Vec<f64> = (0..n).map(|i| if i == 0 { u[0] } else { u[i] - rho * u[i - 1] }).collect();
+    let t0 = windows[0].t_us;
+    let span_s = (windows[n - 1].t_us - t0) as f64 * 1e-6;
+    let batch_means = |x: &[f64]| -> f64 {
+        let mut worst = 0.0f64;
+        let mut block_s = 0.0;
+        loop {
+            let phases = if block_s > 0.0 { 4 } else { 1 };
+            let mut m = [[0.0; 3]; 3];
+            let mut blocks = 0usize;
+            for ph in 0..phases {
+                let shift = block_s * ph as f64 / phases as f64;
+                let mut cur = [0.0; 3];
+                let mut cur_id = i64::MIN;
+                let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            m[a][b] += cur[a] * cur[b];
+                        }
+                    }
+                    *cur = [0.0; 3];
+                };
+                for (i, w) in windows.iter().enumerate() {
+                    let id = if block_s > 0.0 {
+                        (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64
+                    } else {
+                        i as i64
+                    };
+                    if id != cur_id && cur_id != i64::MIN {
+                        flush(&mut cur, &mut m);
+                        blocks += 1;
+                    }
+                    cur_id = id;
+                    for a in 0..3 {
+                        cur[a] += gs[i][a] * x[i];
+                    }
+                }
+                flush(&mut cur, &mut m);
+                blocks += 1;
+            }
+            let nb = blocks as f64 / phases as f64;
+            if nb < 8.0 {
                 break;
             }
-            rho.push(c);
+            // At the fit the scores sum to zero: three parameters use up three blocks.
+            let dof = nb / (nb - 3.0);
+            let mut v = [[0.0; 3]; 3];
+            for a in 0..3 {
+                for b in 0..3 {
+                    v[a][b] = (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>()
+                        / phases as f64;
+                }
+            }
+            worst = worst.max(dof * (v[0][0] + v[1][1]) / base);
+            block_s = if block_s == 0.0 { 1.0 } else { block_s * 2.0 };
+            if block_s > span_s {
+                break;
+            }
         }
-    }
-    let kk = rho.len() as f64 + 1.0;
-    let f = 1.0 + 2.0 * rho.iter().enumerate().map(|(i, c)| (1.0 - (i as f64 + 1.0) / kk) * c).sum::<f64>();
-    let f = f.clamp(1.0, (n as f64 / 3.0).max(1.0));
-    NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+        worst
+    };
+    let plain = batch_means(&u);
+    let prewhitened = batch_means(&white) / (1.0 - rho).powi(2);
+    plain.max(prewhitened).clamp(1.0, (n as f64 / 3.0).max(1.0))
 }
 
 #[cfg(test)]

@@ -1,0 +1,116 @@
+//! `pddf evaluate`: Monte-Carlo evaluation of the localizer over scenarios and seeds.
+
+use super::survey::write_atomic;
+use anyhow::{Result, bail};
+use clap::Args;
+use pddf::sim::montecarlo::{Summary, run_case, standard_cases};
+use pddf::track::locate::{LocateConfig, Method, Preset};
+use std::path::PathBuf;
+
+/// Options of `pddf evaluate`.
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// Cases, comma-separated (default: all): circle, line, figure8, cart, uas, moving, far.
+    #[arg(long)]
+    pub cases: Option<String>,
+    /// Seeds per case.
+    #[arg(long, default_value_t = 20)]
+    pub runs: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Estimator: filter, batch, or both side by side.
+    #[arg(long, default_value = "both")]
+    pub method: String,
+    /// Particles of the filter.
+    #[arg(long, default_value_t = 30_000)]
+    pub particles: usize,
+    /// Also run the paper preset.
+    #[arg(long)]
+    pub paper: bool,
+    /// Write every run to this CSV.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+}
+
+/// Runs `pddf evaluate`.
+pub fn run(a: EvaluateArgs) -> Result<()> {
+    let all = standard_cases();
+    let chosen: Vec<_> = match &a.cases {
+        None => all,
+        Some(list) => {
+            let mut v = Vec::new();
+            for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+                match all.iter().find(|c| c.name == name) {
+                    Some(c) => v.push(c.clone()),
+                    None => bail!(
+                        "unknown case {name:?}; the cases are {}",
+                        all.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
+                    ),
+                }
+            }
+            v
+        }
+    };
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let base = LocateConfig { particles: a.particles, ..LocateConfig::default() };
+    let mut methods: Vec<(&str, LocateConfig)> = Vec::new();
+    if a.method == "filter" || a.method == "both" {
+        methods.push(("filter", base.clone()));
+    }
+    if a.method == "batch" || a.method == "both" {
+        methods.push(("batch", LocateConfig { method: Method::Batch, ..base.clone() }));
+    }
+    if methods.is_empty() {
+        bail!("--method must be filter, batch or both");
+    }
+    if a.paper {
+        methods.push(("paper", LocateConfig { preset: Preset::Paper, ..base.clone() }));
+    }
+    let mut rows = String::from("case,method,seed,error_m,crlb_m,inside,major_m\n");
+    let mut sums: Vec<(&str, Summary, bool)> = Vec::new();
+    let total = chosen.len() as u64 * methods.len() as u64 * a.runs;
+    let pb = crate::progress::count_bar(total, "evaluating");
+    for case in &chosen {
+        for (mname, cfg) in &methods {
+            let (_, s) = run_case(case, a.first_seed..a.first_seed + a.runs, cfg, &mut |r| {
+                rows.push_str(&format!(
+                    "{},{mname},{},{:.4},{:.4},{},{:.3}\n",
+                    case.name, r.seed, r.error_m, r.crlb_m, r.inside, r.major_m
+                ));
+                pb.inc(1);
+            })?;
+            sums.push((mname, s, case.observable));
+        }
+    }
+    pb.finish_and_clear();
+    if let Some(p) = &a.output {
+        write_atomic(p, &|w| w.write_all(rows.as_bytes()))?;
+    }
+    println!(
+        "{:<8} {:<7} {:>5} {:>9} {:>9} {:>9} {:>9} {:>7} {:>9} {:>10}",
+        "case", "method", "runs", "median", "p90", "rms", "CRLB", "ratio", "coverage", "ellipse a"
+    );
+    for (m, s, observable) in &sums {
+        println!(
+            "{:<8} {:<7} {:>5} {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} {:>8.0} % {:>8.1} m{}",
+            s.name,
+            m,
+            s.runs,
+            s.median_m,
+            s.p90_m,
+            s.rms_m,
+            s.crlb_m,
+            s.ratio,
+            100.0 * s.coverage,
+            s.median_major_m,
+            if *observable { "" } else { "  (range unobservable)" }
+        );
+    }
+    println!(
+        "ratio = RMS error / RMS Cramér–Rao bound at the truth; coverage = runs whose 95 % ellipse holds the truth"
+    );
+    Ok(())
+}

@@ -1,0 +1,43 @@
+//! Monte-Carlo checks of the localizer against simulator truth and the Cramér–Rao bound.
+
+use pddf::sim::montecarlo::{Case, run_case, standard_cases};
+use pddf::track::locate::{LocateConfig, Method};
+
+fn case(name: &str) -> Case {
+    standard_cases().into_iter().find(|c| c.name == name).unwrap()
+}
+
+#[test]
+fn batch_is_near_the_bound_and_its_ellipse_is_honest() {
+    let cfg = LocateConfig { method: Method::Batch, ..LocateConfig::default() };
+    // 50 seeds: the coverage's standard error is about 4 %, so 0.82 is the 90 % target
+    // less two standard errors (100 seeds measured 88–94 %, `pddf evaluate --runs 100`).
+    for name in ["circle", "cart", "line", "figure8"] {
+        let (_, s) = run_case(&case(name), 1000..1050, &cfg, &mut |_| {}).unwrap();
+        assert!(s.ratio < 1.3, "{name}: RMS/CRLB {:.2}", s.ratio);
+        assert!(s.coverage >= 0.82, "{name}: coverage {:.2}", s.coverage);
+    }
+}
+
+#[test]
+fn filter_matches_the_batch_reference() {
+    let batch = LocateConfig { method: Method::Batch, ..LocateConfig::default() };
+    let filter = LocateConfig { particles: 20_000, ..LocateConfig::default() };
+    for name in ["circle", "cart"] {
+        let c = case(name);
+        let (_, b) = run_case(&c, 1000..1010, &batch, &mut |_| {}).unwrap();
+        let (_, f) = run_case(&c, 1000..1010, &filter, &mut |_| {}).unwrap();
+        assert!(f.rms_m < 1.2 * b.rms_m, "{name}: filter RMS {:.2} m, batch {:.2} m", f.rms_m, b.rms_m);
+        assert!(f.coverage >= b.coverage - 0.2, "{name}: coverage {:.2}, batch {:.2}", f.coverage, b.coverage);
+    }
+}
+
+#[test]
+fn an_unobservable_range_shows_in_the_ellipse() {
+    // A 200 m walk, the tag 800 m off: the ellipse must be long, not a confident dot.
+    let cfg = LocateConfig { method: Method::Batch, ..LocateConfig::default() };
+    let (runs, _) = run_case(&case("far"), 300..310, &cfg, &mut |_| {}).unwrap();
+    for r in &runs {
+        assert!(r.major_m > 100.0, "seed {}: ellipse {:.0} m for a {:.0} m error", r.seed, r.major_m, r.error_m);
+    }
+}
