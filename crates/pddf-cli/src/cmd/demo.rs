@@ -83,7 +83,9 @@ pub struct FieldSet {
 }
 
 /// The radio of both data sets: 150 MHz, 2 MS/s, 1515-sample dwells (330 Hz), HackRF
-/// impairments, 15 dB in 1 kHz (about 6° per bearing).
+/// impairments, 15 dB in 1 kHz (about 6° per bearing). Over minutes a warmed-up TCXO
+/// drifts slowly: 0.05 Hz/s here (the short-recording preset's 2 Hz/s would walk the
+/// carrier 300 Hz in a run).
 pub fn field_radio(seed: u64) -> RecordingScenario {
     RecordingScenario {
         sample_rate_hz: 2e6,
@@ -92,7 +94,7 @@ pub fn field_radio(seed: u64) -> RecordingScenario {
         antennas: 4,
         dwell_samples: 1515,
         snr_db_1khz: 15.0,
-        impairments: Impairments::hackrf(),
+        impairments: Impairments { drift_hz_per_s: 0.05, ..Impairments::hackrf() },
         seed,
         ..Default::default()
     }

@@ -67,8 +67,9 @@ pub fn standard_cases() -> Vec<Case> {
         },
         Case {
             name: "cart",
-            description: "the demo's cart: circle of 30 m, ripple 2° at 0.8 Hz, 1.5° bias, GPS 1 m",
+            description: "the demo's data set 2: circle of 30 m, ripple 2° at 0.8 Hz, 1.5° bias, GPS 1 m",
             survey: SurveyScenario {
+                duration_s: 150.0,
                 path_size_m: 30.0,
                 speed_mps: 1.3,
                 tag_east_m: 4.0,

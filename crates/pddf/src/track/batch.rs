@@ -15,8 +15,8 @@
 //! the prior on b. Its inverse is the Cramér–Rao bound on (E, N, b) for the noise model;
 //! the batch covariance is the same matrix at the estimate.
 
-use super::NoiseModel;
 use super::observe::Window;
+use super::{CHI2_2DOF_95, NoiseModel};
 use crate::angle::wrap_pi;
 
 /// The robust loss.
@@ -323,21 +323,35 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel) -> Noise
         floor = hi;
     }
     let floor = floor.max(base.floor_rad.min(0.25f64.to_radians()));
-    let f = sandwich_inflation(windows, &r, floor, th);
+    let (f, blocks) = sandwich_inflation(windows, &r, floor, th);
+    // The inflation is itself estimated from `blocks` block sums: widen by the ratio of
+    // Hotelling's T² 95 % point for that many to χ²₂'s, as a t interval widens a z one.
+    let f = f * hotelling_widening(blocks);
     NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+}
+
+/// `T²₀.₉₅(ν) / χ²₂,₀.₉₅` for a 2-D covariance estimated from `ν` independent terms:
+/// `T² = ν·(0.05^(−2/(ν−1)) − 1)` (the F(2, ν−1) quantile in closed form), 1 for large ν.
+pub fn hotelling_widening(nu: f64) -> f64 {
+    if nu.is_nan() || nu <= 3.0 {
+        return 2.0;
+    }
+    let t2 = nu * ((-2.0 * 0.05f64.ln() / (nu - 1.0)).exp() - 1.0);
+    (t2 / CHI2_2DOF_95).clamp(1.0, 2.0)
 }
 
 /// How much wider the position's sampling covariance is than the model's own `H⁻¹`, from
 /// a sandwich (batch-means) estimate: scores `sᵢ = gᵢ·uᵢ/σᵢ` (`uᵢ` the scaled residual,
 /// clamped to ±3) are summed over time blocks of 0 (each window alone), 1, 2, 4 … s,
 /// `M = Σ_blocks (Σ s)(Σ s)ᵀ` (averaged over four block phases, times `b/(b−3)` for the
-/// three fitted parameters), `V = H⁻¹ M H⁻¹`, and the inflation is the largest
-/// `tr V_EN / tr H⁻¹_EN` over block lengths that leave at least eight blocks — on the
-/// residuals as they are and prewhitened by their AR(1) fit (then scaled by `1/(1−ρ)²`),
-/// whichever is larger. Slow errors (array flex, GPS wander, heading lag) that a window's own
-/// scatter cannot see show up as growth with the block length; an oscillating ripple,
-/// which averages out, does not. Clamped to `[1, n/3]`.
-fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -> f64 {
+/// three fitted parameters), `V = H⁻¹ M H⁻¹`, and the inflation is `tr V_EN / tr H⁻¹_EN`
+/// for the longest power-of-two block that leaves at least ten blocks, computed on the
+/// residuals prewhitened by their AR(1) fit and scaled back by `1/(1−ρ)²` (Andrews &
+/// Monahan 1992). Returns the inflation (clamped to `[1, n/3]`) and the blocks' degrees
+/// of freedom. Slow errors (array flex, GPS wander, heading lag) that a window's own
+/// scatter cannot see show up in the block sums; an oscillating ripple, which averages
+/// out, does not.
+fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -> (f64, f64) {
     let n = windows.len();
     let mut h = [[0.0; 3]; 3];
     let mut gs = Vec::with_capacity(n);
@@ -357,10 +371,10 @@ fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -
     }
     // A weak prior on the offset keeps H invertible where the geometry cannot tell it.
     h[2][2] += 1.0 / 10f64.to_radians().powi(2);
-    let Some(hi) = inv3(&h) else { return 1.0 };
+    let Some(hi) = inv3(&h) else { return (1.0, n as f64) };
     let base = hi[0][0] + hi[1][1];
     if base.is_nan() || base <= 0.0 {
-        return 1.0;
+        return (1.0, n as f64);
     }
     // Prewhitening (Andrews & Monahan 1992): an AR(1) fit to the residual series takes
     // out the slow part, the batch means see what is left, and 1/(1−ρ)² puts it back.
@@ -374,67 +388,73 @@ fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -
     let white: Vec<f64> = (0..n).map(|i| if i == 0 { u[0] } else { u[i] - rho * u[i - 1] }).collect();
     let t0 = windows[0].t_us;
     let span_s = (windows[n - 1].t_us - t0) as f64 * 1e-6;
-    let batch_means = |x: &[f64]| -> f64 {
-        let mut worst = 0.0f64;
-        let mut block_s = 0.0;
-        loop {
-            let phases = if block_s > 0.0 { 4 } else { 1 };
-            let mut m = [[0.0; 3]; 3];
-            let mut blocks = 0usize;
-            for ph in 0..phases {
-                let shift = block_s * ph as f64 / phases as f64;
-                let mut cur = [0.0; 3];
-                let mut cur_id = i64::MIN;
-                let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            m[a][b] += cur[a] * cur[b];
-                        }
-                    }
-                    *cur = [0.0; 3];
-                };
-                for (i, w) in windows.iter().enumerate() {
-                    let id = if block_s > 0.0 {
-                        (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64
-                    } else {
-                        i as i64
-                    };
-                    if id != cur_id && cur_id != i64::MIN {
-                        flush(&mut cur, &mut m);
-                        blocks += 1;
-                    }
-                    cur_id = id;
-                    for a in 0..3 {
-                        cur[a] += gs[i][a] * x[i];
-                    }
+    // Blocks as long as leave at least ten (each window alone when even 1 s does not).
+    let mut block_s = 0.0f64;
+    while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
+        block_s = (block_s * 2.0).max(1.0);
+    }
+    let phases = if block_s > 0.0 { 4 } else { 1 };
+    let mut m = [[0.0; 3]; 3];
+    let mut blocks = 0usize;
+    for ph in 0..phases {
+        let shift = block_s * ph as f64 / phases as f64;
+        let mut cur = [0.0; 3];
+        let mut cur_id = i64::MIN;
+        let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+            for a in 0..3 {
+                for b in 0..3 {
+                    m[a][b] += cur[a] * cur[b];
                 }
+            }
+            *cur = [0.0; 3];
+        };
+        for (i, w) in windows.iter().enumerate() {
+            let id =
+                if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64 } else { i as i64 };
+            if id != cur_id && cur_id != i64::MIN {
                 flush(&mut cur, &mut m);
                 blocks += 1;
             }
-            let nb = blocks as f64 / phases as f64;
-            if nb < 8.0 {
-                break;
-            }
-            // At the fit the scores sum to zero: three parameters use up three blocks.
-            let dof = nb / (nb - 3.0);
-            let mut v = [[0.0; 3]; 3];
+            cur_id = id;
             for a in 0..3 {
-                for b in 0..3 {
-                    v[a][b] = (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>()
-                        / phases as f64;
-                }
-            }
-            worst = worst.max(dof * (v[0][0] + v[1][1]) / base);
-            block_s = if block_s == 0.0 { 1.0 } else { block_s * 2.0 };
-            if block_s > span_s {
-                break;
+                cur[a] += gs[i][a] * white[i];
             }
         }
-        worst
+        flush(&mut cur, &mut m);
+        blocks += 1;
+    }
+    let nb = blocks as f64 / phases as f64;
+    // At the fit the scores sum to zero: three parameters use up three blocks.
+    let dof = nb / (nb - 3.0).max(1.0);
+    let mut v = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            v[a][b] =
+                (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>() / phases as f64;
+        }
+    }
+    let f = dof * (v[0][0] + v[1][1]) / base / (1.0 - rho).powi(2);
+    let nb = (nb - 3.0).max(1.0);
+    // A white floor plus one slow AR(1) part, `ρ(k) = a·φᵏ` for k ≥ 1 (an ARMA(1,1)), has
+    // a lag-1 correlation well below its persistence, which the prewhitening then
+    // under-corrects; its own long-run factor `1 + 2aφ/(1−φ)` is a second opinion.
+    let acf = |k: usize| {
+        if var > 0.0 && n > k + 2 {
+            (k..n).map(|i| (u[i] - mean) * (u[i - k] - mean)).sum::<f64>() / (n as f64 * var)
+        } else {
+            0.0
+        }
     };
-    let plain = batch_means(&u);
-    let prewhitened = batch_means(&white) / (1.0 - rho).powi(2);
-    plain.max(prewhitened).clamp(1.0, (n as f64 / 3.0).max(1.0))
+    let (r1, r2) = (acf(1), acf(2));
+    let f_arma = if r1 > 0.05 && r2 > 0.0 {
+        let phi = (r2 / r1).clamp(0.0, 0.98);
+        let a = if phi > 0.0 { (r1 / phi).clamp(0.0, 1.0) } else { 0.0 };
+        1.0 + 2.0 * a * phi / (1.0 - phi)
+    } else {
+        1.0
+    };
+    let f = f.max(f_arma);
+    (f.clamp(1.0, (n as f64 / 3.0).max(1.0)), nb)
 }
 
 #[cfg(test)]
@@ -495,7 +515,9 @@ mod tests {
         assert!(noise.floor_rad.to_degrees() > 1.0, "{noise:?}");
         assert!(noise.temper < 0.6, "{noise:?}");
         let white = learn_noise(&line_windows(2.0, 8, 0.0), [50.0, 120.0, 0.0], &NoiseModel::default());
-        assert!(white.temper > 0.8, "{white:?}");
+        // White windows keep their weight, less the widening for a spread estimated from
+        // 18 blocks of 16 s (Hotelling: ×1.34 on the variance).
+        assert!(white.temper > 0.65, "{white:?}");
     }
 
     #[test]

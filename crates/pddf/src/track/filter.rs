@@ -288,6 +288,13 @@ impl ParticleFilter {
         }
         if ess < target {
             self.resample_and_move(None);
+        } else if self.static_target() && self.history.groups.len() >= 3 {
+            // Equal particles keep equal weights, so a collapsed cloud would never be
+            // resampled (nor moved) again: check it against the target every step.
+            let (m, c) = moments(&self.p, &self.w);
+            if self.collapsed(None, m, &c, 0.25).is_some() {
+                self.resample_and_move(None);
+            }
         }
         est
     }
@@ -353,8 +360,60 @@ impl ParticleFilter {
         lt
     }
 
+    /// Laplace covariance of the MH target at `m`: the inverse of its Fisher information
+    /// (history groups, the applied part of the current window, the offset prior).
+    fn laplace_cov(&self, cur: Option<(&Window, &(VonMisesMixture, f64), f64)>, m: [f64; 3]) -> Option<[[f64; 3]; 3]> {
+        let mut h = [[0.0; 3]; 3];
+        let lam = self.noise.temper;
+        let mut add = |pe: f64, pn: f64, info: f64| {
+            let (de, dn) = (m[0] - pe, m[1] - pn);
+            let d2 = (de * de + dn * dn).max(1e-6);
+            let g = [-dn / d2, de / d2, 1.0];
+            for a in 0..3 {
+                for b in 0..3 {
+                    h[a][b] += lam * info * g[a] * g[b];
+                }
+            }
+        };
+        for g in &self.history.groups {
+            add(g.e, g.n, g.info);
+        }
+        if let Some((win, lik, applied)) = cur {
+            add(win.east_m, win.north_m, applied / (lik.1 * lik.1));
+        }
+        if self.cfg.heading_offset {
+            h[2][2] += 1.0 / self.cfg.heading_offset_sd_rad.powi(2);
+        } else {
+            h[2] = [0.0, 0.0, 1.0];
+            h[0][2] = 0.0;
+            h[1][2] = 0.0;
+        }
+        super::batch::inv3(&h)
+    }
+
+    /// The target's Laplace covariance when the target is localised (under 100 m RMS) and
+    /// the cloud's position spread `cov` is below `ratio` of it: the cloud has collapsed.
+    fn collapsed(
+        &self,
+        cur: Option<(&Window, &(VonMisesMixture, f64), f64)>,
+        mean: [f64; 3],
+        cov: &[[f64; 3]; 3],
+        ratio: f64,
+    ) -> Option<[[f64; 3]; 3]> {
+        let lap = self.laplace_cov(cur, mean)?;
+        let t = lap[0][0] + lap[1][1];
+        (t < 1e4 && lap[0][0] > 0.0 && lap[1][1] > 0.0 && cov[0][0] + cov[1][1] < ratio * t).then_some(lap)
+    }
+
     fn resample_and_move(&mut self, cur: Option<(&Window, &(VonMisesMixture, f64), f64)>) {
-        let (_, cov) = moments(&self.p, &self.w);
+        let (mean, mut cov) = moments(&self.p, &self.w);
+        // A cloud that has collapsed narrower than the target would propose steps too
+        // short to ever widen again: once the target is localised (its Laplace spread
+        // under 100 m RMS), propose with whichever of the two is wider.
+        if let Some(lap) = self.collapsed(cur, mean, &cov, 0.5) {
+            cov = lap;
+            self.mh_scale = 1.0;
+        }
         resample(self.cfg.scheme, &self.w, &mut self.rng, &mut self.idx);
         self.p.gather(&self.idx, &mut self.scratch);
         self.resamples += 1;
@@ -403,7 +462,7 @@ impl ParticleFilter {
             self.proposed += n as u64;
             let rate = acc as f64 / n as f64;
             if rate < 0.15 {
-                self.mh_scale = (self.mh_scale * 0.6).max(0.01);
+                self.mh_scale = (self.mh_scale * 0.6).max(0.05);
             } else if rate > 0.45 {
                 self.mh_scale = (self.mh_scale * 1.5).min(2.0);
             }
