@@ -25,6 +25,9 @@ pub struct Case {
     pub survey: SurveyScenario,
     /// Whether the geometry fixes the position (else only the ellipse's honesty counts).
     pub observable: bool,
+    /// Lay the starting square on the path's centre rather than the first fix (a UAS
+    /// survey starts at a corner of its area).
+    pub grid_on_path_center: bool,
 }
 
 /// The standard cases: what the issue names and what the field has.
@@ -36,6 +39,7 @@ pub fn standard_cases() -> Vec<Case> {
             description: "cart circling at 60 m radius, tag inside, 5° white + 1.5° slow error, 1 % outliers",
             survey: base.clone(),
             observable: true,
+            grid_on_path_center: false,
         },
         Case {
             name: "line",
@@ -50,6 +54,7 @@ pub fn standard_cases() -> Vec<Case> {
                 ..base.clone()
             },
             observable: true,
+            grid_on_path_center: false,
         },
         Case {
             name: "figure8",
@@ -64,6 +69,7 @@ pub fn standard_cases() -> Vec<Case> {
                 ..base.clone()
             },
             observable: true,
+            grid_on_path_center: false,
         },
         Case {
             name: "cart",
@@ -82,6 +88,7 @@ pub fn standard_cases() -> Vec<Case> {
                 ..base.clone()
             },
             observable: true,
+            grid_on_path_center: false,
         },
         Case {
             name: "uas",
@@ -97,12 +104,14 @@ pub fn standard_cases() -> Vec<Case> {
                 ..base.clone()
             },
             observable: true,
+            grid_on_path_center: true,
         },
         Case {
             name: "moving",
             description: "circle of 60 m, the tag wandering at 0.1 m/√s",
             survey: SurveyScenario { tag_speed_mps: 0.1, ..base.clone() },
             observable: true,
+            grid_on_path_center: false,
         },
         Case {
             name: "far",
@@ -116,6 +125,7 @@ pub fn standard_cases() -> Vec<Case> {
                 ..base
             },
             observable: false,
+            grid_on_path_center: false,
         },
     ]
 }
@@ -163,7 +173,11 @@ pub fn run_once(case: &Case, seed: u64, cfg: &LocateConfig) -> Result<Run> {
     let s = SurveyScenario { seed, ..case.survey.clone() };
     let sv = simulate_survey(&s);
     let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), case.name)?;
-    let cfg = LocateConfig { seed, ..cfg.clone() };
+    let mut cfg = LocateConfig { seed, ..cfg.clone() };
+    if case.grid_on_path_center {
+        let (lat, lon) = sv.frame.latlon(s.path_center_en.0, s.path_center_en.1);
+        cfg.grid_center_en = Some(poses.frame.en(lat, lon));
+    }
     let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {})?;
     let e: &Estimate = r.last().ok_or_else(|| crate::Error::config("no estimate"))?;
     let t = sv.truth.last().ok_or_else(|| crate::Error::config("no truth"))?;

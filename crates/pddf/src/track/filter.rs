@@ -26,6 +26,7 @@ use super::observe::Window;
 use super::resample::{Scheme, normalize, resample};
 use super::{Estimate, NoiseModel};
 use crate::angle::wrap_pi;
+use multiversion::multiversion;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 
@@ -323,9 +324,8 @@ impl ParticleFilter {
             Likelihood::VonMises => {
                 let (sz, cz) = win.z_rad.sin_cos();
                 let (pe, pn) = (win.east_m, win.north_m);
-                let lk = lik.0;
-                self.ll
-                    .extend((0..p.len()).map(|i| lam * vm_ln(&lk, sz, cz, pe, pn, p.e[i], p.n[i], p.cb[i], p.sb[i])));
+                self.ll.resize(p.len(), 0.0);
+                loglik_vm(&mut self.ll, p, &lik.0, [sz, cz, pe, pn], lam);
             }
             Likelihood::Gaussian { sigma_rad } => {
                 self.ll.extend((0..p.len()).map(|i| {
@@ -470,9 +470,29 @@ impl ParticleFilter {
     }
 }
 
+/// `λ·ln p(z | particle)` for every particle into `out`: the hot loop, vectorised.
+/// `w = [sin z, cos z, platform east, platform north]`.
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+fn loglik_vm(out: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) {
+    let n = out.len().min(p.e.len());
+    let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
+    let out = &mut out[..n];
+    let (kappa, log_peak, ln_eps) = lik.parts();
+    let [sz, cz, pe, pn] = w;
+    let outliers = ln_eps > f64::NEG_INFINITY;
+    for i in 0..n {
+        let (de, dn) = (e[i] - pe, nn[i] - pn);
+        let d2 = (de * de + dn * dn).max(1e-12);
+        let c = cz * cb[i] - sz * sb[i];
+        let s = sz * cb[i] + cz * sb[i];
+        let x = log_peak + kappa * ((c * dn + s * de) / d2.sqrt() - 1.0);
+        out[i] = lam * if outliers { super::fastmath::ln_add_exp(x, ln_eps) } else { x };
+    }
+}
+
 /// `λ`-free log-likelihood of one window (or history group) for a particle, by dot
 /// products: `cos(z + b − az) = (cos(z+b)·ΔN + sin(z+b)·ΔE)/d`.
-#[inline]
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn vm_ln(lik: &VonMisesMixture, sz: f64, cz: f64, pe: f64, pn: f64, e: f64, n: f64, cb: f64, sb: f64) -> f64 {
     let de = e - pe;
@@ -480,7 +500,8 @@ fn vm_ln(lik: &VonMisesMixture, sz: f64, cz: f64, pe: f64, pn: f64, e: f64, n: f
     let d2 = de * de + dn * dn;
     let c = cz * cb - sz * sb;
     let s = sz * cb + cz * sb;
-    let cos_r = if d2 > 1e-12 { (c * dn + s * de) / d2.sqrt() } else { 0.0 };
+    // A particle on the platform itself (d → 0) has no direction: cos r = 0 there.
+    let cos_r = (c * dn + s * de) / d2.max(1e-12).sqrt();
     lik.ln_density_cos(cos_r)
 }
 
@@ -583,27 +604,58 @@ impl History {
 
 /// Weighted mean and covariance of (E, N, b).
 pub fn moments(p: &Particles, w: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
-    let mut m = [0.0; 3];
-    for i in 0..p.len() {
-        m[0] += w[i] * p.e[i];
-        m[1] += w[i] * p.n[i];
-        m[2] += w[i] * p.b[i];
+    let n = p.len().min(w.len());
+    if n == 0 {
+        return ([f64::NAN; 3], [[f64::NAN; 3]; 3]);
     }
-    let mut c = [[0.0; 3]; 3];
-    for i in 0..p.len() {
-        let d = [p.e[i] - m[0], p.n[i] - m[1], p.b[i] - m[2]];
-        for r in 0..3 {
-            for k in r..3 {
-                c[r][k] += w[i] * d[r] * d[k];
-            }
+    // One pass about a reference particle: the cloud's offsets from it are small enough
+    // (metres on a frame of kilometres) that E[d²] − E[d]² loses nothing that matters.
+    let r = [p.e[0], p.n[0], p.b[0]];
+    let a = weighted_moments(&p.e[..n], &p.n[..n], &p.b[..n], &w[..n], r);
+    let sw = a[0];
+    let md = [a[1] / sw, a[2] / sw, a[3] / sw];
+    let m = [r[0] + md[0], r[1] + md[1], r[2] + md[2]];
+    let c = |k: usize, x: usize, y: usize| a[k] / sw - md[x] * md[y];
+    let (ee, en, eb, nn, nb, bb) = (c(4, 0, 0), c(5, 0, 1), c(6, 0, 2), c(7, 1, 1), c(8, 1, 2), c(9, 2, 2));
+    (m, [[ee, en, eb], [en, nn, nb], [eb, nb, bb]])
+}
+
+/// `Σw`, `Σw·d` and `Σw·d·dᵀ` (six entries) of the offsets `d` from `r`, with eight
+/// partial sums each (vectorised).
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+fn weighted_moments(e: &[f64], n: &[f64], b: &[f64], w: &[f64], r: [f64; 3]) -> [f64; 10] {
+    const L: usize = 8;
+    let mut a = [[0.0f64; L]; 10];
+    let mut add = |ej: f64, nj: f64, bj: f64, wj: f64, j: usize| {
+        let (de, dn, db) = (ej - r[0], nj - r[1], bj - r[2]);
+        let (we, wn, wb) = (wj * de, wj * dn, wj * db);
+        a[0][j] += wj;
+        a[1][j] += we;
+        a[2][j] += wn;
+        a[3][j] += wb;
+        a[4][j] += we * de;
+        a[5][j] += we * dn;
+        a[6][j] += we * db;
+        a[7][j] += wn * dn;
+        a[8][j] += wn * db;
+        a[9][j] += wb * db;
+    };
+    let len = e.len().min(n.len()).min(b.len()).min(w.len());
+    let full = len - len % L;
+    for k in (0..full).step_by(L) {
+        let (ec, nc, bc, wc) = (&e[k..k + L], &n[k..k + L], &b[k..k + L], &w[k..k + L]);
+        for j in 0..L {
+            add(ec[j], nc[j], bc[j], wc[j], j);
         }
     }
-    for r in 0..3 {
-        for k in 0..r {
-            c[r][k] = c[k][r];
-        }
+    for k in full..len {
+        add(e[k], n[k], b[k], w[k], 0);
     }
-    (m, c)
+    let mut out = [0.0; 10];
+    for (o, v) in out.iter_mut().zip(&a) {
+        *o = v.iter().sum();
+    }
+    out
 }
 
 /// Lower Cholesky factor of the leading `d×d` block (jittered when not positive definite).

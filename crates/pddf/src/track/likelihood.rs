@@ -57,6 +57,8 @@ pub struct VonMisesMixture {
     log_peak: f64,
     /// Outlier share ε.
     pub outlier: f64,
+    /// `ln ε` (−∞ without outliers).
+    ln_outlier: f64,
 }
 
 impl VonMisesMixture {
@@ -64,14 +66,25 @@ impl VonMisesMixture {
     pub fn new(sigma_rad: f64, outlier: f64) -> Self {
         let kappa = kappa_from_sigma(sigma_rad);
         let outlier = outlier.clamp(0.0, 0.999);
-        VonMisesMixture { kappa, log_peak: (1.0 - outlier).ln() - bessel_i0e(kappa).ln(), outlier }
+        VonMisesMixture {
+            kappa,
+            log_peak: (1.0 - outlier).ln() - bessel_i0e(kappa).ln(),
+            outlier,
+            ln_outlier: if outlier > 0.0 { outlier.ln() } else { f64::NEG_INFINITY },
+        }
     }
 
     /// `ln(2π·density)` at a residual whose cosine is `cos_r`.
-    #[inline]
+    #[inline(always)]
     pub fn ln_density_cos(&self, cos_r: f64) -> f64 {
-        let vm = (self.log_peak + self.kappa * (cos_r - 1.0)).exp();
-        if self.outlier > 0.0 { (vm + self.outlier).ln() } else { self.log_peak + self.kappa * (cos_r - 1.0) }
+        let x = self.log_peak + self.kappa * (cos_r - 1.0);
+        if self.outlier > 0.0 { super::fastmath::ln_add_exp(x, self.ln_outlier) } else { x }
+    }
+
+    /// `(κ, ln peak, ln ε)` for loops that evaluate [`Self::ln_density_cos`] inline:
+    /// `ln(2π·density) = ln_add_exp(ln peak + κ(cos r − 1), ln ε)` (`ln ε = −∞`: no outliers).
+    pub fn parts(&self) -> (f64, f64, f64) {
+        (self.kappa, self.log_peak, self.ln_outlier)
     }
 
     /// `ln(2π·density)` at residual `r` radians.

@@ -291,6 +291,17 @@ pub fn locate(
     {
         return Err(Error::config("the filter lost every particle (no finite estimate)"));
     }
+    if let (Some(last), Prior::Grid { east_m, north_m, size_m }) = (estimates.last(), prior) {
+        // The filter cannot leave its starting square: an estimate pressed against an edge
+        // means the tag is probably outside it.
+        let margin = (size_m / 2.0 - (last.east_m - east_m).abs()).min(size_m / 2.0 - (last.north_m - north_m).abs());
+        if margin < 0.02 * size_m {
+            notes.push(format!(
+                "the estimate lies {margin:.0} m from the edge of the {size_m:.0} m starting square: the tag may be \
+                 outside it; move its centre (--center) or enlarge it (--grid-size)"
+            ));
+        }
+    }
     Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
 }
 

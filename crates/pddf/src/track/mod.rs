@@ -19,6 +19,7 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the maths here
 
 pub mod batch;
+pub mod fastmath;
 pub mod filter;
 pub mod likelihood;
 pub mod locate;
