@@ -84,7 +84,9 @@ pub fn draw_map(path: &Path, m: &Map) -> Result<()> {
         .label("particles")
         .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(120, 120, 220).filled()));
     chart
-        .draw_series(LineSeries::new(m.path.iter().copied(), BLACK.stroke_width(2)))
+        // Width 1: plotters joins wide polylines with mitres, which spike at the acute
+        // zigzags GPS noise puts in a slow path.
+        .draw_series(LineSeries::new(m.path.iter().copied(), BLACK.stroke_width(1)))
         .map_err(err(path))?
         .label("path")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], BLACK));

@@ -188,7 +188,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
 }
 
 /// Reads the inputs, runs the localizer, writes the estimates CSV and the map files;
-/// `quiet` leaves out the progress bar and the input notes.
+/// `quiet` leaves out the notes on the inputs (the progress bar stays).
 pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     if a.particles == 0 || a.particles > 20_000_000 {
         bail!("--particles must be between 1 and 20,000,000");
@@ -245,9 +245,6 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
         ..LocateConfig::default()
     };
     let pb = crate::progress::count_bar(0, "locating");
-    if quiet {
-        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
     let mut out: Box<dyn Write> = match &a.output {
         Some(p) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,

@@ -535,6 +535,7 @@ pub struct Group {
     e0: f64,
     n0: f64,
     outlier: f64,
+    windows: i32,
     lik: VonMisesMixture,
 }
 
@@ -555,6 +556,7 @@ impl Group {
             e0: win.east_m,
             n0: win.north_m,
             outlier,
+            windows: 1,
             lik: VonMisesMixture::new(sigma, outlier),
         };
         g.refresh();
@@ -567,6 +569,7 @@ impl Group {
         self.info += o.info;
         self.e_sum += o.e_sum;
         self.n_sum += o.n_sum;
+        self.windows += o.windows;
         self.refresh();
     }
 
@@ -575,7 +578,9 @@ impl Group {
         (self.sz, self.cz) = z.sin_cos();
         self.e = self.e_sum / self.info;
         self.n = self.n_sum / self.info;
-        self.lik = VonMisesMixture::new(1.0 / self.info.sqrt(), self.outlier);
+        // k windows are all wild together with probability εᵏ, not ε: a group of many
+        // cannot shrug off a particle far from all of them as one outlier.
+        self.lik = VonMisesMixture::new(1.0 / self.info.sqrt(), self.outlier.powi(self.windows));
     }
 }
 
