@@ -291,9 +291,11 @@ impl ParticleFilter {
             self.resample_and_move(None);
         } else if self.static_target() && self.history.groups.len() >= 3 {
             // Equal particles keep equal weights, so a collapsed cloud would never be
-            // resampled (nor moved) again: check it against the target every step.
+            // resampled (nor moved) again: check it against the target every step (a
+            // twentieth of the target's variance: a prior's edge can trim the cloud to a
+            // fraction of the untruncated Laplace spread without anything being wrong).
             let (m, c) = moments(&self.p, &self.w);
-            if self.collapsed(None, m, &c, 0.25).is_some() {
+            if self.collapsed(None, m, &c, 0.05).is_some() {
                 self.resample_and_move(None);
             }
         }
