@@ -266,3 +266,32 @@ fn every_command_has_help() {
         pddf().args(c).assert().success();
     }
 }
+
+#[test]
+fn pulses_file_has_one_row_per_tag_pulse() {
+    let dir = tempfile::tempdir().unwrap();
+    let meta = dir.path().join("p");
+    pddf()
+        .args(["simulate", "recording", "--out"])
+        .arg(&meta)
+        .args(["--duration", "4.5", "--snr", "18", "--pulse", "0.02,1.1,0.2", "--bearing", "200"])
+        .assert()
+        .success();
+    let out = dir.path().join("p.csv");
+    let pulses = dir.path().join("p-pulses.csv");
+    let o = pddf().arg("bearings").arg(&meta).arg("-o").arg(&out).arg("--pulses").arg(&pulses).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&pulses).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "start_us,end_us,width_ms,snr_db_1khz,bearing_deg,sigma_deg,bearings,period_ms");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // Pulses at 0.2, 1.3, 2.4, 3.5 s.
+    assert_eq!(rows.len(), 4, "{text}");
+    for r in &rows {
+        let bearing: f64 = r[4].parse().unwrap();
+        assert!(pddf::angle::diff_deg(bearing, 200.0).abs() < 10.0, "{r:?}");
+        let width: f64 = r[2].parse().unwrap();
+        assert!((width - 20.0).abs() < 6.1, "{r:?}");
+    }
+    assert!(rows[3][7].parse::<f64>().map(|p| (p - 1100.0).abs() < 6.0).unwrap_or(false), "{:?}", rows[3]);
+}

@@ -3,7 +3,7 @@
 use super::RecordingArgs;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pddf::bearing::{BearingWriter, Calibration, run_bearings};
+use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::iq::{FileSource, IqSource, Recording};
 use std::io::Write;
@@ -41,6 +41,10 @@ pub struct BearingsArgs {
     /// Samples skipped after each antenna switch (default 0.6 µs worth).
     #[arg(long)]
     pub guard: Option<u64>,
+    /// Also write one row per detected tag pulse here (pulsed tags: start, width, SNR, the
+    /// pulse's bearing and its σ, the period so far).
+    #[arg(long)]
+    pub pulses: Option<PathBuf>,
     /// Chunk size in samples.
     #[arg(long, default_value_t = 65536, hide = true)]
     pub chunk: usize,
@@ -101,20 +105,65 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
     };
     let mut w = BearingWriter::new(out).context("writing the CSV header")?;
+    let mut pulse_out = match &a.pulses {
+        Some(p) => {
+            let mut f = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("cannot create pulses file {}", p.display()))?,
+            );
+            writeln!(f, "{PULSES_HEADER}")?;
+            Some(f)
+        }
+        None => None,
+    };
+    let mut detector = PulseDetector::new(PulseOptions::default());
+    let mut found = Vec::new();
+    let mut n_pulses = 0usize;
     let (_, total) = src.progress();
     let pb = crate::progress::bytes_bar(total, "bearings");
     let w = std::cell::RefCell::new(&mut w);
-    let summary =
-        run_bearings(&mut src, est.as_mut(), &cal, &mut |b| w.borrow_mut().write(b), &mut |s: &mut dyn IqSource, _| {
+    let pulse_out = std::cell::RefCell::new(&mut pulse_out);
+    let mut write_pulses = |found: &mut Vec<pddf::bearing::PulseRecord>| -> std::io::Result<()> {
+        if let Some(f) = pulse_out.borrow_mut().as_mut() {
+            for p in found.iter() {
+                writeln!(f, "{}", p.csv_row())?;
+            }
+        }
+        n_pulses += found.len();
+        found.clear();
+        Ok(())
+    };
+    let summary = run_bearings(
+        &mut src,
+        est.as_mut(),
+        &cal,
+        &mut |b| {
+            detector.process(b, &mut found);
+            write_pulses(&mut found)?;
+            w.borrow_mut().write(b)
+        },
+        &mut |s: &mut dyn IqSource, _| {
             for msg in s.take_warnings() {
                 pb.suspend(|| eprintln!("pddf: warning: {msg}"));
             }
             pb.set_position(s.progress().0);
+            if let Some(f) = pulse_out.borrow_mut().as_mut() {
+                f.flush()?;
+            }
             w.borrow_mut().flush()
-        });
+        },
+    );
     pb.finish_and_clear();
+    // Whatever happened, keep the pulse still open and everything already written.
+    detector.finish(&mut found);
+    write_pulses(&mut found)?;
+    if let Some(f) = pulse_out.borrow_mut().as_mut() {
+        f.flush()?;
+    }
     let summary = summary?;
     w.borrow_mut().flush()?;
+    if let Some(p) = &a.pulses {
+        eprintln!("pddf: {n_pulses} tag pulses written to {}", p.display());
+    }
     let secs = summary.samples as f64 / rec.sample_rate_hz;
     eprintln!(
         "pddf: {} bearings from {:.2} s of signal ({} with confidence ≥ 0.5)",

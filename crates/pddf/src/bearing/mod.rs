@@ -6,9 +6,11 @@
 //! an interrupted run keeps every row already made.
 
 pub mod calibration;
+pub mod pulses;
 pub mod reader;
 
 pub use calibration::Calibration;
+pub use pulses::{PULSES_HEADER, PulseDetector, PulseOptions, PulseRecord};
 pub use reader::{BearingRecord, read_bearings};
 
 use crate::Result;
