@@ -295,3 +295,61 @@ fn pulses_file_has_one_row_per_tag_pulse() {
     }
     assert!(rows[3][7].parse::<f64>().map(|p| (p - 1100.0).abs() < 6.0).unwrap_or(false), "{:?}", rows[3]);
 }
+
+#[test]
+fn two_tags_in_one_capture_get_a_tag_hz_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let mk = |name: &str, tag: &str, bearing: &str, seed: &str| {
+        let base = dir.path().join(name);
+        pddf()
+            .args(["simulate", "recording", "--out"])
+            .arg(&base)
+            .args(["--duration", "1", "--snr", "30", "--datatype", "cf32", "--center-freq", "150e6"])
+            .args(["--tag-freq", tag, "--bearing", bearing, "--seed", seed, "--radius", "0.31"])
+            .assert()
+            .success();
+        base
+    };
+    let a = mk("a", "150.05e6", "60", "1");
+    let b = mk("b", "149.9e6", "250", "2");
+    // One capture holding both tags: the sum of the two recordings' samples.
+    let read = |p: &std::path::Path| -> Vec<f32> {
+        std::fs::read(p.with_extension("sigmf-data"))
+            .unwrap()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    };
+    let sum: Vec<u8> = read(&a).iter().zip(read(&b)).flat_map(|(x, y)| (x + y).to_le_bytes()).collect();
+    std::fs::write(a.with_extension("sigmf-data"), sum).unwrap();
+    let o = pddf()
+        .arg("bearings")
+        .arg(a.with_extension("sigmf-meta"))
+        .args(["--tag-freq", "150.05e6,149.9e6"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = String::from_utf8_lossy(&o.stdout);
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz,tag_hz");
+    let mut per_tag = std::collections::HashMap::<String, Vec<f64>>::new();
+    let mut last_t = i64::MIN;
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let t: i64 = f[0].parse().unwrap();
+        assert!(t >= last_t, "rows in time order");
+        last_t = t;
+        per_tag.entry(f[5].to_string()).or_default().push(f[1].parse().unwrap());
+    }
+    for (tag, truth) in [("150050000", 60.0), ("149900000", 250.0)] {
+        let v = &per_tag[tag];
+        assert!(v.len() >= 300, "{tag}: {} rows", v.len());
+        let good = v.iter().filter(|b| pddf::angle::diff_deg(**b, truth).abs() < 5.0).count();
+        assert!(good as f64 >= 0.95 * v.len() as f64, "{tag}: {good} of {} near {truth}", v.len());
+    }
+    // A tag outside the captured band is a clear error.
+    fails_with(
+        &["bearings", a.with_extension("sigmf-meta").to_str().unwrap(), "--tag-freq", "150e6,152e6"],
+        &["152000000", "outside the captured band"],
+    );
+}

@@ -3,7 +3,7 @@
 use super::RecordingArgs;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings};
+use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::iq::{FileSource, IqSource, Recording};
 use std::io::Write;
@@ -93,9 +93,22 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         None => Calibration::default(),
     };
     let rec = open_recording(&a.recording, &a.rec, &cal)?;
-    let mut est = estimator(&rec, a.method, a.rate, a.integration, a.guard)?;
+    // Several tags in one capture: one estimator per tag frequency on the same stream.
+    let tags: Vec<f64> = if a.rec.tag_freq.len() > 1 { a.rec.tag_freq.clone() } else { vec![rec.tag_freq_hz] };
+    let mut ests = Vec::new();
+    for &f in &tags {
+        if !f.is_finite() || (f - rec.center_freq_hz).abs() >= rec.sample_rate_hz / 2.0 {
+            anyhow::bail!(
+                "tag frequency {f} Hz lies outside the captured band ({:.0} Hz ± {:.0} Hz)",
+                rec.center_freq_hz,
+                rec.sample_rate_hz / 2.0
+            );
+        }
+        let r = Recording { tag_freq_hz: f, ..rec.clone() };
+        ests.push(estimator(&r, a.method, a.rate, a.integration, a.guard).with_context(|| format!("tag {f} Hz"))?);
+    }
     let mut src = FileSource::open(&rec)?.with_chunk_samples(a.chunk);
-    for n in est.notes() {
+    for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
     let out: Box<dyn Write> = match &a.output {
@@ -104,7 +117,9 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         )),
         None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
     };
-    let mut w = BearingWriter::new(out).context("writing the CSV header")?;
+    let tagged = tags.len() > 1;
+    let mut w = if tagged { BearingWriter::with_tag_column(out) } else { BearingWriter::new(out) }
+        .context("writing the CSV header")?;
     let mut pulse_out = match &a.pulses {
         Some(p) => {
             let mut f = std::io::BufWriter::new(
@@ -115,7 +130,7 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         }
         None => None,
     };
-    let mut detector = PulseDetector::new(PulseOptions::default());
+    let mut detectors = vec![PulseDetector::new(PulseOptions::default()); tags.len()];
     let mut found = Vec::new();
     let mut n_pulses = 0usize;
     let (_, total) = src.progress();
@@ -132,14 +147,16 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         found.clear();
         Ok(())
     };
-    let summary = run_bearings(
+    let mut refs: Vec<&mut dyn pddf::doa::BearingEstimator> =
+        ests.iter_mut().map(|e| &mut **e as &mut dyn pddf::doa::BearingEstimator).collect();
+    let summary = run_bearings_multi(
         &mut src,
-        est.as_mut(),
+        &mut refs,
         &cal,
-        &mut |b| {
-            detector.process(b, &mut found);
+        &mut |b, k| {
+            detectors[k].process(b, &mut found);
             write_pulses(&mut found)?;
-            w.borrow_mut().write(b)
+            w.borrow_mut().write_tag(b, tags[k])
         },
         &mut |s: &mut dyn IqSource, _| {
             for msg in s.take_warnings() {
@@ -154,7 +171,9 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     );
     pb.finish_and_clear();
     // Whatever happened, keep the pulse still open and everything already written.
-    detector.finish(&mut found);
+    for d in detectors.iter_mut() {
+        d.finish(&mut found);
+    }
     write_pulses(&mut found)?;
     if let Some(f) = pulse_out.borrow_mut().as_mut() {
         f.flush()?;

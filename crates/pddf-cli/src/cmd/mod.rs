@@ -23,9 +23,10 @@ pub struct RecordingArgs {
     /// Centre frequency, Hz.
     #[arg(long)]
     pub center_freq: Option<f64>,
-    /// Tag frequency, Hz.
-    #[arg(long)]
-    pub tag_freq: Option<f64>,
+    /// Tag frequency, Hz; `pddf bearings` takes several, comma-separated (F1,F2,…), and
+    /// adds a `tag_hz` column.
+    #[arg(long, value_delimiter = ',')]
+    pub tag_freq: Vec<f64>,
     /// Number of antennas.
     #[arg(long)]
     pub antennas: Option<usize>,
@@ -50,7 +51,7 @@ impl RecordingArgs {
             datatype: self.datatype.as_deref().map(Datatype::parse).transpose()?,
             sample_rate_hz: self.sample_rate,
             center_freq_hz: self.center_freq,
-            tag_freq_hz: self.tag_freq,
+            tag_freq_hz: self.tag_freq.first().copied(),
             start_us: self.start.as_deref().map(parse_start_time).transpose()?,
             antennas: self.antennas,
             dwell_samples: self.dwell,

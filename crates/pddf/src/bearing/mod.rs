@@ -25,25 +25,42 @@ pub const BEARINGS_HEADER: &str = "timestamp_us,bearing_deg,confidence,sigma_deg
 pub struct BearingWriter<W: Write> {
     w: W,
     rows: u64,
+    tagged: bool,
 }
 
 impl<W: Write> BearingWriter<W> {
     /// Writes the header.
     pub fn new(mut w: W) -> std::io::Result<Self> {
         writeln!(w, "{BEARINGS_HEADER}")?;
-        Ok(BearingWriter { w, rows: 0 })
+        Ok(BearingWriter { w, rows: 0, tagged: false })
+    }
+
+    /// Writes the header with a last `tag_hz` column, for several tags in one capture.
+    pub fn with_tag_column(mut w: W) -> std::io::Result<Self> {
+        writeln!(w, "{BEARINGS_HEADER},tag_hz")?;
+        Ok(BearingWriter { w, rows: 0, tagged: true })
     }
 
     /// Writes one row (never a NaN: non-finite rows are skipped).
     pub fn write(&mut self, b: &BearingEstimate) -> std::io::Result<()> {
+        self.write_tag(b, f64::NAN)
+    }
+
+    /// Writes one row of tag `tag_hz` (the column is written only by a writer made
+    /// [`with_tag_column`](Self::with_tag_column)).
+    pub fn write_tag(&mut self, b: &BearingEstimate, tag_hz: f64) -> std::io::Result<()> {
         if !(b.bearing_deg.is_finite() && b.confidence.is_finite()) {
             return Ok(());
         }
-        writeln!(
+        write!(
             self.w,
             "{},{:.3},{:.4},{:.3},{:.2}",
             b.timestamp_us, b.bearing_deg, b.confidence, b.sigma_deg, b.snr_db_1khz
         )?;
+        if self.tagged {
+            write!(self.w, ",{tag_hz:.0}")?;
+        }
+        writeln!(self.w)?;
         self.rows += 1;
         Ok(())
     }
@@ -85,15 +102,34 @@ pub fn run_bearings(
     sink: &mut dyn FnMut(&BearingEstimate) -> std::io::Result<()>,
     tick: &mut dyn FnMut(&mut dyn IqSource, &RunSummary) -> std::io::Result<()>,
 ) -> Result<RunSummary> {
+    run_bearings_multi(src, &mut [est], cal, &mut |b, _| sink(b), tick)
+}
+
+/// [`run_bearings`] for several estimators on the same stream (several tags in one
+/// capture): every chunk goes to each; the bearings they complete are handed to `sink`
+/// with the estimator's index, in time order within the chunk.
+pub fn run_bearings_multi(
+    src: &mut dyn IqSource,
+    ests: &mut [&mut dyn BearingEstimator],
+    cal: &Calibration,
+    sink: &mut dyn FnMut(&BearingEstimate, usize) -> std::io::Result<()>,
+    tick: &mut dyn FnMut(&mut dyn IqSource, &RunSummary) -> std::io::Result<()>,
+) -> Result<RunSummary> {
     let clock = src.clock();
     let mut chunk = IqChunk::new(crate::iq::Datatype::Ci8, clock);
-    let mut out = Vec::new();
+    let mut outs: Vec<Vec<BearingEstimate>> = vec![Vec::new(); ests.len()];
+    let mut merged: Vec<(BearingEstimate, usize)> = Vec::new();
     let mut sum = RunSummary::default();
     let io = |e: std::io::Error| crate::Error::io("output", e);
-    let mut emit = |out: &mut Vec<BearingEstimate>, sum: &mut RunSummary| -> Result<()> {
-        for b in out.drain(..) {
-            let b = cal.apply(&b);
-            sink(&b).map_err(io)?;
+    let mut emit = |outs: &mut [Vec<BearingEstimate>], sum: &mut RunSummary| -> Result<()> {
+        merged.clear();
+        for (k, out) in outs.iter_mut().enumerate() {
+            merged.extend(out.drain(..).map(|b| (b, k)));
+        }
+        merged.sort_by_key(|(b, _)| b.timestamp_us);
+        for (b, k) in merged.iter() {
+            let b = cal.apply(b);
+            sink(&b, *k).map_err(io)?;
             sum.bearings += 1;
             if b.confidence >= 0.5 {
                 sum.confident += 1;
@@ -103,12 +139,16 @@ pub fn run_bearings(
     };
     while src.read_chunk(&mut chunk)? {
         sum.samples += chunk.len() as u64;
-        est.process(&chunk, &mut out);
-        emit(&mut out, &mut sum)?;
+        for (est, out) in ests.iter_mut().zip(outs.iter_mut()) {
+            est.process(&chunk, out);
+        }
+        emit(&mut outs, &mut sum)?;
         tick(src, &sum).map_err(io)?;
     }
-    est.finish(&mut out);
-    emit(&mut out, &mut sum)?;
+    for (est, out) in ests.iter_mut().zip(outs.iter_mut()) {
+        est.finish(out);
+    }
+    emit(&mut outs, &mut sum)?;
     tick(src, &sum).map_err(io)?;
     Ok(sum)
 }
