@@ -32,8 +32,27 @@ enum Command {
     Demo(cmd::demo::DemoArgs),
 }
 
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// True once Ctrl-C (SIGINT/SIGTERM) has been received: long runs stop at the next chunk,
+/// write what they have and exit cleanly.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 fn main() {
     let cli = Cli::parse();
+    // Ctrl-C: long runs notice at their next chunk, write what they have and exit 0. A run
+    // blocked on a stalled stream cannot notice; it has flushed every row after its last
+    // chunk, so after a grace of two seconds (or at a second Ctrl-C) it exits with 130.
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        eprintln!("pddf: interrupted while waiting for input; every row computed is written");
+        std::process::exit(130);
+    });
     let result = match cli.command {
         Command::Simulate(c) => cmd::simulate::run(c),
         Command::Bearings(a) => cmd::bearings::run(a),

@@ -353,3 +353,42 @@ fn two_tags_in_one_capture_get_a_tag_hz_column() {
         &["152000000", "outside the captured band"],
     );
 }
+
+#[test]
+fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
+    use std::io::Write as _;
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "live", &["--bearing", "100", "--tag-freq", "149950000"]);
+    let data = std::fs::read(format!("{}.sigmf-data", base.display())).unwrap();
+    let out = dir.path().join("live.csv");
+    let bin = assert_cmd::cargo::cargo_bin("pddf");
+    let mut child = std::process::Command::new(bin)
+        .args(["bearings", "-", "--datatype", "cs8", "--sample-rate", "2e6", "--center-freq", "150e6"])
+        .args(["--tag-freq", "149.95e6", "--dwell", "1515", "--start", "1765702800", "-o"])
+        .arg(&out)
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Half a second of samples, then the stream stalls (stdin stays open).
+    let mut stdin = child.stdin.take().unwrap();
+    stdin.write_all(&data).unwrap();
+    stdin.flush().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let _ = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed().as_secs() < 10, "still running 10 s after Ctrl-C");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    drop(stdin);
+    assert_eq!(status.code(), Some(130));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let r = rows(&csv);
+    // 0.5 s at 330 rows/s, less the few still waiting for look-ahead.
+    assert!(r.len() >= 120, "{} rows kept", r.len());
+    assert!(r.iter().filter(|x| x.2 > 0.5).all(|x| pddf::angle::diff_deg(x.1, 100.0).abs() < 10.0));
+}

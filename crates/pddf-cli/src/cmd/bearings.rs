@@ -159,6 +159,9 @@ pub fn run(a: BearingsArgs) -> Result<()> {
             w.borrow_mut().write_tag(b, tags[k])
         },
         &mut |s: &mut dyn IqSource, _| {
+            if crate::interrupted() {
+                return Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"));
+            }
             for msg in s.take_warnings() {
                 pb.suspend(|| eprintln!("pddf: warning: {msg}"));
             }
@@ -178,8 +181,14 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     if let Some(f) = pulse_out.borrow_mut().as_mut() {
         f.flush()?;
     }
-    let summary = summary?;
     w.borrow_mut().flush()?;
+    let summary = match summary {
+        Err(e) if crate::interrupted() => {
+            eprintln!("pddf: interrupted; every row computed so far is written ({e})");
+            return Ok(());
+        }
+        s => s?,
+    };
     if let Some(p) = &a.pulses {
         eprintln!("pddf: {n_pulses} tag pulses written to {}", p.display());
     }
