@@ -26,6 +26,8 @@ enum Command {
     Locate(Box<cmd::locate::LocateArgs>),
     /// Find the switch offset and mounting offset from a recording with a known bearing.
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Bearings from a HackRF One + Opera Cake as it records (needs `--features hackrf`).
+    Live(Box<cmd::live::LiveArgs>),
     /// Monte-Carlo evaluation of the localizer: error, ratio to the Cramér–Rao bound, coverage.
     Evaluate(cmd::evaluate::EvaluateArgs),
     /// The main job with no input: the paper's experiments, simulated end to end.
@@ -60,6 +62,7 @@ fn main() {
         Command::Locate(a) => cmd::locate::run(*a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
+        Command::Live(a) => cmd::live::run(*a),
     };
     if let Err(e) = result {
         if is_broken_pipe(&e) {

@@ -392,3 +392,13 @@ fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
     assert!(r.len() >= 120, "{} rows kept", r.len());
     assert!(r.iter().filter(|x| x.2 > 0.5).all(|x| pddf::angle::diff_deg(x.1, 100.0).abs() < 10.0));
 }
+
+#[test]
+fn live_without_a_radio_says_so() {
+    let o = pddf().args(["live", "--center-freq", "149.85e6", "--tag-freq", "150e6"]).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    // Built without the feature, or with it on a machine with no HackRF attached.
+    assert!(err.contains("without HackRF support") || err.contains("no HackRF found"), "{err}");
+    fails_with(&["live", "--ports", "A1,Z9", "--center-freq", "1", "--tag-freq", "1"], &["Z9", "Opera Cake port"]);
+}

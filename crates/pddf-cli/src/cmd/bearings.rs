@@ -93,6 +93,13 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         None => Calibration::default(),
     };
     let rec = open_recording(&a.recording, &a.rec, &cal)?;
+    let mut src = FileSource::open(&rec)?.with_chunk_samples(a.chunk);
+    run_source(&a, &cal, &rec, &mut src)
+}
+
+/// The bearing pipeline on any source (a file, standard input, a live radio): one
+/// estimator per tag, the CSV row by row, the pulses file, progress, Ctrl-C.
+pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mut dyn IqSource) -> Result<()> {
     // Several tags in one capture: one estimator per tag frequency on the same stream.
     let tags: Vec<f64> = if a.rec.tag_freq.len() > 1 { a.rec.tag_freq.clone() } else { vec![rec.tag_freq_hz] };
     let mut ests = Vec::new();
@@ -107,7 +114,6 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         let r = Recording { tag_freq_hz: f, ..rec.clone() };
         ests.push(estimator(&r, a.method, a.rate, a.integration, a.guard).with_context(|| format!("tag {f} Hz"))?);
     }
-    let mut src = FileSource::open(&rec)?.with_chunk_samples(a.chunk);
     for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
@@ -150,9 +156,9 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     let mut refs: Vec<&mut dyn pddf::doa::BearingEstimator> =
         ests.iter_mut().map(|e| &mut **e as &mut dyn pddf::doa::BearingEstimator).collect();
     let summary = run_bearings_multi(
-        &mut src,
+        src,
         &mut refs,
-        &cal,
+        cal,
         &mut |b, k| {
             detectors[k].process(b, &mut found);
             write_pulses(&mut found)?;

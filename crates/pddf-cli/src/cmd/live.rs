@@ -1,0 +1,220 @@
+//! `pddf live`: bearings from a HackRF One with an Opera Cake, as it records.
+//!
+//! Opens the first HackRF, sets sample rate, centre frequency and gains, puts the Opera
+//! Cake in time (dwell) mode over the given ports, and runs the same pipeline as
+//! `pddf bearings` on the stream until Ctrl-C. Built only with `--features hackrf` (the
+//! pure-Rust `waverave-hackrf` driver); without it, or without a device, it says so.
+//!
+//! The stock tools do the same through a pipe:
+//!
+//! ```text
+//! hackrf_operacake -t A1:1515,A2:1515,A3:1515,A4:1515   # dwell mode, 1515 samples a port
+//! hackrf_transfer -r - -f 149850000 -s 2000000 -l 24 -g 20 | \
+//!     pddf bearings - --datatype cs8 --sample-rate 2e6 --center-freq 149.85e6 \
+//!         --tag-freq 150e6 --dwell 1515
+//! ```
+
+use super::RecordingArgs;
+use super::bearings::{BearingsArgs, Method};
+use anyhow::{Result, bail};
+use clap::Args;
+use std::path::PathBuf;
+
+/// Options of `pddf live`.
+#[derive(Args, Debug)]
+pub struct LiveArgs {
+    /// Bearings CSV (default: standard output).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
+    /// Estimator.
+    #[arg(long, value_enum, default_value_t = Method::Coherent)]
+    pub method: Method,
+    /// Calibration file written by `pddf calibrate`.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Target bearings per second.
+    #[arg(long, default_value_t = 330.0)]
+    pub rate: f64,
+    /// Pulses file (pulsed tags).
+    #[arg(long)]
+    pub pulses: Option<PathBuf>,
+    /// Opera Cake ports in switching order, e.g. A1,A2,A3,A4 (antenna 0 first).
+    #[arg(long, default_value = "A1,A2,A3,A4")]
+    pub ports: String,
+    /// LNA (IF) gain, dB (0–40 in steps of 8).
+    #[arg(long, default_value_t = 24)]
+    pub lna: u16,
+    /// VGA (baseband) gain, dB (0–62 in steps of 2).
+    #[arg(long, default_value_t = 20)]
+    pub vga: u16,
+    /// Switch on the RF amplifier (+14 dB).
+    #[arg(long)]
+    pub amp: bool,
+    /// Radio and array: --center-freq and --tag-freq are needed; --sample-rate (2e6),
+    /// --dwell (1515), --antennas (the number of ports) and --radius as for recordings.
+    #[command(flatten)]
+    pub rec: RecordingArgs,
+}
+
+/// Opera Cake port names A1–A4, B1–B4 as the driver's numbers 0–7.
+pub fn parse_ports(s: &str) -> Result<Vec<u8>> {
+    let mut v = Vec::new();
+    for p in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let b = p.as_bytes();
+        let n = match (b.first().map(u8::to_ascii_uppercase), b.get(1)) {
+            (Some(b'A'), Some(d @ b'1'..=b'4')) if b.len() == 2 => d - b'1',
+            (Some(b'B'), Some(d @ b'1'..=b'4')) if b.len() == 2 => 4 + d - b'1',
+            _ => bail!("--ports: {p:?} is not an Opera Cake port (A1–A4, B1–B4)"),
+        };
+        v.push(n);
+    }
+    if !(3..=8).contains(&v.len()) {
+        bail!("--ports: {} ports given; a pseudo-Doppler array needs 3 to 8", v.len());
+    }
+    Ok(v)
+}
+
+/// The `pddf bearings` options this live run amounts to.
+fn bearings_args(a: &LiveArgs, antennas: usize) -> BearingsArgs {
+    let mut rec = a.rec.clone();
+    rec.datatype = Some("ci8".into());
+    rec.sample_rate = rec.sample_rate.or(Some(2e6));
+    rec.dwell = rec.dwell.or(Some(1515));
+    rec.antennas = rec.antennas.or(Some(antennas));
+    BearingsArgs {
+        recording: PathBuf::from("(HackRF)"),
+        output: a.output.clone(),
+        method: a.method,
+        calibration: a.calibration.clone(),
+        rate: a.rate,
+        integration: None,
+        guard: None,
+        pulses: a.pulses.clone(),
+        chunk: 65536,
+        rec,
+    }
+}
+
+/// Runs `pddf live`.
+pub fn run(a: LiveArgs) -> Result<()> {
+    let ports = parse_ports(&a.ports)?;
+    let b = bearings_args(&a, ports.len());
+    if b.rec.center_freq.is_none() || b.rec.tag_freq.is_empty() {
+        bail!("pddf live needs --center-freq and --tag-freq (Hz)");
+    }
+    device::run(&a, &b, &ports)
+}
+
+#[cfg(not(feature = "hackrf"))]
+mod device {
+    use super::*;
+
+    pub fn run(_: &LiveArgs, _: &BearingsArgs, _: &[u8]) -> Result<()> {
+        bail!(
+            "this pddf was built without HackRF support; rebuild with `cargo build --release --features hackrf`, \
+             or pipe `hackrf_transfer -r -` into `pddf bearings -` (see `pddf live --help`)"
+        )
+    }
+}
+
+#[cfg(feature = "hackrf")]
+mod device {
+    use super::*;
+    use crate::cmd::bearings::run_source;
+    use anyhow::Context;
+    use pddf::bearing::Calibration;
+    use pddf::iq::{IqChunk, IqData, IqSource, Recording, StreamClock};
+    use waverave_hackrf::{OperacakeDwell, OperacakeMode, Receive};
+
+    /// The HackRF's receive stream as an `IqSource` (blocking on each transfer).
+    struct HackRfSource {
+        rx: Receive,
+        clock: StreamClock,
+        next: u64,
+        warnings: Vec<String>,
+    }
+
+    impl IqSource for HackRfSource {
+        fn clock(&self) -> StreamClock {
+            self.clock
+        }
+
+        fn read_chunk(&mut self, chunk: &mut IqChunk) -> pddf::Result<bool> {
+            chunk.clock = self.clock;
+            chunk.flagged.clear();
+            chunk.first_sample = self.next;
+            let buf = match pollster::block_on(self.rx.next_complete()) {
+                Ok(b) => b,
+                Err(e) => {
+                    // Unplugged or failed: end the stream; every row so far is kept.
+                    self.warnings.push(format!("HackRF stream ended: {e}"));
+                    return Ok(false);
+                }
+            };
+            self.rx.submit();
+            let bytes = buf.bytes();
+            let IqData::Ci8(v) = &mut chunk.data else {
+                chunk.data = IqData::new(pddf::iq::Datatype::Ci8);
+                return self.read_chunk(chunk);
+            };
+            v.clear();
+            v.extend(bytes.iter().map(|&x| x as i8));
+            self.next += (bytes.len() / 2) as u64;
+            Ok(true)
+        }
+
+        fn take_warnings(&mut self) -> Vec<String> {
+            std::mem::take(&mut self.warnings)
+        }
+
+        fn progress(&self) -> (u64, Option<u64>) {
+            (self.next * 2, None)
+        }
+    }
+
+    pub fn run(a: &LiveArgs, b: &BearingsArgs, ports: &[u8]) -> Result<()> {
+        let cal = match &b.calibration {
+            Some(p) => Calibration::load(p)?,
+            None => Calibration::default(),
+        };
+        let rf = waverave_hackrf::open_hackrf().map_err(|e| {
+            anyhow::anyhow!("no HackRF found ({e}); is it plugged in, and may this user open its USB device?")
+        })?;
+        let fs = b.rec.sample_rate.unwrap_or(2e6);
+        let dwell = b.rec.dwell.unwrap_or(1515);
+        let fc = b.rec.center_freq.unwrap_or_default();
+        pollster::block_on(async {
+            rf.set_sample_rate(fs).await?;
+            rf.set_freq(fc.round() as u64).await?;
+            rf.set_amp_enable(a.amp).await?;
+            rf.set_lna_gain(a.lna).await?;
+            rf.set_vga_gain(a.vga).await?;
+            let boards = rf.operacake_boards().await?;
+            let Some(&addr) = boards.first() else {
+                return Err(waverave_hackrf::Error::InvalidParameter("no Opera Cake found on the HackRF"));
+            };
+            let times: Vec<OperacakeDwell> =
+                ports.iter().map(|&port| OperacakeDwell { dwell: dwell as u32, port }).collect();
+            rf.operacake_config_time(&times).await?;
+            rf.operacake_set_mode(addr, OperacakeMode::Time).await?;
+            Ok(())
+        })
+        .context("configuring the HackRF and its Opera Cake")?;
+        let start_us = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_micros() as i64)
+            .unwrap_or(0);
+        let mut over = b.rec.params()?;
+        over.start_us = Some(start_us);
+        let rec: Recording = over.resolve(PathBuf::from("(HackRF)"), "pddf live")?;
+        let mut rx =
+            pollster::block_on(rf.start_rx(1 << 17)).map_err(|e| anyhow::anyhow!("starting to receive: {e:?}"))?;
+        for _ in 0..4 {
+            rx.submit();
+        }
+        eprintln!("pddf live: receiving at {fc:.0} Hz, {fs:.0} S/s, ports {}; Ctrl-C ends", a.ports);
+        let mut src =
+            HackRfSource { rx, clock: StreamClock { start_us, sample_rate_hz: fs }, next: 0, warnings: Vec::new() };
+        run_source(b, &cal, &rec, &mut src)
+    }
+}
