@@ -8,7 +8,7 @@
 //! The stock tools do the same through a pipe:
 //!
 //! ```text
-//! hackrf_operacake -t A1:1515,A2:1515,A3:1515,A4:1515   # dwell mode, 1515 samples a port
+//! hackrf_operacake -m time -t A1:1515 -t A2:1515 -t A3:1515 -t A4:1515   # 1515 samples a port
 //! hackrf_transfer -r - -f 149850000 -s 2000000 -l 24 -g 20 | \
 //!     pddf bearings - --datatype cs8 --sample-rate 2e6 --center-freq 149.85e6 \
 //!         --tag-freq 150e6 --dwell 1515
