@@ -125,3 +125,24 @@ fn real_walk_track_and_bad_inputs() {
     let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     assert!(err.contains("usable observation windows") && !err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn json_lines_carry_the_same_estimates_as_the_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "j", &["--duration", "40", "--path-size", "30"]);
+    let csv = dir.path().join("j-est.csv");
+    let jsonl = dir.path().join("j-est.jsonl");
+    locate_on(&b, &["--particles", "5000", "-o", csv.to_str().unwrap()]);
+    locate_on(&b, &["--particles", "5000", "--format", "jsonl", "-o", jsonl.to_str().unwrap()]);
+    let csv = std::fs::read_to_string(csv).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    let lines: Vec<serde_json::Value> =
+        std::fs::read_to_string(jsonl).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), lines.len());
+    let last: Vec<f64> = rows.last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    let j = lines.last().unwrap();
+    assert_eq!(j["timestamp_us"].as_i64().unwrap(), last[0] as i64);
+    assert!((j["east_m"].as_f64().unwrap() - last[3]).abs() < 1e-3);
+    assert!((j["north_m"].as_f64().unwrap() - last[4]).abs() < 1e-3);
+    assert!(j["ellipse95"]["major_m"].as_f64().unwrap() >= j["ellipse95"]["minor_m"].as_f64().unwrap());
+}

@@ -27,6 +27,28 @@ pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> st
     )
 }
 
+/// Writes one estimate as a JSON line (the estimates CSV's fields by the same names, plus
+/// the 95 % ellipse and the heading offset), for ground stations that draw it live.
+pub fn write_estimate_json(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+    let (lat, lon) = frame.latlon(e.east_m, e.north_m);
+    let el = e.ellipse95();
+    let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    let v = serde_json::json!({
+        "timestamp_us": e.t_us,
+        "lat_deg": lat,
+        "lon_deg": lon,
+        "east_m": e.east_m,
+        "north_m": e.north_m,
+        "sd_east_m": e.cov[0][0].max(0.0).sqrt(),
+        "sd_north_m": e.cov[1][1].max(0.0).sqrt(),
+        "cov_en_m2": e.cov[0][1],
+        "ess": finite(e.ess),
+        "ellipse95": { "major_m": el.major_m, "minor_m": el.minor_m, "orientation_deg": el.orientation_deg },
+        "heading_offset_deg": e.heading_offset_rad.to_degrees(),
+    });
+    writeln!(w, "{v}")
+}
+
 /// Points of an ellipse polygon (east, north), closed.
 pub fn ellipse_ring(e: &Estimate, el: &Ellipse, points: usize) -> Vec<(f64, f64)> {
     let th = el.orientation_deg.to_radians();

@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use pddf::bearing::read_bearings;
 use pddf::gps::pose::HeadingMode;
 use pddf::gps::{PoseTrack, TrackOptions, load_track};
-use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate};
+use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate, write_estimate_json};
 use pddf::track::batch::{self, BatchConfig, Loss};
 use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate};
 use std::io::Write;
@@ -29,6 +29,15 @@ pub enum PresetArg {
     Default,
     /// The paper's filter: 1 Hz, Gaussian, velocity Brownian motion, course as heading.
     Paper,
+}
+
+/// Estimates output formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// The estimates CSV.
+    Csv,
+    /// One JSON object per line.
+    Jsonl,
 }
 
 /// Tag motion models.
@@ -63,6 +72,9 @@ pub struct LocateArgs {
     /// Estimates CSV (default: standard output).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
+    /// Estimates as CSV (DESIGN.md) or JSON lines, one per filter step as it is made.
+    #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
+    pub format: FormatArg,
     /// Particles.
     #[arg(long, default_value_t = 100_000)]
     pub particles: usize,
@@ -251,12 +263,19 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
         )),
         None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
     };
-    writeln!(out, "{ESTIMATES_HEADER}")?;
+    let json = a.format == FormatArg::Jsonl;
+    if !json {
+        writeln!(out, "{ESTIMATES_HEADER}")?;
+    }
     let mut werr: Option<std::io::Error> = None;
     let t0 = std::time::Instant::now();
     let r = locate(&bearings, &poses, &cfg, &mut |e, i, n| {
         if werr.is_none()
-            && let Err(x) = write_estimate(&mut out, &poses.frame, e)
+            && let Err(x) = if json {
+                write_estimate_json(&mut out, &poses.frame, e).and_then(|_| out.flush())
+            } else {
+                write_estimate(&mut out, &poses.frame, e)
+            }
         {
             werr = Some(x);
         }
