@@ -146,3 +146,69 @@ fn json_lines_carry_the_same_estimates_as_the_csv() {
     assert!((j["north_m"].as_f64().unwrap() - last[4]).abs() < 1e-3);
     assert!(j["ellipse95"]["major_m"].as_f64().unwrap() >= j["ellipse95"]["minor_m"].as_f64().unwrap());
 }
+
+#[test]
+fn follow_fuses_rows_as_they_are_appended() {
+    use std::io::Write as _;
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "live", &["--duration", "90", "--path-size", "40"]);
+    let (track, bearings) =
+        (std::fs::read_to_string(f(&b, "track.csv")).unwrap(), std::fs::read_to_string(f(&b, "bearings.csv")).unwrap());
+    let (tl, bl): (Vec<&str>, Vec<&str>) = (track.lines().collect(), bearings.lines().collect());
+    let (t_live, b_live) = (dir.path().join("t.csv"), dir.path().join("b.csv"));
+    // The first tenth is there at the start; the rest arrives in four pieces.
+    let write = |p: &Path, lines: &[&str], append: bool| {
+        let mut f =
+            std::fs::OpenOptions::new().create(true).append(append).write(true).truncate(!append).open(p).unwrap();
+        for l in lines {
+            writeln!(f, "{l}").unwrap();
+        }
+    };
+    write(&t_live, &tl[..tl.len() / 10], false);
+    write(&b_live, &bl[..bl.len() / 10], false);
+    let out = dir.path().join("est.jsonl");
+    let bin = assert_cmd::cargo::cargo_bin("pddf");
+    let child = std::process::Command::new(bin)
+        .args(["locate", "--follow", "--follow-timeout", "3", "--particles", "20000", "--format", "jsonl"])
+        .arg("--bearings")
+        .arg(&b_live)
+        .arg("--track")
+        .arg(&t_live)
+        .arg("--truth")
+        .arg(f(&b, "truth.csv"))
+        .arg("-o")
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut seen = Vec::new();
+    for k in 1..=4 {
+        let (t0, t1) = (
+            tl.len() / 10 + (k - 1) * (tl.len() - tl.len() / 10) / 4,
+            tl.len() / 10 + k * (tl.len() - tl.len() / 10) / 4,
+        );
+        let (b0, b1) = (
+            bl.len() / 10 + (k - 1) * (bl.len() - bl.len() / 10) / 4,
+            bl.len() / 10 + k * (bl.len() - bl.len() / 10) / 4,
+        );
+        write(&t_live, &tl[t0..t1], true);
+        write(&b_live, &bl[b0..b1], true);
+        // Wait (at most 10 s) for estimates from this piece before the next one arrives.
+        let before = seen.last().copied().unwrap_or(0);
+        let t = std::time::Instant::now();
+        let mut now = before;
+        while now <= before && t.elapsed().as_secs() < 10 {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            now = std::fs::read_to_string(&out).map(|s| s.lines().count()).unwrap_or(0);
+        }
+        seen.push(now);
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    // Estimates appeared while the files grew, not only at the end.
+    let total = std::fs::read_to_string(&out).unwrap().lines().count();
+    assert!(seen.windows(2).all(|w| w[1] > w[0]) && seen[0] > 0, "{seen:?}, {total} at the end; {err}");
+    let e = error_m(&err);
+    assert!(e < 3.0, "{err}");
+}

@@ -75,6 +75,13 @@ pub struct LocateArgs {
     /// Estimates as CSV (DESIGN.md) or JSON lines, one per filter step as it is made.
     #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
     pub format: FormatArg,
+    /// Follow growing bearings and track files (a live run): fuse new rows as they arrive,
+    /// emit each estimate at once, stop at Ctrl-C or after --follow-timeout s with nothing new.
+    #[arg(long)]
+    pub follow: bool,
+    /// With --follow: seconds without new rows before the run ends.
+    #[arg(long, default_value_t = 10.0)]
+    pub follow_timeout: f64,
     /// Particles.
     #[arg(long, default_value_t = 100_000)]
     pub particles: usize,
@@ -193,8 +200,42 @@ pub struct Located {
     pub elapsed_s: f64,
 }
 
+/// The library configuration the options ask for (the grid centre in `poses`' frame).
+fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
+    let paper = a.preset == PresetArg::Paper;
+    let center = match &a.center {
+        Some(c) => {
+            let (lat, lon) = pair(c, "--center")?;
+            Some(poses.frame.en(lat, lon))
+        }
+        None => None,
+    };
+    Ok(LocateConfig {
+        method: if a.method == MethodArg::Batch { Method::Batch } else { Method::Filter },
+        preset: if paper { Preset::Paper } else { Preset::Default },
+        particles: a.particles,
+        seed: a.seed,
+        motion: match a.motion {
+            MotionArg::Stationary => Motion::Stationary,
+            MotionArg::RandomWalk => Motion::RandomWalk(a.speed_scale),
+        },
+        grid_size_m: a.grid_size,
+        grid_center_en: center,
+        wedge: a.wedge,
+        heading_offset: !a.no_heading_offset,
+        heading_offset_sd_deg: a.heading_offset_sd,
+        loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
+        paper_sigma_deg: a.paper_sigma,
+        windows: pddf::track::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
+        ..LocateConfig::default()
+    })
+}
+
 /// Runs `pddf locate`.
 pub fn run(a: LocateArgs) -> Result<()> {
+    if a.follow {
+        return follow(&a);
+    }
     let l = execute(&a, false)?;
     report(&a, &l.result, &l.poses, l.elapsed_s)
 }
@@ -230,32 +271,7 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     for w in warns.lines() {
         eprintln!("pddf: warning: {w}");
     }
-    let center = match &a.center {
-        Some(c) => {
-            let (lat, lon) = pair(c, "--center")?;
-            Some(poses.frame.en(lat, lon))
-        }
-        None => None,
-    };
-    let cfg = LocateConfig {
-        method: if a.method == MethodArg::Batch { Method::Batch } else { Method::Filter },
-        preset: if paper { Preset::Paper } else { Preset::Default },
-        particles: a.particles,
-        seed: a.seed,
-        motion: match a.motion {
-            MotionArg::Stationary => Motion::Stationary,
-            MotionArg::RandomWalk => Motion::RandomWalk(a.speed_scale),
-        },
-        grid_size_m: a.grid_size,
-        grid_center_en: center,
-        wedge: a.wedge,
-        heading_offset: !a.no_heading_offset,
-        heading_offset_sd_deg: a.heading_offset_sd,
-        loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
-        paper_sigma_deg: a.paper_sigma,
-        windows: pddf::track::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
-        ..LocateConfig::default()
-    };
+    let cfg = locate_config(a, &poses)?;
     let pb = crate::progress::count_bar(0, "locating");
     let mut out: Box<dyn Write> = match &a.output {
         Some(p) => Box::new(std::io::BufWriter::new(
@@ -428,4 +444,101 @@ fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The complete lines appended to `path` since `offset` (which moves past them).
+fn new_lines(path: &Path, offset: &mut u64) -> Result<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(String::new()),
+        Err(e) => return Err(e).with_context(|| format!("opening {}", path.display())),
+    };
+    f.seek(SeekFrom::Start(*offset))?;
+    let mut buf = Vec::new();
+    f.read_to_end(&mut buf).with_context(|| format!("reading {}", path.display()))?;
+    let end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    *offset += end as u64;
+    Ok(String::from_utf8_lossy(&buf[..end]).into_owned())
+}
+
+/// `pddf locate --follow`: the online localizer on files that are still being written.
+fn follow(a: &LocateArgs) -> Result<()> {
+    if a.method == MethodArg::Batch || a.preset == PresetArg::Paper {
+        bail!("--follow runs the default filter only (no --method batch, no --preset paper)");
+    }
+    let json = a.format == FormatArg::Jsonl;
+    let mut out: Box<dyn Write> = match &a.output {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
+    if !json {
+        writeln!(out, "{ESTIMATES_HEADER}")?;
+        out.flush()?;
+    }
+    let topts = TrackOptions { max_gap_s: a.max_gap, ..Default::default() };
+    let (mut offset, mut header) = (0u64, None::<String>);
+    let mut online: Option<pddf::track::locate::Online> = None;
+    let mut last: Option<(pddf::track::Estimate, PoseTrack)> = None;
+    let mut idle = 0.0;
+    let poll = 0.25;
+    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track.display());
+    loop {
+        let mut fresh = 0usize;
+        // The track is small (a fix a second): read it whole each time.
+        let poses = load_track(&a.track).ok().and_then(|t| PoseTrack::new(&t, &topts, "track").ok());
+        if let Some(poses) = poses {
+            let text = new_lines(&a.bearings, &mut offset)?;
+            let mut lines = text.lines();
+            if header.is_none() {
+                header = lines.next().map(String::from);
+            }
+            let body: Vec<&str> = lines.collect();
+            if let (Some(h), false) = (&header, body.is_empty()) {
+                let chunk = format!("{h}\n{}\n", body.join("\n"));
+                let (rows, warns) = read_bearings(&a.bearings, std::io::Cursor::new(chunk))?;
+                for w in warns.lines() {
+                    eprintln!("pddf: warning: {w} (line counted from this read)");
+                }
+                fresh += rows.len();
+                let on = online.get_or_insert_with(|| {
+                    pddf::track::locate::Online::new(&locate_config(a, &poses).unwrap_or_default())
+                });
+                for e in on.push(&rows, &poses) {
+                    if json {
+                        write_estimate_json(&mut out, &poses.frame, &e)?;
+                    } else {
+                        write_estimate(&mut out, &poses.frame, &e)?;
+                    }
+                    last = Some((e, poses.clone()));
+                }
+                out.flush()?;
+            }
+        }
+        if crate::interrupted() {
+            break;
+        }
+        idle = if fresh > 0 { 0.0 } else { idle + poll };
+        if idle >= a.follow_timeout {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_secs_f64(poll));
+    }
+    out.flush()?;
+    match last {
+        Some((e, poses)) => {
+            let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
+            println_final(lat, lon, &e, &e.ellipse95());
+            if let Some((te, tn)) =
+                a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo))
+            {
+                let (dx, dy) = (e.east_m - te, e.north_m - tn);
+                eprintln!("pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2})", dx.hypot(dy));
+            }
+            Ok(())
+        }
+        None => bail!("--follow: no estimate was made (no bearings covered by the track)"),
+    }
 }
