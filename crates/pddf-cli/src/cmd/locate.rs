@@ -236,6 +236,9 @@ pub fn run(a: LocateArgs) -> Result<()> {
     if a.follow {
         return follow(&a);
     }
+    if a.track.to_string_lossy().starts_with("tcp://") {
+        bail!("a live NMEA track ({}) needs --follow", a.track.display());
+    }
     let l = execute(&a, false)?;
     report(&a, &l.result, &l.poses, l.elapsed_s)
 }
@@ -479,16 +482,33 @@ fn follow(a: &LocateArgs) -> Result<()> {
         out.flush()?;
     }
     let topts = TrackOptions { max_gap_s: a.max_gap, ..Default::default() };
+    // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
+    let name = a.track.display().to_string();
+    let nmea_feed = match name.strip_prefix("tcp://") {
+        Some(addr) => Some(nmea_over_tcp(addr)?),
+        None => None,
+    };
+    let read_track = || -> Option<PoseTrack> {
+        let track = match &nmea_feed {
+            Some(buf) => {
+                let bytes = buf.lock().map(|b| b.clone()).unwrap_or_default();
+                pddf::gps::nmea::parse(&a.track, &bytes).ok()?
+            }
+            None => load_track(&a.track).ok()?,
+        };
+        PoseTrack::new(&track, &topts, &name).ok()
+    };
     let (mut offset, mut header) = (0u64, None::<String>);
     let mut online: Option<pddf::track::locate::Online> = None;
     let mut last: Option<(pddf::track::Estimate, PoseTrack)> = None;
     let mut idle = 0.0;
+    let mut feed_len = 0usize;
     let poll = 0.25;
     eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track.display());
     loop {
         let mut fresh = 0usize;
         // The track is small (a fix a second): read it whole each time.
-        let poses = load_track(&a.track).ok().and_then(|t| PoseTrack::new(&t, &topts, "track").ok());
+        let poses = read_track();
         if let Some(poses) = poses {
             let text = new_lines(&a.bearings, &mut offset)?;
             let mut lines = text.lines();
@@ -496,17 +516,23 @@ fn follow(a: &LocateArgs) -> Result<()> {
                 header = lines.next().map(String::from);
             }
             let body: Vec<&str> = lines.collect();
+            let mut rows = Vec::new();
             if let (Some(h), false) = (&header, body.is_empty()) {
                 let chunk = format!("{h}\n{}\n", body.join("\n"));
-                let (rows, warns) = read_bearings(&a.bearings, std::io::Cursor::new(chunk))?;
+                let (r, warns) = read_bearings(&a.bearings, std::io::Cursor::new(chunk))?;
                 for w in warns.lines() {
                     eprintln!("pddf: warning: {w} (line counted from this read)");
                 }
-                fresh += rows.len();
+                rows = r;
+            }
+            // Even with no new rows, a grown track may now cover bearings already waiting.
+            if header.is_some() {
                 let on = online.get_or_insert_with(|| {
                     pddf::track::locate::Online::new(&locate_config(a, &poses).unwrap_or_default())
                 });
-                for e in on.push(&rows, &poses) {
+                let made = on.push(&rows, &poses);
+                fresh += rows.len() + made.len();
+                for e in made {
                     if json {
                         write_estimate_json(&mut out, &poses.frame, &e)?;
                     } else {
@@ -515,6 +541,14 @@ fn follow(a: &LocateArgs) -> Result<()> {
                     last = Some((e, poses.clone()));
                 }
                 out.flush()?;
+            }
+        }
+        // A live NMEA source that keeps sending counts as activity too.
+        if let Some(buf) = &nmea_feed {
+            let len = buf.lock().map(|b| b.len()).unwrap_or(0);
+            if len != feed_len {
+                feed_len = len;
+                fresh += 1;
             }
         }
         if crate::interrupted() {
@@ -541,4 +575,34 @@ fn follow(a: &LocateArgs) -> Result<()> {
         }
         None => bail!("--follow: no estimate was made (no bearings covered by the track)"),
     }
+}
+
+/// Connects to a live NMEA source (a chartplotter or GPS bridge on `HOST:PORT`) and keeps
+/// appending its complete sentences to a shared buffer from a reader thread.
+fn nmea_over_tcp(addr: &str) -> Result<std::sync::Arc<std::sync::Mutex<Vec<u8>>>> {
+    use std::io::BufRead;
+    use std::net::ToSocketAddrs;
+    let sock = addr
+        .to_socket_addrs()
+        .with_context(|| format!("tcp://{addr}: not a host:port"))?
+        .next()
+        .with_context(|| format!("tcp://{addr}: no address"))?;
+    let stream = std::net::TcpStream::connect_timeout(&sock, std::time::Duration::from_secs(5))
+        .with_context(|| format!("cannot connect to the NMEA source tcp://{addr}"))?;
+    let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let feed = buf.clone();
+    std::thread::spawn(move || {
+        let mut r = std::io::BufReader::new(stream);
+        let mut line = Vec::new();
+        // Until the source closes; a closed source just stops the track growing.
+        while r.read_until(b'\n', &mut line).map(|n| n > 0).unwrap_or(false) {
+            if line.ends_with(b"\n")
+                && let Ok(mut b) = feed.lock()
+            {
+                b.extend_from_slice(&line);
+            }
+            line.clear();
+        }
+    });
+    Ok(buf)
 }
