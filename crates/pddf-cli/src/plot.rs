@@ -1,6 +1,8 @@
 //! PNG plots with `plotters` (bitmap backend, embedded DejaVu font registered once).
 
 use anyhow::{Result, anyhow};
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -16,6 +18,21 @@ pub fn init_font() {
 
 fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
     move |e| anyhow!("{}: cannot draw the plot: {e}", path.display())
+}
+
+type Chart<'a> = ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the legend of every labelled series and writes the PNG.
+fn legend_and_save<'a>(path: &Path, root: &DrawingArea<BitMapBackend<'a>, Shift>, chart: &mut Chart<'a>) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
+    root.present().map_err(err(path))?;
+    Ok(())
 }
 
 /// What a map shows, in local metres.
@@ -107,15 +124,7 @@ pub fn draw_map(path: &Path, m: &Map) -> Result<()> {
             .label("truth")
             .legend(|(x, y)| TriangleMarker::new((x, y), 5, GREEN.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(err(path))?;
-    root.present().map_err(err(path))?;
-    Ok(())
+    legend_and_save(path, &root, &mut chart)
 }
 
 /// A line plot of several series (x, y) with a legend.
@@ -171,15 +180,7 @@ pub fn draw_lines(
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], c));
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(err(path))?;
-    root.present().map_err(err(path))?;
-    Ok(())
+    legend_and_save(path, &root, &mut chart)
 }
 
 /// A histogram of several series given as (bin start, count) with bins `width` wide,
@@ -221,13 +222,5 @@ pub fn draw_histogram(
             .label(*name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.mix(0.45).filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(err(path))?;
-    root.present().map_err(err(path))?;
-    Ok(())
+    legend_and_save(path, &root, &mut chart)
 }

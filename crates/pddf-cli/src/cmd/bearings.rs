@@ -18,11 +18,9 @@ pub enum Method {
     Doppler,
 }
 
-/// Options of `pddf bearings`.
-#[derive(Args, Debug)]
-pub struct BearingsArgs {
-    /// The recording: NAME.sigmf-meta, NAME.sigmf-data, NAME, a raw file, or - for stdin.
-    pub recording: PathBuf,
+/// What the bearing pipeline makes and writes: shared by `pddf bearings` and `pddf live`.
+#[derive(Args, Debug, Clone)]
+pub struct PipelineArgs {
     /// Write the CSV here instead of standard output.
     #[arg(long, short)]
     pub output: Option<PathBuf>,
@@ -45,6 +43,15 @@ pub struct BearingsArgs {
     /// pulse's bearing and its σ, the period so far).
     #[arg(long)]
     pub pulses: Option<PathBuf>,
+}
+
+/// Options of `pddf bearings`.
+#[derive(Args, Debug)]
+pub struct BearingsArgs {
+    /// The recording: NAME.sigmf-meta, NAME.sigmf-data, NAME, a raw file, or - for stdin.
+    pub recording: PathBuf,
+    #[command(flatten)]
+    pub pipe: PipelineArgs,
     /// Chunk size in samples.
     #[arg(long, default_value_t = 65536, hide = true)]
     pub chunk: usize,
@@ -88,7 +95,7 @@ pub fn estimator(
 
 /// Runs the command.
 pub fn run(a: BearingsArgs) -> Result<()> {
-    let cal = match &a.calibration {
+    let cal = match &a.pipe.calibration {
         Some(p) => Calibration::load(p)?,
         None => Calibration::default(),
     };
@@ -112,12 +119,15 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
             );
         }
         let r = Recording { tag_freq_hz: f, ..rec.clone() };
-        ests.push(estimator(&r, a.method, a.rate, a.integration, a.guard).with_context(|| format!("tag {f} Hz"))?);
+        ests.push(
+            estimator(&r, a.pipe.method, a.pipe.rate, a.pipe.integration, a.pipe.guard)
+                .with_context(|| format!("tag {f} Hz"))?,
+        );
     }
     for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
-    let out: Box<dyn Write> = match &a.output {
+    let out: Box<dyn Write> = match &a.pipe.output {
         Some(p) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("cannot create output file {}", p.display()))?,
         )),
@@ -126,7 +136,7 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     let tagged = tags.len() > 1;
     let mut w = if tagged { BearingWriter::with_tag_column(out) } else { BearingWriter::new(out) }
         .context("writing the CSV header")?;
-    let mut pulse_out = match &a.pulses {
+    let mut pulse_out = match &a.pipe.pulses {
         Some(p) => {
             let mut f = std::io::BufWriter::new(
                 std::fs::File::create(p).with_context(|| format!("cannot create pulses file {}", p.display()))?,
@@ -195,7 +205,7 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
         }
         s => s?,
     };
-    if let Some(p) = &a.pulses {
+    if let Some(p) = &a.pipe.pulses {
         eprintln!("pddf: {n_pulses} tag pulses written to {}", p.display());
     }
     let secs = summary.samples as f64 / rec.sample_rate_hz;

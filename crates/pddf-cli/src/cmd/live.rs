@@ -15,7 +15,7 @@
 //! ```
 
 use super::RecordingArgs;
-use super::bearings::{BearingsArgs, Method};
+use super::bearings::{BearingsArgs, PipelineArgs};
 use anyhow::{Result, bail};
 use clap::Args;
 use std::path::PathBuf;
@@ -23,21 +23,8 @@ use std::path::PathBuf;
 /// Options of `pddf live`.
 #[derive(Args, Debug)]
 pub struct LiveArgs {
-    /// Bearings CSV (default: standard output).
-    #[arg(long, short)]
-    pub output: Option<PathBuf>,
-    /// Estimator.
-    #[arg(long, value_enum, default_value_t = Method::Coherent)]
-    pub method: Method,
-    /// Calibration file written by `pddf calibrate`.
-    #[arg(long)]
-    pub calibration: Option<PathBuf>,
-    /// Target bearings per second.
-    #[arg(long, default_value_t = 330.0)]
-    pub rate: f64,
-    /// Pulses file (pulsed tags).
-    #[arg(long)]
-    pub pulses: Option<PathBuf>,
+    #[command(flatten)]
+    pub pipe: PipelineArgs,
     /// Opera Cake ports in switching order, e.g. A1,A2,A3,A4 (antenna 0 first).
     #[arg(long, default_value = "A1,A2,A3,A4")]
     pub ports: String,
@@ -81,18 +68,7 @@ fn bearings_args(a: &LiveArgs, antennas: usize) -> BearingsArgs {
     rec.sample_rate = rec.sample_rate.or(Some(2e6));
     rec.dwell = rec.dwell.or(Some(1515));
     rec.antennas = rec.antennas.or(Some(antennas));
-    BearingsArgs {
-        recording: PathBuf::from("(HackRF)"),
-        output: a.output.clone(),
-        method: a.method,
-        calibration: a.calibration.clone(),
-        rate: a.rate,
-        integration: None,
-        guard: None,
-        pulses: a.pulses.clone(),
-        chunk: 65536,
-        rec,
-    }
+    BearingsArgs { recording: PathBuf::from("(HackRF)"), pipe: a.pipe.clone(), chunk: 65536, rec }
 }
 
 /// Runs `pddf live`.
@@ -173,7 +149,7 @@ mod device {
     }
 
     pub fn run(a: &LiveArgs, b: &BearingsArgs, ports: &[u8]) -> Result<()> {
-        let cal = match &b.calibration {
+        let cal = match &b.pipe.calibration {
             Some(p) => Calibration::load(p)?,
             None => Calibration::default(),
         };
