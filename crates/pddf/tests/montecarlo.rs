@@ -12,11 +12,16 @@ fn batch_is_near_the_bound_and_its_ellipse_is_honest() {
     let cfg = LocateConfig { method: Method::Batch, ..LocateConfig::default() };
     // 50 seeds: the coverage's standard error is about 4 %, so 0.82 is the 90 % target
     // less two standard errors (100 seeds measured 88–94 %, `pddf evaluate --runs 100`).
-    for name in ["circle", "cart", "line", "figure8"] {
+    let mut rms = std::collections::HashMap::new();
+    for name in ["circle", "cart", "line", "figure8", "pulsed"] {
         let (_, s) = run_case(&case(name), 1000..1050, &cfg, &mut |_| {}).unwrap();
         assert!(s.ratio < 1.3, "{name}: RMS/CRLB {:.2}", s.ratio);
         assert!(s.coverage >= 0.82, "{name}: coverage {:.2}", s.coverage);
+        rms.insert(name, s.rms_m);
     }
+    // A pulsed tag (bearings only in 20 ms pulses every 1.1 s) on the same path as the
+    // continuous circle: within 1.2× its error.
+    assert!(rms["pulsed"] <= 1.2 * rms["circle"], "pulsed {:.2} m vs continuous {:.2} m", rms["pulsed"], rms["circle"]);
 }
 
 #[test]

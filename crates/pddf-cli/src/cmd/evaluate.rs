@@ -10,7 +10,7 @@ use std::path::PathBuf;
 /// Options of `pddf evaluate`.
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
-    /// Cases, comma-separated (default: all): circle, line, figure8, cart, uas, moving, far.
+    /// Cases, comma-separated (default: all): circle, line, figure8, cart, uas, pulsed, moving, far.
     #[arg(long)]
     pub cases: Option<String>,
     /// Seeds per case.

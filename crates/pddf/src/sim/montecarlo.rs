@@ -107,6 +107,13 @@ pub fn standard_cases() -> Vec<Case> {
             grid_on_path_center: true,
         },
         Case {
+            name: "pulsed",
+            description: "the circle with a pulsed tag: 20 ms every 1.1 s, noise between pulses",
+            survey: SurveyScenario { pulse: Some((1.1, 0.02)), ..base.clone() },
+            observable: true,
+            grid_on_path_center: false,
+        },
+        Case {
             name: "moving",
             description: "circle of 60 m, the tag wandering at 0.1 m/√s",
             survey: SurveyScenario { tag_speed_mps: 0.1, ..base.clone() },
