@@ -14,15 +14,14 @@
 //! located with `pddf locate` itself, from the command lines printed in `commands.txt`:
 //! our default and the paper's preset, on a 200 m and a 2 km grid, as in Table I.
 
-use super::bearings::{Method, estimator};
+use super::bearings::{BearingsArgs, Method, PipelineArgs, run_source};
 use super::locate::{Located, execute, parse_args};
 use super::survey::{write_atomic, write_track, write_truth};
 use crate::plot;
 use anyhow::{Context, Result};
 use clap::Args;
 use pddf::angle::{diff_deg, wrap_360};
-use pddf::bearing::{BearingWriter, Calibration, run_bearings};
-use pddf::doa::BearingEstimate;
+use pddf::bearing::{BearingRecord, Calibration, read_bearings};
 use pddf::iq::{FileSource, IqSource, Recording, RecordingParams};
 use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
 use pddf::sim::{BearingSchedule, Impairments, RecordingGenerator, RecordingScenario};
@@ -174,39 +173,26 @@ fn histogram_5deg(bearings: &[f64]) -> [usize; 72] {
     h
 }
 
-/// Runs the bearing pipeline (the default coherent estimator unless `method` says) on a
-/// source, writing the bearings CSV row by row; returns every bearing.
-fn bearings_to_csv(
-    rec: &Recording,
-    src: &mut dyn IqSource,
-    method: Method,
-    csv: &Path,
-    what: &str,
-) -> Result<Vec<BearingEstimate>> {
-    let mut est = estimator(rec, method, 330.0, None, None)?;
-    let tmp = PathBuf::from(format!("{}.part", csv.display()));
-    let f = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    let mut w = BearingWriter::new(std::io::BufWriter::new(f))?;
-    let mut all = Vec::new();
-    let pb = crate::progress::bytes_bar(src.progress().1, what);
-    run_bearings(
-        src,
-        est.as_mut(),
-        &Calibration::default(),
-        &mut |b| {
-            all.push(*b);
-            w.write(b)
+/// Runs `pddf bearings`' own pipeline (`run_source`) on a source into `csv`, then reads
+/// the rows back for the demo's statistics and plots.
+fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv: &Path) -> Result<Vec<BearingRecord>> {
+    let args = BearingsArgs {
+        recording: rec.data_path.clone(),
+        pipe: PipelineArgs {
+            output: Some(csv.to_path_buf()),
+            method,
+            calibration: None,
+            rate: 330.0,
+            integration: None,
+            guard: None,
+            pulses: None,
         },
-        &mut |s, _| {
-            pb.set_position(s.progress().0);
-            Ok(())
-        },
-    )?;
-    pb.finish_and_clear();
-    w.flush()?;
-    drop(w);
-    std::fs::rename(&tmp, csv).with_context(|| format!("cannot write {}", csv.display()))?;
-    Ok(all)
+        chunk: 1 << 16,
+        rec: Default::default(),
+    };
+    run_source(&args, &Calibration::default(), rec, src)?;
+    let f = std::fs::File::open(csv).with_context(|| format!("reading back {}", csv.display()))?;
+    Ok(read_bearings(csv, std::io::BufReader::new(f))?.0)
 }
 
 /// One row of Table I.
@@ -386,13 +372,14 @@ fn chamber(a: &DemoArgs) -> Result<()> {
     for (method, name) in [(Method::Coherent, "coherent"), (Method::Doppler, "doppler")] {
         let csv = a.out.join(format!("chamber-{name}.csv"));
         let mut src = FileSource::open(&rec)?;
-        let all = bearings_to_csv(&rec, &mut src, method, &csv, name)?;
+        let all = bearings_to_csv(&rec, &mut src, method, &csv)?;
         // Leave out the turn itself (±50 ms).
         let flip = sc.duration_s / 2.0;
         let errs: Vec<f64> = all
             .iter()
-            .filter(|b| (b.center_sample / sc.sample_rate_hz - flip).abs() > 0.05)
-            .map(|b| diff_deg(b.bearing_deg, sc.bearing.bearing_at(b.center_sample / sc.sample_rate_hz)))
+            .map(|b| ((b.timestamp_us - sc.start_us) as f64 * 1e-6, b.bearing_deg))
+            .filter(|(t, _)| (t - flip).abs() > 0.05)
+            .map(|(t, deg)| diff_deg(deg, sc.bearing.bearing_at(t)))
             .collect();
         let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
         let mut abs: Vec<f64> = errs.iter().map(|e| e.abs()).collect();
@@ -438,16 +425,15 @@ fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
     write_truth(&sv, &a.out.join(format!("{}.truth.csv", set.key)))?;
     let sc = sv.recording_scenario(&set.survey, &set.radio);
     let csv = a.out.join(format!("{}-bearings.csv", set.key));
-    let what = format!("data set {}: IQ → bearings", set.name);
     let all = if a.save_iq {
         let meta = super::simulate::write_recording(&sc, &a.out.join(set.key), true)?;
         let rec = Recording::open(&meta, &RecordingParams::default())?;
         let mut src = FileSource::open(&rec)?;
-        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv, &what)?
+        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv)?
     } else {
         let rec = sc.recording(PathBuf::from("(simulated stream)"));
         let mut src = RecordingGenerator::new(&sc)?;
-        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv, &what)?
+        bearings_to_csv(&rec, &mut src, Method::Coherent, &csv)?
     };
     // How good the bearings are while the transmitter is on (against the arrival bearing,
     // so the cart's flex and ripple, which the localizer must absorb, are not counted).
@@ -480,7 +466,7 @@ fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
         }
     );
     // The paper's figures 6–9: bearing against time at the full rate and at 1 Hz.
-    let secs = |b: &BearingEstimate| (b.timestamp_us - t0) as f64 * 1e-6;
+    let secs = |b: &BearingRecord| (b.timestamp_us - t0) as f64 * 1e-6;
     let conf: Vec<(f64, f64)> = all.iter().filter(|b| b.confidence >= 0.5).map(|b| (secs(b), b.bearing_deg)).collect();
     let low: Vec<(f64, f64)> = all.iter().filter(|b| b.confidence < 0.5).map(|b| (secs(b), b.bearing_deg)).collect();
     let truth: Vec<(f64, f64)> =
