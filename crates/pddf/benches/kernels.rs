@@ -2,7 +2,8 @@
 //!
 //! `cargo bench -p pddf --bench kernels` prints samples per second for the default
 //! (coherent) and the doppler method on one core, for the paper's 4 antennas with
-//! N = 150 (f_r ≈ 33 kHz) and N = 15150 (f_r = 330 Hz).
+//! N = 150 (f_r ≈ 33 kHz), 500, 1515, 2500 and 15150 (f_r = 330 Hz). Arguments filter:
+//! `-- doppler 150` runs only that method and dwell.
 
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::iq::{Datatype, IqChunk, StreamClock};
@@ -10,8 +11,15 @@ use pddf::sim::{RecordingGenerator, RecordingScenario};
 use std::time::Instant;
 
 fn main() {
+    // Optional filters: `cargo bench -p pddf --bench kernels -- doppler 150`.
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let dwells: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let methods: Vec<&str> = args.iter().map(String::as_str).filter(|a| a.parse::<u64>().is_err()).collect();
     let fs = 20e6;
-    for dwell in [150u64, 15150] {
+    for dwell in [150u64, 500, 1515, 2500, 15150] {
+        if !dwells.is_empty() && !dwells.contains(&dwell) {
+            continue;
+        }
         let sc = RecordingScenario {
             sample_rate_hz: fs,
             dwell_samples: dwell,
@@ -35,6 +43,9 @@ fn main() {
         let total: usize = chunks.iter().map(|c| c.len()).sum();
         let rec = sc.recording("mem".into());
         for name in ["coherent", "doppler"] {
+            if !methods.is_empty() && !methods.contains(&name) {
+                continue;
+            }
             let mut best = f64::INFINITY;
             let mut rows = 0;
             for _ in 0..5 {

@@ -1,7 +1,8 @@
 //! The paper's pseudo-Doppler chain (section III-B), with every delay accounted for.
 //!
 //! IQ at `Fs` → frequency-translating FIR decimator (tag to 0 Hz; triangular taps to
-//! `≈6(M+1.5)·f_r`, then a Blackman low-pass passing `(M+1.5)·f_r`, to `≈2.5×` that) →
+//! `≈6(M+1.5)·f_r`, then a Blackman low-pass passing `(M+1.5)·f_r` and stopping its
+//! aliases, to `≈2.5×` that) →
 //! quadrature demodulator `s[m] = arg(y[m]·y*[m−1])`, summed back to phase → band-pass
 //! at `f_r` (0 dB, 0° at `f_r`) → DFT of each block at exactly `f_r` against a reference
 //! computed from the sample index. (Taking the DFT of the summed demodulator output

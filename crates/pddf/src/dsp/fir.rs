@@ -14,6 +14,9 @@ use crate::{Error, Result};
 use num_complex::{Complex32, Complex64};
 use std::f64::consts::{PI, TAU};
 
+/// Tables are zero-padded to a multiple of this many floats (one AVX-512 register).
+const PAD: usize = 16;
+
 /// Windowed-sinc (Blackman) low-pass taps, unit gain at DC.
 ///
 /// `cutoff` is the −6 dB frequency in cycles per sample (0 < cutoff < 0.5).
@@ -63,8 +66,15 @@ pub fn response(h: &[f32], f: f64) -> Complex64 {
 pub struct FreqXlatingFirDecimator {
     taps_len: usize,
     decim: usize,
+    /// The split complex table, zero-padded to [`PAD`] floats so windows with room after
+    /// them run without a scalar tail.
     tre: Vec<f32>,
     tim: Vec<f32>,
+    /// With `freq == 0` the taps alone, duplicated (`[h0, h0, h1, h1, …]`, padded): half
+    /// the work of the complex table.
+    h2: Option<Vec<f32>>,
+    /// Padded table length, floats.
+    padded: usize,
     /// Stream index of the next output's window start.
     next_start: u64,
     /// f32 copy of samples `[hist_first, …)` not yet fully used.
@@ -94,12 +104,22 @@ impl FreqXlatingFirDecimator {
         let table: Vec<Complex64> =
             h.iter().enumerate().map(|(j, &v)| Complex64::from_polar(v as f64, -TAU * freq * j as f64)).collect();
         let table_sum: Complex64 = table.iter().sum();
-        let (tre, tim) = split_table(&table);
+        let (mut tre, mut tim) = split_table(&table);
+        let padded = (2 * h.len()).div_ceil(PAD) * PAD;
+        tre.resize(padded, 0.0);
+        tim.resize(padded, 0.0);
+        let h2 = (freq == 0.0).then(|| {
+            let mut v: Vec<f32> = h.iter().flat_map(|&t| [t, t]).collect();
+            v.resize(padded, 0.0);
+            v
+        });
         Ok(FreqXlatingFirDecimator {
             taps_len: h.len(),
             decim,
             tre,
             tim,
+            h2,
+            padded,
             next_start: 0,
             hist: Vec::new(),
             hist_first: 0,
@@ -175,11 +195,18 @@ impl FreqXlatingFirDecimator {
             // The dot product at full scale.
             let (acc, mean) = if s >= first {
                 let a = 2 * (s - first) as usize;
-                let d = T::cdot(&x[a..a + 2 * l as usize], &self.tre, &self.tim);
-                (
-                    Complex64::new(d.re as f64, d.im as f64) * scale as f64,
-                    Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
-                )
+                // The padded table where the chunk has room after the window.
+                let w = if a + self.padded <= x.len() { &x[a..a + self.padded] } else { &x[a..a + 2 * l as usize] };
+                if let (Some(h2), 0) = (&self.h2, self.dc_len) {
+                    let (re, im) = T::rdot(w, h2);
+                    (Complex64::new(re as f64, im as f64) * scale as f64, Complex64::new(0.0, 0.0))
+                } else {
+                    let d = T::cdot(w, &self.tre, &self.tim);
+                    (
+                        Complex64::new(d.re as f64, d.im as f64) * scale as f64,
+                        Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
+                    )
+                }
             } else {
                 // The window straddles the chunk boundary: assemble it in f32.
                 self.scratch.clear();

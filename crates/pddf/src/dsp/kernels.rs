@@ -85,6 +85,50 @@ macro_rules! cdot_impl {
     };
 }
 
+macro_rules! rdot_impl {
+    ($name:ident, $t:ty) => {
+        /// `Σ x_k·h_k` for interleaved complex `x` and real taps given duplicated,
+        /// `h2 = [h0, h0, h1, h1, …]`: one real dot product whose even lanes sum the I
+        /// part and odd lanes the Q part (half the work of a complex table).
+        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+        fn $name(x: &[$t], h2: &[f32]) -> (f32, f32) {
+            const L: usize = 16;
+            let n = x.len().min(h2.len());
+            let (x, h2) = (&x[..n], &h2[..n]);
+            let mut acc = [0f32; L];
+            let xc = x.chunks_exact(L);
+            let xr = xc.remainder();
+            let hc = h2.chunks_exact(L);
+            let hr = hc.remainder();
+            for (xa, ha) in xc.zip(hc) {
+                for j in 0..L {
+                    acc[j] += xa[j] as f32 * ha[j];
+                }
+            }
+            let (mut re, mut im) = (0f32, 0f32);
+            for (j, a) in acc.iter().enumerate() {
+                if j % 2 == 0 {
+                    re += a;
+                } else {
+                    im += a;
+                }
+            }
+            for (j, (&v, &h)) in xr.iter().zip(hr).enumerate() {
+                if j % 2 == 0 {
+                    re += v as f32 * h;
+                } else {
+                    im += v as f32 * h;
+                }
+            }
+            (re, im)
+        }
+    };
+}
+
+rdot_impl!(rdot_i8, i8);
+rdot_impl!(rdot_i16, i16);
+rdot_impl!(rdot_f32, f32);
+
 cdot_impl!(cdot_i8, i8);
 cdot_impl!(cdot_i16, i16);
 cdot_impl!(cdot_f32, f32);
@@ -94,6 +138,9 @@ pub trait Sample: Copy + Default + Send + Sync + 'static {
     /// Complex dot product of interleaved `x` with the split table `(tre, tim)`; `x` must
     /// start on an I value. Lengths are truncated to the shortest.
     fn cdot(x: &[Self], tre: &[f32], tim: &[f32]) -> Dot;
+    /// `Σ x_k·h_k` (real part, imaginary part) for real taps given duplicated,
+    /// `h2 = [h0, h0, h1, h1, …]`; lengths are truncated to the shortest.
+    fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32);
     /// The value as `f32` (unscaled).
     fn to_f32(self) -> f32;
 }
@@ -101,6 +148,9 @@ pub trait Sample: Copy + Default + Send + Sync + 'static {
 impl Sample for i8 {
     fn cdot(x: &[Self], tre: &[f32], tim: &[f32]) -> Dot {
         cdot_i8(x, tre, tim)
+    }
+    fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
+        rdot_i8(x, h2)
     }
     fn to_f32(self) -> f32 {
         self as f32
@@ -110,6 +160,9 @@ impl Sample for i16 {
     fn cdot(x: &[Self], tre: &[f32], tim: &[f32]) -> Dot {
         cdot_i16(x, tre, tim)
     }
+    fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
+        rdot_i16(x, h2)
+    }
     fn to_f32(self) -> f32 {
         self as f32
     }
@@ -117,6 +170,9 @@ impl Sample for i16 {
 impl Sample for f32 {
     fn cdot(x: &[Self], tre: &[f32], tim: &[f32]) -> Dot {
         cdot_f32(x, tre, tim)
+    }
+    fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
+        rdot_f32(x, h2)
     }
     fn to_f32(self) -> f32 {
         self
@@ -160,6 +216,15 @@ mod tests {
                 assert!((got.sum_i as f64 - want.2).abs() < tol);
                 assert!((got.sum_q as f64 - want.3).abs() < tol);
             }
+            let h: Vec<f32> = (0..len).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let h2: Vec<f32> = h.iter().flat_map(|&v| [v, v]).collect();
+            let real: Vec<Complex64> = h.iter().map(|&v| Complex64::new(v as f64, 0.0)).collect();
+            let want_r = naive(&xf, &real);
+            let (re, im) = f32::rdot(&xf, &h2);
+            let (r8, i8_) = i8::rdot(&xi8, &h2);
+            let tol = 1e-4 * (len as f64 * 128.0).max(1.0);
+            assert!((r8 - re).abs() < tol as f32 && (i8_ - im).abs() < tol as f32, "len {len}");
+            assert!((re as f64 - want_r.0).abs() < tol && (im as f64 - want_r.1).abs() < tol, "len {len}");
             let g16 = i16::cdot(&xi16, &tre, &tim);
             assert!((g16.re as f64 - 3.0 * want.0).abs() < 3e-4 * (len as f64 * 128.0).max(1.0));
         }
