@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
-use pddf::iq::{FileSource, IqSource, Recording};
+use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -100,7 +100,8 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         None => Calibration::default(),
     };
     let rec = open_recording(&a.recording, &a.rec, &cal)?;
-    let mut src = FileSource::open(&rec)?.with_chunk_samples(a.chunk);
+    // Read on a thread of its own, a few chunks ahead of the estimators.
+    let mut src = ReadAhead::new(Box::new(FileSource::open(&rec)?.with_chunk_samples(a.chunk)), 4);
     run_source(&a, &cal, &rec, &mut src)
 }
 

@@ -141,6 +141,8 @@ pub struct CoherentEstimator {
     scratch: Vec<DwellSum>,
     fresh: Vec<DwellSum>,
     zk: Vec<Complex64>,
+    /// Dwells per antenna in the window being fitted.
+    counts: Vec<f64>,
 }
 
 impl CoherentEstimator {
@@ -198,6 +200,7 @@ impl CoherentEstimator {
             scratch: Vec::new(),
             fresh: Vec::new(),
             zk: vec![Complex64::new(0.0, 0.0); a.antennas],
+            counts: vec![0.0; a.antennas],
         })
     }
 
@@ -230,10 +233,14 @@ impl CoherentEstimator {
             c.pair_k = p.antenna;
             c.pair = z * p.z().conj();
         }
+        // `|z|` by a square root rather than `hypot` (libm's is the hottest call at short
+        // dwells); dwell sums are far from overflow.
+        let zn = z.norm_sqr().sqrt();
         for (i, &lag) in self.lags.iter().enumerate() {
             if let Some(b) = back(lag) {
-                c.lag[i] = z * b.z().conj();
-                c.lag_norm[i] = z.norm() * b.z().norm();
+                let bz = b.z();
+                c.lag[i] = z * bz.conj();
+                c.lag_norm[i] = zn * bz.norm_sqr().sqrt();
             }
         }
         c.hsq = d.h1.norm_sqr() + d.h2.norm_sqr();
@@ -339,9 +346,22 @@ impl CoherentEstimator {
         self.zk.iter_mut().for_each(|z| *z = Complex64::new(0.0, 0.0));
         let mut energy = 0.0;
         let mut nsum = 0.0;
-        for d in win {
-            let zr = d.z() * Complex64::from_polar(1.0, -TAU * df * (d.center - tc) / fs);
+        // Derotation by the residual carrier, `e^{−j2π·δf·(t_d − t_c)}`: exact every 64
+        // dwells, by complex recursion between (the dwells of a window are consecutive,
+        // so their centres are evenly spaced).
+        let step =
+            if win.len() > 1 { (win[win.len() - 1].center - win[0].center) / (win.len() - 1) as f64 } else { 0.0 };
+        let rot = Complex64::from_polar(1.0, -TAU * df * step / fs);
+        let mut ph = Complex64::new(1.0, 0.0);
+        self.counts.iter_mut().for_each(|c| *c = 0.0);
+        for (i, d) in win.iter().enumerate() {
+            if i % 64 == 0 {
+                ph = Complex64::from_polar(1.0, -TAU * df * (d.center - tc) / fs);
+            }
+            let zr = d.z() * ph;
+            ph *= rot;
             self.zk[d.antenna] += zr;
+            self.counts[d.antenna] += 1.0;
             energy += zr.norm_sqr();
             nsum += (d.n1 + d.n2) as f64;
         }
@@ -365,10 +385,10 @@ impl CoherentEstimator {
         let nn = noise * n_per_dwell;
         let c2 = ((fit_power - nn) / w).max(0.0);
         let (mut ss, mut s1) = (0.0, 0.0);
-        for d in win {
-            let s = (alpha - self.array.antenna_angle(d.antenna)).sin();
-            ss += s * s;
-            s1 += s;
+        for (k, &n) in self.counts.iter().enumerate() {
+            let s = (alpha - self.array.antenna_angle(k)).sin();
+            ss += n * s * s;
+            s1 += n * s;
         }
         let info = 2.0 * c2 / nn * self.kappa * self.kappa * (ss - s1 * s1 / w);
         let var_crlb = if info > 0.0 { 1.0 / info } else { f64::INFINITY };

@@ -6,9 +6,11 @@
 //! `cf32_le`) so kernels can read the HackRF's int8 directly; [`IqData::scale`] gives the
 //! factor to full scale 1.0.
 
+pub mod readahead;
 pub mod reader;
 pub mod sigmf;
 
+pub use readahead::ReadAhead;
 pub use reader::FileSource;
 pub use sigmf::{Recording, RecordingParams};
 
