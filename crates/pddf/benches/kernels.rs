@@ -48,7 +48,7 @@ fn main() {
             }
             let mut best = f64::INFINITY;
             let mut rows = 0;
-            for _ in 0..5 {
+            for _ in 0..9 {
                 let mut est: Box<dyn BearingEstimator> = match name {
                     "coherent" => Box::new(CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap()),
                     _ => Box::new(DopplerEstimator::new(&rec, &DopplerConfig::default()).unwrap()),

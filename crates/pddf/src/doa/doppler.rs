@@ -89,8 +89,13 @@ pub struct DopplerEstimator {
     d_ring: VecDeque<f64>,
     phase: f64,
     produced: u64,
-    /// (time in input samples, band-passed, raw demodulated) of recent outputs.
-    ring: VecDeque<(f64, f64, f64)>,
+    /// (time in input samples, band-passed, raw demodulated, reference `e^{−j2πν·t}`) of
+    /// recent outputs.
+    ring: VecDeque<(f64, f64, f64, Complex64)>,
+    /// The reference phasor stepped from output to output (outputs are `D₁D₂` input
+    /// samples apart): the output it was last advanced to, and its value there.
+    ref_step: Complex64,
+    ref_last: Option<(u64, Complex64)>,
     since: usize,
     warm: usize,
     buf1: Vec<Complex32>,
@@ -171,6 +176,8 @@ impl DopplerEstimator {
             phase: 0.0,
             produced: 0,
             ring: VecDeque::with_capacity(block + 1),
+            ref_step: Complex64::from_polar(1.0, -TAU * nu * d_tot),
+            ref_last: None,
             since: 0,
             warm,
             buf1: Vec::new(),
@@ -184,17 +191,28 @@ impl DopplerEstimator {
         c2 * self.stage1.decimation() as f64 + (self.stage1.taps_len() as f64 - 1.0) / 2.0
     }
 
+    /// The reference `e^{−j2πν·t_m}` at output `m` (time `tm`): exact every 256 outputs
+    /// and after any gap, by complex recursion between.
+    fn reference_at(&mut self, m: u64, tm: f64) -> Complex64 {
+        let ph = match self.ref_last {
+            Some((last, p)) if last + 1 == m && m % 256 != 0 => p * self.ref_step,
+            _ => Complex64::from_polar(1.0, -TAU * self.nu * tm),
+        };
+        self.ref_last = Some((m, ph));
+        ph
+    }
+
     fn estimate(&self) -> Option<BearingEstimate> {
         let k = self.ring.len() as f64;
         let mean = self.ring.iter().map(|r| r.1).sum::<f64>() / k;
         let mut x = Complex64::new(0.0, 0.0);
-        for &(tm, b, _) in &self.ring {
-            x += Complex64::from_polar(1.0, -TAU * self.nu * tm) * (b - mean);
+        for &(_, b, _, ph) in &self.ring {
+            x += ph * (b - mean);
         }
         let tone = x * (2.0 / k);
         let mut res = 0.0;
-        for &(tm, b, _) in &self.ring {
-            let fit = mean + (tone * Complex64::from_polar(1.0, TAU * self.nu * tm)).re;
+        for &(_, b, _, ph) in &self.ring {
+            let fit = mean + (tone * ph.conj()).re;
             res += (b - fit).powi(2);
         }
         let var_r = res / (k - 3.0).max(1.0);
@@ -254,7 +272,8 @@ impl BearingEstimator for DopplerEstimator {
             self.phase += d - self.d_sum / self.d_ring.len() as f64;
             let b = self.bpf.process(self.phase);
             let tm = self.time_of(m);
-            self.ring.push_back((tm, b, d));
+            let ph = self.reference_at(m, tm);
+            self.ring.push_back((tm, b, d, ph));
             if self.ring.len() > self.block {
                 self.ring.pop_front();
             }

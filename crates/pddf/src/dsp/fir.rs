@@ -7,7 +7,7 @@
 //! the sample index ([`super::nco`]). Output `m` stands for the window's centre,
 //! `s + (L−1)/2`: the filter's delay is accounted for by that time, not by a shift.
 
-use super::kernels::{Sample, split_table};
+use super::kernels::{Dot, Sample, split_table};
 use super::nco::PhasorStepper;
 use crate::iq::{IqChunk, IqData};
 use crate::{Error, Result};
@@ -81,6 +81,9 @@ pub struct FreqXlatingFirDecimator {
     hist: Vec<f32>,
     hist_first: u64,
     scratch: Vec<f32>,
+    /// Kernel outputs of the batched windows (reused).
+    dots: Vec<Dot>,
+    rdots: Vec<(f32, f32)>,
     produced: u64,
     start0: u64,
     /// `Σ_j h[j]e^{−j2πfj}`: what a DC offset contributes to every output.
@@ -124,6 +127,8 @@ impl FreqXlatingFirDecimator {
             hist: Vec::new(),
             hist_first: 0,
             scratch: Vec::new(),
+            dots: Vec::new(),
+            rdots: Vec::new(),
             produced: 0,
             start0: 0,
             table_sum,
@@ -171,6 +176,25 @@ impl FreqXlatingFirDecimator {
         self.produced = 0;
     }
 
+    /// Finishes the output whose window starts at `next_start`, from its dot product
+    /// `acc` and its window's plain sum `mean` (both at full scale): DC removal, the
+    /// mixer phasor, and the step to the next window.
+    #[inline]
+    fn emit(&mut self, mut acc: Complex64, mean: Complex64, out: &mut Vec<Complex32>) {
+        let s = self.next_start;
+        if self.dc_len > 0 {
+            self.dc_count += 1;
+            let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
+            self.dc += (mean / self.taps_len as f64 - self.dc) * w;
+            acc -= self.dc * self.table_sum;
+        }
+        let p = self.phasor.at(s as i64);
+        let y = acc * p;
+        out.push(Complex32::new(y.re as f32, y.im as f32));
+        self.produced += 1;
+        self.next_start += self.decim as u64;
+    }
+
     /// Processes a chunk of the stream, appending outputs to `out`.
     pub fn process(&mut self, chunk: &IqChunk, out: &mut Vec<Complex32>) {
         let s = chunk.data.scale();
@@ -190,13 +214,48 @@ impl FreqXlatingFirDecimator {
         if self.hist.is_empty() {
             self.hist_first = first;
         }
+        // Every window inside the chunk with room for the padded table after it, in one
+        // kernel call; the rest (the chunk's last windows, straddling ones) one by one.
+        if self.next_start >= first {
+            let a0 = 2 * (self.next_start - first) as usize;
+            if a0 + self.padded <= x.len() {
+                let step = 2 * self.decim;
+                let count = (x.len() - a0 - self.padded) / step + 1;
+                let zero = Complex64::new(0.0, 0.0);
+                if let (Some(h2), 0) = (&self.h2, self.dc_len) {
+                    let mut dots = std::mem::take(&mut self.rdots);
+                    dots.resize(count, (0.0, 0.0));
+                    T::rdot_many(&x[a0..], h2, step, &mut dots);
+                    for &(re, im) in &dots {
+                        self.emit(Complex64::new(re as f64, im as f64) * scale as f64, zero, out);
+                    }
+                    self.rdots = dots;
+                } else {
+                    let mut dots = std::mem::take(&mut self.dots);
+                    dots.resize(count, Dot::default());
+                    // The window's plain sums (the DC estimate) must not see the padding.
+                    let w = if self.dc_len > 0 { 2 * self.taps_len } else { self.padded };
+                    T::cdot_many(&x[a0..], &self.tre[..w], &self.tim[..w], step, &mut dots);
+                    for d in &dots {
+                        let acc = Complex64::new(d.re as f64, d.im as f64) * scale as f64;
+                        self.emit(acc, Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64, out);
+                    }
+                    self.dots = dots;
+                }
+            }
+        }
         while self.next_start + l <= end {
             let s = self.next_start;
             // The dot product at full scale.
             let (acc, mean) = if s >= first {
                 let a = 2 * (s - first) as usize;
                 // The padded table where the chunk has room after the window.
-                let w = if a + self.padded <= x.len() { &x[a..a + self.padded] } else { &x[a..a + 2 * l as usize] };
+                // (Not with DC removal: the window's plain sums must not see the padding.)
+                let w = if a + self.padded <= x.len() && self.dc_len == 0 {
+                    &x[a..a + self.padded]
+                } else {
+                    &x[a..a + 2 * l as usize]
+                };
                 if let (Some(h2), 0) = (&self.h2, self.dc_len) {
                     let (re, im) = T::rdot(w, h2);
                     (Complex64::new(re as f64, im as f64) * scale as f64, Complex64::new(0.0, 0.0))
@@ -217,18 +276,7 @@ impl FreqXlatingFirDecimator {
                 let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
                 (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
             };
-            let mut acc = acc;
-            if self.dc_len > 0 {
-                self.dc_count += 1;
-                let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
-                self.dc += (mean / l as f64 - self.dc) * w;
-                acc -= self.dc * self.table_sum;
-            }
-            let p = self.phasor.at(s as i64);
-            let y = acc * p;
-            out.push(Complex32::new(y.re as f32, y.im as f32));
-            self.produced += 1;
-            self.next_start += self.decim as u64;
+            self.emit(acc, mean, out);
         }
         // Keep what the next window needs, as f32 at full scale.
         let keep_from = self.next_start.max(self.hist_first);
@@ -286,22 +334,65 @@ mod tests {
     fn matches_naive_and_any_chunking() {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
         let x: Vec<f32> = (0..2 * 1000).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let h = design_lowpass(37, 0.05);
-        let want = naive(&x, &h, 5, 0.137);
+        let x8: Vec<i8> = (0..2 * 1000).map(|_| rng.random_range(-128..=127) as i8).collect();
+        let x8f: Vec<f32> = x8.iter().map(|&v| v as f32 / 128.0).collect();
         let clock = StreamClock { start_us: 0, sample_rate_hz: 1.0 };
-        for chunk in [1000usize, 7, 1, 64, 333] {
-            let mut dec = FreqXlatingFirDecimator::new(&h, 5, 0.137).unwrap();
+        // Complex (mixing) and real (no mixing) tables, long and short filters, f32 and ci8.
+        for (taps, decim, freq) in [(37, 5, 0.137), (37, 5, 0.0), (19, 10, -0.21), (241, 4, 0.0)] {
+            let h = design_lowpass(taps, 0.05);
+            for (data, xf) in [(IqData::Cf32(x.clone()), &x), (IqData::Ci8(x8.clone()), &x8f)] {
+                let want = naive(xf, &h, decim, freq);
+                for chunk in [1000usize, 7, 1, 64, 333] {
+                    let mut dec = FreqXlatingFirDecimator::new(&h, decim, freq).unwrap();
+                    let mut out = vec![];
+                    let mut rest = IqChunk { first_sample: 0, clock, data: data.clone(), flagged: vec![] };
+                    while !rest.is_empty() {
+                        let (a, b) = rest.split(chunk);
+                        dec.process(&a, &mut out);
+                        rest = b;
+                    }
+                    let what = format!("{taps} taps, freq {freq}, chunk {chunk}");
+                    assert_eq!(out.len(), want.len(), "{what}");
+                    for (a, b) in out.iter().zip(&want) {
+                        assert!((Complex64::new(a.re as f64, a.im as f64) - b).norm() < 1e-4, "{what}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dc_removal_takes_out_a_constant_and_ignores_chunking() {
+        // A DC offset plus a tone at the shifted frequency: the output keeps the tone only.
+        let f = 0.1;
+        let n = 4000;
+        let x: Vec<f32> = (0..n)
+            .flat_map(|i| {
+                let p = mixer_phasor(-f, i as i64);
+                [0.3 + 0.5 * p.re as f32, -0.2 + 0.5 * p.im as f32]
+            })
+            .collect();
+        let h = triangular_taps(8);
+        let clock = StreamClock { start_us: 0, sample_rate_hz: 1.0 };
+        let mut outs = vec![];
+        for chunk in [4000usize, 13, 256] {
+            let mut dec = FreqXlatingFirDecimator::new(&h, 8, f).unwrap().with_dc_removal(64);
             let mut out = vec![];
-            let whole = IqChunk { first_sample: 0, clock, data: IqData::Cf32(x.clone()), flagged: vec![] };
-            let mut rest = whole;
+            let mut rest = IqChunk { first_sample: 0, clock, data: IqData::Cf32(x.clone()), flagged: vec![] };
             while !rest.is_empty() {
                 let (a, b) = rest.split(chunk);
                 dec.process(&a, &mut out);
                 rest = b;
             }
-            assert_eq!(out.len(), want.len(), "chunk {chunk}");
-            for (a, b) in out.iter().zip(&want) {
-                assert!((Complex64::new(a.re as f64, a.im as f64) - b).norm() < 1e-4, "chunk {chunk}");
+            // After the estimate settles, the output is the tone moved to 0 Hz: 0.5.
+            for y in &out[200..] {
+                assert!((y.re - 0.5).abs() < 0.02 && y.im.abs() < 0.02, "chunk {chunk}: {y}");
+            }
+            outs.push(out);
+        }
+        for o in &outs[1..] {
+            for (a, b) in o.iter().zip(&outs[0]) {
+                assert!((a - b).norm() < 1e-5);
             }
         }
     }

@@ -36,102 +36,142 @@ pub struct Dot {
     pub sum_q: f32,
 }
 
-macro_rules! cdot_impl {
-    ($name:ident, $t:ty) => {
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $name(x: &[$t], tre: &[f32], tim: &[f32]) -> Dot {
-            const L: usize = 16;
-            let n = x.len().min(tre.len()).min(tim.len());
-            let (x, tre, tim) = (&x[..n], &tre[..n], &tim[..n]);
-            let mut ar = [0f32; L];
-            let mut ai = [0f32; L];
-            let mut s = [0f32; L];
-            let xc = x.chunks_exact(L);
-            let xr = xc.remainder();
-            let rc = tre.chunks_exact(L);
-            let rr = rc.remainder();
-            let ic = tim.chunks_exact(L);
-            let ir = ic.remainder();
-            for ((xa, ra), ia) in xc.zip(rc).zip(ic) {
-                for j in 0..L {
-                    let v = xa[j] as f32;
-                    ar[j] += v * ra[j];
-                    ai[j] += v * ia[j];
-                    s[j] += v;
-                }
-            }
-            let mut d = Dot::default();
+/// The body of the complex dot product (see [`Sample::cdot`]), expanded for each lane
+/// type inside each compiled version. Written with 16 independent lanes so the compiler
+/// emits SIMD.
+macro_rules! cdot_body {
+    ($x:expr, $tre:expr, $tim:expr) => {{
+        let (x, tre, tim) = ($x, $tre, $tim);
+        const L: usize = 16;
+        let n = x.len().min(tre.len()).min(tim.len());
+        let (x, tre, tim) = (&x[..n], &tre[..n], &tim[..n]);
+        let mut ar = [0f32; L];
+        let mut ai = [0f32; L];
+        let mut s = [0f32; L];
+        let xc = x.chunks_exact(L);
+        let xr = xc.remainder();
+        let rc = tre.chunks_exact(L);
+        let rr = rc.remainder();
+        let ic = tim.chunks_exact(L);
+        let ir = ic.remainder();
+        for ((xa, ra), ia) in xc.zip(rc).zip(ic) {
             for j in 0..L {
-                d.re += ar[j];
-                d.im += ai[j];
-                if j % 2 == 0 {
-                    d.sum_i += s[j];
-                } else {
-                    d.sum_q += s[j];
-                }
+                let v = xa[j] as f32;
+                ar[j] += v * ra[j];
+                ai[j] += v * ia[j];
+                s[j] += v;
             }
-            for (j, ((&v, &r), &i)) in xr.iter().zip(rr).zip(ir).enumerate() {
-                let v = v as f32;
-                d.re += v * r;
-                d.im += v * i;
-                if j % 2 == 0 {
-                    d.sum_i += v;
-                } else {
-                    d.sum_q += v;
-                }
-            }
-            d
         }
-    };
+        let mut d = Dot::default();
+        for j in 0..L {
+            d.re += ar[j];
+            d.im += ai[j];
+            if j % 2 == 0 {
+                d.sum_i += s[j];
+            } else {
+                d.sum_q += s[j];
+            }
+        }
+        for (j, ((&v, &r), &i)) in xr.iter().zip(rr).zip(ir).enumerate() {
+            let v = v as f32;
+            d.re += v * r;
+            d.im += v * i;
+            if j % 2 == 0 {
+                d.sum_i += v;
+            } else {
+                d.sum_q += v;
+            }
+        }
+        d
+    }};
 }
 
-macro_rules! rdot_impl {
-    ($name:ident, $t:ty) => {
-        /// `Σ x_k·h_k` for interleaved complex `x` and real taps given duplicated,
-        /// `h2 = [h0, h0, h1, h1, …]`: one real dot product whose even lanes sum the I
-        /// part and odd lanes the Q part (half the work of a complex table).
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $name(x: &[$t], h2: &[f32]) -> (f32, f32) {
-            const L: usize = 16;
-            let n = x.len().min(h2.len());
-            let (x, h2) = (&x[..n], &h2[..n]);
-            let mut acc = [0f32; L];
-            let xc = x.chunks_exact(L);
-            let xr = xc.remainder();
-            let hc = h2.chunks_exact(L);
-            let hr = hc.remainder();
-            for (xa, ha) in xc.zip(hc) {
+/// The body of the real-tap dot product (see [`Sample::rdot`]).
+macro_rules! rdot_body {
+    ($x:expr, $h2:expr) => {{
+        let (x, h2) = ($x, $h2);
+        const L: usize = 16;
+        let n = x.len().min(h2.len());
+        let (x, h2) = (&x[..n], &h2[..n]);
+        // Four independent accumulators, so the adds do not wait on each other.
+        let mut acc = [[0f32; L]; 4];
+        let xc = x.chunks_exact(4 * L);
+        let hc = h2.chunks_exact(4 * L);
+        let (x1, h1) = (xc.remainder(), hc.remainder());
+        for (xa, ha) in xc.zip(hc) {
+            for ((xs, hs), a) in xa.chunks_exact(L).zip(ha.chunks_exact(L)).zip(acc.iter_mut()) {
                 for j in 0..L {
-                    acc[j] += xa[j] as f32 * ha[j];
+                    a[j] += (xs[j] as f32) * hs[j];
                 }
             }
-            let (mut re, mut im) = (0f32, 0f32);
-            for (j, a) in acc.iter().enumerate() {
-                if j % 2 == 0 {
-                    re += a;
-                } else {
-                    im += a;
-                }
+        }
+        let xc = x1.chunks_exact(L);
+        let xr = xc.remainder();
+        let hc = h1.chunks_exact(L);
+        let hr = hc.remainder();
+        for (xa, ha) in xc.zip(hc) {
+            for j in 0..L {
+                acc[0][j] += (xa[j] as f32) * ha[j];
             }
-            for (j, (&v, &h)) in xr.iter().zip(hr).enumerate() {
-                if j % 2 == 0 {
-                    re += v as f32 * h;
-                } else {
-                    im += v as f32 * h;
-                }
+        }
+        let acc: [f32; L] = std::array::from_fn(|j| (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
+        let (mut re, mut im) = (0f32, 0f32);
+        for (j, a) in acc.iter().enumerate() {
+            if j % 2 == 0 {
+                re += a;
+            } else {
+                im += a;
             }
-            (re, im)
+        }
+        for (j, (&v, &h)) in xr.iter().zip(hr).enumerate() {
+            if j % 2 == 0 {
+                re += (v as f32) * h;
+            } else {
+                im += (v as f32) * h;
+            }
+        }
+        (re, im)
+    }};
+}
+
+macro_rules! kernels_impl {
+    ($t:ty, $cdot:ident, $cdot_many:ident, $rdot:ident, $rdot_many:ident) => {
+        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+        fn $cdot(x: &[$t], tre: &[f32], tim: &[f32]) -> Dot {
+            cdot_body!(x, tre, tim)
+        }
+
+        /// `out[k]` = the dot product of the window starting at `x[k·step]`: many outputs of
+        /// a decimating filter in one call, with no dispatch between them.
+        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+        fn $cdot_many(x: &[$t], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+            let w = tre.len().min(tim.len());
+            for (k, o) in out.iter_mut().enumerate() {
+                let a = (k * step).min(x.len());
+                *o = cdot_body!(&x[a..(a + w).min(x.len())], tre, tim);
+            }
+        }
+
+        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+        fn $rdot(x: &[$t], h2: &[f32]) -> (f32, f32) {
+            rdot_body!(x, h2)
+        }
+
+        /// As the complex one, for real taps (`out[k] = (re, im)`).
+        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+        fn $rdot_many(x: &[$t], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+            let w = h2.len();
+            for (k, o) in out.iter_mut().enumerate() {
+                let a = (k * step).min(x.len());
+                *o = rdot_body!(&x[a..(a + w).min(x.len())], h2);
+            }
         }
     };
 }
 
-rdot_impl!(rdot_i8, i8);
-rdot_impl!(rdot_i16, i16);
-rdot_impl!(rdot_f32, f32);
-
-cdot_impl!(cdot_i8, i8);
-cdot_impl!(cdot_i16, i16);
-cdot_impl!(cdot_f32, f32);
+kernels_impl!(i8, cdot_i8, cdot_many_i8, rdot_i8, rdot_many_i8);
+kernels_impl!(i16, cdot_i16, cdot_many_i16, rdot_i16, rdot_many_i16);
+kernels_impl!(f32, cdot_f32, cdot_many_f32, rdot_f32, rdot_many_f32);
 
 /// An interleaved I/Q element type a kernel can read.
 pub trait Sample: Copy + Default + Send + Sync + 'static {
@@ -141,6 +181,11 @@ pub trait Sample: Copy + Default + Send + Sync + 'static {
     /// `Σ x_k·h_k` (real part, imaginary part) for real taps given duplicated,
     /// `h2 = [h0, h0, h1, h1, …]`; lengths are truncated to the shortest.
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32);
+    /// `out[k] = cdot(x[2k·step/2 ..], …)`: the windows of a decimating filter, `step`
+    /// values (not samples) apart.
+    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]);
+    /// As [`Sample::cdot_many`] for [`Sample::rdot`].
+    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]);
     /// The value as `f32` (unscaled).
     fn to_f32(self) -> f32;
 }
@@ -151,6 +196,12 @@ impl Sample for i8 {
     }
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_i8(x, h2)
+    }
+    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+        cdot_many_i8(x, tre, tim, step, out)
+    }
+    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+        rdot_many_i8(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
         self as f32
@@ -163,6 +214,12 @@ impl Sample for i16 {
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_i16(x, h2)
     }
+    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+        cdot_many_i16(x, tre, tim, step, out)
+    }
+    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+        rdot_many_i16(x, h2, step, out)
+    }
     fn to_f32(self) -> f32 {
         self as f32
     }
@@ -173,6 +230,12 @@ impl Sample for f32 {
     }
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_f32(x, h2)
+    }
+    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+        cdot_many_f32(x, tre, tim, step, out)
+    }
+    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+        rdot_many_f32(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
         self
