@@ -195,7 +195,7 @@ impl DopplerEstimator {
     /// and after any gap, by complex recursion between.
     fn reference_at(&mut self, m: u64, tm: f64) -> Complex64 {
         let ph = match self.ref_last {
-            Some((last, p)) if last + 1 == m && m % 256 != 0 => p * self.ref_step,
+            Some((last, p)) if last + 1 == m && !m.is_multiple_of(256) => p * self.ref_step,
             _ => Complex64::from_polar(1.0, -TAU * self.nu * tm),
         };
         self.ref_last = Some((m, ph));
