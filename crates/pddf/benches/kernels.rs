@@ -48,7 +48,8 @@ fn main() {
             }
             let mut best = f64::INFINITY;
             let mut rows = 0;
-            for _ in 0..9 {
+            let reps: usize = std::env::var("PDDF_BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(9);
+            for _ in 0..reps {
                 let mut est: Box<dyn BearingEstimator> = match name {
                     "coherent" => Box::new(CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap()),
                     _ => Box::new(DopplerEstimator::new(&rec, &DopplerConfig::default()).unwrap()),

@@ -195,6 +195,44 @@ impl FreqXlatingFirDecimator {
         self.next_start += self.decim as u64;
     }
 
+    /// The output whose window starts at `next_start`, alone (`x` holds the samples from
+    /// stream index `first`; the window may begin in the history).
+    fn single<T: Sample>(&mut self, first: u64, x: &[T], scale: f32, out: &mut Vec<Complex32>) {
+        let l = self.taps_len as u64;
+        let s = self.next_start;
+        // The dot product at full scale.
+        let (acc, mean) = if s >= first {
+            let a = 2 * (s - first) as usize;
+            // The padded table where the chunk has room after the window.
+            // (Not with DC removal: the window's plain sums must not see the padding.)
+            let w = if a + self.padded <= x.len() && self.dc_len == 0 {
+                &x[a..a + self.padded]
+            } else {
+                &x[a..a + 2 * l as usize]
+            };
+            if let (Some(h2), 0) = (&self.h2, self.dc_len) {
+                let (re, im) = T::rdot(w, h2);
+                (Complex64::new(re as f64, im as f64) * scale as f64, Complex64::new(0.0, 0.0))
+            } else {
+                let d = T::cdot(w, &self.tre, &self.tim);
+                (
+                    Complex64::new(d.re as f64, d.im as f64) * scale as f64,
+                    Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
+                )
+            }
+        } else {
+            // The window straddles the chunk boundary: assemble it in f32.
+            self.scratch.clear();
+            let h0 = 2 * (s - self.hist_first) as usize;
+            self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
+            let need = 2 * (s + l - first) as usize;
+            self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
+            let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
+            (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
+        };
+        self.emit(acc, mean, out);
+    }
+
     /// Processes a chunk of the stream, appending outputs to `out`.
     pub fn process(&mut self, chunk: &IqChunk, out: &mut Vec<Complex32>) {
         let s = chunk.data.scale();
@@ -214,8 +252,11 @@ impl FreqXlatingFirDecimator {
         if self.hist.is_empty() {
             self.hist_first = first;
         }
-        // Every window inside the chunk with room for the padded table after it, in one
-        // kernel call; the rest (the chunk's last windows, straddling ones) one by one.
+        // Windows that straddle the previous chunk, one by one; then every window inside
+        // the chunk with room for the padded table after it, in one kernel call.
+        while self.next_start < first && self.next_start + l <= end {
+            self.single(first, x, scale, out);
+        }
         if self.next_start >= first {
             let a0 = 2 * (self.next_start - first) as usize;
             if a0 + self.padded <= x.len() {
@@ -244,39 +285,9 @@ impl FreqXlatingFirDecimator {
                 }
             }
         }
+        // The rest (the chunk's last windows) one by one.
         while self.next_start + l <= end {
-            let s = self.next_start;
-            // The dot product at full scale.
-            let (acc, mean) = if s >= first {
-                let a = 2 * (s - first) as usize;
-                // The padded table where the chunk has room after the window.
-                // (Not with DC removal: the window's plain sums must not see the padding.)
-                let w = if a + self.padded <= x.len() && self.dc_len == 0 {
-                    &x[a..a + self.padded]
-                } else {
-                    &x[a..a + 2 * l as usize]
-                };
-                if let (Some(h2), 0) = (&self.h2, self.dc_len) {
-                    let (re, im) = T::rdot(w, h2);
-                    (Complex64::new(re as f64, im as f64) * scale as f64, Complex64::new(0.0, 0.0))
-                } else {
-                    let d = T::cdot(w, &self.tre, &self.tim);
-                    (
-                        Complex64::new(d.re as f64, d.im as f64) * scale as f64,
-                        Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
-                    )
-                }
-            } else {
-                // The window straddles the chunk boundary: assemble it in f32.
-                self.scratch.clear();
-                let h0 = 2 * (s - self.hist_first) as usize;
-                self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
-                let need = 2 * (s + l - first) as usize;
-                self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
-                let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
-                (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
-            };
-            self.emit(acc, mean, out);
+            self.single(first, x, scale, out);
         }
         // Keep what the next window needs, as f32 at full scale.
         let keep_from = self.next_start.max(self.hist_first);
