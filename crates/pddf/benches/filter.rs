@@ -3,7 +3,7 @@
 //! the real-time factor; then the bootstrap configuration (no tempering, no MH moves) on
 //! the 300 s cart's windows beside the Python `particles` library on the same model and
 //! data when `PDDF_PEER_PYTHON` names a Python that has it (`scripts/bench-peer.sh`).
-//! Run with `cargo bench -p pddf --bench filter`.
+//! Run with `cargo bench -p pddf --bench filter` (`-- peer` for the bootstrap part alone).
 
 use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::sim::survey::{PathKind, SurveyScenario, simulate_survey};
@@ -16,6 +16,11 @@ use std::io::Write;
 use std::time::Instant;
 
 fn main() {
+    // `cargo bench -p pddf --bench filter -- peer` runs only the bootstrap beside the peer.
+    if std::env::args().skip(1).any(|a| a == "peer") {
+        peer();
+        return;
+    }
     for (name, s) in [
         ("cart circle 300 s", SurveyScenario { duration_s: 300.0, ..Default::default() }),
         (

@@ -320,16 +320,17 @@ impl ParticleFilter {
     fn loglik(&mut self, win: &Window, lik: &(VonMisesMixture, f64)) {
         let p = &self.p;
         self.updates += p.len() as u64;
-        self.ll.clear();
         let lam = self.noise.temper;
         match self.cfg.likelihood {
             Likelihood::VonMises => {
                 let (sz, cz) = win.z_rad.sin_cos();
                 let (pe, pn) = (win.east_m, win.north_m);
+                // Every value is overwritten: no clearing pass.
                 self.ll.resize(p.len(), 0.0);
                 loglik_vm(&mut self.ll, p, &lik.0, [sz, cz, pe, pn], lam);
             }
             Likelihood::Gaussian { sigma_rad } => {
+                self.ll.clear();
                 self.ll.extend((0..p.len()).map(|i| {
                     let az = (p.e[i] - win.east_m).atan2(p.n[i] - win.north_m);
                     let r = wrap_pi(win.z_rad + p.b[i] - az);
