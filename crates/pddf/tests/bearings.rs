@@ -5,7 +5,7 @@ use pddf::doa::{
     BearingEstimate, BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator,
 };
 use pddf::iq::Datatype;
-use pddf::sim::eval::{crlb_deg, error_stats, run_on_scenario};
+use pddf::sim::eval::{confidence_bands, crlb_deg, error_stats, run_on_scenario};
 use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingScenario};
 
 fn coherent(sc: &RecordingScenario) -> CoherentEstimator {
@@ -194,6 +194,51 @@ fn predicted_sigma_matches_the_error() {
         let pred = (p.iter().map(|x| x.0.sigma_deg.powi(2)).sum::<f64>() / p.len() as f64).sqrt();
         let st = error_stats(&p);
         assert!((pred / st.rms_deg - 1.0).abs() < 0.25, "{snr} dB: predicted {pred:.2} vs actual {:.2}", st.rms_deg);
+    }
+}
+
+/// A confidence is the predicted probability of being within 10°: band by band over a
+/// mix of SNRs and arrays (no multipath), the measured fraction must match it.
+#[test]
+fn confidence_is_the_measured_fraction_within_10_degrees() {
+    for method in ["coherent", "doppler"] {
+        let mut pairs = Vec::new();
+        for (k, snr) in [4.0, 8.0, 11.0, 14.0, 18.0, 24.0].into_iter().enumerate() {
+            for (m, n) in [(4usize, 1515u64), (8, 760)] {
+                let sc = RecordingScenario {
+                    snr_db_1khz: snr,
+                    antennas: m,
+                    dwell_samples: n,
+                    duration_s: 0.7,
+                    seed: 300 + k as u64,
+                    bearing: BearingSchedule::Sweep { start_deg: 20.0 + 55.0 * k as f64, rate_deg_s: 31.0 },
+                    impairments: if k % 2 == 0 { Impairments::hackrf() } else { Impairments::default() },
+                    ..Default::default()
+                };
+                let got = if method == "coherent" {
+                    run_on_scenario(&sc, &mut coherent(&sc), 65536)
+                } else {
+                    run_on_scenario(&sc, &mut doppler(&sc), 65536)
+                };
+                pairs.extend(got.unwrap());
+            }
+        }
+        let mut checked = 0;
+        for b in confidence_bands(&pairs, 10) {
+            if b.n >= 100 && b.mean_confidence >= 0.5 {
+                checked += 1;
+                assert!(
+                    (b.within_10 - b.mean_confidence).abs() < 0.12,
+                    "{method}, band {:.1}–{:.1}: {} bearings, confidence {:.2}, measured {:.2}",
+                    b.lo,
+                    b.hi,
+                    b.n,
+                    b.mean_confidence,
+                    b.within_10
+                );
+            }
+        }
+        assert!(checked >= 3, "{method}: only {checked} bands to check");
     }
 }
 
