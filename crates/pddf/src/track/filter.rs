@@ -23,7 +23,7 @@
 use super::likelihood::{VonMisesMixture, gaussian_ln};
 use super::motion::{FilterRng, MotionModel, Particles};
 use super::observe::Window;
-use super::resample::{Scheme, normalize, resample};
+use super::resample::{Scheme, normalize, normalize_from_max, resample};
 use super::{Estimate, NoiseModel};
 use crate::angle::wrap_pi;
 use multiversion::multiversion;
@@ -258,6 +258,17 @@ impl ParticleFilter {
         let mut remaining = 1.0f64;
         let mut applied = 0.0f64;
         let mut stages = 0;
+        // A moving target is never tempered: the window's log-likelihood goes straight
+        // into the log-weights in one pass (which also finds their maximum).
+        let fused = !self.static_target() && matches!(self.cfg.likelihood, Likelihood::VonMises);
+        if fused {
+            let (sz, cz) = win.z_rad.sin_cos();
+            self.updates += self.p.len() as u64;
+            let lam = self.noise.temper;
+            let max = loglik_vm_add(&mut self.logw, &self.p, &lik.0, [sz, cz, win.east_m, win.north_m], lam);
+            let (_, ess) = normalize_from_max(&self.logw, max, &mut self.w);
+            return self.finish_step(win, &lik, ess, target);
+        }
         loop {
             self.loglik(win, &lik);
             let mut phi = remaining;
@@ -283,6 +294,12 @@ impl ParticleFilter {
             self.resample_and_move(Some((win, &lik, applied)));
         }
         let (_, ess) = normalize(&self.logw, &mut self.w);
+        self.finish_step(win, &lik, ess, target)
+    }
+
+    /// The end of a step once the window is in the weights: the estimate, the history,
+    /// resampling when the ESS is below `target` (or the cloud has collapsed).
+    fn finish_step(&mut self, win: &Window, lik: &(VonMisesMixture, f64), ess: f64, target: f64) -> Estimate {
         let est = self.estimate(win.t_us, ess);
         if self.static_target() {
             self.history.push(win, lik.1, self.noise.outlier, self.cfg.history_groups);
@@ -481,16 +498,61 @@ fn loglik_vm(out: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4],
     let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
     let out = &mut out[..n];
     let (kappa, log_peak, ln_eps) = lik.parts();
-    let [sz, cz, pe, pn] = w;
-    let outliers = ln_eps > f64::NEG_INFINITY;
+    let k = (kappa, log_peak, ln_eps, ln_eps > f64::NEG_INFINITY);
     for i in 0..n {
-        let (de, dn) = (e[i] - pe, nn[i] - pn);
-        let d2 = (de * de + dn * dn).max(1e-12);
-        let c = cz * cb[i] - sz * sb[i];
-        let s = sz * cb[i] + cz * sb[i];
-        let x = log_peak + kappa * ((c * dn + s * de) / d2.sqrt() - 1.0);
-        out[i] = lam * if outliers { super::fastmath::ln_add_exp(x, ln_eps) } else { x };
+        out[i] = lam * vm_term(e[i], nn[i], cb[i], sb[i], k, w);
     }
+}
+
+/// One particle's `ln p(z | particle)` for the vectorised loops: `k = (κ, ln peak,
+/// ln ε-share, outliers on)`, `w = [sin z, cos z, platform east, platform north]`.
+#[inline(always)]
+fn vm_term(e: f64, n: f64, cb: f64, sb: f64, k: (f64, f64, f64, bool), w: [f64; 4]) -> f64 {
+    let (kappa, log_peak, ln_eps, outliers) = k;
+    let [sz, cz, pe, pn] = w;
+    let (de, dn) = (e - pe, n - pn);
+    let d2 = (de * de + dn * dn).max(1e-12);
+    let c = cz * cb - sz * sb;
+    let s = sz * cb + cz * sb;
+    let x = log_peak + kappa * ((c * dn + s * de) / d2.sqrt() - 1.0);
+    if outliers { super::fastmath::ln_add_exp(x, ln_eps) } else { x }
+}
+
+/// `logw[i] += λ·ln p(z | particle i)` (as [`loglik_vm`]) in the same pass, returning the
+/// largest finite log-weight (−∞ when none is).
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) -> f64 {
+    const L: usize = 8;
+    let n = logw.len().min(p.e.len());
+    let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
+    let logw = &mut logw[..n];
+    let (kappa, log_peak, ln_eps) = lik.parts();
+    let outliers = ln_eps > f64::NEG_INFINITY;
+    let k = (kappa, log_peak, ln_eps, outliers);
+    // Finite maxima only (NaN fails both comparisons), over L lanes so the loop vectorises.
+    let mut m = [f64::NEG_INFINITY; L];
+    let split = n - n % L;
+    let (lw, lr) = logw.split_at_mut(split);
+    let chunks = lw
+        .chunks_exact_mut(L)
+        .zip(e.chunks_exact(L))
+        .zip(nn.chunks_exact(L))
+        .zip(cb.chunks_exact(L))
+        .zip(sb.chunks_exact(L));
+    for ((((c, e), nn), cb), sb) in chunks {
+        for j in 0..L {
+            let v = c[j] + lam * vm_term(e[j], nn[j], cb[j], sb[j], k, w);
+            c[j] = v;
+            m[j] = if v < f64::INFINITY && v > m[j] { v } else { m[j] };
+        }
+    }
+    for (j, l) in lr.iter_mut().enumerate() {
+        let i = split + j;
+        let v = *l + lam * vm_term(e[i], nn[i], cb[i], sb[i], k, w);
+        *l = v;
+        m[0] = if v < f64::INFINITY && v > m[0] { v } else { m[0] };
+    }
+    m.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
 }
 
 /// `λ`-free log-likelihood of one window (or history group) for a particle, by dot

@@ -14,8 +14,12 @@ use rand::{Rng, RngExt};
 /// `(ln mean weight, ESS)`. Non-finite log-weights count as zero weight; if every weight
 /// is zero, all are made equal.
 pub fn normalize(logw: &[f64], w: &mut Vec<f64>) -> (f64, f64) {
+    normalize_from_max(logw, finite_max(logw), w)
+}
+
+/// [`normalize`] when the largest finite log-weight `max` is already known.
+pub fn normalize_from_max(logw: &[f64], max: f64, w: &mut Vec<f64>) -> (f64, f64) {
     w.clear();
-    let max = finite_max(logw);
     if !max.is_finite() {
         let n = logw.len().max(1);
         w.resize(logw.len(), 1.0 / n as f64);
