@@ -258,7 +258,10 @@ impl BearingEstimator for DopplerEstimator {
             let y = self.buf2[i];
             let m = first2 + i as u64;
             let d = match self.prev {
-                Some(p) => (y * p.conj()).arg() as f64,
+                Some(p) => {
+                    let z = y * p.conj();
+                    crate::dsp::approx::atan2_f32(z.im, z.re) as f64
+                }
                 None => 0.0,
             };
             self.prev = Some(y);

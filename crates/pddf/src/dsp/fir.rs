@@ -227,10 +227,32 @@ impl FreqXlatingFirDecimator {
             self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
             let need = 2 * (s + l - first) as usize;
             self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
-            let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
-            (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
+            if let (Some(h2), 0) = (&self.h2, self.dc_len) {
+                let (re, im) = f32::rdot(&self.scratch, h2);
+                (Complex64::new(re as f64, im as f64), Complex64::new(0.0, 0.0))
+            } else {
+                let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
+                (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
+            }
         };
         self.emit(acc, mean, out);
+    }
+
+    /// [`Self::emit`] for a run of consecutive outputs without DC removal, with the
+    /// stream position and counters kept in locals for the whole run.
+    fn emit_all(&mut self, dots: impl ExactSizeIterator<Item = (f32, f32)>, scale: f32, out: &mut Vec<Complex32>) {
+        let count = dots.len() as u64;
+        out.reserve(dots.len());
+        let mut s = self.next_start;
+        let step = self.decim as u64;
+        let scale = scale as f64;
+        for (re, im) in dots {
+            let y = Complex64::new(re as f64, im as f64) * (self.phasor.at(s as i64) * scale);
+            out.push(Complex32::new(y.re as f32, y.im as f32));
+            s += step;
+        }
+        self.next_start = s;
+        self.produced += count;
     }
 
     /// Processes a chunk of the stream, appending outputs to `out`.
@@ -262,14 +284,11 @@ impl FreqXlatingFirDecimator {
             if a0 + self.padded <= x.len() {
                 let step = 2 * self.decim;
                 let count = (x.len() - a0 - self.padded) / step + 1;
-                let zero = Complex64::new(0.0, 0.0);
                 if let (Some(h2), 0) = (&self.h2, self.dc_len) {
                     let mut dots = std::mem::take(&mut self.rdots);
                     dots.resize(count, (0.0, 0.0));
                     T::rdot_many(&x[a0..], h2, step, &mut dots);
-                    for &(re, im) in &dots {
-                        self.emit(Complex64::new(re as f64, im as f64) * scale as f64, zero, out);
-                    }
+                    self.emit_all(dots.iter().copied(), scale, out);
                     self.rdots = dots;
                 } else {
                     let mut dots = std::mem::take(&mut self.dots);
@@ -277,9 +296,13 @@ impl FreqXlatingFirDecimator {
                     // The window's plain sums (the DC estimate) must not see the padding.
                     let w = if self.dc_len > 0 { 2 * self.taps_len } else { self.padded };
                     T::cdot_many(&x[a0..], &self.tre[..w], &self.tim[..w], step, &mut dots);
-                    for d in &dots {
-                        let acc = Complex64::new(d.re as f64, d.im as f64) * scale as f64;
-                        self.emit(acc, Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64, out);
+                    if self.dc_len > 0 {
+                        for d in &dots {
+                            let acc = Complex64::new(d.re as f64, d.im as f64) * scale as f64;
+                            self.emit(acc, Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64, out);
+                        }
+                    } else {
+                        self.emit_all(dots.iter().map(|d| (d.re, d.im)), scale, out);
                     }
                     self.dots = dots;
                 }

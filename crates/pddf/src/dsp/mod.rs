@@ -4,6 +4,7 @@
 //! one pattern: configuration checked in `new`, history and scratch kept in fields,
 //! `process` appends what becomes available, `reset` forgets the history.
 
+pub mod approx;
 pub mod biquad;
 pub mod fir;
 pub mod kernels;
