@@ -84,6 +84,7 @@ pub struct FreqXlatingFirDecimator {
     /// Kernel outputs of the batched windows (reused).
     dots: Vec<Dot>,
     rdots: Vec<(f32, f32)>,
+    phasors: Vec<Complex64>,
     produced: u64,
     start0: u64,
     /// `Σ_j h[j]e^{−j2πfj}`: what a DC offset contributes to every output.
@@ -129,6 +130,7 @@ impl FreqXlatingFirDecimator {
             scratch: Vec::new(),
             dots: Vec::new(),
             rdots: Vec::new(),
+            phasors: Vec::new(),
             produced: 0,
             start0: 0,
             table_sum,
@@ -241,18 +243,18 @@ impl FreqXlatingFirDecimator {
     /// [`Self::emit`] for a run of consecutive outputs without DC removal, with the
     /// stream position and counters kept in locals for the whole run.
     fn emit_all(&mut self, dots: impl ExactSizeIterator<Item = (f32, f32)>, scale: f32, out: &mut Vec<Complex32>) {
-        let count = dots.len() as u64;
-        out.reserve(dots.len());
-        let mut s = self.next_start;
-        let step = self.decim as u64;
+        let count = dots.len();
+        let mut ph = std::mem::take(&mut self.phasors);
+        ph.resize(count, Complex64::new(0.0, 0.0));
+        self.phasor.fill(self.next_start as i64, &mut ph);
         let scale = scale as f64;
-        for (re, im) in dots {
-            let y = Complex64::new(re as f64, im as f64) * (self.phasor.at(s as i64) * scale);
-            out.push(Complex32::new(y.re as f32, y.im as f32));
-            s += step;
-        }
-        self.next_start = s;
-        self.produced += count;
+        out.extend(dots.zip(&ph).map(|((re, im), p)| {
+            let y = Complex64::new(re as f64, im as f64) * (p * scale);
+            Complex32::new(y.re as f32, y.im as f32)
+        }));
+        self.phasors = ph;
+        self.next_start += (count * self.decim) as u64;
+        self.produced += count as u64;
     }
 
     /// Processes a chunk of the stream, appending outputs to `out`.

@@ -55,6 +55,27 @@ impl PhasorStepper {
     }
 }
 
+impl PhasorStepper {
+    /// `out[k] = exp(−j2πf·(n0 + k·step))` for a whole run: four interleaved recursions by
+    /// `rot⁴` (so no output waits on the one before), each re-synced exactly every 256.
+    pub fn fill(&self, n0: i64, out: &mut [Complex64]) {
+        let rot4 = self.rot * self.rot * self.rot * self.rot;
+        for (c, block) in out.chunks_mut(256).enumerate() {
+            let base = n0 + (c * 256) as i64 * self.step;
+            let mut p = [Complex64::new(0.0, 0.0); 4];
+            for (k, pk) in p.iter_mut().enumerate() {
+                *pk = mixer_phasor(self.f, base + k as i64 * self.step);
+            }
+            for quad in block.chunks_mut(4) {
+                for (o, pk) in quad.iter_mut().zip(p.iter_mut()) {
+                    *o = *pk;
+                    *pk *= rot4;
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -81,5 +102,10 @@ mod tests {
             assert!((st.at(n) - mixer_phasor(0.0123456, n)).norm() < 1e-9);
         }
         assert!((st.at(3) - mixer_phasor(0.0123456, 3)).norm() < 1e-15);
+        let mut v = vec![Complex64::new(0.0, 0.0); 1001];
+        st.fill(-77, &mut v);
+        for (k, p) in v.iter().enumerate() {
+            assert!((p - mixer_phasor(0.0123456, -77 + 150 * k as i64)).norm() < 1e-9, "{k}");
+        }
     }
 }
