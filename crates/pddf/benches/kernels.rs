@@ -1,7 +1,8 @@
 //! Throughput of the bearing pipeline on a 20 MS/s ci8 recording held in memory.
 //!
 //! `cargo bench -p pddf --bench kernels` prints samples per second for the default
-//! (coherent) and the doppler method on one core, for the paper's 4 antennas with
+//! (coherent) and the doppler method on one core (and doppler's default on two threads,
+//! `doppler-2t`), for the paper's 4 antennas with
 //! N = 150 (f_r ≈ 33 kHz), 500, 1515, 2500 and 15150 (f_r = 330 Hz). Arguments filter:
 //! `-- doppler 150` runs only that method and dwell.
 
@@ -42,7 +43,7 @@ fn main() {
         }
         let total: usize = chunks.iter().map(|c| c.len()).sum();
         let rec = sc.recording("mem".into());
-        for name in ["coherent", "doppler"] {
+        for name in ["coherent", "doppler", "doppler-2t"] {
             if !methods.is_empty() && !methods.contains(&name) {
                 continue;
             }
@@ -52,7 +53,12 @@ fn main() {
             for _ in 0..reps {
                 let mut est: Box<dyn BearingEstimator> = match name {
                     "coherent" => Box::new(CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap()),
-                    _ => Box::new(DopplerEstimator::new(&rec, &DopplerConfig::default()).unwrap()),
+                    // One core, or (the default where there are two) stage 1 here and the
+                    // rest of the chain on a second thread.
+                    _ => {
+                        let cfg = DopplerConfig { threaded: name == "doppler-2t", ..Default::default() };
+                        Box::new(DopplerEstimator::new(&rec, &cfg).unwrap())
+                    }
                 };
                 let mut out = Vec::new();
                 let t = Instant::now();
@@ -64,8 +70,9 @@ fn main() {
                 rows = out.len();
             }
             println!(
-                "{name:9} ci8 20 MS/s, M=4, N={dwell:5}: {:7.0} MS/s on one core ({:.1}× real time, {rows} bearings)",
+                "{name:10} ci8 20 MS/s, M=4, N={dwell:5}: {:7.0} MS/s on {} ({:.1}× real time, {rows} bearings)",
                 total as f64 / best / 1e6,
+                if name == "doppler-2t" { "two threads" } else { "one core" },
                 total as f64 / best / fs
             );
         }

@@ -242,6 +242,54 @@ fn confidence_is_the_measured_fraction_within_10_degrees() {
     }
 }
 
+/// The chain after stage 1 on its own thread gives exactly the bearings of one thread,
+/// a flagged (NaN) chunk's restart included.
+#[test]
+fn doppler_on_two_threads_gives_the_same_bearings() {
+    use pddf::iq::{IqChunk, IqData, StreamClock};
+    use pddf::sim::RecordingGenerator;
+    let sc = RecordingScenario {
+        snr_db_1khz: 20.0,
+        duration_s: 1.5,
+        datatype: Datatype::Cf32Le,
+        impairments: Impairments::hackrf(),
+        bearing: BearingSchedule::Sweep { start_deg: 200.0, rate_deg_s: 45.0 },
+        ..Default::default()
+    };
+    let mut g = RecordingGenerator::new(&sc).unwrap();
+    let clock = StreamClock { start_us: sc.start_us, sample_rate_hz: sc.sample_rate_hz };
+    let mut chunks = Vec::new();
+    let mut first = 0u64;
+    while g.remaining() > 0 {
+        let mut c = IqChunk::new(sc.datatype, clock);
+        let n = g.fill(&mut c.data, 40_000);
+        c.first_sample = first;
+        if chunks.len() == 30 {
+            // A stretch of NaNs, zeroed and flagged as the reader does.
+            if let IqData::Cf32(v) = &mut c.data {
+                v[..2000].fill(0.0);
+            }
+            c.flagged.push((first, first + 1000));
+        }
+        first += n as u64;
+        chunks.push(c);
+    }
+    let rec = sc.recording("mem".into());
+    let run = |threaded: bool| {
+        let cfg = DopplerConfig { threaded, ..Default::default() };
+        let mut est = DopplerEstimator::new(&rec, &cfg).unwrap();
+        let mut out = Vec::new();
+        for c in &chunks {
+            est.process(c, &mut out);
+        }
+        est.finish(&mut out);
+        out
+    };
+    let (one, two) = (run(false), run(true));
+    assert!(one.len() > 400, "{} bearings", one.len());
+    assert_eq!(one, two);
+}
+
 #[test]
 fn doppler_is_close_to_coherent_at_high_snr() {
     for (m, n, fs, snr) in

@@ -33,6 +33,7 @@ use num_complex::{Complex32, Complex64};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
+use std::sync::mpsc::{Receiver, SyncSender, channel, sync_channel};
 
 /// Settings of the Doppler chain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,11 +45,13 @@ pub struct DopplerConfig {
     pub integration_s: Option<f64>,
     /// Band-pass −3 dB bandwidth, Hz (default: one DFT bin, `1/T_block`).
     pub bandpass_hz: Option<f64>,
+    /// Run the chain after stage 1 on a second thread when there is a second core.
+    pub threaded: bool,
 }
 
 impl Default for DopplerConfig {
     fn default() -> Self {
-        DopplerConfig { rate_hz: 330.0, integration_s: None, bandpass_hz: None }
+        DopplerConfig { rate_hz: 330.0, integration_s: None, bandpass_hz: None, threaded: true }
     }
 }
 
@@ -68,14 +71,39 @@ pub fn decimations(rotation: u64, t1: f64, t_tot: f64) -> (usize, usize) {
     (d1 as usize, (best / d1) as usize)
 }
 
-/// The paper's chain (see the module docs).
+/// The paper's chain (see the module docs). Stage 1 (the decimator that reads the raw
+/// samples, most of the work at short dwells) runs on the caller's thread; the rest of
+/// the chain on a second thread when the machine has one, a chunk behind (the same
+/// bearings, in the same order, as on one thread).
 pub struct DopplerEstimator {
     clock: StreamClock,
     stage1: FreqXlatingFirDecimator,
+    buf1: Vec<Complex32>,
+    back: BackEnd,
+    d2: usize,
+    d_tot: f64,
+    block: usize,
+    hop: usize,
+}
+
+/// Where the chain after stage 1 runs.
+enum BackEnd {
+    Here(Box<Back>),
+    Thread {
+        jobs: SyncSender<Option<(Vec<Complex32>, bool)>>,
+        results: Receiver<Vec<BearingEstimate>>,
+        spare: Receiver<Vec<Complex32>>,
+    },
+}
+
+/// Stage 2, the demodulator, the band-pass and the DFT.
+struct Back {
+    clock: StreamClock,
+    d1: usize,
+    taps1: usize,
     stage2: FreqXlatingFirDecimator,
     bpf: Biquad,
     nu: f64,
-    d_tot: f64,
     c0: f64,
     block: usize,
     hop: usize,
@@ -98,8 +126,9 @@ pub struct DopplerEstimator {
     ref_last: Option<(u64, Complex64)>,
     since: usize,
     warm: usize,
-    buf1: Vec<Complex32>,
     buf2: Vec<Complex32>,
+    /// Stage-1 outputs received so far.
+    produced1: u64,
 }
 
 impl DopplerEstimator {
@@ -157,13 +186,14 @@ impl DopplerEstimator {
         let g2 = response(&taps2, f_r / fs1).norm();
         let tone_amp = a.kappa(rec.tag_freq_hz) * s_n / n * g1 * g2;
         let warm = (5.0 * bpf.group_delay(nu_out)).ceil() as usize + 3 * block;
-        Ok(DopplerEstimator {
-            clock: StreamClock { start_us: rec.start_us, sample_rate_hz: fs },
-            stage1,
+        let clock = StreamClock { start_us: rec.start_us, sample_rate_hz: fs };
+        let back = Back {
+            clock,
+            d1,
+            taps1: stage1.taps_len(),
             stage2,
             bpf,
             nu,
-            d_tot,
             c0,
             block,
             hop,
@@ -180,15 +210,50 @@ impl DopplerEstimator {
             ref_last: None,
             since: 0,
             warm,
-            buf1: Vec::new(),
             buf2: Vec::new(),
-        })
+            produced1: 0,
+        };
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let back = if cfg.threaded && threads > 1 { BackEnd::spawn(back) } else { BackEnd::Here(Box::new(back)) };
+        Ok(DopplerEstimator { clock, stage1, buf1: Vec::new(), back, d2, d_tot, block, hop })
     }
+}
 
+impl BackEnd {
+    /// The back end on a thread of its own, fed stage 1's output (and whether the chunk
+    /// was flagged) a few chunks ahead; `None` ends it.
+    fn spawn(back: Back) -> BackEnd {
+        let (jobs, job_rx) = sync_channel::<Option<(Vec<Complex32>, bool)>>(4);
+        let (res_tx, results) = channel::<Vec<BearingEstimate>>();
+        let (spare_tx, spare) = channel::<Vec<Complex32>>();
+        // The back end goes over once the thread exists, so a failed spawn keeps it here.
+        let (back_tx, back_rx) = channel::<Back>();
+        let spawned = std::thread::Builder::new().name("pddf-doppler".into()).spawn(move || {
+            let Ok(mut back) = back_rx.recv() else { return };
+            while let Ok(Some((buf, flagged))) = job_rx.recv() {
+                let mut out = Vec::new();
+                back.process(&buf, flagged, &mut out);
+                if res_tx.send(out).is_err() {
+                    return;
+                }
+                let _ = spare_tx.send(buf);
+            }
+        });
+        match spawned {
+            Ok(_) => match back_tx.send(back) {
+                Ok(()) => BackEnd::Thread { jobs, results, spare },
+                Err(e) => BackEnd::Here(Box::new(e.0)),
+            },
+            Err(_) => BackEnd::Here(Box::new(back)),
+        }
+    }
+}
+
+impl Back {
     /// Input-sample time of stage-2 output `m`.
     fn time_of(&self, m: u64) -> f64 {
         let c2 = self.stage2.center_of(m);
-        c2 * self.stage1.decimation() as f64 + (self.stage1.taps_len() as f64 - 1.0) / 2.0
+        c2 * self.d1 as f64 + (self.taps1 as f64 - 1.0) / 2.0
     }
 
     /// The reference `e^{−j2πν·t_m}` at output `m` (time `tm`): exact every 256 outputs
@@ -245,13 +310,14 @@ impl DopplerEstimator {
     }
 }
 
-impl BearingEstimator for DopplerEstimator {
-    fn process(&mut self, chunk: &IqChunk, out: &mut Vec<BearingEstimate>) {
-        self.buf1.clear();
-        self.stage1.process(chunk, &mut self.buf1);
+impl Back {
+    /// Stage 1's next outputs `buf1` (contiguous with the last), through the rest of the
+    /// chain; `flagged` restarts the filters after them.
+    fn process(&mut self, buf1: &[Complex32], flagged: bool, out: &mut Vec<BearingEstimate>) {
         self.buf2.clear();
-        let flat: &[f32] = bytemuck::cast_slice(&self.buf1);
-        let first = self.stage1.produced() - self.buf1.len() as u64;
+        let flat: &[f32] = bytemuck::cast_slice(buf1);
+        let first = self.produced1;
+        self.produced1 += buf1.len() as u64;
         self.stage2.process_native(first, flat, 1.0, &mut self.buf2);
         let first2 = self.stage2.produced() - self.buf2.len() as u64;
         for i in 0..self.buf2.len() {
@@ -290,7 +356,7 @@ impl BearingEstimator for DopplerEstimator {
             }
         }
         // Chunks are never flagged here except by zeros; a flagged chunk restarts the filter.
-        if !chunk.flagged.is_empty() {
+        if flagged {
             self.bpf.reset();
             self.ring.clear();
             self.d_ring.clear();
@@ -298,8 +364,39 @@ impl BearingEstimator for DopplerEstimator {
             self.produced = 0;
         }
     }
+}
 
-    fn finish(&mut self, _out: &mut Vec<BearingEstimate>) {}
+impl BearingEstimator for DopplerEstimator {
+    fn process(&mut self, chunk: &IqChunk, out: &mut Vec<BearingEstimate>) {
+        let flagged = !chunk.flagged.is_empty();
+        match &mut self.back {
+            BackEnd::Here(back) => {
+                self.buf1.clear();
+                self.stage1.process(chunk, &mut self.buf1);
+                back.process(&self.buf1, flagged, out);
+            }
+            BackEnd::Thread { jobs, results, spare } => {
+                let mut buf = spare.try_recv().unwrap_or_default();
+                buf.clear();
+                self.stage1.process(chunk, &mut buf);
+                // The back end is gone only if its thread died: nothing more will come.
+                let _ = jobs.send(Some((buf, flagged)));
+                while let Ok(mut r) = results.try_recv() {
+                    out.append(&mut r);
+                }
+            }
+        }
+    }
+
+    fn finish(&mut self, out: &mut Vec<BearingEstimate>) {
+        if let BackEnd::Thread { jobs, results, .. } = &mut self.back {
+            let _ = jobs.send(None);
+            // Every chunk sent gives one result; the channel closes when the thread ends.
+            while let Ok(mut r) = results.recv() {
+                out.append(&mut r);
+            }
+        }
+    }
 
     fn rate_hz(&self) -> f64 {
         self.clock.sample_rate_hz / self.d_tot / self.hop as f64
@@ -309,7 +406,7 @@ impl BearingEstimator for DopplerEstimator {
         vec![format!(
             "doppler: decimation {}×{} to {:.0} Hz, {} samples per bearing, one every {} ({:.1} bearings/s)",
             self.stage1.decimation(),
-            self.stage2.decimation(),
+            self.d2,
             self.clock.sample_rate_hz / self.d_tot,
             self.block,
             self.hop,
