@@ -345,10 +345,9 @@ pub fn hotelling_widening(nu: f64) -> f64 {
 /// clamped to ±3) are summed over time blocks of 0 (each window alone), 1, 2, 4 … s,
 /// `M = Σ_blocks (Σ s)(Σ s)ᵀ` (averaged over four block phases, times `b/(b−3)` for the
 /// three fitted parameters), `V = H⁻¹ M H⁻¹`, and the inflation is `tr V_EN / tr H⁻¹_EN`
-/// for the longest power-of-two block `b` that leaves at least ten blocks, as the lugsail
-/// combination `2·V(b) − V(b/2)` that cancels batch means' `1/b` bias (Vats & Flegal
-/// 2022), computed on the residuals prewhitened by their AR(1) fit and scaled back by
-/// `1/(1−ρ)²` (Andrews & Monahan 1992). Returns the inflation (clamped to `[1, n/3]`) and the blocks' degrees
+/// for the longest power-of-two block that leaves at least ten blocks, computed on the
+/// residuals prewhitened by their AR(1) fit and scaled back by `1/(1−ρ)²` (Andrews &
+/// Monahan 1992). Returns the inflation (clamped to `[1, n/3]`) and the blocks' degrees
 /// of freedom. Slow errors (array flex, GPS wander, heading lag) that a window's own
 /// scatter cannot see show up in the block sums; an oscillating ripple, which averages
 /// out, does not.
@@ -394,63 +393,47 @@ fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -
     while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
         block_s = (block_s * 2.0).max(1.0);
     }
-    // The batch-means inflation for blocks of `block_s` seconds (0: each window alone),
-    // and the number of blocks.
-    let batch_means = |block_s: f64| -> (f64, f64) {
-        let phases = if block_s > 0.0 { 4 } else { 1 };
-        let mut m = [[0.0; 3]; 3];
-        let mut blocks = 0usize;
-        for ph in 0..phases {
-            let shift = block_s * ph as f64 / phases as f64;
-            let mut cur = [0.0; 3];
-            let mut cur_id = i64::MIN;
-            let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
-                for a in 0..3 {
-                    for b in 0..3 {
-                        m[a][b] += cur[a] * cur[b];
-                    }
-                }
-                *cur = [0.0; 3];
-            };
-            for (i, w) in windows.iter().enumerate() {
-                let id = if block_s > 0.0 {
-                    (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64
-                } else {
-                    i as i64
-                };
-                if id != cur_id && cur_id != i64::MIN {
-                    flush(&mut cur, &mut m);
-                    blocks += 1;
-                }
-                cur_id = id;
-                for a in 0..3 {
-                    cur[a] += gs[i][a] * white[i];
+    let phases = if block_s > 0.0 { 4 } else { 1 };
+    let mut m = [[0.0; 3]; 3];
+    let mut blocks = 0usize;
+    for ph in 0..phases {
+        let shift = block_s * ph as f64 / phases as f64;
+        let mut cur = [0.0; 3];
+        let mut cur_id = i64::MIN;
+        let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+            for a in 0..3 {
+                for b in 0..3 {
+                    m[a][b] += cur[a] * cur[b];
                 }
             }
-            flush(&mut cur, &mut m);
-            blocks += 1;
-        }
-        let nb = blocks as f64 / phases as f64;
-        // At the fit the scores sum to zero: three parameters use up three blocks.
-        let dof = nb / (nb - 3.0).max(1.0);
-        let mut v = [[0.0; 3]; 3];
-        for a in 0..3 {
-            for b in 0..3 {
-                v[a][b] = (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>()
-                    / phases as f64;
+            *cur = [0.0; 3];
+        };
+        for (i, w) in windows.iter().enumerate() {
+            let id =
+                if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64 } else { i as i64 };
+            if id != cur_id && cur_id != i64::MIN {
+                flush(&mut cur, &mut m);
+                blocks += 1;
+            }
+            cur_id = id;
+            for a in 0..3 {
+                cur[a] += gs[i][a] * white[i];
             }
         }
-        (dof * (v[0][0] + v[1][1]) / base / (1.0 - rho).powi(2), nb)
-    };
-    let (f_b, nb) = batch_means(block_s);
-    // Batch means with blocks not far longer than the errors' memory read low (by ~1/b);
-    // the lugsail combination 2·V(b) − V(b/2) (Vats & Flegal 2022) cancels that term.
-    let f = if block_s >= 2.0 {
-        let (f_half, _) = batch_means(block_s / 2.0);
-        (2.0 * f_b - f_half).max(0.5 * f_b)
-    } else {
-        f_b
-    };
+        flush(&mut cur, &mut m);
+        blocks += 1;
+    }
+    let nb = blocks as f64 / phases as f64;
+    // At the fit the scores sum to zero: three parameters use up three blocks.
+    let dof = nb / (nb - 3.0).max(1.0);
+    let mut v = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            v[a][b] =
+                (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>() / phases as f64;
+        }
+    }
+    let f = dof * (v[0][0] + v[1][1]) / base / (1.0 - rho).powi(2);
     let nb = (nb - 3.0).max(1.0);
     // A white floor plus one slow AR(1) part, `ρ(k) = a·φᵏ` for k ≥ 1 (an ARMA(1,1)), has
     // a lag-1 correlation well below its persistence, which the prewhitening then
