@@ -198,6 +198,10 @@ impl Sample for i8 {
         rdot_i8(x, h2)
     }
     fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx512::cdot_many_i8(x, tre, tim, step, out) {
+            return;
+        }
         cdot_many_i8(x, tre, tim, step, out)
     }
     fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
@@ -235,10 +239,122 @@ impl Sample for f32 {
         cdot_many_f32(x, tre, tim, step, out)
     }
     fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx512::rdot_many_f32(x, h2, step, out) {
+            return;
+        }
         rdot_many_f32(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
         self
+    }
+}
+
+/// The i8 batch kernel written with AVX-512 intrinsics: the short windows of the Doppler
+/// chain's first decimator are dominated by the horizontal sums, which the portable
+/// version leaves as chains of dependent adds; here they are the processor's reductions,
+/// and a masked last step covers windows that are not a multiple of 16 (so the plain sums
+/// never see samples past the window).
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::Dot;
+    use std::arch::x86_64::*;
+
+    /// Fills `out` as the portable `cdot_many` would (within float rounding) and returns
+    /// true, or returns false (leaving `out`) when the processor lacks AVX-512 or the
+    /// windows do not fit in `x`.
+    pub fn cdot_many_i8(x: &[i8], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) -> bool {
+        let w = tre.len().min(tim.len());
+        let fits = out.is_empty() || (out.len() - 1) * step + w <= x.len();
+        if !(fits
+            && is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx512bw")
+            && is_x86_feature_detected!("avx512vl"))
+        {
+            return false;
+        }
+        // SAFETY: the features were just detected; every load below stays within
+        // `x[k·step .. k·step + w]` and `tre/tim[..w]` (checked above), the last partial
+        // step by masked loads, which do not touch masked-out lanes.
+        unsafe { kernel(x, tre, tim, w, step, out) };
+        true
+    }
+
+    /// As [`cdot_many_i8`] for the real-tap kernel on `f32` samples (`out[k] = (re, im)`).
+    pub fn rdot_many_f32(x: &[f32], h2: &[f32], step: usize, out: &mut [(f32, f32)]) -> bool {
+        let w = h2.len();
+        let fits = out.is_empty() || (out.len() - 1) * step + w <= x.len();
+        if !(fits && is_x86_feature_detected!("avx512f")) {
+            return false;
+        }
+        // SAFETY: as in `cdot_many_i8`.
+        unsafe { real_kernel(x, h2, step, out) };
+        true
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn real_kernel(x: &[f32], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+        let w = h2.len();
+        let (quads, full, rem) = (w / 64, w / 16, w % 16);
+        let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
+        let h = h2.as_ptr();
+        for (k, o) in out.iter_mut().enumerate() {
+            // SAFETY (whole block): see `cdot_many_i8`.
+            unsafe {
+                let base = x.as_ptr().add(k * step);
+                // Four accumulators over the long windows, so the adds do not wait on each other.
+                let mut a = [_mm512_setzero_ps(); 4];
+                for q in 0..quads {
+                    for (j, aj) in a.iter_mut().enumerate() {
+                        let c = 64 * q + 16 * j;
+                        *aj = _mm512_fmadd_ps(_mm512_loadu_ps(base.add(c)), _mm512_loadu_ps(h.add(c)), *aj);
+                    }
+                }
+                for c in 4 * quads..full {
+                    a[0] = _mm512_fmadd_ps(_mm512_loadu_ps(base.add(16 * c)), _mm512_loadu_ps(h.add(16 * c)), a[0]);
+                }
+                if rem > 0 {
+                    let v = _mm512_maskz_loadu_ps(mask, base.add(16 * full));
+                    a[1] = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, h.add(16 * full)), a[1]);
+                }
+                let acc = _mm512_add_ps(_mm512_add_ps(a[0], a[1]), _mm512_add_ps(a[2], a[3]));
+                *o = (_mm512_mask_reduce_add_ps(0x5555, acc), _mm512_mask_reduce_add_ps(0xAAAA, acc));
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+    unsafe fn kernel(x: &[i8], tre: &[f32], tim: &[f32], w: usize, step: usize, out: &mut [Dot]) {
+        let (full, rem) = (w / 16, w % 16);
+        let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
+        let (tr, ti) = (tre.as_ptr(), tim.as_ptr());
+        for (k, o) in out.iter_mut().enumerate() {
+            // SAFETY (whole block): see `cdot_many_i8`.
+            unsafe {
+                let base = x.as_ptr().add(k * step);
+                let (mut ar, mut ai, mut s) = (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
+                for c in 0..full {
+                    let b = _mm_loadu_si128(base.add(16 * c) as *const __m128i);
+                    let v = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(b));
+                    ar = _mm512_fmadd_ps(v, _mm512_loadu_ps(tr.add(16 * c)), ar);
+                    ai = _mm512_fmadd_ps(v, _mm512_loadu_ps(ti.add(16 * c)), ai);
+                    s = _mm512_add_ps(v, s);
+                }
+                if rem > 0 {
+                    let b = _mm_maskz_loadu_epi8(mask, base.add(16 * full));
+                    let v = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(b));
+                    ar = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, tr.add(16 * full)), ar);
+                    ai = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, ti.add(16 * full)), ai);
+                    s = _mm512_add_ps(v, s);
+                }
+                *o = Dot {
+                    re: _mm512_reduce_add_ps(ar),
+                    im: _mm512_reduce_add_ps(ai),
+                    sum_i: _mm512_mask_reduce_add_ps(0x5555, s),
+                    sum_q: _mm512_mask_reduce_add_ps(0xAAAA, s),
+                };
+            }
+        }
     }
 }
 
@@ -259,6 +375,45 @@ mod tests {
             sq += v.im;
         }
         (acc.re, acc.im, si, sq)
+    }
+
+    #[test]
+    fn batch_kernels_match_one_window_at_a_time() {
+        // On an AVX-512 machine `i8::cdot_many` takes the intrinsics path; elsewhere this
+        // checks the portable one.
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        for (taps, step) in [(19usize, 20usize), (24, 16), (8, 6), (3, 2), (1, 2), (61, 40)] {
+            let t: Vec<Complex64> =
+                (0..taps).map(|_| Complex64::from_polar(1.0, rng.random_range(0.0..std::f64::consts::TAU))).collect();
+            let (tre, tim) = split_table(&t);
+            let x: Vec<i8> = (0..4000).map(|_| rng.random_range(-128..=127) as i8).collect();
+            let count = (x.len() - tre.len()) / step + 1;
+            let mut many = vec![Dot::default(); count];
+            i8::cdot_many(&x, &tre, &tim, step, &mut many);
+            for (k, m) in many.iter().enumerate() {
+                let one = i8::cdot(&x[k * step..k * step + tre.len()], &tre, &tim);
+                let tol = 1e-3 * taps as f32;
+                assert!((m.re - one.re).abs() < tol && (m.im - one.im).abs() < tol, "{taps} taps, window {k}");
+                assert!((m.sum_i - one.sum_i).abs() < 1e-3 && (m.sum_q - one.sum_q).abs() < 1e-3, "{taps}, {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn real_batch_kernel_matches_one_window_at_a_time() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12);
+        for (taps, step) in [(241usize, 8usize), (19, 20), (32, 4), (5, 2), (121, 6)] {
+            let h: Vec<f32> = (0..taps).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let h2: Vec<f32> = h.iter().flat_map(|&v| [v, v]).collect();
+            let x: Vec<f32> = (0..6000).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let count = (x.len() - h2.len()) / step + 1;
+            let mut many = vec![(0.0, 0.0); count];
+            f32::rdot_many(&x, &h2, step, &mut many);
+            for (k, m) in many.iter().enumerate() {
+                let one = f32::rdot(&x[k * step..k * step + h2.len()], &h2);
+                assert!((m.0 - one.0).abs() < 1e-4 && (m.1 - one.1).abs() < 1e-4, "{taps} taps, window {k}");
+            }
+        }
     }
 
     #[test]
