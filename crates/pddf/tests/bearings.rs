@@ -290,6 +290,45 @@ fn doppler_on_two_threads_gives_the_same_bearings() {
     assert_eq!(one, two);
 }
 
+/// Several estimators on one stream at different lags (doppler's back ends each a chunk
+/// behind on their own threads, coherent's look-ahead): the rows still come out in time
+/// order, every one of them.
+#[test]
+fn several_estimators_come_out_in_time_order() {
+    use pddf::bearing::{Calibration, run_bearings_multi};
+    use pddf::sim::RecordingGenerator;
+    let sc = RecordingScenario { snr_db_1khz: 25.0, duration_s: 1.2, ..Default::default() };
+    let tags = [sc.tag_freq_hz, sc.tag_freq_hz + 250e3, sc.tag_freq_hz - 400e3];
+    let mk = |f: f64| {
+        let rec = RecordingScenario { tag_freq_hz: f, ..sc.clone() }.recording("mem".into());
+        let rec = pddf::iq::Recording { tag_freq_hz: f, ..rec };
+        DopplerEstimator::new(&rec, &DopplerConfig::default()).unwrap()
+    };
+    let mut ests: Vec<DopplerEstimator> = tags.iter().map(|&f| mk(f)).collect();
+    // And the coherent estimator on the first tag: a different look-ahead, a different lag.
+    let mut coh = coherent(&sc);
+    let mut refs: Vec<&mut dyn BearingEstimator> = ests.iter_mut().map(|e| e as &mut dyn BearingEstimator).collect();
+    refs.push(&mut coh);
+    let mut rows: Vec<(i64, usize)> = Vec::new();
+    let mut src = RecordingGenerator::new(&sc).unwrap();
+    run_bearings_multi(
+        &mut src,
+        &mut refs,
+        &Calibration::default(),
+        &mut |b, k| {
+            rows.push((b.timestamp_us, k));
+            Ok(())
+        },
+        &mut |_, _| Ok(()),
+    )
+    .unwrap();
+    assert!(rows.windows(2).all(|w| w[0].0 <= w[1].0), "rows out of time order");
+    for k in 0..=tags.len() {
+        let n = rows.iter().filter(|r| r.1 == k).count();
+        assert!((370..=420).contains(&n), "estimator {k}: {n} rows");
+    }
+}
+
 #[test]
 fn doppler_is_close_to_coherent_at_high_snr() {
     for (m, n, fs, snr) in

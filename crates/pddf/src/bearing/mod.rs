@@ -107,7 +107,9 @@ pub fn run_bearings(
 
 /// [`run_bearings`] for several estimators on the same stream (several tags in one
 /// capture): every chunk goes to each; the bearings they complete are handed to `sink`
-/// with the estimator's index, in time order within the chunk.
+/// with the estimator's index, in time order. Estimators run at different lags (doppler's
+/// back end a chunk behind on its own thread), so a row waits until every estimator has
+/// passed its time; the rest are handed on at the end, or on an early stop.
 pub fn run_bearings_multi(
     src: &mut dyn IqSource,
     ests: &mut [&mut dyn BearingEstimator],
@@ -118,18 +120,24 @@ pub fn run_bearings_multi(
     let clock = src.clock();
     let mut chunk = IqChunk::new(crate::iq::Datatype::Ci8, clock);
     let mut outs: Vec<Vec<BearingEstimate>> = vec![Vec::new(); ests.len()];
-    let mut merged: Vec<(BearingEstimate, usize)> = Vec::new();
+    let mut pending: Vec<(BearingEstimate, usize)> = Vec::new();
+    let mut latest: Vec<i64> = vec![i64::MIN; ests.len()];
+    let single = ests.len() == 1;
     let mut sum = RunSummary::default();
     let io = |e: std::io::Error| crate::Error::io("output", e);
-    let mut emit = |outs: &mut [Vec<BearingEstimate>], sum: &mut RunSummary| -> Result<()> {
-        merged.clear();
+    let mut emit = |outs: &mut [Vec<BearingEstimate>], sum: &mut RunSummary, all: bool| -> Result<()> {
         for (k, out) in outs.iter_mut().enumerate() {
-            merged.extend(out.drain(..).map(|b| (b, k)));
+            if let Some(b) = out.last() {
+                latest[k] = latest[k].max(b.timestamp_us);
+            }
+            pending.extend(out.drain(..).map(|b| (b, k)));
         }
-        merged.sort_by_key(|(b, _)| b.timestamp_us);
-        for (b, k) in merged.iter() {
-            let b = cal.apply(b);
-            sink(&b, *k).map_err(io)?;
+        pending.sort_by_key(|(b, _)| b.timestamp_us);
+        let mark = if all || single { i64::MAX } else { latest.iter().copied().min().unwrap_or(i64::MAX) };
+        let ready = pending.partition_point(|(b, _)| b.timestamp_us <= mark);
+        for (b, k) in pending.drain(..ready) {
+            let b = cal.apply(&b);
+            sink(&b, k).map_err(io)?;
             sum.bearings += 1;
             if b.confidence >= 0.5 {
                 sum.confident += 1;
@@ -142,13 +150,17 @@ pub fn run_bearings_multi(
         for (est, out) in ests.iter_mut().zip(outs.iter_mut()) {
             est.process(&chunk, out);
         }
-        emit(&mut outs, &mut sum)?;
-        tick(src, &sum).map_err(io)?;
+        emit(&mut outs, &mut sum, false)?;
+        if let Err(e) = tick(src, &sum) {
+            // An early stop keeps every row made so far.
+            emit(&mut outs, &mut sum, true)?;
+            return Err(io(e));
+        }
     }
     for (est, out) in ests.iter_mut().zip(outs.iter_mut()) {
         est.finish(out);
     }
-    emit(&mut outs, &mut sum)?;
+    emit(&mut outs, &mut sum, true)?;
     tick(src, &sum).map_err(io)?;
     Ok(sum)
 }
