@@ -11,6 +11,7 @@ the CPU ratio is the per-core one (GNU Radio runs a thread per block and uses bo
 """
 
 import argparse
+import array
 import cmath
 import json
 import math
@@ -81,10 +82,7 @@ def main():
                 w, c = best[name]
                 best[name] = (min(w, wall), min(c, cpu))
         with open(gr_out, "rb") as f:
-            raw = f.read()
-        import array
-
-        gr = array.array("f", raw)
+            gr = array.array("f", f.read())
         gr = [x for x in gr[len(gr) // 10:] if math.isfinite(x)]
         spread = circular_spread_deg(gr) if gr else float("nan")
         gw, gc = best["gnuradio"]

@@ -20,6 +20,7 @@ JSON line: {"seconds": run time of the flowgraph, "samples": ..., "bearings": ..
 import argparse
 import json
 import math
+import os
 import time
 
 from gnuradio import analog, blocks, fft, filter, gr
@@ -97,8 +98,6 @@ def main():
     t = time.perf_counter()
     tb.run()
     secs = time.perf_counter() - t
-    import os
-
     samples = os.path.getsize(a.data) // 2
     bearings = os.path.getsize(a.out) // 4
     print(json.dumps({"seconds": secs, "samples": samples, "bearings": bearings,

@@ -1,6 +1,8 @@
 //! Measured error per confidence band, for both estimators, over a mix of SNRs (0–30 dB in
 //! 1 kHz), 4 and 8 antennas, HackRF impairments and a multipath wave: the table in the
-//! README. `cargo run --release -p pddf --example confidence_bands [seconds per case]`.
+//! README. `cargo run --release -p pddf --example confidence_bands [seconds per case]
+//! [clean|mp]`: both kinds of case by default, `clean` without the multipath wave, `mp`
+//! with it only.
 use pddf::doa::{
     BearingEstimate, BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator,
 };
@@ -14,7 +16,7 @@ fn main() {
         let mut pairs: Vec<(BearingEstimate, f64)> = Vec::new();
         for (k, snr) in [0.0, 4.0, 8.0, 11.0, 14.0, 18.0, 24.0, 30.0].into_iter().enumerate() {
             for (m, n) in [(4usize, 1515u64), (8, 760)] {
-                for mp in std::env::args().nth(2).map(|a| vec![a == "mp"]).unwrap_or(vec![false, true]) {
+                for mp in std::env::args().nth(2).map_or(vec![false, true], |a| vec![a == "mp"]) {
                     let mut imp = if k % 2 == 0 { Impairments::hackrf() } else { Impairments::default() };
                     if mp {
                         imp.multipath = Some(Multipath { rel_amp: 0.4, offset_deg: 70.0, phase_deg: 30.0 });

@@ -197,6 +197,18 @@ impl FreqXlatingFirDecimator {
         self.next_start += self.decim as u64;
     }
 
+    /// One window's dot product and plain sum (unscaled): the real-tap kernel when nothing
+    /// is mixed and no DC is removed (the sum is then not needed), else the complex table.
+    fn dot<T: Sample>(&self, w: &[T]) -> (Complex64, Complex64) {
+        if let (Some(h2), 0) = (&self.h2, self.dc_len) {
+            let (re, im) = T::rdot(w, h2);
+            (Complex64::new(re as f64, im as f64), Complex64::new(0.0, 0.0))
+        } else {
+            let d = T::cdot(w, &self.tre, &self.tim);
+            (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
+        }
+    }
+
     /// The output whose window starts at `next_start`, alone (`x` holds the samples from
     /// stream index `first`; the window may begin in the history).
     fn single<T: Sample>(&mut self, first: u64, x: &[T], scale: f32, out: &mut Vec<Complex32>) {
@@ -212,16 +224,8 @@ impl FreqXlatingFirDecimator {
             } else {
                 &x[a..a + 2 * l as usize]
             };
-            if let (Some(h2), 0) = (&self.h2, self.dc_len) {
-                let (re, im) = T::rdot(w, h2);
-                (Complex64::new(re as f64, im as f64) * scale as f64, Complex64::new(0.0, 0.0))
-            } else {
-                let d = T::cdot(w, &self.tre, &self.tim);
-                (
-                    Complex64::new(d.re as f64, d.im as f64) * scale as f64,
-                    Complex64::new(d.sum_i as f64, d.sum_q as f64) * scale as f64,
-                )
-            }
+            let (acc, mean) = self.dot(w);
+            (acc * scale as f64, mean * scale as f64)
         } else {
             // The window straddles the chunk boundary: assemble it in f32.
             self.scratch.clear();
@@ -229,13 +233,7 @@ impl FreqXlatingFirDecimator {
             self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
             let need = 2 * (s + l - first) as usize;
             self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
-            if let (Some(h2), 0) = (&self.h2, self.dc_len) {
-                let (re, im) = f32::rdot(&self.scratch, h2);
-                (Complex64::new(re as f64, im as f64), Complex64::new(0.0, 0.0))
-            } else {
-                let d = f32::cdot(&self.scratch, &self.tre, &self.tim);
-                (Complex64::new(d.re as f64, d.im as f64), Complex64::new(d.sum_i as f64, d.sum_q as f64))
-            }
+            self.dot(&self.scratch)
         };
         self.emit(acc, mean, out);
     }

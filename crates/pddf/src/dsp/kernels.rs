@@ -6,7 +6,9 @@
 //! `Σ x_k·t_k = Σ x·tre + j·Σ x·tim` reduces to two real dot products that vectorise.
 //! The plain sums of I and Q are returned too (the DC estimate). Written with 16
 //! independent lanes so the compiler emits SIMD; compiled for AVX-512, AVX2+FMA and the
-//! baseline, picked at run time.
+//! baseline, picked at run time. The batch forms (many windows of a decimating filter in
+//! one call) of the two kernels the decimators spend most in, i8 complex and f32 real,
+//! also have AVX-512 intrinsics versions, used when the processor has them.
 
 use multiversion::multiversion;
 
@@ -101,7 +103,7 @@ macro_rules! rdot_body {
         for (xa, ha) in xc.zip(hc) {
             for ((xs, hs), a) in xa.chunks_exact(L).zip(ha.chunks_exact(L)).zip(acc.iter_mut()) {
                 for j in 0..L {
-                    a[j] += (xs[j] as f32) * hs[j];
+                    a[j] += xs[j] as f32 * hs[j];
                 }
             }
         }
@@ -111,7 +113,7 @@ macro_rules! rdot_body {
         let hr = hc.remainder();
         for (xa, ha) in xc.zip(hc) {
             for j in 0..L {
-                acc[0][j] += (xa[j] as f32) * ha[j];
+                acc[0][j] += xa[j] as f32 * ha[j];
             }
         }
         let acc: [f32; L] = std::array::from_fn(|j| (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
@@ -125,9 +127,9 @@ macro_rules! rdot_body {
         }
         for (j, (&v, &h)) in xr.iter().zip(hr).enumerate() {
             if j % 2 == 0 {
-                re += (v as f32) * h;
+                re += v as f32 * h;
             } else {
-                im += (v as f32) * h;
+                im += v as f32 * h;
             }
         }
         (re, im)
@@ -181,7 +183,7 @@ pub trait Sample: Copy + Default + Send + Sync + 'static {
     /// `Σ x_k·h_k` (real part, imaginary part) for real taps given duplicated,
     /// `h2 = [h0, h0, h1, h1, …]`; lengths are truncated to the shortest.
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32);
-    /// `out[k] = cdot(x[2k·step/2 ..], …)`: the windows of a decimating filter, `step`
+    /// `out[k] = cdot(x[k·step ..], …)`: the windows of a decimating filter, `step`
     /// values (not samples) apart.
     fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]);
     /// As [`Sample::cdot_many`] for [`Sample::rdot`].
