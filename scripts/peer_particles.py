@@ -2,7 +2,8 @@
 
 Same model as pddf's bootstrap configuration (benches/filter.rs): state (east, north,
 heading offset); prior uniform on the starting square, offset N(0, sd_b); a random-walk
-jitter of q m (q_b rad) per step; likelihood lambda * ln((1-eps) vM(r; kappa) + eps/2pi)
+jitter of q m per step in position, the offset held (pddf's random walk moves only the
+position); likelihood lambda * ln((1-eps) vM(r; kappa) + eps/2pi)
 with r = z + b - atan2(E - e, N - n). Resampling: systematic at ESS < 50 %.
 
 Usage: python peer_particles.py WINDOWS.csv PARTICLES
@@ -22,7 +23,7 @@ from scipy.special import i0e
 
 def load(path):
     rows = list(csv.DictReader(open(path)))
-    meta = {k: float(rows[0][k]) for k in ("lambda", "eps", "e0", "e1", "n0", "n1", "sd_b", "q_m", "q_b")}
+    meta = {k: float(rows[0][k]) for k in ("lambda", "eps", "e0", "e1", "n0", "n1", "sd_b", "q_m")}
     cols = {k: np.array([float(r[k]) for r in rows]) for k in ("east_m", "north_m", "z_rad", "kappa")}
     return meta, cols
 
@@ -50,7 +51,7 @@ class Bearings(ssm.StateSpaceModel):
     def PX(self, t, xp):
         m = self.meta
         return dists.IndepProd(
-            dists.Normal(xp[:, 0], m["q_m"]), dists.Normal(xp[:, 1], m["q_m"]), dists.Normal(xp[:, 2], m["q_b"])
+            dists.Normal(xp[:, 0], m["q_m"]), dists.Normal(xp[:, 1], m["q_m"]), dists.Dirac(xp[:, 2])
         )
 
     def PY(self, t, xp, x):

@@ -80,18 +80,18 @@ fn peer() {
     let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "bench").unwrap();
     let (windows, _) = build_windows(&sv.bearings, &poses, &WindowOptions::default());
     let noise = NoiseModel { floor_rad: 2f64.to_radians(), temper: 0.3, outlier: 0.02 };
-    let (n, size, sd_b, q_m, q_b) = (100_000usize, 2000.0, 10f64.to_radians(), 0.1, 1e-4);
+    let (n, size, sd_b, q_m) = (100_000usize, 2000.0, 10f64.to_radians(), 0.1);
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/peer");
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("windows.csv");
     let mut f = std::io::BufWriter::new(std::fs::File::create(&csv).unwrap());
-    writeln!(f, "t_s,east_m,north_m,z_rad,kappa,lambda,eps,e0,e1,n0,n1,sd_b,q_m,q_b").unwrap();
+    writeln!(f, "t_s,east_m,north_m,z_rad,kappa,lambda,eps,e0,e1,n0,n1,sd_b,q_m").unwrap();
     let t0 = windows[0].t_us;
     for w in &windows {
         let kappa = VonMisesMixture::new(w.sigma_rad.hypot(noise.floor_rad), noise.outlier).kappa;
         writeln!(
             f,
-            "{},{},{},{},{kappa},{},{},{},{},{},{},{sd_b},{q_m},{q_b}",
+            "{},{},{},{},{kappa},{},{},{},{},{},{},{sd_b},{q_m}",
             (w.t_us - t0) as f64 * 1e-6,
             w.east_m,
             w.north_m,

@@ -20,8 +20,10 @@
 //! early, narrow bearing never throws away the particles a later one needs. A moving tag
 //! (random walk, paper model) is diversified by its own motion noise instead.
 
+use super::fastmath::{has_fma, ln_add_exp_with, mad};
 use super::likelihood::{VonMisesMixture, gaussian_ln};
 use super::motion::{FilterRng, MotionModel, Particles};
+use super::normals::Normals;
 use super::observe::Window;
 use super::resample::{Scheme, normalize, normalize_from_max, resample};
 use super::{Estimate, NoiseModel};
@@ -128,6 +130,8 @@ pub struct ParticleFilter {
     idx: Vec<usize>,
     scratch: Vec<f64>,
     rng: FilterRng,
+    /// The motion models' Gaussian draws.
+    normals: Normals,
     last_t_us: Option<i64>,
     resamples: u64,
     updates: u64,
@@ -178,6 +182,7 @@ impl ParticleFilter {
             p.b.push(if cfg.heading_offset { cfg.heading_offset_sd_rad * g } else { 0.0 });
         }
         p.refresh_trig();
+        let normals = Normals::from_rng(&mut rng);
         ParticleFilter {
             cfg,
             noise,
@@ -189,6 +194,7 @@ impl ParticleFilter {
             idx: Vec::with_capacity(n),
             scratch: Vec::with_capacity(n),
             rng,
+            normals,
             last_t_us: None,
             resamples: 0,
             updates: 0,
@@ -248,7 +254,7 @@ impl ParticleFilter {
         if let Some(t0) = self.last_t_us {
             let dt = (win.t_us - t0) as f64 * 1e-6;
             if dt > 0.0 {
-                self.motion.propagate(&mut self.p, dt, &mut self.rng);
+                self.motion.propagate(&mut self.p, dt, &mut self.normals);
             }
         }
         self.last_t_us = Some(win.t_us);
@@ -492,35 +498,37 @@ impl ParticleFilter {
 
 /// `λ·ln p(z | particle)` for every particle into `out`: the hot loop, vectorised.
 /// `w = [sin z, cos z, platform east, platform north]`.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
 fn loglik_vm(out: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) {
     let n = out.len().min(p.e.len());
     let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
     let out = &mut out[..n];
     let (kappa, log_peak, ln_eps) = lik.parts();
     let k = (kappa, log_peak, ln_eps, ln_eps > f64::NEG_INFINITY);
+    const F: bool = has_fma!();
     for i in 0..n {
-        out[i] = lam * vm_term(e[i], nn[i], cb[i], sb[i], k, w);
+        out[i] = lam * vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w);
     }
 }
 
 /// One particle's `ln p(z | particle)` for the vectorised loops: `k = (κ, ln peak,
-/// ln ε-share, outliers on)`, `w = [sin z, cos z, platform east, platform north]`.
+/// ln ε-share, outliers on)`, `w = [sin z, cos z, platform east, platform north]`;
+/// multiply–adds fused when `F`.
 #[inline(always)]
-fn vm_term(e: f64, n: f64, cb: f64, sb: f64, k: (f64, f64, f64, bool), w: [f64; 4]) -> f64 {
+fn vm_term<const F: bool>(e: f64, n: f64, cb: f64, sb: f64, k: (f64, f64, f64, bool), w: [f64; 4]) -> f64 {
     let (kappa, log_peak, ln_eps, outliers) = k;
     let [sz, cz, pe, pn] = w;
     let (de, dn) = (e - pe, n - pn);
-    let d2 = (de * de + dn * dn).max(1e-12);
-    let c = cz * cb - sz * sb;
-    let s = sz * cb + cz * sb;
-    let x = log_peak + kappa * ((c * dn + s * de) / d2.sqrt() - 1.0);
-    if outliers { super::fastmath::ln_add_exp(x, ln_eps) } else { x }
+    let d2 = mad::<F>(de, de, dn * dn).max(1e-12);
+    let c = mad::<F>(cz, cb, -sz * sb);
+    let s = mad::<F>(sz, cb, cz * sb);
+    let x = mad::<F>(kappa, mad::<F>(c, dn, s * de) / d2.sqrt() - 1.0, log_peak);
+    if outliers { ln_add_exp_with::<F>(x, ln_eps) } else { x }
 }
 
 /// `logw[i] += λ·ln p(z | particle i)` (as [`loglik_vm`]) in the same pass, returning the
 /// largest finite log-weight (−∞ when none is).
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
 fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) -> f64 {
     const L: usize = 8;
     let n = logw.len().min(p.e.len());
@@ -529,6 +537,7 @@ fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64
     let (kappa, log_peak, ln_eps) = lik.parts();
     let outliers = ln_eps > f64::NEG_INFINITY;
     let k = (kappa, log_peak, ln_eps, outliers);
+    const F: bool = has_fma!();
     // Finite maxima only (NaN fails both comparisons), over L lanes so the loop vectorises.
     let mut m = [f64::NEG_INFINITY; L];
     let split = n - n % L;
@@ -541,14 +550,14 @@ fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64
         .zip(sb.chunks_exact(L));
     for ((((c, e), nn), cb), sb) in chunks {
         for j in 0..L {
-            let v = c[j] + lam * vm_term(e[j], nn[j], cb[j], sb[j], k, w);
+            let v = mad::<F>(lam, vm_term::<F>(e[j], nn[j], cb[j], sb[j], k, w), c[j]);
             c[j] = v;
             m[j] = if v < f64::INFINITY && v > m[j] { v } else { m[j] };
         }
     }
     for (j, l) in lr.iter_mut().enumerate() {
         let i = split + j;
-        let v = *l + lam * vm_term(e[i], nn[i], cb[i], sb[i], k, w);
+        let v = mad::<F>(lam, vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w), *l);
         *l = v;
         m[0] = if v < f64::INFINITY && v > m[0] { v } else { m[0] };
     }
@@ -692,7 +701,7 @@ pub fn moments(p: &Particles, w: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
 
 /// `Σw`, `Σw·d` and `Σw·d·dᵀ` (six entries) of the offsets `d` from `r`, with eight
 /// partial sums each (vectorised).
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
 fn weighted_moments(e: &[f64], n: &[f64], b: &[f64], w: &[f64], r: [f64; 3]) -> [f64; 10] {
     const L: usize = 8;
     let mut a = [[0.0f64; L]; 10];

@@ -24,6 +24,7 @@ pub mod filter;
 pub mod likelihood;
 pub mod locate;
 pub mod motion;
+pub mod normals;
 pub mod observe;
 pub mod resample;
 

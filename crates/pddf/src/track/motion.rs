@@ -15,7 +15,7 @@
 //!   (σ ≈ 55 m/s after two minutes) and the cloud flies apart; the paper's reported
 //!   errors fit the fresh-velocity reading, which is the one implemented.
 
-use rand_distr::{Distribution, StandardNormal};
+use super::normals::Normals;
 
 /// Particles as columns.
 #[derive(Debug, Clone, Default)]
@@ -80,8 +80,8 @@ impl Particles {
 
 /// How the tag moves between two observations `dt_s` apart.
 pub trait MotionModel: Send + Sync {
-    /// Moves every particle forward by `dt_s` seconds.
-    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng);
+    /// Moves every particle forward by `dt_s` seconds, drawing from `g`.
+    fn propagate(&self, p: &mut Particles, dt_s: f64, g: &mut Normals);
     /// A short name for messages.
     fn name(&self) -> String;
     /// Whether the positions change at all (a stationary filter needs roughening instead).
@@ -91,17 +91,12 @@ pub trait MotionModel: Send + Sync {
 /// The random number generator of the filter (seeded; reproducible across platforms).
 pub type FilterRng = rand_xoshiro::Xoshiro256PlusPlus;
 
-#[inline]
-fn normal(rng: &mut FilterRng) -> f64 {
-    StandardNormal.sample(rng)
-}
-
 /// The tag does not move.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Stationary;
 
 impl MotionModel for Stationary {
-    fn propagate(&self, _: &mut Particles, _: f64, _: &mut FilterRng) {}
+    fn propagate(&self, _: &mut Particles, _: f64, _: &mut Normals) {}
     fn name(&self) -> String {
         "stationary".into()
     }
@@ -118,12 +113,9 @@ pub struct RandomWalk {
 }
 
 impl MotionModel for RandomWalk {
-    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng) {
+    fn propagate(&self, p: &mut Particles, dt_s: f64, g: &mut Normals) {
         let s = self.speed_mps * dt_s.max(0.0).sqrt();
-        for i in 0..p.len() {
-            p.e[i] += s * normal(rng);
-            p.n[i] += s * normal(rng);
-        }
+        g.add_pairs(&mut p.e, &mut p.n, s, s);
     }
     fn name(&self) -> String {
         format!("random walk ({} m/√s)", self.speed_mps)
@@ -149,20 +141,23 @@ impl Default for PaperBrownian {
 }
 
 impl MotionModel for PaperBrownian {
-    fn propagate(&self, p: &mut Particles, dt_s: f64, rng: &mut FilterRng) {
+    fn propagate(&self, p: &mut Particles, dt_s: f64, g: &mut Normals) {
         let dt = dt_s.max(0.0);
         let (sv, sp) = ((self.velocity_var * dt).sqrt(), (self.position_var * dt).sqrt());
         if p.ve.len() != p.len() {
             p.ve = vec![0.0; p.len()];
             p.vn = vec![0.0; p.len()];
         }
+        // A fresh velocity each step (see the module), then the position noise.
         let sv = sv / dt.sqrt().max(1e-9);
+        g.fill_pairs(&mut p.ve, &mut p.vn);
         for i in 0..p.len() {
-            p.ve[i] = sv * normal(rng);
-            p.vn[i] = sv * normal(rng);
-            p.e[i] += p.ve[i] * dt + sp * normal(rng);
-            p.n[i] += p.vn[i] * dt + sp * normal(rng);
+            p.ve[i] *= sv;
+            p.vn[i] *= sv;
+            p.e[i] += p.ve[i] * dt;
+            p.n[i] += p.vn[i] * dt;
         }
+        g.add_pairs(&mut p.e, &mut p.n, sp, sp);
     }
     fn name(&self) -> String {
         "paper Brownian velocity".into()
@@ -180,15 +175,15 @@ mod tests {
     #[test]
     fn random_walk_spreads_as_root_t() {
         let mut p = Particles { e: vec![0.0; 20_000], n: vec![0.0; 20_000], ..Default::default() };
-        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut g = Normals::from_rng(&mut FilterRng::seed_from_u64(3));
         let m = RandomWalk { speed_mps: 0.5 };
         for _ in 0..100 {
-            m.propagate(&mut p, 0.04, &mut rng);
+            m.propagate(&mut p, 0.04, &mut g);
         }
         // 4 s at 0.5 m/√s: σ = 1 m per axis.
         let var = p.e.iter().map(|x| x * x).sum::<f64>() / p.len() as f64;
         assert!((var - 1.0).abs() < 0.05, "{var}");
-        Stationary.propagate(&mut p, 10.0, &mut rng);
+        Stationary.propagate(&mut p, 10.0, &mut g);
     }
 
     #[test]

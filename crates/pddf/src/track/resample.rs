@@ -19,19 +19,20 @@ pub fn normalize(logw: &[f64], w: &mut Vec<f64>) -> (f64, f64) {
 
 /// [`normalize`] when the largest finite log-weight `max` is already known.
 pub fn normalize_from_max(logw: &[f64], max: f64, w: &mut Vec<f64>) -> (f64, f64) {
-    w.clear();
     if !max.is_finite() {
         let n = logw.len().max(1);
+        w.clear();
         w.resize(logw.len(), 1.0 / n as f64);
         return (f64::NEG_INFINITY, logw.len() as f64);
     }
+    // Every weight is written below: no clearing pass.
     w.resize(logw.len(), 0.0);
     let (sum, s2) = exp_shifted(logw, max, w);
     (max + (sum / logw.len() as f64).ln(), 1.0 / s2)
 }
 
 /// The largest finite value (−∞ when there is none), vectorised.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
 fn finite_max(x: &[f64]) -> f64 {
     const L: usize = 8;
     let mut m = [f64::NEG_INFINITY; L];
@@ -53,17 +54,18 @@ fn finite_max(x: &[f64]) -> f64 {
 
 /// `w = exp(logw − max) / Σ`, returning `(Σ, Σw²)` of the normalised weights (−∞ and NaN
 /// log-weights give 0); vectorised.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
 fn exp_shifted(logw: &[f64], max: f64, w: &mut [f64]) -> (f64, f64) {
     const L: usize = 8;
     let n = logw.len().min(w.len());
     let (logw, w) = (&logw[..n], &mut w[..n]);
     // Eight partial sums over exact chunks, so that the loop and its reduction vectorise.
+    const F: bool = super::fastmath::has_fma!();
     #[inline(always)]
     fn one(l: f64, max: f64) -> f64 {
         // NaN and −∞ fail `l >= max − 745` and become 0 (a select, not a branch).
         let keep = if l >= max - 745.0 { 1.0 } else { 0.0 };
-        super::fastmath::exp_fast((l - max).max(-745.0)) * keep
+        super::fastmath::exp_fast_with::<F>((l - max).max(-745.0)) * keep
     }
     let mut acc = [0.0f64; L];
     let (lc, wc) = (logw.chunks_exact(L), w.chunks_exact_mut(L));
