@@ -432,13 +432,20 @@ impl ParticleFilter {
     }
 
     fn resample_and_move(&mut self, cur: Option<(&Window, &(VonMisesMixture, f64), f64)>) {
-        let (mean, mut cov) = moments(&self.p, &self.w);
-        // A cloud that has collapsed narrower than the target would propose steps too
-        // short to ever widen again: once the target is localised (its Laplace spread
-        // under 100 m RMS), propose with whichever of the two is wider.
-        if let Some(lap) = self.collapsed(cur, mean, &cov, 0.5) {
-            cov = lap;
-            self.mh_scale = 1.0;
+        let moves = self.static_target() && matches!(self.cfg.likelihood, Likelihood::VonMises);
+        // The MH proposal's covariance, from the weighted cloud before resampling (only
+        // when there will be a move).
+        let mut cov = [[0.0; 3]; 3];
+        if moves {
+            let mean;
+            (mean, cov) = moments(&self.p, &self.w);
+            // A cloud that has collapsed narrower than the target would propose steps too
+            // short to ever widen again: once the target is localised (its Laplace spread
+            // under 100 m RMS), propose with whichever of the two is wider.
+            if let Some(lap) = self.collapsed(cur, mean, &cov, 0.5) {
+                cov = lap;
+                self.mh_scale = 1.0;
+            }
         }
         resample(self.cfg.scheme, &self.w, &mut self.rng, &mut self.idx);
         self.p.gather(&self.idx, &mut self.scratch);
@@ -446,7 +453,7 @@ impl ParticleFilter {
         let n = self.p.len();
         self.logw.iter_mut().for_each(|l| *l = 0.0);
         self.w.iter_mut().for_each(|w| *w = 1.0 / n as f64);
-        if !self.static_target() || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+        if !moves {
             return;
         }
         let d = if self.cfg.heading_offset { 3 } else { 2 };
