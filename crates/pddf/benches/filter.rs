@@ -135,7 +135,14 @@ fn peer() {
         println!("(set PDDF_PEER_PYTHON, or run scripts/bench-peer.sh, for the Python `particles` peer)");
         return;
     };
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/peer_particles.py");
+    // `cargo bench` runs in the crate's directory: a relative path is the workspace's.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let py = if std::path::Path::new(&py).is_relative() && root.join(&py).exists() {
+        root.join(&py).display().to_string()
+    } else {
+        py
+    };
+    let script = root.join("scripts/peer_particles.py");
     let out = std::process::Command::new(&py).arg(&script).arg(&csv).arg(n.to_string()).output();
     match out {
         Ok(o) if o.status.success() => {
