@@ -1,36 +1,38 @@
-//! Gaussian draws for the motion models, eight at a time.
+//! Gaussian draws for the motion models, sixteen at a time.
 //!
 //! Moving 100,000 particles a step needs 200,000 normal deviates; one scalar ziggurat
-//! draw after another spent as long on them as the likelihood took. Here eight
-//! xoshiro256++ generators run side by side (their state is four 8-lane columns, so one
-//! step of all eight is a handful of vector instructions), and each 64-bit output gives a
-//! *pair* of independent standard normals by the Box–Muller transform:
+//! draw after another spent as long on them as the likelihood took. Here sixteen
+//! xoshiro256++ generators run side by side (their state is four 16-lane columns, so one
+//! step of all of them is a handful of vector instructions), and each 64-bit output gives
+//! a *pair* of independent standard normals by the Box–Muller transform:
 //! `r = √(−2 ln u₁)`, `(g₁, g₂) = r·(cos θ, sin θ)`, θ uniform on the circle.
 //!
-//! - `u₁ = (h + ½)/2³²` from the high 32 bits `h`, so `u₁ ∈ (0, 1)` and `r ≤ 6.66`: the
-//!   tails beyond 6.66 σ (probability 3·10⁻¹¹) are cut, which no filter can notice.
-//! - θ from the low 32 bits: two bits pick the quarter turn, thirty the angle within it,
-//!   so sine and cosine are short series on `[−π/4, π/4)` and need no range reduction.
-//! - `ln` from the exponent bits and `2·atanh((m−1)/(m+1))` on the mantissa `m`, all
-//!   branch-free, so the compiler vectorises the whole loop.
+//! - The transform runs in single precision (relative error ~1e-7, far below anything a
+//!   motion model's noise scale means), sixteen lanes to a vector.
+//! - `u₁ = (h + ½)/2²⁴` from the high 24 bits `h`, so `u₁ ∈ (0, 1)` and `r ≤ 5.9`: the
+//!   tails beyond 5.9 σ (probability 4·10⁻⁹ per pair) are cut, which no filter can notice.
+//! - θ from the low 32 bits: two bits pick the quarter turn, 24 the angle within it, so
+//!   sine and cosine are short series on `[−π/4, π/4)` and need no range reduction.
+//! - `ln u₁` from the exponent and `2·atanh((m−1)/(m+1))` on the mantissa `m`.
 //!
-//! The draws are reproducible for a seed on every platform.
+//! On x86-64 processors with AVX-512 the transform is written with intrinsics (the
+//! mantissa and exponent come from `getmant`/`getexp`); elsewhere a portable loop does
+//! the same sums. The two agree to single-precision rounding (tested), so a seed gives
+//! the same run on the same kind of processor, and runs within rounding of it elsewhere.
 
-use super::fastmath::{has_fma, mad};
 use super::motion::FilterRng;
-use multiversion::multiversion;
 use rand::Rng;
 
-const LANES: usize = 8;
+const LANES: usize = 16;
 
-/// Eight xoshiro256++ generators in columns, and the Box–Muller transform on their output.
+/// Sixteen xoshiro256++ generators in columns, and the Box–Muller transform on their output.
 #[derive(Debug, Clone)]
 pub struct Normals {
     s: [[u64; LANES]; 4],
 }
 
 impl Normals {
-    /// Eight generators seeded from `rng` (256 bits each).
+    /// Sixteen generators seeded from `rng` (256 bits each).
     pub fn from_rng(rng: &mut FilterRng) -> Self {
         let mut s = [[0u64; LANES]; 4];
         for j in 0..LANES {
@@ -48,7 +50,13 @@ impl Normals {
     /// `a[i] += sa·g₁ᵢ` and `b[i] += sb·g₂ᵢ` for independent standard normals `g` (over
     /// the shorter of the two slices).
     pub fn add_pairs(&mut self, a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
-        add_pairs(&mut self.s, a, b, sa, sb);
+        let n = a.len().min(b.len());
+        let (a, b) = (&mut a[..n], &mut b[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if avx512::add_pairs(&mut self.s, a, b, sa, sb) {
+            return;
+        }
+        portable_add_pairs(&mut self.s, a, b, sa, sb);
     }
 
     /// Fills `a` and `b` with independent standard normals.
@@ -59,37 +67,37 @@ impl Normals {
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-fn add_pairs(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
-    const F: bool = has_fma!();
+/// The portable loop (vectorised by the compiler); a last partial chunk uses the first
+/// lanes of a whole step.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
+fn portable_add_pairs(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
     let n = a.len().min(b.len());
-    let (a, b) = (&mut a[..n], &mut b[..n]);
     let mut st = *s;
     let split = n - n % LANES;
-    let (ah, at) = a.split_at_mut(split);
-    let (bh, bt) = b.split_at_mut(split);
+    let (ah, at) = a[..n].split_at_mut(split);
+    let (bh, bt) = b[..n].split_at_mut(split);
     for (ac, bc) in ah.chunks_exact_mut(LANES).zip(bh.chunks_exact_mut(LANES)) {
-        let x = next8(&mut st);
+        let x = next16(&mut st);
         for j in 0..LANES {
-            let (g1, g2) = box_muller::<F>(x[j]);
-            ac[j] += sa * g1;
-            bc[j] += sb * g2;
+            let (g1, g2) = box_muller(x[j]);
+            ac[j] += sa * g1 as f64;
+            bc[j] += sb * g2 as f64;
         }
     }
     if !at.is_empty() {
-        let x = next8(&mut st);
+        let x = next16(&mut st);
         for j in 0..at.len() {
-            let (g1, g2) = box_muller::<F>(x[j]);
-            at[j] += sa * g1;
-            bt[j] += sb * g2;
+            let (g1, g2) = box_muller(x[j]);
+            at[j] += sa * g1 as f64;
+            bt[j] += sb * g2 as f64;
         }
     }
     *s = st;
 }
 
-/// One step of each of the eight xoshiro256++ generators (Blackman & Vigna 2019).
+/// One step of each of the sixteen xoshiro256++ generators (Blackman & Vigna 2019).
 #[inline(always)]
-fn next8(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
+fn next16(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
     let mut out = [0u64; LANES];
     for j in 0..LANES {
         let (s0, s1, s2, s3) = (s[0][j], s[1][j], s[2][j], s[3][j]);
@@ -105,70 +113,185 @@ fn next8(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
     out
 }
 
-/// 2⁵²: `from_bits(EXP52 | v) − 2⁵²` is `v` exactly for `v < 2⁵²`.
-const TWO52: f64 = 4_503_599_627_370_496.0;
-const EXP52: u64 = 0x4330_0000_0000_0000;
-
-/// A small unsigned integer as `f64`, by the bits (the same on every target, and vectorised).
+/// `2·atanh(t)/t` to t⁸ (`|t| ≤ 0.2`: truncation < 1e-8).
 #[inline(always)]
-fn small_u64_f64(v: u64) -> f64 {
-    f64::from_bits(EXP52 | v) - TWO52
+fn atanh_series(t2: f32) -> f32 {
+    2.0 * (1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0)))))
 }
 
-/// `ln x` for `x` in `(0, 1]` (normal floats), branch-free; relative error < 1e-10.
+/// `cos φ` and `sin φ / φ` on `[−π/4, π/4]` by their series to φ⁸ (error < 3e-8).
 #[inline(always)]
-fn ln_unit<const F: bool>(x: f64) -> f64 {
-    let bits = x.to_bits();
-    let k = small_u64_f64(bits >> 52) - 1023.0;
-    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    // m in [1, 2) → [1/√2, √2), so |t| ≤ 0.172 below.
-    let big = m > std::f64::consts::SQRT_2;
-    let m = if big { 0.5 * m } else { m };
-    let k = if big { k + 1.0 } else { k };
-    let t = (m - 1.0) / (m + 1.0);
-    let t2 = t * t;
-    let t4 = t2 * t2;
-    // 2·atanh t = 2t·(1 + t²/3 + … + t¹⁰/11); truncation < t¹²/13 < 6e-11.
-    let q = mad::<F>(
-        t4,
-        mad::<F>(t4, mad::<F>(t2, 1.0 / 11.0, 1.0 / 9.0), mad::<F>(t2, 1.0 / 7.0, 1.0 / 5.0)),
-        mad::<F>(t2, 1.0 / 3.0, 1.0),
-    );
-    mad::<F>(k, std::f64::consts::LN_2, 2.0 * t * q)
-}
-
-/// `(cos φ, sin φ)` for `φ` in `[−π/4, π/4]`, by their series to φ¹⁰ and φ¹¹ (error < 2e-10).
-#[inline(always)]
-fn cos_sin_octant<const F: bool>(p: f64) -> (f64, f64) {
-    let p2 = p * p;
-    let p4 = p2 * p2;
-    let c = mad::<F>(
-        p4,
-        mad::<F>(p4, mad::<F>(p2, -1.0 / 3_628_800.0, 1.0 / 40_320.0), mad::<F>(p2, -1.0 / 720.0, 1.0 / 24.0)),
-        mad::<F>(p2, -0.5, 1.0),
-    );
-    let s = mad::<F>(
-        p4,
-        mad::<F>(p4, mad::<F>(p2, -1.0 / 39_916_800.0, 1.0 / 362_880.0), mad::<F>(p2, -1.0 / 5040.0, 1.0 / 120.0)),
-        mad::<F>(p2, -1.0 / 6.0, 1.0),
-    );
-    (c, p * s)
+fn cos_sinc(p2: f32) -> (f32, f32) {
+    let c = 1.0 + p2 * (-0.5 + p2 * (1.0 / 24.0 + p2 * (-1.0 / 720.0 + p2 * (1.0 / 40_320.0))));
+    let s = 1.0 + p2 * (-1.0 / 6.0 + p2 * (1.0 / 120.0 + p2 * (-1.0 / 5040.0 + p2 * (1.0 / 362_880.0))));
+    (c, s)
 }
 
 /// Two independent standard normals from 64 random bits (Box–Muller; see the module).
 #[inline(always)]
-pub fn box_muller<const F: bool>(x: u64) -> (f64, f64) {
-    let u1 = (small_u64_f64(x >> 32) + 0.5) * (1.0 / 4_294_967_296.0);
-    let r = (-2.0 * ln_unit::<F>(u1)).sqrt();
-    let lo = x & 0xffff_ffff;
-    // φ uniform on [−π/4, π/4); the quarter turn from the top two bits: bit 0 swaps
-    // (φ → π/2 − φ), bit 1 negates both (a half turn), together the whole circle.
-    let f = small_u64_f64(lo & 0x3fff_ffff) * (1.0 / 1_073_741_824.0);
-    let (c, s) = cos_sin_octant::<F>((f - 0.5) * std::f64::consts::FRAC_PI_2);
-    let swap = lo & (1 << 30) != 0;
-    let (c, s) = if swap { (s, c) } else { (c, s) };
+pub fn box_muller(x: u64) -> (f32, f32) {
+    let u1 = (((x >> 40) as u32) as f32 + 0.5) * (1.0 / 16_777_216.0);
+    // ln u₁ = k·ln 2 + ln m, m in [0.75, 1.5) (as the AVX-512 `getmant` gives it).
+    let bits = u1.to_bits();
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let k = ((bits >> 23) as i32 - 127) as f32;
+    let big = m >= 1.5;
+    let m = if big { 0.5 * m } else { m };
+    let k = if big { k + 1.0 } else { k };
+    let t = (m - 1.0) / (m + 1.0);
+    let ln = k * std::f32::consts::LN_2 + t * atanh_series(t * t);
+    let r = (-2.0 * ln).sqrt();
+    let lo = x as u32;
+    let f = ((lo & 0x3fff_ffff) >> 6) as f32 * (1.0 / 16_777_216.0);
+    let p = (f - 0.5) * std::f32::consts::FRAC_PI_2;
+    let (c, sc) = cos_sinc(p * p);
+    let s = p * sc;
+    // The quarter turn: bit 30 swaps (φ → π/2 − φ), bit 31 negates both (a half turn).
+    let (c, s) = if lo & (1 << 30) != 0 { (s, c) } else { (c, s) };
     let r = if lo & (1 << 31) != 0 { -r } else { r };
     (r * c, r * s)
+}
+
+/// The transform with AVX-512 intrinsics, sixteen pairs a step.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::LANES;
+    use std::arch::x86_64::*;
+
+    /// As `portable_add_pairs` (to single-precision rounding), returning false (and
+    /// touching nothing) without AVX-512F.
+    pub fn add_pairs(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) -> bool {
+        if !is_x86_feature_detected!("avx512f") {
+            return false;
+        }
+        // SAFETY: AVX-512F was just detected; loads and stores stay within `a[..n]`,
+        // `b[..n]` (whole steps below `n - n % 16`, the rest through stack arrays) and
+        // the state's 4 × 16 words.
+        unsafe { kernel(s, a, b, sa, sb) };
+        true
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn rotl(x: __m512i, k: u32) -> __m512i {
+        // `vprolq` needs an immediate: the two rotations used.
+        match k {
+            23 => _mm512_rol_epi64::<23>(x),
+            _ => _mm512_rol_epi64::<45>(x),
+        }
+    }
+
+    /// One xoshiro256++ step of eight generators held in four registers.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn step(st: &mut [__m512i; 4]) -> __m512i {
+        let [s0, s1, s2, s3] = *st;
+        let out = _mm512_add_epi64(rotl(_mm512_add_epi64(s0, s3), 23), s0);
+        let t = _mm512_slli_epi64::<17>(s1);
+        let s2 = _mm512_xor_si512(s2, s0);
+        let s3 = _mm512_xor_si512(s3, s1);
+        let s1 = _mm512_xor_si512(s1, s2);
+        let s0 = _mm512_xor_si512(s0, s3);
+        let s2 = _mm512_xor_si512(s2, t);
+        let s3 = rotl(s3, 45);
+        *st = [s0, s1, s2, s3];
+        out
+    }
+
+    /// Horner in f32 with fused multiply–adds.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn poly(x: __m512, c: &[f32]) -> __m512 {
+        let mut acc = _mm512_set1_ps(c[c.len() - 1]);
+        for &ci in c[..c.len() - 1].iter().rev() {
+            acc = _mm512_fmadd_ps(acc, x, _mm512_set1_ps(ci));
+        }
+        acc
+    }
+
+    /// Sixteen pairs from sixteen 64-bit words (`lo` and `hi`: lanes 0–7 and 8–15).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn transform(lo8: __m512i, hi8: __m512i) -> (__m512, __m512) {
+        // High 24 bits and low 32 bits of each word, as sixteen 32-bit lanes.
+        let h = _mm512_inserti64x4::<1>(
+            _mm512_castsi256_si512(_mm512_cvtepi64_epi32(_mm512_srli_epi64::<40>(lo8))),
+            _mm512_cvtepi64_epi32(_mm512_srli_epi64::<40>(hi8)),
+        );
+        let l = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(lo8)), _mm512_cvtepi64_epi32(hi8));
+        let u1 = _mm512_mul_ps(
+            _mm512_add_ps(_mm512_cvtepi32_ps(h), _mm512_set1_ps(0.5)),
+            _mm512_set1_ps(1.0 / 16_777_216.0),
+        );
+        let m = _mm512_getmant_ps::<_MM_MANT_NORM_P75_1P5, _MM_MANT_SIGN_SRC>(u1);
+        let one = _mm512_set1_ps(1.0);
+        // A mantissa of 1.5 or more comes back halved: one more in the exponent.
+        let k0 = _mm512_getexp_ps(u1);
+        let k = _mm512_mask_add_ps(k0, _mm512_cmp_ps_mask::<_CMP_LT_OQ>(m, one), k0, one);
+        let t = _mm512_div_ps(_mm512_sub_ps(m, one), _mm512_add_ps(m, one));
+        let q = poly(_mm512_mul_ps(t, t), &[2.0, 2.0 / 3.0, 2.0 / 5.0, 2.0 / 7.0, 2.0 / 9.0]);
+        let ln = _mm512_fmadd_ps(k, _mm512_set1_ps(std::f32::consts::LN_2), _mm512_mul_ps(t, q));
+        let r = _mm512_sqrt_ps(_mm512_mul_ps(_mm512_set1_ps(-2.0), ln));
+        let f = _mm512_mul_ps(
+            _mm512_cvtepi32_ps(_mm512_srli_epi32::<6>(_mm512_and_si512(l, _mm512_set1_epi32(0x3fff_ffff)))),
+            _mm512_set1_ps(1.0 / 16_777_216.0),
+        );
+        let p = _mm512_mul_ps(_mm512_sub_ps(f, _mm512_set1_ps(0.5)), _mm512_set1_ps(std::f32::consts::FRAC_PI_2));
+        let p2 = _mm512_mul_ps(p, p);
+        let c = poly(p2, &[1.0, -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0]);
+        let s = _mm512_mul_ps(p, poly(p2, &[1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0]));
+        let swap = _mm512_test_epi32_mask(l, _mm512_set1_epi32(1 << 30));
+        let neg = _mm512_test_epi32_mask(l, _mm512_set1_epi32(1 << 31));
+        let (c, s) = (_mm512_mask_blend_ps(swap, c, s), _mm512_mask_blend_ps(swap, s, c));
+        let r = _mm512_mask_sub_ps(r, neg, _mm512_setzero_ps(), r);
+        (_mm512_mul_ps(r, c), _mm512_mul_ps(r, s))
+    }
+
+    /// `dst[0..8] += k·(lanes 0–7 of g)`, `dst[8..16] += k·(lanes 8–15)`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn add16(dst: *mut f64, g: __m512, k: __m512d) {
+        unsafe {
+            let lo = _mm512_cvtps_pd(_mm512_castps512_ps256(g));
+            let hi = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(g))));
+            _mm512_storeu_pd(dst, _mm512_fmadd_pd(lo, k, _mm512_loadu_pd(dst)));
+            _mm512_storeu_pd(dst.add(8), _mm512_fmadd_pd(hi, k, _mm512_loadu_pd(dst.add(8))));
+        }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn kernel(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
+        let n = a.len().min(b.len());
+        // SAFETY (whole block): see `add_pairs`.
+        unsafe {
+            let mut lo: [__m512i; 4] = std::array::from_fn(|k| _mm512_loadu_si512(s[k].as_ptr() as *const _));
+            let mut hi: [__m512i; 4] = std::array::from_fn(|k| _mm512_loadu_si512(s[k].as_ptr().add(8) as *const _));
+            let (ka, kb) = (_mm512_set1_pd(sa), _mm512_set1_pd(sb));
+            let full = n - n % LANES;
+            let (pa, pb) = (a.as_mut_ptr(), b.as_mut_ptr());
+            let mut i = 0;
+            while i < full {
+                let (g1, g2) = transform(step(&mut lo), step(&mut hi));
+                add16(pa.add(i), g1, ka);
+                add16(pb.add(i), g2, kb);
+                i += LANES;
+            }
+            if full < n {
+                let (g1, g2) = transform(step(&mut lo), step(&mut hi));
+                let (mut ta, mut tb) = ([0.0f64; LANES], [0.0f64; LANES]);
+                add16(ta.as_mut_ptr(), g1, ka);
+                add16(tb.as_mut_ptr(), g2, kb);
+                for j in 0..n - full {
+                    a[full + j] += ta[j];
+                    b[full + j] += tb[j];
+                }
+            }
+            for k in 0..4 {
+                _mm512_storeu_si512(s[k].as_mut_ptr() as *mut _, lo[k]);
+                _mm512_storeu_si512(s[k].as_mut_ptr().add(8) as *mut _, hi[k]);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -177,20 +300,40 @@ mod tests {
     use rand::SeedableRng;
 
     #[test]
-    fn ln_and_trig_match_std() {
-        for k in 1..=100_000u64 {
-            let x = k as f64 / 100_000.0;
-            for l in [ln_unit::<false>(x), ln_unit::<true>(x)] {
-                assert!((l - x.ln()).abs() <= 1e-10 * (1.0 + x.ln().abs()), "{x}");
-            }
-        }
-        assert!((ln_unit::<false>(1e-300) - 1e-300f64.ln()).abs() < 1e-8);
+    fn pieces_match_std() {
         for k in -1000..=1000 {
-            let p = k as f64 / 1000.0 * std::f64::consts::FRAC_PI_4;
-            for (c, s) in [cos_sin_octant::<false>(p), cos_sin_octant::<true>(p)] {
-                assert!((c - p.cos()).abs() < 2e-10 && (s - p.sin()).abs() < 2e-10, "{p}");
-            }
+            let p = k as f32 / 1000.0 * std::f32::consts::FRAC_PI_4;
+            let (c, s) = cos_sinc(p * p);
+            assert!((c - p.cos()).abs() < 1e-7 && (p * s - p.sin()).abs() < 1e-7, "{p}");
+            let t = k as f32 / 5000.0;
+            assert!((t * atanh_series(t * t) - 2.0 * t.atanh()).abs() < 1e-7, "{t}");
         }
+        // The radius from the smallest and largest u₁ the high bits can give.
+        for x in [0u64, u64::MAX, 1 << 63, 0x0123_4567_89ab_cdef] {
+            let (g1, g2) = box_muller(x);
+            // u₁ as the transform rounds it (the top value rounds to 1: r = 0).
+            let u1 = ((((x >> 40) as u32) as f32 + 0.5) * (1.0 / 16_777_216.0)) as f64;
+            let r = (-2.0 * u1.ln()).sqrt();
+            assert!(((g1 as f64).hypot(g2 as f64) - r).abs() < 1e-5 * r.max(1.0), "{x:x}");
+        }
+    }
+
+    /// The vector kernel (where the processor has it) against the portable loop.
+    #[test]
+    fn kernel_matches_the_portable_loop() {
+        let n = 16 * 40 + 7;
+        let g = Normals::from_rng(&mut FilterRng::seed_from_u64(5));
+        let (mut g1, mut g2) = (g.clone(), g);
+        let (mut a1, mut b1) = (vec![0.5; n], vec![-0.5; n]);
+        let (mut a2, mut b2) = (a1.clone(), b1.clone());
+        for _ in 0..3 {
+            g1.add_pairs(&mut a1, &mut b1, 2.0, 3.0);
+            portable_add_pairs(&mut g2.s, &mut a2, &mut b2, 2.0, 3.0);
+        }
+        for i in 0..n {
+            assert!((a1[i] - a2[i]).abs() < 1e-5 && (b1[i] - b2[i]).abs() < 1e-5, "{i}: {} {}", a1[i], a2[i]);
+        }
+        assert_eq!(g1.s, g2.s);
     }
 
     /// Moments, the tails, independence of the pair, and the angle's uniformity over
