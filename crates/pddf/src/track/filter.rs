@@ -534,12 +534,36 @@ fn vm_term<const F: bool>(e: f64, n: f64, cb: f64, sb: f64, k: (f64, f64, f64, b
 }
 
 /// `logw[i] += λ·ln p(z | particle i)` (as [`loglik_vm`]) in the same pass, returning the
-/// largest finite log-weight (−∞ when none is).
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
+/// largest finite log-weight (−∞ when none is): with AVX-512 intrinsics where the
+/// processor has them ([`super::avx512`]), the rest by the portable loop.
 fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) -> f64 {
-    const L: usize = 8;
-    let n = logw.len().min(p.e.len());
+    let n = logw.len().min(p.e.len()).min(p.n.len()).min(p.cb.len()).min(p.sb.len());
     let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if let Some((done, max)) = super::avx512::loglik_vm_add(logw, e, nn, cb, sb, lik.parts(), w, lam) {
+        let rest =
+            loglik_vm_add_portable(&mut logw[done..n], &e[done..], &nn[done..], &cb[done..], &sb[done..], lik, w, lam);
+        return max.max(rest);
+    }
+    loglik_vm_add_portable(&mut logw[..n], e, nn, cb, sb, lik, w, lam)
+}
+
+/// The portable (vectorised) form of [`loglik_vm_add`] on the columns.
+#[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
+fn loglik_vm_add_portable(
+    logw: &mut [f64],
+    e: &[f64],
+    nn: &[f64],
+    cb: &[f64],
+    sb: &[f64],
+    lik: &VonMisesMixture,
+    w: [f64; 4],
+    lam: f64,
+) -> f64 {
+    const L: usize = 8;
+    let n = logw.len().min(e.len()).min(nn.len()).min(cb.len()).min(sb.len());
+    let (e, nn, cb, sb) = (&e[..n], &nn[..n], &cb[..n], &sb[..n]);
     let logw = &mut logw[..n];
     let (kappa, log_peak, ln_eps) = lik.parts();
     let outliers = ln_eps > f64::NEG_INFINITY;
@@ -805,6 +829,38 @@ mod tests {
             assert!(err < 4.0 * sd.max(0.05), "seed {seed}: error {err} m, sd {sd} m");
             assert!(err < 1.0, "seed {seed}: error {err} m");
             assert!((e.heading_offset_rad.to_degrees() - 4.0).abs() < 0.5, "{}", e.heading_offset_rad.to_degrees());
+        }
+    }
+
+    /// The likelihood pass (AVX-512 where the processor has it) against the portable
+    /// loop, over particles near and far, on and off the bearing, and a NaN.
+    #[test]
+    fn likelihood_pass_matches_the_portable_loop() {
+        let mut rng = FilterRng::seed_from_u64(3);
+        let n = 16 * 50 + 5;
+        let mut p = Particles::default();
+        for i in 0..n {
+            let r = 10f64.powf(rng.random::<f64>() * 4.0 - 1.0);
+            let a = rng.random::<f64>() * std::f64::consts::TAU;
+            p.e.push(r * a.sin());
+            p.n.push(r * a.cos());
+            p.b.push(if i % 7 == 0 { 0.3 } else { 0.01 * (i % 5) as f64 });
+        }
+        p.e[17] = f64::NAN;
+        p.refresh_trig();
+        for (sigma_deg, eps) in [(0.2, 0.02), (3.0, 0.001), (20.0, 0.3)] {
+            let lik = VonMisesMixture::new(f64::to_radians(sigma_deg), eps);
+            let z: f64 = 0.7;
+            let w = [z.sin(), z.cos(), 3.0, -2.0];
+            let start: Vec<f64> = (0..n).map(|i| -(i as f64) * 0.01).collect();
+            let (mut a, mut b) = (start.clone(), start.clone());
+            let ma = loglik_vm_add(&mut a, &p, &lik, w, 0.7);
+            let mb = loglik_vm_add_portable(&mut b, &p.e, &p.n, &p.cb, &p.sb, &lik, w, 0.7);
+            assert!(a[17].is_nan() && b[17].is_nan());
+            for i in (0..n).filter(|&i| i != 17) {
+                assert!((a[i] - b[i]).abs() < 1e-6 * (1.0 + b[i].abs()), "σ {sigma_deg}°, {i}: {} {}", a[i], b[i]);
+            }
+            assert!((ma - mb).abs() < 1e-6 * (1.0 + mb.abs()) && ma.is_finite(), "{ma} {mb}");
         }
     }
 

@@ -18,6 +18,8 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the maths here
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 pub mod batch;
 pub mod fastmath;
 pub mod filter;

@@ -1,0 +1,144 @@
+//! The filter's likelihood pass with AVX-512 intrinsics (x86-64, detected at run time).
+//!
+//! A window's von Mises-plus-outlier log-likelihood is `ln(e^x + ε) = ln ε + max(δ, 0) +
+//! ln(1 + e^(−|δ|))`, `δ = x − ln ε`, `x = ln peak + κ(cos r − 1)`. The geometry and `δ`
+//! stay in double precision; the soft-plus term, which lies in `[0, ln 2]` and needs an
+//! exponential and a logarithm, is taken in single precision sixteen lanes at a time
+//! (absolute error < 1e-7 nats, against log-weights that move by whole nats per window):
+//! `e^u` by `scalef` and a degree-6 series, `ln(1+y) = 2·atanh(y/(2+y))` by a series in
+//! its square. The portable loop in `filter.rs` does the same sums in double precision;
+//! the two agree to 1e-6 (tested there).
+
+use std::arch::x86_64::*;
+
+/// `logw[i] += λ·ln p(z | particle i)` for the leading multiple of 16 particles, with
+/// `k = (κ, ln peak, ln ε)` (ε > 0) and `w = [sin z, cos z, platform east, platform
+/// north]`. Returns how many it did and the largest finite log-weight among them, or
+/// `None` (touching nothing) without AVX-512F.
+#[allow(clippy::too_many_arguments)]
+pub fn loglik_vm_add(
+    logw: &mut [f64],
+    e: &[f64],
+    n: &[f64],
+    cb: &[f64],
+    sb: &[f64],
+    k: (f64, f64, f64),
+    w: [f64; 4],
+    lam: f64,
+) -> Option<(usize, f64)> {
+    if !is_x86_feature_detected!("avx512f") || !k.2.is_finite() {
+        return None;
+    }
+    let len = logw.len().min(e.len()).min(n.len()).min(cb.len()).min(sb.len());
+    let done = len - len % 16;
+    // SAFETY: AVX-512F was just detected; every load and store is of eight doubles at
+    // `i` or `i + 8` with `i + 16 ≤ done ≤` each slice's length.
+    let max = unsafe { kernel(&mut logw[..done], &e[..done], &n[..done], &cb[..done], &sb[..done], k, w, lam) };
+    Some((done, max))
+}
+
+/// Horner in f32 with fused multiply–adds.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn poly(x: __m512, c: &[f32]) -> __m512 {
+    let mut acc = _mm512_set1_ps(c[c.len() - 1]);
+    for &ci in c[..c.len() - 1].iter().rev() {
+        acc = _mm512_fmadd_ps(acc, x, _mm512_set1_ps(ci));
+    }
+    acc
+}
+
+/// `ln(1 + e^u)` for `u ≤ 0`, sixteen lanes.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn softplus_neg(u: __m512) -> __m512 {
+    let u = _mm512_max_ps(u, _mm512_set1_ps(-87.0));
+    let kf = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(_mm512_mul_ps(
+        u,
+        _mm512_set1_ps(std::f32::consts::LOG2_E),
+    ));
+    let r = _mm512_fnmadd_ps(kf, _mm512_set1_ps(0.693_145_75), u);
+    let r = _mm512_fnmadd_ps(kf, _mm512_set1_ps(1.428_606_8e-6), r);
+    let p = poly(r, &[1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0]);
+    let y = _mm512_scalef_ps(p, kf);
+    let s = _mm512_div_ps(y, _mm512_add_ps(y, _mm512_set1_ps(2.0)));
+    let q = poly(_mm512_mul_ps(s, s), &[2.0, 2.0 / 3.0, 2.0 / 5.0, 2.0 / 7.0, 2.0 / 9.0, 2.0 / 11.0, 2.0 / 13.0]);
+    _mm512_mul_ps(s, q)
+}
+
+/// `δ = x − ln ε` for eight particles at `i`.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn delta(i: usize, p: [*const f64; 4], c: &[__m512d; 7]) -> __m512d {
+    let [sz, cz, pe, pn, kappa, peak_m_eps, one] = *c;
+    // SAFETY: the caller keeps `i + 8` within the slices behind `p`.
+    let (e, n, cb, sb) = unsafe {
+        (
+            _mm512_loadu_pd(p[0].add(i)),
+            _mm512_loadu_pd(p[1].add(i)),
+            _mm512_loadu_pd(p[2].add(i)),
+            _mm512_loadu_pd(p[3].add(i)),
+        )
+    };
+    let (de, dn) = (_mm512_sub_pd(e, pe), _mm512_sub_pd(n, pn));
+    let d2 = _mm512_max_pd(_mm512_fmadd_pd(de, de, _mm512_mul_pd(dn, dn)), _mm512_set1_pd(1e-12));
+    let cc = _mm512_fmsub_pd(cz, cb, _mm512_mul_pd(sz, sb));
+    let ss = _mm512_fmadd_pd(sz, cb, _mm512_mul_pd(cz, sb));
+    let cos_r = _mm512_div_pd(_mm512_fmadd_pd(cc, dn, _mm512_mul_pd(ss, de)), _mm512_sqrt_pd(d2));
+    _mm512_fmadd_pd(kappa, _mm512_sub_pd(cos_r, one), peak_m_eps)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx512f")]
+unsafe fn kernel(
+    logw: &mut [f64],
+    e: &[f64],
+    n: &[f64],
+    cb: &[f64],
+    sb: &[f64],
+    k: (f64, f64, f64),
+    w: [f64; 4],
+    lam: f64,
+) -> f64 {
+    let (kappa, log_peak, ln_eps) = k;
+    let c = [
+        _mm512_set1_pd(w[0]),
+        _mm512_set1_pd(w[1]),
+        _mm512_set1_pd(w[2]),
+        _mm512_set1_pd(w[3]),
+        _mm512_set1_pd(kappa),
+        _mm512_set1_pd(log_peak - ln_eps),
+        _mm512_set1_pd(1.0),
+    ];
+    let p = [e.as_ptr(), n.as_ptr(), cb.as_ptr(), sb.as_ptr()];
+    let (lamv, epsv, zero, inf) =
+        (_mm512_set1_pd(lam), _mm512_set1_pd(ln_eps), _mm512_setzero_pd(), _mm512_set1_pd(f64::INFINITY));
+    let mut m = _mm512_set1_pd(f64::NEG_INFINITY);
+    let lw = logw.as_mut_ptr();
+    let mut i = 0;
+    while i + 16 <= logw.len() {
+        // SAFETY (whole block): see `loglik_vm_add`.
+        unsafe {
+            let (d0, d1) = (delta(i, p, &c), delta(i + 8, p, &c));
+            let neg = |d: __m512d| _mm512_cvtpd_ps(_mm512_sub_pd(zero, _mm512_abs_pd(d)));
+            let u = _mm512_castpd_ps(_mm512_insertf64x4::<1>(
+                _mm512_castpd256_pd512(_mm256_castps_pd(neg(d0))),
+                _mm256_castps_pd(neg(d1)),
+            ));
+            let sp = softplus_neg(u);
+            let sp0 = _mm512_cvtps_pd(_mm512_castps512_ps256(sp));
+            let sp1 = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(sp))));
+            for (off, d, s) in [(0, d0, sp0), (8, d1, sp1)] {
+                // `max(0, δ)` in this order keeps a NaN δ (a NaN particle gets a NaN weight, i.e. none).
+                let ll = _mm512_add_pd(_mm512_add_pd(epsv, _mm512_max_pd(zero, d)), s);
+                let v = _mm512_fmadd_pd(lamv, ll, _mm512_loadu_pd(lw.add(i + off)));
+                _mm512_storeu_pd(lw.add(i + off), v);
+                // Finite maxima only: NaN fails both ordered comparisons.
+                let keep = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(v, inf) & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(v, m);
+                m = _mm512_mask_mov_pd(m, keep, v);
+            }
+        }
+        i += 16;
+    }
+    _mm512_reduce_max_pd(m)
+}
