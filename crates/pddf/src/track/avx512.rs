@@ -84,7 +84,13 @@ unsafe fn delta(i: usize, p: [*const f64; 4], c: &[__m512d; 7]) -> __m512d {
     let d2 = _mm512_max_pd(_mm512_fmadd_pd(de, de, _mm512_mul_pd(dn, dn)), _mm512_set1_pd(1e-12));
     let cc = _mm512_fmsub_pd(cz, cb, _mm512_mul_pd(sz, sb));
     let ss = _mm512_fmadd_pd(sz, cb, _mm512_mul_pd(cz, sb));
-    let cos_r = _mm512_div_pd(_mm512_fmadd_pd(cc, dn, _mm512_mul_pd(ss, de)), _mm512_sqrt_pd(d2));
+    // 1/d by the 14-bit estimate and two Newton steps (56 bits), not a root and a divide.
+    let half = _mm512_mul_pd(_mm512_set1_pd(0.5), d2);
+    let mut y = _mm512_rsqrt14_pd(d2);
+    for _ in 0..2 {
+        y = _mm512_mul_pd(y, _mm512_fnmadd_pd(half, _mm512_mul_pd(y, y), _mm512_set1_pd(1.5)));
+    }
+    let cos_r = _mm512_mul_pd(_mm512_fmadd_pd(cc, dn, _mm512_mul_pd(ss, de)), y);
     _mm512_fmadd_pd(kappa, _mm512_sub_pd(cos_r, one), peak_m_eps)
 }
 
