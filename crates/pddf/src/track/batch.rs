@@ -45,6 +45,28 @@ impl Loss {
         }
     }
 
+    /// ψ(u) = ρ′(u), the influence of a scaled residual.
+    pub fn psi(self, u: f64) -> f64 {
+        u * self.weight(u)
+    }
+
+    /// ψ′(u): how much a residual's window counts towards the estimator's curvature.
+    pub fn dpsi(self, u: f64) -> f64 {
+        match self {
+            Loss::Huber => {
+                if u.abs() <= 1.5 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Loss::Andrews => {
+                let x = u / 1.339;
+                if x.abs() <= std::f64::consts::PI { x.cos() } else { 0.0 }
+            }
+        }
+    }
+
     /// IRLS weight ψ(u)/u.
     pub fn weight(self, u: f64) -> f64 {
         match self {
@@ -301,7 +323,7 @@ fn gauss_newton(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, start
 /// squared standardised residual that of a χ²₁ (0.455), and the tempering λ from the
 /// residuals' autocorrelation across windows (Bartlett-weighted sum up to where it
 /// falls below 0.05). The outlier share is kept from `base`.
-pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel) -> NoiseModel {
+pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel, loss: Loss) -> NoiseModel {
     let n = windows.len();
     if n < 8 {
         return *base;
@@ -323,7 +345,7 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel) -> Noise
         floor = hi;
     }
     let floor = floor.max(base.floor_rad.min(0.25f64.to_radians()));
-    let (f, blocks) = sandwich_inflation(windows, &r, floor, th);
+    let (f, blocks) = sandwich_inflation(windows, &r, floor, th, loss);
     // The inflation is itself estimated from `blocks` block sums: widen by the ratio of
     // Hotelling's T² 95 % point for that many to χ²₂'s, as a t interval widens a z one.
     let f = f * hotelling_widening(blocks);
@@ -341,19 +363,22 @@ pub fn hotelling_widening(nu: f64) -> f64 {
 }
 
 /// How much wider the position's sampling covariance is than the model's own `H⁻¹`, from
-/// a sandwich (batch-means) estimate: scores `sᵢ = gᵢ·uᵢ/σᵢ` (`uᵢ` the scaled residual,
-/// clamped to ±3) are summed over time blocks of 0 (each window alone), 1, 2, 4 … s,
-/// `M = Σ_blocks (Σ s)(Σ s)ᵀ` (averaged over four block phases, times `b/(b−3)` for the
-/// three fitted parameters), `V = H⁻¹ M H⁻¹`, and the inflation is `tr V_EN / tr H⁻¹_EN`
+/// a sandwich (batch-means) estimate of the M-estimator the fit is: scores
+/// `sᵢ = gᵢ·ψ(uᵢ)/σᵢ` (`uᵢ` the scaled residual, ψ the loss's influence) are summed over
+/// time blocks of 0 (each window alone), 1, 2, 4 … s, `M = Σ_blocks (Σ s)(Σ s)ᵀ`
+/// (averaged over four block phases, times `b/(b−3)` for the three fitted parameters),
+/// `V = Hψ⁻¹ M Hψ⁻¹` with `Hψ = Σ ψ′(uᵢ) gᵢgᵢᵀ/σᵢ²` (windows the loss clips count for
+/// nothing in the curvature), and the inflation is `tr V_EN / tr H⁻¹_EN`
 /// for the longest power-of-two block that leaves at least ten blocks, computed on the
 /// residuals prewhitened by their AR(1) fit and scaled back by `1/(1−ρ)²` (Andrews &
 /// Monahan 1992). Returns the inflation (clamped to `[1, n/3]`) and the blocks' degrees
 /// of freedom. Slow errors (array flex, GPS wander, heading lag) that a window's own
 /// scatter cannot see show up in the block sums; an oscillating ripple, which averages
 /// out, does not.
-fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -> (f64, f64) {
+fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> (f64, f64) {
     let n = windows.len();
     let mut h = [[0.0; 3]; 3];
+    let mut hp = [[0.0; 3]; 3];
     let mut gs = Vec::with_capacity(n);
     let mut u = Vec::with_capacity(n);
     for (w, &ri) in windows.iter().zip(r) {
@@ -361,17 +386,21 @@ fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -
         let d2 = (de * de + dn * dn).max(1e-6);
         let s = w.sigma_rad.hypot(floor).max(1e-9);
         let g = [-dn / d2 / s, de / d2 / s, 1.0 / s];
+        let dpsi = loss.dpsi(ri / s);
         for a in 0..3 {
             for b in 0..3 {
                 h[a][b] += g[a] * g[b];
+                hp[a][b] += dpsi * g[a] * g[b];
             }
         }
         gs.push(g);
-        u.push((ri / s).clamp(-3.0, 3.0));
+        u.push(loss.psi(ri / s));
     }
     // A weak prior on the offset keeps H invertible where the geometry cannot tell it.
     h[2][2] += 1.0 / 10f64.to_radians().powi(2);
+    hp[2][2] += 1.0 / 10f64.to_radians().powi(2);
     let Some(hi) = inv3(&h) else { return (1.0, n as f64) };
+    let Some(hpi) = inv3(&hp) else { return (1.0, n as f64) };
     let base = hi[0][0] + hi[1][1];
     if base.is_nan() || base <= 0.0 {
         return (1.0, n as f64);
@@ -393,47 +422,58 @@ fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3]) -
     while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
         block_s = (block_s * 2.0).max(1.0);
     }
-    let phases = if block_s > 0.0 { 4 } else { 1 };
-    let mut m = [[0.0; 3]; 3];
-    let mut blocks = 0usize;
-    for ph in 0..phases {
-        let shift = block_s * ph as f64 / phases as f64;
-        let mut cur = [0.0; 3];
-        let mut cur_id = i64::MIN;
-        let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
-            for a in 0..3 {
-                for b in 0..3 {
-                    m[a][b] += cur[a] * cur[b];
+    // The inflation from batch means over blocks of `block_s` (four phases), and the
+    // blocks' count.
+    let batch_means = |block_s: f64| -> (f64, f64) {
+        let phases = if block_s > 0.0 { 4 } else { 1 };
+        let mut m = [[0.0; 3]; 3];
+        let mut blocks = 0usize;
+        for ph in 0..phases {
+            let shift = block_s * ph as f64 / phases as f64;
+            let mut cur = [0.0; 3];
+            let mut cur_id = i64::MIN;
+            let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+                for a in 0..3 {
+                    for b in 0..3 {
+                        m[a][b] += cur[a] * cur[b];
+                    }
+                }
+                *cur = [0.0; 3];
+            };
+            for (i, w) in windows.iter().enumerate() {
+                let id = if block_s > 0.0 {
+                    (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64
+                } else {
+                    i as i64
+                };
+                if id != cur_id && cur_id != i64::MIN {
+                    flush(&mut cur, &mut m);
+                    blocks += 1;
+                }
+                cur_id = id;
+                for a in 0..3 {
+                    cur[a] += gs[i][a] * white[i];
                 }
             }
-            *cur = [0.0; 3];
-        };
-        for (i, w) in windows.iter().enumerate() {
-            let id =
-                if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64 } else { i as i64 };
-            if id != cur_id && cur_id != i64::MIN {
-                flush(&mut cur, &mut m);
-                blocks += 1;
-            }
-            cur_id = id;
-            for a in 0..3 {
-                cur[a] += gs[i][a] * white[i];
-            }
+            flush(&mut cur, &mut m);
+            blocks += 1;
         }
-        flush(&mut cur, &mut m);
-        blocks += 1;
-    }
-    let nb = blocks as f64 / phases as f64;
-    // At the fit the scores sum to zero: three parameters use up three blocks.
-    let dof = nb / (nb - 3.0).max(1.0);
-    let mut v = [[0.0; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            v[a][b] =
-                (0..3).map(|k| (0..3).map(|l| hi[a][k] * m[k][l] * hi[l][b]).sum::<f64>()).sum::<f64>() / phases as f64;
+        let nb = blocks as f64 / phases as f64;
+        // At the fit the scores sum to zero: three parameters use up three blocks.
+        let dof = nb / (nb - 3.0).max(1.0);
+        let mut tr = 0.0;
+        for a in 0..2 {
+            tr += (0..3).map(|k| (0..3).map(|l| hpi[a][k] * m[k][l] * hpi[l][a]).sum::<f64>()).sum::<f64>();
         }
-    }
-    let f = dof * (v[0][0] + v[1][1]) / base / (1.0 - rho).powi(2);
+        (dof * tr / phases as f64 / base / (1.0 - rho).powi(2), nb)
+    };
+    let (f, nb) = batch_means(block_s);
+    // Batch means fall short of the long-run variance by about τ/b for a part correlated
+    // over τ (array flex: a few seconds, against blocks of ten or so in a short run);
+    // halving the block doubles the shortfall, so `2·V(b) − V(b/2)` (the lugsail form,
+    // Vats & Flegal 2022) removes it. Only ever a correction upwards: where there is
+    // no slow part the two agree, and the noisier extrapolation is not taken.
+    let f = if block_s >= 2.0 { f.max(2.0 * f - batch_means(block_s / 2.0).0) } else { f };
     let nb = (nb - 3.0).max(1.0);
     // A white floor plus one slow AR(1) part, `ρ(k) = a·φᵏ` for k ≥ 1 (an ARMA(1,1)), has
     // a lag-1 correlation well below its persistence, which the prewhitening then
@@ -511,13 +551,50 @@ mod tests {
                 ws[k].z_rad = ws[k - k % 5].z_rad - (ws[k - k % 5].east_m - ws[k].east_m) * 0.0;
             }
         }
-        let noise = learn_noise(&ws, [50.0, 120.0, 0.0], &NoiseModel::default());
+        let noise = learn_noise(&ws, [50.0, 120.0, 0.0], &NoiseModel::default(), Loss::Huber);
         assert!(noise.floor_rad.to_degrees() > 1.0, "{noise:?}");
         assert!(noise.temper < 0.6, "{noise:?}");
-        let white = learn_noise(&line_windows(2.0, 8, 0.0), [50.0, 120.0, 0.0], &NoiseModel::default());
+        let white = learn_noise(&line_windows(2.0, 8, 0.0), [50.0, 120.0, 0.0], &NoiseModel::default(), Loss::Huber);
         // White windows keep their weight, less the widening for a spread estimated from
         // 18 blocks of 16 s (Hotelling: ×1.34 on the variance).
         assert!(white.temper > 0.65, "{white:?}");
+    }
+
+    /// Errors with heavy tails (a tenth of the windows scatter six times wider than they
+    /// claim): Huber clips those, and the sandwich of that M-estimator (ψ in the scores,
+    /// ψ′ in the curvature) still gives ellipses that hold the truth about 95 % of the time.
+    #[test]
+    fn sandwich_holds_with_heavy_tails() {
+        let cfg = BatchConfig { size_m: 400.0, ..Default::default() };
+        let (mut inside, mut pred, mut mse) = (0, 0.0, 0.0);
+        let runs = 80;
+        for seed in 0..runs {
+            let mut ws = line_windows(1.0, 100 + seed, 0.0);
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            for w in ws.iter_mut() {
+                if rand::RngExt::random::<f64>(&mut rng) < 0.1 {
+                    let g: f64 = Normal::new(0.0, 6f64.to_radians()).unwrap().sample(&mut rng);
+                    w.z_rad = wrap_pi(w.z_rad + g);
+                }
+            }
+            let base = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+            let f0 = fit(&ws, &base, &cfg).unwrap();
+            let noise = learn_noise(&ws, [f0.east_m, f0.north_m, f0.heading_offset_rad], &base, Loss::Huber);
+            let f = fit(&ws, &noise, &cfg).unwrap();
+            let (dx, dy) = (f.east_m - 50.0, f.north_m - 120.0);
+            let c = f.cov_en();
+            let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+            let d2 = (c[1][1] * dx * dx - 2.0 * c[0][1] * dx * dy + c[0][0] * dy * dy) / det;
+            inside += (d2 < 5.991) as usize;
+            pred += c[0][0] + c[1][1];
+            mse += dx * dx + dy * dy;
+        }
+        let cover = inside as f64 / runs as f64;
+        assert!((0.88..=1.0).contains(&cover), "coverage {cover}");
+        // The ellipses are honest, not merely wide: predicted variance within 0.8–2× the
+        // measured (the Hotelling widening for the blocks' count is part of it).
+        let ratio = pred / mse;
+        assert!((0.8..2.0).contains(&ratio), "predicted / measured {ratio}");
     }
 
     #[test]

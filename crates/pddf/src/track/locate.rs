@@ -210,7 +210,7 @@ pub fn locate(
                 break;
             }
             if let Some(f) = &fit {
-                noise = batch::learn_noise(&windows, [f.east_m, f.north_m, f.heading_offset_rad], &base);
+                noise = batch::learn_noise(&windows, [f.east_m, f.north_m, f.heading_offset_rad], &base, bcfg.loss);
             }
         }
         if cfg.noise.is_none() {
