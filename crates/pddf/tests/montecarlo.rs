@@ -13,7 +13,7 @@ fn batch_is_near_the_bound_and_its_ellipse_is_honest() {
     // 50 seeds: the coverage's standard error is about 4 %, so 0.82 is the 90 % target
     // less two standard errors (100 seeds measured 88–94 %, `pddf evaluate --runs 100`).
     let mut rms = std::collections::HashMap::new();
-    for name in ["circle", "cart", "line", "figure8", "pulsed"] {
+    for name in ["circle", "cart", "line", "figure8", "pulsed", "moving"] {
         let (_, s) = run_case(&case(name), 1000..1050, &cfg, &mut |_| {}).unwrap();
         assert!(s.ratio < 1.3, "{name}: RMS/CRLB {:.2}", s.ratio);
         assert!(s.coverage >= 0.82, "{name}: coverage {:.2}", s.coverage);
@@ -35,6 +35,21 @@ fn filter_matches_the_batch_reference() {
         assert!(f.rms_m < 1.2 * b.rms_m, "{name}: filter RMS {:.2} m, batch {:.2} m", f.rms_m, b.rms_m);
         assert!(f.coverage >= b.coverage - 0.2, "{name}: coverage {:.2}, batch {:.2}", f.coverage, b.coverage);
     }
+}
+
+/// A tag on a random walk (0.1 m/√s), the filter told so: it follows the tag's last
+/// position as well as the batch fit with its walk's spread does. A plain bootstrap
+/// filter, whose 0.09 m steps cannot refine a starting lattice of 14 m cells, ended
+/// 12 m off with 10 % coverage.
+#[test]
+fn a_walking_tag_is_followed_with_its_walk_model() {
+    let batch = LocateConfig { method: Method::Batch, ..LocateConfig::default() };
+    let filter = LocateConfig { particles: 20_000, ..LocateConfig::default() };
+    let c = case("moving");
+    let (_, b) = run_case(&c, 1000..1012, &batch, &mut |_| {}).unwrap();
+    let (_, f) = run_case(&c, 1000..1012, &filter, &mut |_| {}).unwrap();
+    assert!(f.rms_m < 1.25 * b.rms_m && f.rms_m < 3.0, "filter RMS {:.2} m, batch {:.2} m", f.rms_m, b.rms_m);
+    assert!(f.coverage >= 0.75, "coverage {:.2}", f.coverage);
 }
 
 #[test]

@@ -11,7 +11,7 @@ use super::survey::{PathKind, SurveyScenario, simulate_survey};
 use crate::Result;
 use crate::gps::{PoseTrack, TrackOptions};
 use crate::track::batch::{self, BatchConfig};
-use crate::track::locate::{LocateConfig, Method, locate};
+use crate::track::locate::{LocateConfig, Method, Motion, locate};
 use crate::track::{Ellipse, Estimate};
 
 /// A named scenario.
@@ -181,6 +181,11 @@ pub fn run_once(case: &Case, seed: u64, cfg: &LocateConfig) -> Result<Run> {
     let sv = simulate_survey(&s);
     let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), case.name)?;
     let mut cfg = LocateConfig { seed, ..cfg.clone() };
+    // A moving tag: the localizer is told the walk's speed scale, as a user who knows
+    // the animal would tell it (`--motion random-walk:Q`).
+    if s.tag_speed_mps > 0.0 && cfg.motion == Motion::Stationary {
+        cfg.motion = Motion::RandomWalk(s.tag_speed_mps);
+    }
     if case.grid_on_path_center {
         let (lat, lon) = sv.frame.latlon(s.path_center_en.0, s.path_center_en.1);
         cfg.grid_center_en = Some(poses.frame.en(lat, lon));

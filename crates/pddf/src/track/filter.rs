@@ -17,8 +17,12 @@
 //! cloud drift after the latest bearing; an MH move keeps the posterior exact.
 //! A window sharp enough to leave fewer than `resample_below·N` effective particles is
 //! applied in fractions (adaptive tempering) with a resample–move between them, so an
-//! early, narrow bearing never throws away the particles a later one needs. A moving tag
-//! (random walk, paper model) is diversified by its own motion noise instead.
+//! early, narrow bearing never throws away the particles a later one needs. A tag on a
+//! random walk is moved the same way, towards the posterior of its *current* position:
+//! each past group then counts with its σ² grown by the walk's spread since, `q²τ/d²`
+//! (its own motion noise, a tenth of a metre a step, could never refine a starting
+//! lattice of metres-wide cells). The paper's model is diversified by its own large
+//! motion noise alone.
 
 use super::fastmath::{has_fma, ln_add_exp_with, mad};
 use super::likelihood::{VonMisesMixture, gaussian_ln};
@@ -136,6 +140,8 @@ pub struct ParticleFilter {
     resamples: u64,
     updates: u64,
     history: History,
+    /// The history aged for a random walk (empty otherwise).
+    aged: Vec<Group>,
     /// Scale of the MH proposal, adapted towards ~30 % acceptance.
     mh_scale: f64,
     accepted: u64,
@@ -199,6 +205,7 @@ impl ParticleFilter {
             resamples: 0,
             updates: 0,
             history: History::default(),
+            aged: Vec::new(),
             mh_scale: 1.0,
             accepted: 0,
             proposed: 0,
@@ -245,8 +252,36 @@ impl ParticleFilter {
         if self.proposed == 0 { 0.0 } else { self.accepted as f64 / self.proposed as f64 }
     }
 
+    /// Whether the cloud is moved by MH after resampling (a stationary tag, or one on a
+    /// random walk of known speed scale, whose past windows are aged, see [`History`]).
     fn static_target(&self) -> bool {
-        self.cfg.rejuvenate && !self.motion.moves()
+        self.cfg.rejuvenate && self.motion.walk_speed_mps().is_some()
+    }
+
+    /// The history groups the MH target uses at time `t_us`: as kept for a stationary
+    /// tag; for a random walk of speed scale q each group's σ² grows by `q²τ/d²` (τ since
+    /// the group, d its range from the cloud's mean `m`), the walk's spread seen from
+    /// where the group's bearings were taken.
+    fn refresh_aged(&mut self, t_us: i64, m: [f64; 3]) {
+        self.aged.clear();
+        let q = self.motion.walk_speed_mps().unwrap_or(0.0);
+        if q <= 0.0 {
+            return;
+        }
+        for g in &self.history.groups {
+            let tau = ((t_us as f64 - g.t_us) * 1e-6).max(0.0);
+            let d2 = ((m[0] - g.e).powi(2) + (m[1] - g.n).powi(2)).max(1.0);
+            let var = 1.0 / g.info + q * q * tau / d2;
+            let mut a = *g;
+            a.info = 1.0 / var;
+            a.lik = VonMisesMixture::new(var.sqrt(), g.lik.outlier);
+            self.aged.push(a);
+        }
+    }
+
+    /// The groups of the MH target (aged for a random walk; see [`Self::refresh_aged`]).
+    fn target_groups(&self) -> &[Group] {
+        if self.aged.is_empty() { &self.history.groups } else { &self.aged }
     }
 
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.
@@ -297,6 +332,8 @@ impl ParticleFilter {
                 break;
             }
             normalize(&self.logw, &mut self.w);
+            let (m, _) = moments(&self.p, &self.w);
+            self.refresh_aged(win.t_us, m);
             self.resample_and_move(Some((win, &lik, applied)));
         }
         let (_, ess) = normalize(&self.logw, &mut self.w);
@@ -311,6 +348,10 @@ impl ParticleFilter {
             self.history.push(win, lik.1, self.noise.outlier, self.cfg.history_groups);
         }
         if ess < target {
+            if self.static_target() {
+                let (m, _) = moments(&self.p, &self.w);
+                self.refresh_aged(win.t_us, m);
+            }
             self.resample_and_move(None);
         } else if self.static_target() && self.history.groups.len() >= 3 {
             // Equal particles keep equal weights, so a collapsed cloud would never be
@@ -318,6 +359,7 @@ impl ParticleFilter {
             // twentieth of the target's variance: a prior's edge can trim the cloud to a
             // fraction of the untruncated Laplace spread without anything being wrong).
             let (m, c) = moments(&self.p, &self.w);
+            self.refresh_aged(win.t_us, m);
             if self.collapsed(None, m, &c, 0.05).is_some() {
                 self.resample_and_move(None);
             }
@@ -376,7 +418,7 @@ impl ParticleFilter {
         }
         let (sb, cb) = b.sin_cos();
         let lam = self.noise.temper;
-        for g in &self.history.groups {
+        for g in self.target_groups() {
             lt += lam * vm_ln(&g.lik, g.sz, g.cz, g.e, g.n, e, n, cb, sb);
         }
         if let Some((win, lik, applied)) = cur {
@@ -401,7 +443,7 @@ impl ParticleFilter {
                 }
             }
         };
-        for g in &self.history.groups {
+        for g in self.target_groups() {
             add(g.e, g.n, g.info);
         }
         if let Some((win, lik, applied)) = cur {
@@ -642,6 +684,9 @@ pub struct Group {
     outlier: f64,
     windows: i32,
     lik: VonMisesMixture,
+    /// Information-weighted time, UNIX µs.
+    t_us: f64,
+    t_sum: f64,
 }
 
 impl Group {
@@ -663,6 +708,8 @@ impl Group {
             outlier,
             windows: 1,
             lik: VonMisesMixture::new(sigma, outlier),
+            t_us: win.t_us as f64,
+            t_sum: info * win.t_us as f64,
         };
         g.refresh();
         g
@@ -674,6 +721,7 @@ impl Group {
         self.info += o.info;
         self.e_sum += o.e_sum;
         self.n_sum += o.n_sum;
+        self.t_sum += o.t_sum;
         self.windows += o.windows;
         self.refresh();
     }
@@ -683,6 +731,7 @@ impl Group {
         (self.sz, self.cz) = z.sin_cos();
         self.e = self.e_sum / self.info;
         self.n = self.n_sum / self.info;
+        self.t_us = self.t_sum / self.info;
         // k windows are all wild together with probability εᵏ, not ε: a group of many
         // cannot shrug off a particle far from all of them as one outlier.
         self.lik = VonMisesMixture::new(1.0 / self.info.sqrt(), self.outlier.powi(self.windows));

@@ -107,6 +107,33 @@ impl Default for LocateConfig {
     }
 }
 
+/// Variance per axis, m², of a random walk of speed scale `q` (m/√s) between the
+/// information-weighted mean of its path over `windows` and its last position:
+/// `q²·Σᵢⱼ w̃ᵢw̃ⱼ·min(τᵢ, τⱼ)`, `τ` the time to the last window, `w̃` each window's share of
+/// the position information (`1/(σ²d²)`, `d` the range from `at`). Windows are in time
+/// order, so `min(τᵢ, τⱼ)` is the later one's and the double sum takes one pass.
+pub fn walk_spread_m2(windows: &[Window], noise: &NoiseModel, at: [f64; 2], q: f64) -> f64 {
+    let Some(last) = windows.last() else { return 0.0 };
+    let info: Vec<f64> = windows
+        .iter()
+        .map(|w| {
+            let d2 = (at[0] - w.east_m).powi(2) + (at[1] - w.north_m).powi(2);
+            1.0 / (w.sigma_rad.hypot(noise.floor_rad).powi(2) * d2.max(1e-6))
+        })
+        .collect();
+    let total: f64 = info.iter().sum();
+    if total <= 0.0 || !total.is_finite() {
+        return 0.0;
+    }
+    let (mut before, mut sum) = (0.0, 0.0);
+    for (w, i) in windows.iter().zip(&info) {
+        let (wt, tau) = (i / total, (last.t_us - w.t_us) as f64 * 1e-6);
+        sum += wt * tau * (wt + 2.0 * before);
+        before += wt;
+    }
+    q * q * sum
+}
+
 /// What a run produced.
 #[derive(Debug, Clone)]
 pub struct LocateResult {
@@ -221,11 +248,19 @@ pub fn locate(
     }
     if cfg.method == Method::Batch {
         let f = fit.ok_or_else(|| Error::config("the batch fit failed (degenerate geometry)"))?;
+        let mut cov = f.cov_en();
+        if let Motion::RandomWalk(q) = cfg.motion {
+            // One position fitted to a walking tag is the information-weighted mean of
+            // its path; where it is at the end has wandered from that by the walk since.
+            let spread = walk_spread_m2(&windows, &noise, [f.east_m, f.north_m], q);
+            cov[0][0] += spread;
+            cov[1][1] += spread;
+        }
         let est = Estimate {
             t_us: windows.last().map_or(0, |w| w.t_us),
             east_m: f.east_m,
             north_m: f.north_m,
-            cov: f.cov_en(),
+            cov,
             ess: f64::NAN,
             heading_offset_rad: f.heading_offset_rad,
             heading_offset_sd_rad: f.cov[2][2].max(0.0).sqrt(),
@@ -364,6 +399,30 @@ mod tests {
     use super::*;
     use crate::gps::TrackOptions;
     use crate::sim::survey::{SurveyScenario, simulate_survey};
+
+    /// Equal information over `[0, T]`: the mean of a walk's path is `q²T/3` from its end.
+    #[test]
+    fn walk_spread_of_an_even_track() {
+        let ws: Vec<Window> = (0..=1000)
+            .map(|k| {
+                let a = k as f64 / 1000.0 * std::f64::consts::TAU;
+                Window {
+                    t_us: k * 100_000,
+                    east_m: 50.0 * a.sin(),
+                    north_m: 50.0 * a.cos(),
+                    z_rad: 0.0,
+                    sigma_rad: 0.01,
+                    n: 1,
+                    confidence: 1.0,
+                }
+            })
+            .collect();
+        let v = walk_spread_m2(&ws, &NoiseModel::default(), [0.0, 0.0], 0.2);
+        let want = 0.04 * 100.0 / 3.0;
+        assert!((v / want - 1.0).abs() < 0.01, "{v} vs {want}");
+        assert_eq!(walk_spread_m2(&ws[..1], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
+        assert_eq!(walk_spread_m2(&[], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
+    }
 
     #[test]
     fn default_beats_paper_on_a_circle() {

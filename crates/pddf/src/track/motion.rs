@@ -86,6 +86,13 @@ pub trait MotionModel: Send + Sync {
     fn name(&self) -> String;
     /// Whether the positions change at all (a stationary filter needs roughening instead).
     fn moves(&self) -> bool;
+    /// For a tag that stays put or wanders as a random walk of the position alone, its
+    /// speed scale q (m/√s; 0 for a stationary tag): the filter then moves its cloud by
+    /// MH towards the posterior of the current position, past windows counting for less
+    /// the longer ago they were (the walk since). `None` for other models.
+    fn walk_speed_mps(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The random number generator of the filter (seeded; reproducible across platforms).
@@ -102,6 +109,9 @@ impl MotionModel for Stationary {
     }
     fn moves(&self) -> bool {
         false
+    }
+    fn walk_speed_mps(&self) -> Option<f64> {
+        Some(0.0)
     }
 }
 
@@ -122,6 +132,9 @@ impl MotionModel for RandomWalk {
     }
     fn moves(&self) -> bool {
         self.speed_mps > 0.0
+    }
+    fn walk_speed_mps(&self) -> Option<f64> {
+        Some(self.speed_mps.max(0.0))
     }
 }
 
