@@ -284,6 +284,26 @@ impl ParticleFilter {
         if self.aged.is_empty() { &self.history.groups } else { &self.aged }
     }
 
+    /// The last estimate again after a final resample–move of `sweeps` MH sweeps (for
+    /// the tags whose cloud is moved, see [`Self::static_target`]; `None` otherwise or
+    /// before any step). The cloud's particles descend from few ancestors after the last
+    /// resamplings; the extra sweeps let them spread over the posterior again, so the
+    /// mean carries less Monte-Carlo noise (two runs from different starting squares or
+    /// seeds then agree more closely).
+    pub fn polish(&mut self, sweeps: usize) -> Option<Estimate> {
+        let t_us = self.last_t_us?;
+        if !self.static_target() || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+            return None;
+        }
+        let (m, _) = moments(&self.p, &self.w);
+        self.refresh_aged(t_us, m);
+        let keep = self.cfg.mh_sweeps;
+        self.cfg.mh_sweeps = sweeps;
+        self.resample_and_move(None);
+        self.cfg.mh_sweeps = keep;
+        Some(self.estimate(t_us, self.p.len() as f64))
+    }
+
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.
     pub fn step(&mut self, win: &Window) -> Estimate {
         if let Some(t0) = self.last_t_us {

@@ -134,6 +134,9 @@ pub fn walk_spread_m2(windows: &[Window], noise: &NoiseModel, at: [f64; 2], q: f
     q * q * sum
 }
 
+/// MH sweeps of the final resample–move.
+pub const FINAL_SWEEPS: usize = 10;
+
 /// What a run produced.
 #[derive(Debug, Clone)]
 pub struct LocateResult {
@@ -315,8 +318,19 @@ pub fn locate(
     let total = windows.len();
     for (i, w) in windows.iter().enumerate() {
         let e = pf.step(w);
-        on_step(&e, i + 1, total);
+        if i + 1 < total {
+            on_step(&e, i + 1, total);
+        }
         estimates.push(e);
+    }
+    // The final estimate after a last resample–move of ten sweeps (see
+    // `ParticleFilter::polish`): without it, the 200 m and 2 km starting squares of data
+    // set 1 ended 1.25 and 1.12 m off, with it 1.20 and 1.19 m.
+    if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS)) {
+        *last = p;
+    }
+    if let Some(last) = estimates.last() {
+        on_step(last, total, total);
     }
     let (p, wts) = pf.cloud();
     let stride = (p.len() / 3000).max(1);
@@ -422,6 +436,35 @@ mod tests {
         assert!((v / want - 1.0).abs() < 0.01, "{v} vs {want}");
         assert_eq!(walk_spread_m2(&ws[..1], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
         assert_eq!(walk_spread_m2(&[], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
+    }
+
+    /// The 200 m and 2 km starting squares end at the same estimate, to a hundredth of the
+    /// estimate's own spread (the final resample–move takes the Monte-Carlo noise of the
+    /// cloud's few ancestors out).
+    #[test]
+    fn starting_squares_agree() {
+        for seed in [3, 4] {
+            let s = SurveyScenario { duration_s: 120.0, seed, ..Default::default() };
+            let sv = simulate_survey(&s);
+            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+            let (lat, lon) = sv.frame.latlon(s.path_center_en.0, s.path_center_en.1);
+            let est = |size: f64| {
+                let cfg = LocateConfig {
+                    particles: 30_000,
+                    seed,
+                    grid_size_m: size,
+                    grid_center_en: Some(poses.frame.en(lat, lon)),
+                    ..Default::default()
+                };
+                *locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap().last().unwrap()
+            };
+            let (a, b) = (est(200.0), est(2000.0));
+            let sd = (a.cov[0][0] + a.cov[1][1]).sqrt();
+            let gap = (a.east_m - b.east_m).hypot(a.north_m - b.north_m);
+            // Without the final resample–move: 1.5 % and 0.8 % of the spread; with it 0.1 %
+            // and 0.4 %.
+            assert!(gap < 0.01 * sd, "seed {seed}: {gap:.3} m apart, sd {sd:.2} m");
+        }
     }
 
     #[test]
