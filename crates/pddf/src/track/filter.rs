@@ -289,19 +289,31 @@ impl ParticleFilter {
     /// before any step). The cloud's particles descend from few ancestors after the last
     /// resamplings; the extra sweeps let them spread over the posterior again, so the
     /// mean carries less Monte-Carlo noise (two runs from different starting squares or
-    /// seeds then agree more closely).
-    pub fn polish(&mut self, sweeps: usize) -> Option<Estimate> {
+    /// seeds then agree more closely). The sweeps target the history's pooled groups, not
+    /// the windows: where the pooling had to be coarse, that target is off, and a mean
+    /// moved by more than `max_shift` of the cloud's spread (Mahalanobis) declines the
+    /// polish: the cloud is put back as it was and `None` returned.
+    pub fn polish(&mut self, sweeps: usize, max_shift: f64) -> Option<Estimate> {
         let t_us = self.last_t_us?;
         if !self.static_target() || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
             return None;
         }
-        let (m, _) = moments(&self.p, &self.w);
+        let before = (self.p.clone(), self.w.clone(), self.logw.clone(), self.mh_scale);
+        let (m, c) = moments(&self.p, &self.w);
         self.refresh_aged(t_us, m);
         let keep = self.cfg.mh_sweeps;
         self.cfg.mh_sweeps = sweeps;
         self.resample_and_move(None);
         self.cfg.mh_sweeps = keep;
-        Some(self.estimate(t_us, self.p.len() as f64))
+        let est = self.estimate(t_us, self.p.len() as f64);
+        let (dx, dy) = (est.east_m - m[0], est.north_m - m[1]);
+        let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+        let m2 = (c[1][1] * dx * dx - 2.0 * c[0][1] * dx * dy + c[0][0] * dy * dy) / det;
+        if m2.is_finite() && m2 < max_shift * max_shift {
+            return Some(est);
+        }
+        (self.p, self.w, self.logw, self.mh_scale) = before;
+        None
     }
 
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.

@@ -325,8 +325,11 @@ pub fn locate(
     }
     // The final estimate after a last resample–move of ten sweeps (see
     // `ParticleFilter::polish`): without it, the 200 m and 2 km starting squares of data
-    // set 1 ended 1.25 and 1.12 m off, with it 1.20 and 1.19 m.
-    if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS)) {
+    // set 1 ended 1.25 and 1.12 m off, with it 1.20 and 1.19 m. Shifts of the mean it
+    // made, in the cloud's spread: 0.01–0.09 on walks and carts; 0.36–0.81 on the
+    // 15-minute UAS survey, whose history is pooled into groups of ~150 m of path: there
+    // it is declined at 0.2 and the filter's own last step stands.
+    if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
         *last = p;
     }
     if let Some(last) = estimates.last() {
