@@ -10,13 +10,13 @@
 //! - The transform runs in single precision (relative error ~1e-7, far below anything a
 //!   motion model's noise scale means), sixteen lanes to a vector.
 //! - `u₁ = (h + ½)/2²⁴` from the high 24 bits `h`, so `u₁ ∈ (0, 1)` and `r ≤ 5.9`: the
-//!   tails beyond 5.9 σ (probability 4·10⁻⁹ per pair) are cut, which no filter can notice.
+//!   radius beyond 5.9 (probability 3·10⁻⁸ per pair) is cut, which no filter can notice.
 //! - θ from the low 32 bits: two bits pick the quarter turn, 24 the angle within it, so
 //!   sine and cosine are short series on `[−π/4, π/4)` and need no range reduction.
 //! - `ln u₁` from the exponent and `2·atanh((m−1)/(m+1))` on the mantissa `m`.
 //!
-//! On x86-64 processors with AVX-512 the transform is written with intrinsics (the
-//! mantissa and exponent come from `getmant`/`getexp`); elsewhere a portable loop does
+//! On x86-64 processors with AVX-512 the transform is written with intrinsics
+//! ([`super::avx512`]; the mantissa and exponent come from `getmant`/`getexp`); elsewhere a portable loop does
 //! the same sums. The two agree to single-precision rounding (tested), so a seed gives
 //! the same run on the same kind of processor, and runs within rounding of it elsewhere.
 
