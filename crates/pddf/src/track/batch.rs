@@ -30,16 +30,21 @@ pub enum Loss {
     Andrews,
 }
 
+/// Huber's tuning constant, in units of the scaled residual.
+const HUBER_K: f64 = 1.5;
+/// Andrews' sine tuning constant, likewise.
+const ANDREWS_K: f64 = 1.339;
+
 impl Loss {
     /// ρ(u).
     pub fn rho(self, u: f64) -> f64 {
         match self {
             Loss::Huber => {
-                let k = 1.5;
+                let k = HUBER_K;
                 if u.abs() <= k { 0.5 * u * u } else { k * u.abs() - 0.5 * k * k }
             }
             Loss::Andrews => {
-                let k = 1.339;
+                let k = ANDREWS_K;
                 if u.abs() <= std::f64::consts::PI * k { k * k * (1.0 - (u / k).cos()) } else { 2.0 * k * k }
             }
         }
@@ -54,14 +59,14 @@ impl Loss {
     pub fn dpsi(self, u: f64) -> f64 {
         match self {
             Loss::Huber => {
-                if u.abs() <= 1.5 {
+                if u.abs() <= HUBER_K {
                     1.0
                 } else {
                     0.0
                 }
             }
             Loss::Andrews => {
-                let x = u / 1.339;
+                let x = u / ANDREWS_K;
                 if x.abs() <= std::f64::consts::PI { x.cos() } else { 0.0 }
             }
         }
@@ -71,11 +76,11 @@ impl Loss {
     pub fn weight(self, u: f64) -> f64 {
         match self {
             Loss::Huber => {
-                let k = 1.5;
+                let k = HUBER_K;
                 if u.abs() <= k { 1.0 } else { k / u.abs() }
             }
             Loss::Andrews => {
-                let k = 1.339;
+                let k = ANDREWS_K;
                 let x = u / k;
                 if x.abs() < 1e-8 {
                     1.0

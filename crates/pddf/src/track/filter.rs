@@ -299,17 +299,14 @@ impl ParticleFilter {
             return None;
         }
         let before = (self.p.clone(), self.w.clone(), self.logw.clone(), self.mh_scale);
-        let (m, c) = moments(&self.p, &self.w);
-        self.refresh_aged(t_us, m);
+        let was = self.estimate(t_us, 0.0);
         let keep = self.cfg.mh_sweeps;
         self.cfg.mh_sweeps = sweeps;
         self.resample_and_move(None);
         self.cfg.mh_sweeps = keep;
         let est = self.estimate(t_us, self.p.len() as f64);
-        let (dx, dy) = (est.east_m - m[0], est.north_m - m[1]);
-        let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
-        let m2 = (c[1][1] * dx * dx - 2.0 * c[0][1] * dx * dy + c[0][0] * dy * dy) / det;
-        if m2.is_finite() && m2 < max_shift * max_shift {
+        let m2 = super::mahalanobis2(&was.cov, est.east_m - was.east_m, est.north_m - was.north_m);
+        if m2 < max_shift * max_shift {
             return Some(est);
         }
         (self.p, self.w, self.logw, self.mh_scale) = before;
@@ -364,8 +361,6 @@ impl ParticleFilter {
                 break;
             }
             normalize(&self.logw, &mut self.w);
-            let (m, _) = moments(&self.p, &self.w);
-            self.refresh_aged(win.t_us, m);
             self.resample_and_move(Some((win, &lik, applied)));
         }
         let (_, ess) = normalize(&self.logw, &mut self.w);
@@ -380,10 +375,6 @@ impl ParticleFilter {
             self.history.push(win, lik.1, self.noise.outlier, self.cfg.history_groups);
         }
         if ess < target {
-            if self.static_target() {
-                let (m, _) = moments(&self.p, &self.w);
-                self.refresh_aged(win.t_us, m);
-            }
             self.resample_and_move(None);
         } else if self.static_target() && self.history.groups.len() >= 3 {
             // Equal particles keep equal weights, so a collapsed cloud would never be
@@ -513,6 +504,9 @@ impl ParticleFilter {
         if moves {
             let mean;
             (mean, cov) = moments(&self.p, &self.w);
+            if let Some(t_us) = self.last_t_us {
+                self.refresh_aged(t_us, mean);
+            }
             // A cloud that has collapsed narrower than the target would propose steps too
             // short to ever widen again: once the target is localised (its Laplace spread
             // under 100 m RMS), propose with whichever of the two is wider.

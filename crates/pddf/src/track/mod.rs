@@ -109,14 +109,19 @@ impl Ellipse {
     /// Whether the point `(de, dn)` from the centre lies inside the ellipse of `cov` at
     /// probability `p` (Mahalanobis test).
     pub fn contains(cov: &[[f64; 2]; 2], p: f64, de: f64, dn: f64) -> bool {
-        let (a, b, c) = (cov[0][0], cov[0][1], cov[1][1]);
-        let det = a * c - b * b;
-        if det <= 0.0 {
-            return false;
-        }
-        let m2 = (c * de * de - 2.0 * b * de * dn + a * dn * dn) / det;
-        m2 <= -2.0 * (1.0 - p).ln()
+        mahalanobis2(cov, de, dn) <= -2.0 * (1.0 - p).ln()
     }
+}
+
+/// Squared Mahalanobis distance of `(de, dn)` under `cov` (NaN when `cov` is not
+/// positive definite).
+pub fn mahalanobis2(cov: &[[f64; 2]; 2], de: f64, dn: f64) -> f64 {
+    let (a, b, c) = (cov[0][0], cov[0][1], cov[1][1]);
+    let det = a * c - b * b;
+    if det <= 0.0 {
+        return f64::NAN;
+    }
+    (c * de * de - 2.0 * b * de * dn + a * dn * dn) / det
 }
 
 impl Estimate {

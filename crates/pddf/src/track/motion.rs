@@ -84,8 +84,6 @@ pub trait MotionModel: Send + Sync {
     fn propagate(&self, p: &mut Particles, dt_s: f64, g: &mut Normals);
     /// A short name for messages.
     fn name(&self) -> String;
-    /// Whether the positions change at all (a stationary filter needs roughening instead).
-    fn moves(&self) -> bool;
     /// For a tag that stays put or wanders as a random walk of the position alone, its
     /// speed scale q (m/√s; 0 for a stationary tag): the filter then moves its cloud by
     /// MH towards the posterior of the current position, past windows counting for less
@@ -107,9 +105,6 @@ impl MotionModel for Stationary {
     fn name(&self) -> String {
         "stationary".into()
     }
-    fn moves(&self) -> bool {
-        false
-    }
     fn walk_speed_mps(&self) -> Option<f64> {
         Some(0.0)
     }
@@ -129,9 +124,6 @@ impl MotionModel for RandomWalk {
     }
     fn name(&self) -> String {
         format!("random walk ({} m/√s)", self.speed_mps)
-    }
-    fn moves(&self) -> bool {
-        self.speed_mps > 0.0
     }
     fn walk_speed_mps(&self) -> Option<f64> {
         Some(self.speed_mps.max(0.0))
@@ -174,9 +166,6 @@ impl MotionModel for PaperBrownian {
     }
     fn name(&self) -> String {
         "paper Brownian velocity".into()
-    }
-    fn moves(&self) -> bool {
-        true
     }
 }
 
