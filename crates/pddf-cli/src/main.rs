@@ -2,6 +2,7 @@
 //! to exit codes. Messages and progress go to standard error, data to files or stdout.
 
 mod cmd;
+mod outfile;
 mod plot;
 mod progress;
 
@@ -34,27 +35,53 @@ enum Command {
     Demo(cmd::demo::DemoArgs),
 }
 
-static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// The signal that asked the run to stop (0: none yet).
+static SIGNAL: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
 
-/// True once Ctrl-C (SIGINT/SIGTERM) has been received: long runs stop at the next chunk,
-/// write what they have and exit cleanly.
+/// Seconds a run has, after a signal, to write what it has before it is made to exit.
+const GRACE_S: u64 = 3;
+
+/// True once SIGINT (Ctrl-C), SIGTERM or SIGHUP has been received: long runs stop at their
+/// next chunk or step, write what they have and exit with [`signal_exit_code`].
 pub fn interrupted() -> bool {
-    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+    SIGNAL.load(std::sync::atomic::Ordering::Relaxed) != 0
+}
+
+/// The exit code after a signal: 128 + its number (SIGINT 130, SIGTERM 143, SIGHUP 129).
+pub fn signal_exit_code() -> Option<i32> {
+    match SIGNAL.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => None,
+        s => Some(128 + s),
+    }
+}
+
+/// The one signal policy of every command: the first SIGINT, SIGTERM or SIGHUP is noted
+/// and the run finishes writing (every output flushed, whole files renamed into place),
+/// then exits with 128 + the signal. A run that cannot notice (blocked on a stalled
+/// stream, whose rows are already flushed) is made to exit after a grace of
+/// [`GRACE_S`] seconds, or at once on a second signal.
+fn install_signal_policy() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        for sig in signals.forever() {
+            if SIGNAL.swap(sig, std::sync::atomic::Ordering::Relaxed) != 0 {
+                std::process::exit(128 + sig);
+            }
+            std::thread::spawn(move || {
+                std::thread::sleep(std::time::Duration::from_secs(GRACE_S));
+                eprintln!("pddf: stopped by signal {sig} while waiting for input; every row computed is written");
+                std::process::exit(128 + sig);
+            });
+        }
+    });
 }
 
 fn main() {
     let cli = Cli::parse();
-    // Ctrl-C: long runs notice at their next chunk, write what they have and exit 0. A run
-    // blocked on a stalled stream cannot notice; it has flushed every row after its last
-    // chunk, so after a grace of two seconds (or at a second Ctrl-C) it exits with 130.
-    let _ = ctrlc::set_handler(|| {
-        if INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            std::process::exit(130);
-        }
-        std::thread::sleep(std::time::Duration::from_secs(2));
-        eprintln!("pddf: interrupted while waiting for input; every row computed is written");
-        std::process::exit(130);
-    });
+    install_signal_policy();
     let result = match cli.command {
         Command::Simulate(c) => cmd::simulate::run(c),
         Command::Bearings(a) => cmd::bearings::run(a),
@@ -64,12 +91,18 @@ fn main() {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Live(a) => cmd::live::run(*a),
     };
-    if let Err(e) = result {
-        if is_broken_pipe(&e) {
-            std::process::exit(0);
-        }
+    // Exit codes: 0 done; 1 an error (one line naming the file and place, or the option);
+    // 2 a usage error (from clap); 128 + N after signal N, once everything made is written.
+    if let Err(e) = &result
+        && !is_broken_pipe(e)
+        && signal_exit_code().is_none()
+    {
         eprintln!("pddf: error: {e:#}");
         std::process::exit(1);
+    }
+    if let Some(code) = signal_exit_code() {
+        eprintln!("pddf: stopped by signal {}; every row computed is written", code - 128);
+        std::process::exit(code);
     }
 }
 

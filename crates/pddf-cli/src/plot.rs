@@ -1,4 +1,5 @@
-//! PNG plots with `plotters` (bitmap backend, embedded DejaVu font registered once).
+//! PNG plots with `plotters` (bitmap backend, embedded DejaVu font registered once). Each
+//! is drawn into a temporary file beside its destination and renamed over it when done.
 
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
@@ -54,7 +55,11 @@ pub struct Map<'a> {
 }
 
 /// Draws a map to a PNG.
-pub fn draw_map(path: &Path, m: &Map) -> Result<()> {
+pub fn draw_map(dest: &Path, m: &Map) -> Result<()> {
+    crate::outfile::replace_with(dest, |path| draw_map_to(path, m))
+}
+
+fn draw_map_to(path: &Path, m: &Map) -> Result<()> {
     init_font();
     let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(err(path))?;
@@ -129,6 +134,17 @@ pub fn draw_map(path: &Path, m: &Map) -> Result<()> {
 
 /// A line plot of several series (x, y) with a legend.
 pub fn draw_lines(
+    dest: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+    points: bool,
+) -> Result<()> {
+    crate::outfile::replace_with(dest, |path| draw_lines_to(path, title, xlabel, ylabel, series, points))
+}
+
+fn draw_lines_to(
     path: &Path,
     title: &str,
     xlabel: &str,
@@ -186,6 +202,16 @@ pub fn draw_lines(
 /// A histogram of several series given as (bin start, count) with bins `width` wide,
 /// drawn as translucent bars over each other.
 pub fn draw_histogram(
+    dest: &Path,
+    title: &str,
+    xlabel: &str,
+    width: f64,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<()> {
+    crate::outfile::replace_with(dest, |path| draw_histogram_to(path, title, xlabel, width, series))
+}
+
+fn draw_histogram_to(
     path: &Path,
     title: &str,
     xlabel: &str,

@@ -400,5 +400,8 @@ fn live_without_a_radio_says_so() {
     let err = String::from_utf8_lossy(&o.stderr);
     // Built without the feature, or with it on a machine with no HackRF attached.
     assert!(err.contains("without HackRF support") || err.contains("no HackRF found"), "{err}");
-    fails_with(&["live", "--ports", "A1,Z9", "--center-freq", "1", "--tag-freq", "1"], &["Z9", "Opera Cake port"]);
+    fails_with(
+        &["live", "--ports", "A1,Z9", "--center-freq", "150M", "--tag-freq", "150.1M"],
+        &["Z9", "Opera Cake port"],
+    );
 }

@@ -12,6 +12,11 @@ use std::f64::consts::TAU;
 /// Speed of light, m/s.
 pub const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;
 
+/// The longest dwell accepted, samples: half a second per antenna at 2 MS/s. The
+/// estimators' filters and buffers grow with the dwell, so this bounds their memory
+/// whatever a file's metadata says.
+pub const MAX_DWELL_SAMPLES: u64 = 1_000_000;
+
 /// The array and its switching, everything an estimator needs to know about the hardware.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArrayConfig {
@@ -27,6 +32,9 @@ pub struct ArrayConfig {
 
 impl ArrayConfig {
     /// Checks the configuration.
+    ///
+    /// Ranges: 3–16 antennas, a radius in (0, 100] m, a dwell of 4 to
+    /// [`MAX_DWELL_SAMPLES`] samples.
     pub fn validate(&self) -> Result<()> {
         if !(3..=16).contains(&self.antennas) {
             return Err(Error::config(format!("antennas must be between 3 and 16, got {}", self.antennas)));
@@ -37,8 +45,14 @@ impl ArrayConfig {
                 self.radius_m
             )));
         }
-        if self.dwell_samples < 4 {
-            return Err(Error::config(format!("dwell must be at least 4 samples, got {}", self.dwell_samples)));
+        if !(4..=MAX_DWELL_SAMPLES).contains(&self.dwell_samples) {
+            return Err(Error::config(format!(
+                "dwell must be 4 to {MAX_DWELL_SAMPLES} samples, got {}",
+                self.dwell_samples
+            )));
+        }
+        if self.radius_m > 100.0 {
+            return Err(Error::config(format!("array radius must be at most 100 m, got {}", self.radius_m)));
         }
         Ok(())
     }

@@ -1,6 +1,7 @@
 //! `pddf bearings`: recording or stream → bearings CSV.
 
 use super::RecordingArgs;
+use crate::outfile::LineFile;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
@@ -100,9 +101,30 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         None => Calibration::default(),
     };
     let rec = open_recording(&a.recording, &a.rec, &cal)?;
+    let meta = pddf::iq::sigmf::sigmf_pair(&a.recording).map(|(m, _)| m);
+    let mut inputs: Vec<(&std::path::Path, &str)> = vec![(&a.recording, "recording"), (&rec.data_path, "recording")];
+    if let Some(m) = &meta {
+        inputs.push((m, "recording's metadata"));
+    }
+    if let Some(c) = &a.pipe.calibration {
+        inputs.push((c, "calibration"));
+    }
+    check_pipeline_outputs(&a.pipe, &inputs)?;
     // Read on a thread of its own, a few chunks ahead of the estimators.
     let mut src = ReadAhead::new(Box::new(FileSource::open(&rec)?.with_chunk_samples(a.chunk)), 4);
     run_source(&a, &cal, &rec, &mut src)
+}
+
+/// Refuses a bearings or pulses file that would overwrite an input or each other.
+pub fn check_pipeline_outputs(pipe: &PipelineArgs, inputs: &[(&std::path::Path, &str)]) -> Result<()> {
+    let mut outs: Vec<(&std::path::Path, &str)> = Vec::new();
+    if let Some(o) = &pipe.output {
+        outs.push((o, "--output"));
+    }
+    if let Some(p) = &pipe.pulses {
+        outs.push((p, "--pulses"));
+    }
+    crate::outfile::check_outputs(inputs, &outs)
 }
 
 /// The bearing pipeline on any source (a file, standard input, a live radio): one
@@ -128,20 +150,16 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
-    let out: Box<dyn Write> = match &a.pipe.output {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("cannot create output file {}", p.display()))?,
-        )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
-    };
+    // Outputs are opened only now, once every input and option has been read and checked,
+    // so a run refused above leaves an earlier file as it was. They are streams, written in
+    // place (a live run is read while it grows), whole lines only, flushed every chunk.
+    let out = LineFile::create(a.pipe.output.as_deref())?;
     let tagged = tags.len() > 1;
     let mut w = if tagged { BearingWriter::with_tag_column(out) } else { BearingWriter::new(out) }
         .context("writing the CSV header")?;
     let mut pulse_out = match &a.pipe.pulses {
         Some(p) => {
-            let mut f = std::io::BufWriter::new(
-                std::fs::File::create(p).with_context(|| format!("cannot create pulses file {}", p.display()))?,
-            );
+            let mut f = LineFile::create(Some(p))?;
             writeln!(f, "{PULSES_HEADER}")?;
             Some(f)
         }
@@ -200,10 +218,7 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     }
     w.borrow_mut().flush()?;
     let summary = match summary {
-        Err(e) if crate::interrupted() => {
-            eprintln!("pddf: interrupted; every row computed so far is written ({e})");
-            return Ok(());
-        }
+        Err(_) if crate::interrupted() => return Ok(()),
         s => s?,
     };
     if let Some(p) = &a.pipe.pulses {

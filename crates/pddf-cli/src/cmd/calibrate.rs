@@ -1,7 +1,7 @@
 //! `pddf calibrate`: switch offset and mounting offset from a known bearing.
 
 use super::RecordingArgs;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use pddf::bearing::calibration::calibrate;
 use pddf::doa::CoherentConfig;
@@ -29,9 +29,16 @@ pub struct CalibrateArgs {
 /// Runs the command.
 pub fn run(a: CalibrateArgs) -> Result<()> {
     let rec = Recording::open(&a.recording, &a.rec.params()?)?;
+    let meta = pddf::iq::sigmf::sigmf_pair(&a.recording).map(|(m, _)| m);
+    let mut inputs: Vec<(&std::path::Path, &str)> = vec![(&a.recording, "recording"), (&rec.data_path, "recording")];
+    if let Some(m) = &meta {
+        inputs.push((m, "recording's metadata"));
+    }
+    crate::outfile::check_outputs(&inputs, &[(&a.output, "--output")])?;
+    crate::outfile::check_writable(&a.output, "--output")?;
     let max = (a.seconds.max(0.01) * rec.sample_rate_hz) as usize;
     let rep = calibrate(&rec, a.bearing, &CoherentConfig::default(), max)?;
-    rep.calibration.save(&a.output).with_context(|| format!("writing {}", a.output.display()))?;
+    crate::outfile::write_atomic(&a.output, rep.calibration.to_toml().as_bytes())?;
     eprintln!(
         "pddf: switch offset {} samples, bearing offset {:+.2}° ({} bearings, spread {:.2}°, misalignment {:.3}); written to {}",
         rep.calibration.switch_offset_samples.unwrap_or(0),

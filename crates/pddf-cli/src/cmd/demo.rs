@@ -16,7 +16,8 @@
 
 use super::bearings::{BearingsArgs, Method, PipelineArgs, run_source};
 use super::locate::{Located, execute, parse_args};
-use super::survey::{write_atomic, write_track, write_truth};
+use super::survey::{write_track, write_truth};
+use crate::outfile::write_with;
 use crate::plot;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -305,9 +306,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
             });
         }
     }
-    write_atomic(&a.out.join("commands.txt"), &|w| w.write_all(commands.as_bytes()))?;
+    write_with(&a.out.join("commands.txt"), &|w| w.write_all(commands.as_bytes()))?;
     let results = a.out.join("results.csv");
-    write_atomic(&results, &|w| {
+    write_with(&results, &|w| {
         writeln!(w, "data_set,grid,filter,x_error_m,y_error_m,total_error_m,paper_total_error_m")?;
         for o in &outcomes {
             writeln!(
@@ -392,7 +393,7 @@ fn chamber(a: &DemoArgs) -> Result<()> {
         rows.push(format!("{name},{},{p1:.1},{p2:.1},{sep:.1},{rms:.3},{med:.3}", all.len()));
         hist.push((name, b));
     }
-    write_atomic(&a.out.join("chamber-summary.csv"), &|w| {
+    write_with(&a.out.join("chamber-summary.csv"), &|w| {
         writeln!(w, "method,bearings,peak1_deg,peak2_deg,peak_separation_deg,rms_error_deg,median_abs_error_deg")?;
         for r in &rows {
             writeln!(w, "{r}")?;

@@ -1,6 +1,6 @@
 //! `pddf evaluate`: Monte-Carlo evaluation of the localizer over scenarios and seeds.
 
-use super::survey::write_atomic;
+use crate::outfile::write_with;
 use anyhow::{Result, bail};
 use clap::Args;
 use pddf::sim::montecarlo::{Summary, run_case, standard_cases};
@@ -87,7 +87,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     }
     pb.finish_and_clear();
     if let Some(p) = &a.output {
-        write_atomic(p, &|w| w.write_all(rows.as_bytes()))?;
+        write_with(p, &|w| w.write_all(rows.as_bytes()))?;
     }
     println!(
         "{:<8} {:<7} {:>5} {:>9} {:>9} {:>9} {:>9} {:>7} {:>9} {:>10}",

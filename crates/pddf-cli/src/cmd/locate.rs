@@ -1,15 +1,17 @@
 //! `pddf locate`: bearings + track → the tag's position with its 95 % ellipse.
 
-use super::pair;
+use super::{finite_in, pair};
+use crate::outfile::{AtomicFile, LineFile, check_outputs, check_writable, write_atomic};
 use crate::plot;
 use anyhow::{Context, Result, bail};
+use clap::builder::TypedValueParser as _;
 use clap::{Args, ValueEnum};
-use pddf::bearing::read_bearings;
+use pddf::bearing::{read_bearings, read_bearings_at};
 use pddf::gps::pose::HeadingMode;
 use pddf::gps::{PoseTrack, TrackOptions, load_track};
 use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate, write_estimate_json};
 use pddf::track::batch::{self, BatchConfig, Loss};
-use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate};
+use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -80,10 +82,10 @@ pub struct LocateArgs {
     #[arg(long)]
     pub follow: bool,
     /// With --follow: seconds without new rows before the run ends.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 1e7))]
     pub follow_timeout: f64,
     /// Particles.
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=20_000_000).map(|v| v as usize))]
     pub particles: usize,
     /// Estimator.
     #[arg(long, value_enum, default_value_t = MethodArg::Filter)]
@@ -94,11 +96,13 @@ pub struct LocateArgs {
     /// Tag motion model.
     #[arg(long, value_enum, default_value_t = MotionArg::Stationary)]
     pub motion: MotionArg,
-    /// Speed scale of the random walk, m/√s.
-    #[arg(long, default_value_t = 0.1)]
+    /// Speed scale of the random walk, m/√s (how far the tag wanders: about this many
+    /// metres in the first second, ten times as far in a hundred seconds).
+    #[arg(long, default_value_t = 0.1, value_parser = finite_in(0.0, 100.0))]
     pub speed_scale: f64,
-    /// Side of the starting square, m (the paper used 200 and 2000).
-    #[arg(long, default_value_t = 2000.0)]
+    /// Side of the starting square, m (the paper used 200 and 2000): the tag is looked for
+    /// inside it.
+    #[arg(long, default_value_t = 2000.0, value_parser = finite_in(1.0, 1e6))]
     pub grid_size: f64,
     /// Centre of the starting square "lat,lon" (default: the first fix).
     #[arg(long)]
@@ -110,19 +114,19 @@ pub struct LocateArgs {
     #[arg(long)]
     pub no_heading_offset: bool,
     /// Prior 1-σ of the heading offset, degrees.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 180.0))]
     pub heading_offset_sd: f64,
     /// Heading source (the paper preset uses the course over ground).
     #[arg(long, value_enum)]
     pub heading: Option<HeadingArg>,
     /// Longest GPS gap bridged, s.
-    #[arg(long, default_value_t = 15.0)]
+    #[arg(long, default_value_t = 15.0, value_parser = finite_in(0.0, 1e6))]
     pub max_gap: f64,
     /// Bearings below this confidence are not used.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, value_parser = finite_in(0.0, 1.0))]
     pub min_confidence: f64,
     /// The paper preset's Gaussian bearing σ, degrees (its "variance can be adjusted").
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.01, 180.0))]
     pub paper_sigma: f64,
     /// Batch loss.
     #[arg(long, value_enum, default_value_t = LossArg::Huber)]
@@ -206,6 +210,9 @@ fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
     let center = match &a.center {
         Some(c) => {
             let (lat, lon) = pair(c, "--center")?;
+            if lat.abs() > 90.0 || lon.abs() > 180.0 {
+                bail!("--center {c}: latitude must be within ±90° and longitude within ±180°");
+            }
             Some(poses.frame.en(lat, lon))
         }
         None => None,
@@ -246,12 +253,9 @@ pub fn run(a: LocateArgs) -> Result<()> {
 /// Reads the inputs, runs the localizer, writes the estimates CSV and the map files;
 /// `quiet` leaves out the notes on the inputs (the progress bar stays).
 pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
-    if a.particles == 0 || a.particles > 20_000_000 {
-        bail!("--particles must be between 1 and 20,000,000");
-    }
-    if !(a.grid_size > 0.0 && a.grid_size.is_finite()) {
-        bail!("--grid-size must be a positive number of metres");
-    }
+    check_locate_outputs(a)?;
+    // The truth first: a bad truth file is said before the whole filter has run.
+    let truth_ll = a.truth.as_deref().map(read_truth).transpose()?;
     let track = load_track(&a.track).with_context(|| format!("reading track {}", a.track.display()))?;
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
@@ -269,49 +273,82 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     if !quiet {
         eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
     }
-    let file = std::fs::File::open(&a.bearings).with_context(|| format!("opening {}", a.bearings.display()))?;
+    let file = std::fs::File::open(&a.bearings).with_context(|| format!("cannot open {}", a.bearings.display()))?;
     let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
     for w in warns.lines() {
         eprintln!("pddf: warning: {w}");
     }
     let cfg = locate_config(a, &poses)?;
     let pb = crate::progress::count_bar(0, "locating");
-    let mut out: Box<dyn Write> = match &a.output {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
-    };
+    // Written beside the destination and renamed over it only when the run succeeds (or
+    // is stopped by a signal, with every estimate made so far): a failed run leaves an
+    // earlier estimates file as it was.
+    let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
     let json = a.format == FormatArg::Jsonl;
     if !json {
         writeln!(out, "{ESTIMATES_HEADER}")?;
     }
     let mut werr: Option<std::io::Error> = None;
     let t0 = std::time::Instant::now();
-    let r = locate(&bearings, &poses, &cfg, &mut |e, i, n| {
-        if werr.is_none()
-            && let Err(x) = if json {
-                write_estimate_json(&mut out, &poses.frame, e).and_then(|_| out.flush())
-            } else {
-                write_estimate(&mut out, &poses.frame, e)
+    let r = locate_until(
+        &bearings,
+        &poses,
+        &cfg,
+        &mut |e, i, n| {
+            if werr.is_none()
+                && let Err(x) = if json {
+                    write_estimate_json(&mut out, &poses.frame, e).and_then(|_| out.flush())
+                } else {
+                    write_estimate(&mut out, &poses.frame, e)
+                }
+            {
+                werr = Some(x);
             }
-        {
-            werr = Some(x);
-        }
-        if i == 1 {
-            pb.set_length(n as u64);
-        }
-        pb.set_position(i as u64);
-    })?;
+            if i == 1 {
+                pb.set_length(n as u64);
+            }
+            pb.set_position(i as u64);
+        },
+        &crate::interrupted,
+    )?;
     pb.finish_and_clear();
     if let Some(e) = werr {
         return Err(e).context("writing estimates");
     }
-    out.flush().context("writing estimates")?;
     let elapsed_s = t0.elapsed().as_secs_f64();
-    outputs(a, &r, &poses)?;
-    let truth_en = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
+    outputs(a, &r, &poses, truth_ll)?;
+    out.commit()?;
+    let truth_en = truth_ll.map(|(la, lo)| poses.frame.en(la, lo));
     Ok(Located { result: r, poses, truth_en, elapsed_s })
+}
+
+/// Every output of `pddf locate`: none may be an input or another output, and each must
+/// be writable, all checked before any work is done.
+fn check_locate_outputs(a: &LocateArgs) -> Result<()> {
+    let mut inputs: Vec<(&Path, &str)> = vec![(&a.bearings, "bearings"), (&a.track, "track")];
+    if let Some(t) = &a.truth {
+        inputs.push((t, "truth"));
+    }
+    let error_png = a.map.as_ref().map(|p| map_error_path(p));
+    let mut outs: Vec<(&Path, &str)> = Vec::new();
+    for (p, what) in [(&a.output, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml"), (&a.map, "--map")] {
+        if let Some(p) = p {
+            outs.push((p, what));
+        }
+    }
+    if let (Some(e), Some(_)) = (&error_png, &a.truth) {
+        outs.push((e, "the error plot of --map"));
+    }
+    check_outputs(&inputs, &outs)?;
+    for (p, what) in &outs {
+        check_writable(p, what)?;
+    }
+    Ok(())
+}
+
+/// The error plot beside a map: `MAP-error.png`.
+fn map_error_path(map: &Path) -> PathBuf {
+    PathBuf::from(format!("{}-error.png", map.with_extension("").display()))
 }
 
 fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> Result<()> {
@@ -395,21 +432,20 @@ fn println_final(lat: f64, lon: f64, e: &pddf::track::Estimate, el: &pddf::track
     );
 }
 
-fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack) -> Result<()> {
+fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, truth_ll: Option<(f64, f64)>) -> Result<()> {
     let e = r.last().context("no estimate")?;
     let path: Vec<(f64, f64)> = poses.fixes_en().map(|(_, x, y)| (x, y)).collect();
     let stride = (r.windows.len() / 60).max(1);
     let rays: Vec<(f64, f64, f64)> =
         r.windows.iter().step_by(stride).map(|w| (w.east_m, w.north_m, w.z_rad + e.heading_offset_rad)).collect();
-    let truth = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
+    let truth = truth_ll.map(|(la, lo)| poses.frame.en(la, lo));
     let ray_m = path.iter().map(|p| (p.0 - e.east_m).hypot(p.1 - e.north_m)).fold(10.0, f64::max) * 1.2;
     let md = MapData { frame: &poses.frame, path: &path, rays: &rays, ray_m, estimate: e, truth };
     if let Some(p) = &a.geojson {
-        std::fs::write(p, serde_json::to_string_pretty(&md.geojson())?)
-            .with_context(|| format!("writing {}", p.display()))?;
+        write_atomic(p, serde_json::to_string_pretty(&md.geojson())?.as_bytes())?;
     }
     if let Some(p) = &a.kml {
-        std::fs::write(p, md.kml()).with_context(|| format!("writing {}", p.display()))?;
+        write_atomic(p, md.kml().as_bytes())?;
     }
     if let Some(p) = &a.map {
         let ring = ellipse_ring(e, &e.ellipse95(), 72);
@@ -435,7 +471,7 @@ fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack) -> Result<()> {
                 .iter()
                 .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.cov[0][0] + x.cov[1][1]).max(0.0).sqrt()))
                 .collect();
-            let ep = PathBuf::from(format!("{}-error.png", p.with_extension("").display()));
+            let ep = map_error_path(p);
             plot::draw_lines(
                 &ep,
                 "error against truth",
@@ -449,20 +485,57 @@ fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack) -> Result<()> {
     Ok(())
 }
 
-/// The complete lines appended to `path` since `offset` (which moves past them).
-fn new_lines(path: &Path, offset: &mut u64) -> Result<String> {
-    use std::io::{Read, Seek, SeekFrom};
-    let mut f = match std::fs::File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(String::new()),
-        Err(e) => return Err(e).with_context(|| format!("opening {}", path.display())),
-    };
-    f.seek(SeekFrom::Start(*offset))?;
-    let mut buf = Vec::new();
-    f.read_to_end(&mut buf).with_context(|| format!("reading {}", path.display()))?;
-    let end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-    *offset += end as u64;
-    Ok(String::from_utf8_lossy(&buf[..end]).into_owned())
+/// A file that another program is still appending to, read line by line as it grows.
+/// A file cut shorter than what was read (truncated) or replaced by another (a new
+/// inode: deleted and made again, or renamed over) is read again from the top, and
+/// said once each time.
+struct Tail {
+    path: PathBuf,
+    offset: u64,
+    /// Lines consumed so far (for true line numbers in warnings).
+    lines: usize,
+    ident: Option<(u64, u64)>,
+    header: Option<String>,
+}
+
+impl Tail {
+    fn new(path: &Path) -> Tail {
+        Tail { path: path.to_path_buf(), offset: 0, lines: 0, ident: None, header: None }
+    }
+
+    /// The complete lines appended since the last call, and the file's line number of the
+    /// first of them minus one.
+    fn poll(&mut self) -> Result<(String, usize)> {
+        use std::io::{Read, Seek, SeekFrom};
+        use std::os::unix::fs::MetadataExt;
+        let mut f = match std::fs::File::open(&self.path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((String::new(), self.lines)),
+            Err(e) => return Err(e).with_context(|| format!("cannot open {}", self.path.display())),
+        };
+        let m = f.metadata().with_context(|| format!("reading {}", self.path.display()))?;
+        let ident = Some((m.dev(), m.ino()));
+        let what = if self.ident.is_some() && ident != self.ident {
+            Some("was replaced by a new file")
+        } else if m.len() < self.offset {
+            Some("was truncated")
+        } else {
+            None
+        };
+        if let Some(what) = what {
+            eprintln!("pddf: {} {what}; reading it again from the top", self.path.display());
+            (self.offset, self.lines, self.header) = (0, 0, None);
+        }
+        self.ident = ident;
+        f.seek(SeekFrom::Start(self.offset))?;
+        let mut buf = Vec::new();
+        f.read_to_end(&mut buf).with_context(|| format!("reading {}", self.path.display()))?;
+        let end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        self.offset += end as u64;
+        let before = self.lines;
+        self.lines += buf[..end].iter().filter(|&&b| b == b'\n').count();
+        Ok((String::from_utf8_lossy(&buf[..end]).into_owned(), before))
+    }
 }
 
 /// `pddf locate --follow`: the online localizer on files that are still being written.
@@ -470,35 +543,32 @@ fn follow(a: &LocateArgs) -> Result<()> {
     if a.method == MethodArg::Batch || a.preset == PresetArg::Paper {
         bail!("--follow runs the default filter only (no --method batch, no --preset paper)");
     }
+    check_locate_outputs(a)?;
     let json = a.format == FormatArg::Jsonl;
-    let mut out: Box<dyn Write> = match &a.output {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
-    };
-    if !json {
-        writeln!(out, "{ESTIMATES_HEADER}")?;
-        out.flush()?;
-    }
     let topts = TrackOptions { max_gap_s: a.max_gap, ..Default::default() };
     // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
     let name = a.track.display().to_string();
     let nmea_feed = match name.strip_prefix("tcp://") {
-        Some(addr) => Some(nmea_over_tcp(addr)?),
+        Some(addr) => Some(NmeaFeed::connect(addr)?),
         None => None,
     };
+    // A stream read while it grows: written in place, whole lines, flushed every poll.
+    let mut out = LineFile::create(a.output.as_deref())?;
+    if !json {
+        writeln!(out, "{ESTIMATES_HEADER}")?;
+        out.flush()?;
+    }
     let read_track = || -> Option<PoseTrack> {
         let track = match &nmea_feed {
-            Some(buf) => {
-                let bytes = buf.lock().map(|b| b.clone()).unwrap_or_default();
+            Some(feed) => {
+                let bytes = feed.buf.lock().map(|b| b.clone()).unwrap_or_default();
                 pddf::gps::nmea::parse(&a.track, &bytes).ok()?
             }
             None => load_track(&a.track).ok()?,
         };
         PoseTrack::new(&track, &topts, &name).ok()
     };
-    let (mut offset, mut header) = (0u64, None::<String>);
+    let mut tail = Tail::new(&a.bearings);
     let mut online: Option<pddf::track::locate::Online> = None;
     let mut last: Option<(pddf::track::Estimate, PoseTrack)> = None;
     let mut idle = 0.0;
@@ -510,23 +580,27 @@ fn follow(a: &LocateArgs) -> Result<()> {
         // The track is small (a fix a second): read it whole each time.
         let poses = read_track();
         if let Some(poses) = poses {
-            let text = new_lines(&a.bearings, &mut offset)?;
+            let (text, before) = tail.poll()?;
             let mut lines = text.lines();
-            if header.is_none() {
-                header = lines.next().map(String::from);
+            let mut skipped = 0;
+            if tail.header.is_none() {
+                tail.header = lines.next().map(String::from);
+                skipped = 1;
             }
             let body: Vec<&str> = lines.collect();
             let mut rows = Vec::new();
-            if let (Some(h), false) = (&header, body.is_empty()) {
+            if let (Some(h), false) = (&tail.header, body.is_empty()) {
                 let chunk = format!("{h}\n{}\n", body.join("\n"));
-                let (r, warns) = read_bearings(&a.bearings, std::io::Cursor::new(chunk))?;
+                // Line numbers in warnings are the file's: the chunk's line 2 is the file's
+                // line `before + skipped + 1`.
+                let (r, warns) = read_bearings_at(&a.bearings, std::io::Cursor::new(chunk), before + skipped - 1)?;
                 for w in warns.lines() {
-                    eprintln!("pddf: warning: {w} (line counted from this read)");
+                    eprintln!("pddf: warning: {w}");
                 }
                 rows = r;
             }
             // Even with no new rows, a grown track may now cover bearings already waiting.
-            if header.is_some() {
+            if tail.header.is_some() {
                 let on = online.get_or_insert_with(|| {
                     pddf::track::locate::Online::new(&locate_config(a, &poses).unwrap_or_default())
                 });
@@ -544,8 +618,11 @@ fn follow(a: &LocateArgs) -> Result<()> {
             }
         }
         // A live NMEA source that keeps sending counts as activity too.
-        if let Some(buf) = &nmea_feed {
-            let len = buf.lock().map(|b| b.len()).unwrap_or(0);
+        if let Some(feed) = &nmea_feed {
+            for m in feed.take_messages() {
+                eprintln!("pddf: {m}");
+            }
+            let len = feed.buf.lock().map(|b| b.len()).unwrap_or(0);
             if len != feed_len {
                 feed_len = len;
                 fresh += 1;
@@ -577,32 +654,74 @@ fn follow(a: &LocateArgs) -> Result<()> {
     }
 }
 
-/// Connects to a live NMEA source (a chartplotter or GPS bridge on `HOST:PORT`) and keeps
-/// appending its complete sentences to a shared buffer from a reader thread.
-fn nmea_over_tcp(addr: &str) -> Result<std::sync::Arc<std::sync::Mutex<Vec<u8>>>> {
-    use std::io::BufRead;
-    use std::net::ToSocketAddrs;
-    let sock = addr
-        .to_socket_addrs()
-        .with_context(|| format!("tcp://{addr}: not a host:port"))?
-        .next()
-        .with_context(|| format!("tcp://{addr}: no address"))?;
-    let stream = std::net::TcpStream::connect_timeout(&sock, std::time::Duration::from_secs(5))
-        .with_context(|| format!("cannot connect to the NMEA source tcp://{addr}"))?;
-    let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let feed = buf.clone();
-    std::thread::spawn(move || {
-        let mut r = std::io::BufReader::new(stream);
-        let mut line = Vec::new();
-        // Until the source closes; a closed source just stops the track growing.
-        while r.read_until(b'\n', &mut line).map(|n| n > 0).unwrap_or(false) {
-            if line.ends_with(b"\n")
-                && let Ok(mut b) = feed.lock()
-            {
-                b.extend_from_slice(&line);
+/// A live NMEA source (a chartplotter or GPS bridge on `HOST:PORT`): a reader thread
+/// appends its complete sentences to a shared buffer, and when the source closes or fails
+/// it reconnects with a backoff (0.5 s doubling to 10 s), saying so.
+struct NmeaFeed {
+    buf: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
+    messages: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl NmeaFeed {
+    /// Connects once (an error if the source cannot be reached at all), then keeps reading.
+    fn connect(addr: &str) -> Result<NmeaFeed> {
+        use std::io::BufRead;
+        use std::net::ToSocketAddrs;
+        let sock = addr
+            .to_socket_addrs()
+            .with_context(|| format!("tcp://{addr}: not a host:port"))?
+            .next()
+            .with_context(|| format!("tcp://{addr}: no address"))?;
+        let dial = move || std::net::TcpStream::connect_timeout(&sock, std::time::Duration::from_secs(5));
+        let first = dial().with_context(|| format!("cannot connect to the NMEA source tcp://{addr}"))?;
+        let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let messages = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (feed, msgs) = (buf.clone(), messages.clone());
+        let addr = addr.to_string();
+        std::thread::spawn(move || {
+            let say = |m: String| {
+                if let Ok(mut v) = msgs.lock() {
+                    v.push(m);
+                }
+            };
+            let mut stream = Some(first);
+            let mut backoff = 0.5f64;
+            loop {
+                if let Some(s) = stream.take() {
+                    let mut r = std::io::BufReader::new(s);
+                    let mut line = Vec::new();
+                    let why = loop {
+                        line.clear();
+                        match r.read_until(b'\n', &mut line) {
+                            Ok(0) => break "closed the connection".to_string(),
+                            Ok(_) => {
+                                backoff = 0.5;
+                                if line.ends_with(b"\n")
+                                    && let Ok(mut b) = feed.lock()
+                                {
+                                    b.extend_from_slice(&line);
+                                }
+                            }
+                            Err(e) => break format!("failed ({e})"),
+                        }
+                    };
+                    say(format!("the NMEA source tcp://{addr} {why}; reconnecting"));
+                }
+                std::thread::sleep(std::time::Duration::from_secs_f64(backoff));
+                match dial() {
+                    Ok(s) => {
+                        say(format!("reconnected to the NMEA source tcp://{addr}"));
+                        stream = Some(s);
+                    }
+                    Err(_) => backoff = (backoff * 2.0).min(10.0),
+                }
             }
-            line.clear();
-        }
-    });
-    Ok(buf)
+        });
+        Ok(NmeaFeed { buf, messages })
+    }
+
+    /// Connection news since the last call.
+    fn take_messages(&self) -> Vec<String> {
+        self.messages.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
+    }
 }

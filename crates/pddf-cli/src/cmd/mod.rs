@@ -10,6 +10,8 @@ pub mod simulate;
 pub mod survey;
 
 use clap::Args;
+use clap::builder::TypedValueParser as _;
+use pddf::iq::sigmf::RADIO_HZ;
 use pddf::iq::{Datatype, RecordingParams, parse_start_time};
 
 /// Recording parameters given as options; they override the SigMF metadata.
@@ -18,24 +20,24 @@ pub struct RecordingArgs {
     /// Sample datatype: ci8 (cs8), ci16_le (cs16), cf32_le (cf32).
     #[arg(long)]
     pub datatype: Option<String>,
-    /// Sample rate, Hz.
-    #[arg(long)]
+    /// Sample rate: Hz, or with a unit (2M, 2e6, 20MHz).
+    #[arg(long, value_parser = sample_rate)]
     pub sample_rate: Option<f64>,
-    /// Centre frequency, Hz.
-    #[arg(long)]
+    /// Centre (tuned) frequency: Hz, or with a unit (149.95M, 149.95MHz, 2.4G).
+    #[arg(long, value_parser = radio_freq)]
     pub center_freq: Option<f64>,
-    /// Tag frequency, Hz; `pddf bearings` takes several, comma-separated (F1,F2,…), and
-    /// adds a `tag_hz` column.
-    #[arg(long, value_delimiter = ',')]
+    /// Tag frequency: Hz, or with a unit (150.1M); `pddf bearings` takes several,
+    /// comma-separated (F1,F2,…), and adds a `tag_hz` column.
+    #[arg(long, value_delimiter = ',', value_parser = radio_freq)]
     pub tag_freq: Vec<f64>,
-    /// Number of antennas.
-    #[arg(long)]
+    /// Number of antennas (3–16).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(3..=16).map(|v| v as usize))]
     pub antennas: Option<usize>,
-    /// Samples per antenna dwell.
-    #[arg(long)]
+    /// Samples per antenna dwell: how long the switch stays on each antenna.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(4..=pddf::array::MAX_DWELL_SAMPLES))]
     pub dwell: Option<u64>,
-    /// Array radius, metres.
-    #[arg(long)]
+    /// Array radius, metres (centre to each antenna).
+    #[arg(long, value_parser = finite_in(1e-4, 100.0))]
     pub radius: Option<f64>,
     /// Switch offset, samples.
     #[arg(long)]
@@ -72,6 +74,63 @@ pub fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> anyhow
         .collect::<anyhow::Result<_>>()?;
     if !n.contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
         anyhow::bail!("{what}: expected {}–{} finite numbers separated by commas, got '{s}'", n.start(), n.end());
+    }
+    Ok(v)
+}
+
+/// A value parser for a finite number in `[lo, hi]` (clap names the option in its error).
+pub fn finite_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |s: &str| {
+        let v: f64 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
+        if !v.is_finite() || v < lo || v > hi {
+            return Err(format!("{s} is outside the range {lo}–{hi}"));
+        }
+        Ok(v)
+    }
+}
+
+/// A number with an optional SI multiplier and unit: `150.1M`, `150.1 MHz`, `2.4G`,
+/// `500k`, `1.5e8`, `2e6Hz`, `2MS/s`. Returns the value in base units (Hz).
+pub fn parse_si(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let lower = t.to_ascii_lowercase();
+    let body = lower.trim_end_matches("s/s").trim_end_matches("sps").trim_end_matches("hz").trim_end();
+    let (num, mult) = match body.chars().last() {
+        Some('k') => (&body[..body.len() - 1], 1e3),
+        Some('m') => (&body[..body.len() - 1], 1e6),
+        Some('g') => (&body[..body.len() - 1], 1e9),
+        _ => (body, 1.0),
+    };
+    let v: f64 =
+        num.trim().parse().map_err(|_| format!("'{t}' is not a frequency (write 150.1M, 150.1MHz or 150.1e6)"))?;
+    if !v.is_finite() {
+        return Err(format!("'{t}' is not a finite number"));
+    }
+    Ok(v * mult)
+}
+
+/// A radio frequency (centre or tag). A bare number below 9 kHz is refused with a hint,
+/// because it was almost surely meant in MHz (`--tag-freq 150.1`).
+pub fn radio_freq(s: &str) -> Result<f64, String> {
+    let v = parse_si(s)?;
+    let bare = s.trim().parse::<f64>().is_ok();
+    if bare && v > 0.0 && v < RADIO_HZ.0 {
+        return Err(format!(
+            "{s} Hz is below any radio receiver's range; did you mean {s} MHz? Write {s}M (or {}e6)",
+            s.trim()
+        ));
+    }
+    if !(RADIO_HZ.0..=RADIO_HZ.1).contains(&v) {
+        return Err(format!("{s} is outside the radio range 9 kHz–300 GHz"));
+    }
+    Ok(v)
+}
+
+/// A sample rate: 1 kS/s to 1 GS/s (units as for frequencies: 2M, 20e6).
+pub fn sample_rate(s: &str) -> Result<f64, String> {
+    let v = parse_si(s)?;
+    if !(1e3..=1e9).contains(&v) {
+        return Err(format!("{s} is outside 1 kS/s–1 GS/s (write 2M or 2e6 for 2 MS/s)"));
     }
     Ok(v)
 }

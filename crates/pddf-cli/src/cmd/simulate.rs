@@ -1,6 +1,7 @@
 //! `pddf simulate`: make inputs with known truth.
 
 use super::floats;
+use crate::outfile::{AtomicFile, write_atomic};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use pddf::iq::{Datatype, IqData, parse_start_time};
@@ -233,10 +234,9 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
     if !show_progress {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    // Write the data under a temporary name, rename when complete.
-    let tmp = PathBuf::from(format!("{b}.sigmf-data.part"));
-    let f = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    // Written under temporary names beside them, renamed when complete: a failed run
+    // (a full disk, a signal) leaves no part of a recording, and any earlier one as it was.
+    let mut w = AtomicFile::create(&data)?;
     let mut buf = IqData::new(sc.datatype);
     while g.remaining() > 0 {
         let n = g.fill(&mut buf, 1 << 16);
@@ -245,12 +245,12 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
             IqData::Ci16(v) => bytemuck::cast_slice(v),
             IqData::Cf32(v) => bytemuck::cast_slice(v),
         };
-        w.write_all(bytes).with_context(|| format!("writing {}", tmp.display()))?;
+        w.write_all(bytes).with_context(|| format!("writing {}", data.display()))?;
         pb.inc(n as u64);
+        if crate::interrupted() {
+            anyhow::bail!("stopped by a signal: no recording written");
+        }
     }
-    w.flush()?;
-    drop(w);
-    std::fs::rename(&tmp, &data)?;
     pb.finish_and_clear();
     let rec = sc.recording(data.clone());
     let mut extra = serde_json::Map::new();
@@ -260,18 +260,18 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
         deg.clear();
     }
     extra.insert("pddf:scenario".into(), serde_json::to_value(&described)?);
-    rec.write_meta(&meta, "pddf simulated recording", extra)?;
     // Truth: the bearing every millisecond (and at the end).
-    let mut t = std::io::BufWriter::new(
-        std::fs::File::create(&truth).with_context(|| format!("cannot create {}", truth.display()))?,
-    );
+    let mut t = AtomicFile::create(&truth)?;
     writeln!(t, "timestamp_us,bearing_deg")?;
     let n_ms = (sc.duration_s * 1e3).floor() as u64;
     for i in 0..=n_ms {
         let ts = i as f64 * 1e-3;
         writeln!(t, "{},{:.4}", sc.start_us + i as i64 * 1000, sc.bearing.bearing_at(ts))?;
     }
-    t.flush()?;
+    // The data first, the metadata that points at it last.
+    w.commit()?;
+    t.commit()?;
+    write_atomic(&meta, rec.meta_json("pddf simulated recording", extra).as_bytes())?;
     Ok(meta)
 }
 

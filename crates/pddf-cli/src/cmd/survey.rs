@@ -1,12 +1,12 @@
 //! `pddf simulate survey`: a moving platform and a tag — track, bearings and truth CSVs.
 
 use super::pair;
+use crate::outfile::write_with;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::BEARINGS_HEADER;
 use pddf::gps::csv::TRACK_HEADER;
 use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Platform paths.
@@ -139,20 +139,9 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     Ok(s)
 }
 
-/// Writes a file through a temporary name, renamed when complete (so that nothing
-/// half-written is left where a result is expected).
-pub fn write_atomic(path: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let tmp = PathBuf::from(format!("{}.part", path.display()));
-    let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    f(&mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
-}
-
 /// Writes a survey's track CSV.
 pub fn write_track(sv: &Survey, path: &Path) -> Result<()> {
-    write_atomic(path, &|w| {
+    write_with(path, &|w| {
         writeln!(w, "{TRACK_HEADER}")?;
         for f in &sv.track.fixes {
             let h = sv.track.headings.iter().find(|h| h.timestamp_us == f.timestamp_us);
@@ -165,7 +154,7 @@ pub fn write_track(sv: &Survey, path: &Path) -> Result<()> {
 
 /// Writes a survey's truth CSV (the tag and platform at every GPS fix).
 pub fn write_truth(sv: &Survey, path: &Path) -> Result<()> {
-    write_atomic(path, &|w| {
+    write_with(path, &|w| {
         writeln!(
             w,
             "timestamp_us,tag_lat_deg,tag_lon_deg,tag_east_m,tag_north_m,platform_east_m,platform_north_m,bearing_deg"
@@ -187,7 +176,7 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
     let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
     let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
     write_track(sv, &paths[0])?;
-    write_atomic(&paths[1], &|w| {
+    write_with(&paths[1], &|w| {
         writeln!(w, "{BEARINGS_HEADER}")?;
         for b in &sv.bearings {
             writeln!(

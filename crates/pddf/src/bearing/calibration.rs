@@ -43,8 +43,12 @@ impl Calibration {
 
     /// Writes it as TOML.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let text = toml::to_string(self).map_err(|e| Error::format(path, e.to_string()))?;
-        std::fs::write(path, text).map_err(|e| Error::io(path, e))
+        std::fs::write(path, self.to_toml()).map_err(|e| Error::io(path, e))
+    }
+
+    /// The TOML text of the file.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("TOML of plain values")
     }
 
     /// A bearing with the calibration applied.

@@ -11,7 +11,7 @@ pub mod reader;
 
 pub use calibration::Calibration;
 pub use pulses::{PULSES_HEADER, PulseDetector, PulseOptions, PulseRecord};
-pub use reader::{BearingRecord, read_bearings};
+pub use reader::{BearingRecord, read_bearings, read_bearings_at};
 
 use crate::Result;
 use crate::doa::{BearingEstimate, BearingEstimator};

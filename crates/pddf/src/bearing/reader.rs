@@ -7,6 +7,7 @@
 //! are sorted, with a warning.
 
 use crate::error::{Error, Result, Warnings};
+use crate::iq::TIME_RANGE_US;
 use std::io::BufRead;
 use std::path::Path;
 
@@ -25,17 +26,41 @@ pub struct BearingRecord {
 
 /// Reads a bearings CSV from `r`; `path` names it in messages.
 pub fn read_bearings(path: &Path, r: impl BufRead) -> Result<(Vec<BearingRecord>, Warnings)> {
+    read_bearings_at(path, r, 0)
+}
+
+/// [`read_bearings`] of a piece of a file whose first line is the file's line
+/// `line_offset + 1` (a growing file read in pieces, each behind a copy of the header):
+/// warnings give the file's own line numbers.
+pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Result<(Vec<BearingRecord>, Warnings)> {
     let name = path.display();
     let mut warnings = Warnings::default();
-    let mut lines = r.lines().enumerate();
+    // Lines as bytes: one bad byte (a line that is not UTF-8) skips that line, not the file.
+    let mut lines = r.split(b'\n').enumerate().map(|(i, l)| {
+        (
+            i,
+            l.map(|mut b| {
+                if b.last() == Some(&b'\r') {
+                    b.pop();
+                }
+                String::from_utf8(b).map_err(|_| ())
+            }),
+        )
+    });
     let header = loop {
         match lines.next() {
             None => {
                 return Err(Error::format(path, "empty file: expected the header timestamp_us,bearing_deg,confidence"));
             }
             Some((_, Err(e))) => return Err(Error::io(path, e)),
-            Some((_, Ok(l))) if l.trim().is_empty() || l.starts_with('#') => continue,
-            Some((_, Ok(l))) => break l,
+            Some((i, Ok(Err(())))) => {
+                return Err(Error::format(
+                    path,
+                    format!("line {}: the header is not text (not UTF-8)", i + 1 + line_offset),
+                ));
+            }
+            Some((_, Ok(Ok(l)))) if l.trim().is_empty() || l.starts_with('#') => continue,
+            Some((_, Ok(Ok(l)))) => break l,
         }
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
@@ -49,14 +74,20 @@ pub fn read_bearings(path: &Path, r: impl BufRead) -> Result<(Vec<BearingRecord>
     let is = find("sigma_deg");
     let mut out = Vec::new();
     for (i, line) in lines {
-        let line = line.map_err(|e| Error::io(path, e))?;
-        let lineno = i + 1;
+        let lineno = i + 1 + line_offset;
+        let line = match line.map_err(|e| Error::io(path, e))? {
+            Ok(l) => l,
+            Err(()) => {
+                warnings.push(format!("{name}:{lineno}: not text (a byte that is not UTF-8); row skipped"));
+                continue;
+            }
+        };
         if line.trim().is_empty() || line.starts_with('#') {
             continue;
         }
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
-        let t = get(it).parse::<i64>().ok();
+        let t = get(it).parse::<i64>().ok().filter(|t| (TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(t));
         let b = get(ib).parse::<f64>().ok().filter(|v| v.is_finite());
         let c = get(ic).parse::<f64>().ok().filter(|v| !v.is_nan());
         let (Some(t), Some(b), Some(c)) = (t, b, c) else {
@@ -98,6 +129,21 @@ mod tests {
         for l in ["b.csv:4", "b.csv:5", "b.csv:6", "outside [0, 1]", "sorted"] {
             assert!(w.contains(l), "{l} not in {w}");
         }
+    }
+
+    #[test]
+    fn a_bad_byte_skips_its_line_only() {
+        let mut csv = b"timestamp_us,bearing_deg,confidence\n1,10,0.9\n2,1".to_vec();
+        csv.push(0xFF);
+        csv.extend_from_slice(b",0.9\n3,30,0.9\r\n99999999999999999999,1,1\n");
+        let (rows, w) = read_bearings(Path::new("b.csv"), csv.as_slice()).unwrap();
+        assert_eq!(rows.iter().map(|r| r.timestamp_us).collect::<Vec<_>>(), vec![1, 3]);
+        let w = w.lines().join("\n");
+        assert!(w.contains("b.csv:3") && w.contains("UTF-8") && w.contains("b.csv:5"), "{w}");
+        // Pieces of a growing file keep the file's line numbers.
+        let (_, w) =
+            read_bearings_at(Path::new("b.csv"), "timestamp_us,bearing_deg,confidence\nx\n".as_bytes(), 40).unwrap();
+        assert!(w.lines()[0].contains("b.csv:42"), "{:?}", w.lines());
     }
 
     #[test]

@@ -204,24 +204,33 @@ pub trait IqSource {
     fn progress(&self) -> (u64, Option<u64>);
 }
 
+/// Earliest and latest times accepted anywhere, UNIX µs: 1970-01-01 to 2200-01-01.
+pub const TIME_RANGE_US: (i64, i64) = (0, 7_258_118_400_000_000);
+
 /// Parses a start time: ISO 8601 / RFC 3339 UTC (`2026-12-14T09:00:00.5Z`) or UNIX
-/// seconds (`1765702800.25`). Returns UNIX microseconds.
+/// seconds (`1765702800.25`), between 1970 and 2200. Returns UNIX microseconds.
 pub fn parse_start_time(s: &str) -> Result<i64> {
     let t = s.trim();
-    if let Ok(secs) = t.parse::<f64>()
-        && secs.is_finite()
-    {
-        return Ok((secs * 1e6).round() as i64);
+    let us = if let Ok(secs) = t.parse::<f64>() {
+        if !secs.is_finite() || !(0.0..=TIME_RANGE_US.1 as f64 / 1e6).contains(&secs) {
+            return Err(Error::config(format!(
+                "start time {t} s is outside 1970–2200 (give UNIX seconds, e.g. 1765702800, or ISO 8601 UTC)"
+            )));
+        }
+        (secs * 1e6).round() as i64
+    } else if let Ok(dt) = chrono::DateTime::parse_from_rfc3339(t) {
+        dt.timestamp_micros()
+    } else if let Ok(dt) = chrono::NaiveDateTime::parse_from_str(t, "%Y-%m-%dT%H:%M:%S%.f") {
+        dt.and_utc().timestamp_micros()
+    } else {
+        return Err(Error::config(format!(
+            "cannot read start time '{t}': give ISO 8601 UTC (2026-12-14T09:00:00Z) or UNIX seconds"
+        )));
+    };
+    if !(TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(&us) {
+        return Err(Error::config(format!("start time '{t}' is outside 1970–2200")));
     }
-    if let Ok(dt) = chrono::DateTime::parse_from_rfc3339(t) {
-        return Ok(dt.timestamp_micros());
-    }
-    if let Ok(dt) = chrono::NaiveDateTime::parse_from_str(t, "%Y-%m-%dT%H:%M:%S%.f") {
-        return Ok(dt.and_utc().timestamp_micros());
-    }
-    Err(Error::config(format!(
-        "cannot read start time '{t}': give ISO 8601 UTC (2026-12-14T09:00:00Z) or UNIX seconds"
-    )))
+    Ok(us)
 }
 
 /// Formats UNIX microseconds as an RFC 3339 UTC time (SigMF `core:datetime`).
@@ -248,6 +257,9 @@ mod tests {
         let us = parse_start_time("2026-12-14T09:00:00.25Z").unwrap();
         assert_eq!(format_time_us(us), "2026-12-14T09:00:00.250000Z");
         assert!(parse_start_time("yesterday").is_err());
+        for bad in ["1e30", "-5", "NaN", "inf", "2300-01-01T00:00:00Z"] {
+            assert!(parse_start_time(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -74,7 +74,7 @@ impl RecordingParams {
         let uint = |obj: &Map<String, Value>, key: &str| -> Result<Option<u64>> {
             match num(obj, key)? {
                 None => Ok(None),
-                Some(f) if f >= 0.0 && f.fract() == 0.0 => Ok(Some(f as u64)),
+                Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 9.0e15 => Ok(Some(f as u64)),
                 Some(f) => Err(fmt(format!("\"{key}\" must be a whole number ≥ 0, found {f}"))),
             }
         };
@@ -91,7 +91,12 @@ impl RecordingParams {
                     Some(Value::String(s)) => {
                         Some(parse_start_time(s).map_err(|e| fmt(format!("captures[0].core:datetime: {e}")))?)
                     }
-                    _ => None,
+                    None | Some(Value::Null) => None,
+                    Some(x) => {
+                        return Err(fmt(format!(
+                            "captures[0].core:datetime must be an ISO 8601 string (2026-12-14T09:00:00Z), found {x}"
+                        )));
+                    }
                 };
                 (f, t)
             }
@@ -119,15 +124,20 @@ impl RecordingParams {
         };
         let datatype = self.datatype.ok_or_else(|| missing("the datatype", "core:datatype", "--datatype"))?;
         let fs = self.sample_rate_hz.ok_or_else(|| missing("the sample rate", "core:sample_rate", "--sample-rate"))?;
-        if !(fs.is_finite() && fs > 0.0) {
-            return Err(Error::config(format!("{origin}: sample rate must be positive, got {fs}")));
+        if !(fs.is_finite() && (1e3..=1e9).contains(&fs)) {
+            return Err(Error::config(format!("{origin}: sample rate must be 1 kS/s to 1 GS/s, got {fs}")));
         }
         let fc = self
             .center_freq_hz
             .ok_or_else(|| missing("the centre frequency", "captures[0].core:frequency", "--center-freq"))?;
         let ft = self.tag_freq_hz.ok_or_else(|| missing("the tag frequency", "pddf:tag_frequency_hz", "--tag-freq"))?;
-        if !(ft.is_finite() && ft > 0.0 && fc.is_finite()) {
-            return Err(Error::config(format!("{origin}: tag frequency must be positive, got {ft}")));
+        for (what, f) in [("centre frequency", fc), ("tag frequency", ft)] {
+            if !(f.is_finite() && (RADIO_HZ.0..=RADIO_HZ.1).contains(&f)) {
+                return Err(Error::config(format!(
+                    "{origin}: {what} {f} Hz is outside the radio range 9 kHz–300 GHz{}",
+                    if f > 0.0 && f < 1e5 { " (in MHz? give Hz: 150.1e6)" } else { "" }
+                )));
+            }
         }
         if (ft - fc).abs() >= fs / 2.0 {
             return Err(Error::config(format!(
@@ -140,11 +150,13 @@ impl RecordingParams {
         let dwell = self.dwell_samples.ok_or_else(|| missing("the dwell", "pddf:dwell_samples", "--dwell"))?;
         let antennas = self.antennas.unwrap_or(4);
         let radius_m = self.radius_m.unwrap_or_else(|| radius_from_side(4, 0.22 * wavelength_m(ft)));
+        // The switch offset only matters modulo a rotation (and a huge one would overflow).
+        let rotation = (antennas as u64).max(1).saturating_mul(dwell.max(1));
         let array = ArrayConfig {
             antennas,
             radius_m,
             dwell_samples: dwell,
-            switch_offset_samples: self.switch_offset_samples.unwrap_or(0),
+            switch_offset_samples: self.switch_offset_samples.unwrap_or(0) % rotation,
         };
         array.validate().map_err(|e| Error::config(format!("{origin}: {e}")))?;
         Ok(Recording {
@@ -158,6 +170,11 @@ impl RecordingParams {
         })
     }
 }
+
+/// Lowest and highest radio frequencies accepted, Hz: 9 kHz (the bottom of the allocated
+/// radio spectrum) to 300 GHz. A frequency meant in MHz but given as a bare number
+/// (`150.1`) falls below it.
+pub const RADIO_HZ: (f64, f64) = (9e3, 300e9);
 
 /// A fully described recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -195,17 +212,44 @@ impl Recording {
             if !data.exists() {
                 return Err(Error::format(&meta, format!("its data file {} does not exist", data.display())));
             }
-            return params.resolve(data, &meta.display().to_string());
+            let rec = params.resolve(data, &meta.display().to_string())?;
+            return rec.check_length(&meta.display().to_string());
         }
         if !path.exists() {
-            return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")));
+            return Err(Error::format(path, "no such file"));
         }
-        over.resolve(path.to_path_buf(), &format!("{} (raw)", path.display()))
+        over.resolve(path.to_path_buf(), &format!("{} (raw)", path.display()))?
+            .check_length(&path.display().to_string())
+    }
+
+    /// Refuses a file shorter than one rotation of the switch (`M·N` samples): no bearing
+    /// can come of it, and a dwell that large is a metadata error, not a recording.
+    fn check_length(self, origin: &str) -> Result<Recording> {
+        let Ok(m) = std::fs::metadata(&self.data_path) else { return Ok(self) };
+        if !m.is_file() {
+            return Ok(self);
+        }
+        let samples = m.len() / self.datatype.bytes_per_sample() as u64;
+        let rotation = self.array.rotation_samples();
+        if samples > 0 && samples < rotation {
+            return Err(Error::config(format!(
+                "{origin}: one rotation of the switch ({} antennas × {} samples) is longer than the whole file \
+                 ({samples} samples); check the dwell (pddf:dwell_samples or --dwell)",
+                self.array.antennas, self.array.dwell_samples
+            )));
+        }
+        Ok(self)
     }
 
     /// Writes the SigMF metadata of this recording to `meta_path`, with `extra` keys added
     /// to the global object.
     pub fn write_meta(&self, meta_path: &Path, description: &str, extra: Map<String, Value>) -> Result<()> {
+        std::fs::write(meta_path, self.meta_json(description, extra)).map_err(|e| Error::io(meta_path, e))
+    }
+
+    /// The SigMF metadata of this recording as JSON text, with `extra` keys added to the
+    /// global object.
+    pub fn meta_json(&self, description: &str, extra: Map<String, Value>) -> String {
         let mut global = json!({
             "core:datatype": self.datatype.sigmf_name(),
             "core:sample_rate": self.sample_rate_hz,
@@ -230,8 +274,7 @@ impl Recording {
             }],
             "annotations": [],
         });
-        let text = serde_json::to_string_pretty(&meta).expect("JSON of plain values");
-        std::fs::write(meta_path, text + "\n").map_err(|e| Error::io(meta_path, e))
+        serde_json::to_string_pretty(&meta).expect("JSON of plain values") + "\n"
     }
 }
 

@@ -196,6 +196,54 @@ pub fn locate(
     cfg: &LocateConfig,
     on_step: &mut dyn FnMut(&Estimate, usize, usize),
 ) -> Result<LocateResult> {
+    locate_until(bearings, poses, cfg, on_step, &|| false)
+}
+
+/// Checks that a final estimate can be right before it is given as a result: a finite
+/// position no farther from the search square's centre than its side (half a side
+/// beyond its edge), and a finite, positive-definite covariance whose axes are neither
+/// below 0.1 mm (a degenerate fit) nor beyond 10,000 km. `what` names the estimator.
+pub fn check_estimate(e: &Estimate, center_en: (f64, f64), size_m: f64, what: &str) -> Result<()> {
+    let finite = [e.east_m, e.north_m, e.cov[0][0], e.cov[0][1], e.cov[1][1]].iter().all(|v| v.is_finite());
+    if !finite {
+        return Err(Error::config(format!(
+            "{what}: no finite estimate (the bearings do not fix a position: all parallel, or too few directions)"
+        )));
+    }
+    let (a, b, c) = (e.cov[0][0], e.cov[0][1], e.cov[1][1]);
+    let det = a * c - b * b;
+    let el = e.ellipse95();
+    let sound = det > 0.0 && a > 0.0 && c > 0.0 && el.minor_m >= 1e-4 && el.major_m.is_finite() && el.major_m <= 1e7;
+    if !sound {
+        return Err(Error::config(format!(
+            "{what}: degenerate uncertainty (95 % ellipse {:.3e} m × {:.3e} m): the bearings do not fix a position \
+             (parallel or constant bearings, or a constant heading that hides their directions)",
+            el.major_m, el.minor_m
+        )));
+    }
+    let off = (e.east_m - center_en.0).abs().max((e.north_m - center_en.1).abs());
+    if off > size_m {
+        return Err(Error::config(format!(
+            "{what}: the estimate lies {off:.0} m from the centre of the {size_m:.0} m search square, far outside it: \
+             the bearings do not meet inside it (move the square with --center, enlarge it with --grid-size, or \
+             check the bearings' frame and the track's heading)"
+        )));
+    }
+    Ok(())
+}
+
+/// [`locate`] that stops early, without the final polish, once `stop` says so (a signal):
+/// the estimates so far are the result.
+pub fn locate_until(
+    bearings: &[BearingRecord],
+    poses: &PoseTrack,
+    cfg: &LocateConfig,
+    on_step: &mut dyn FnMut(&Estimate, usize, usize),
+    stop: &dyn Fn() -> bool,
+) -> Result<LocateResult> {
+    if !(cfg.grid_size_m.is_finite() && cfg.grid_size_m > 0.0) {
+        return Err(Error::config(format!("grid size must be a positive number of metres, got {}", cfg.grid_size_m)));
+    }
     let mut notes = Vec::new();
     let paper = cfg.preset == Preset::Paper;
     let (windows, stats) = if paper {
@@ -250,7 +298,9 @@ pub fn locate(
         noise = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
     }
     if cfg.method == Method::Batch {
-        let f = fit.ok_or_else(|| Error::config("the batch fit failed (degenerate geometry)"))?;
+        let f = fit.ok_or_else(|| {
+            Error::config("the batch fit failed: the bearings do not fix a position (degenerate geometry)")
+        })?;
         let mut cov = f.cov_en();
         if let Motion::RandomWalk(q) = cfg.motion {
             // One position fitted to a walking tag is the information-weighted mean of
@@ -268,6 +318,7 @@ pub fn locate(
             heading_offset_rad: f.heading_offset_rad,
             heading_offset_sd_rad: f.cov[2][2].max(0.0).sqrt(),
         };
+        check_estimate(&est, center, cfg.grid_size_m, "the batch fit")?;
         on_step(&est, windows.len(), windows.len());
         return Ok(LocateResult {
             estimates: vec![est],
@@ -316,7 +367,13 @@ pub fn locate(
     let mut pf = ParticleFilter::new(fcfg, noise, motion);
     let mut estimates = Vec::with_capacity(windows.len());
     let total = windows.len();
+    let mut stopped = false;
     for (i, w) in windows.iter().enumerate() {
+        if stop() {
+            stopped = true;
+            notes.push(format!("stopped after {i} of {total} windows; the last estimate is that step's"));
+            break;
+        }
         let e = pf.step(w);
         if i + 1 < total {
             on_step(&e, i + 1, total);
@@ -329,19 +386,20 @@ pub fn locate(
     // made, in the cloud's spread: 0.01–0.09 on walks and carts; 0.36–0.81 on the
     // 15-minute UAS survey, whose history is pooled into groups of ~150 m of path: there
     // it is declined at 0.2 and the filter's own last step stands.
-    if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
+    if !stopped && let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
         *last = p;
     }
-    if let Some(last) = estimates.last() {
+    // (Stopped early, the last estimate has been handed on already.)
+    if !stopped && let Some(last) = estimates.last() {
         on_step(last, total, total);
     }
     let (p, wts) = pf.cloud();
     let stride = (p.len() / 3000).max(1);
     let cloud = (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect();
-    if let Some(last) = estimates.last()
-        && !(last.east_m.is_finite() && last.north_m.is_finite())
-    {
-        return Err(Error::config("the filter lost every particle (no finite estimate)"));
+    match estimates.last() {
+        Some(last) if !stopped => check_estimate(last, center, cfg.grid_size_m, "the particle filter")?,
+        Some(_) => {}
+        None => return Err(Error::config("stopped before the first window: no estimate")),
     }
     if let (Some(last), Prior::Grid { east_m, north_m, size_m }) = (estimates.last(), prior) {
         // The filter cannot leave its starting square: an estimate pressed against an edge
