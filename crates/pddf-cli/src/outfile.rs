@@ -189,14 +189,14 @@ fn named(p: &Path, e: std::io::Error) -> std::io::Error {
 /// Writes `dest` whole, or not at all, through `f`.
 pub fn write_with(dest: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut w = AtomicFile::create(dest)?;
-    f(&mut w).with_context(|| format!("writing {}", dest.display()))?;
+    f(&mut w)?; // (its errors name the file)
     w.commit()
 }
 
 /// Writes `bytes` to `dest` whole, or not at all.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
     let mut f = AtomicFile::create(dest)?;
-    f.write_all(bytes).with_context(|| format!("writing {}", dest.display()))?;
+    f.write_all(bytes)?; // (its errors name the file)
     f.commit()
 }
 

@@ -52,7 +52,10 @@ impl ArrayConfig {
             )));
         }
         if self.radius_m > 100.0 {
-            return Err(Error::config(format!("array radius must be at most 100 m, got {}", self.radius_m)));
+            return Err(Error::config(format!(
+                "array radius must be at most 100 m, got {}",
+                crate::error::show(self.radius_m)
+            )));
         }
         Ok(())
     }

@@ -7,14 +7,14 @@ use std::path::PathBuf;
 /// the place.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// An I/O error on a named file.
-    #[error("{path}: {source}")]
+    /// An I/O error on a named file. (The underlying error is part of the message, not
+    /// a `source`, so that a chain of contexts does not say it twice.)
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file whose content is malformed (broken JSON, a bad field, a bad row).
     #[error("{path}: {msg}")]
@@ -32,7 +32,7 @@ pub enum Error {
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io { path: path.into(), error: source }
     }
     /// A format error in `path`.
     pub fn format(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
@@ -42,6 +42,12 @@ impl Error {
     pub fn config(msg: impl Into<String>) -> Self {
         Error::Config(msg.into())
     }
+}
+
+/// A number for a message: plain when it is of everyday size, in scientific notation
+/// when huge or tiny (`1e308`, not three hundred digits).
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }
 
 /// The library's result type.

@@ -9,12 +9,23 @@ use std::io::Write;
 /// The estimates CSV header.
 pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";
 
-/// Writes one estimates row.
+/// True when an estimate has a finite position and covariance (a row worth writing).
+pub fn is_finite_estimate(e: &Estimate) -> bool {
+    [e.east_m, e.north_m, e.cov[0][0], e.cov[0][1], e.cov[1][1]].iter().all(|v| v.is_finite())
+}
+
+/// Writes one estimates row. No output holds a NaN: a step without a finite position or
+/// covariance (a filter that has not yet seen a usable bearing) writes no row, and an
+/// unknown `ess` (the batch fit has none) is an empty field.
 pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+    if !is_finite_estimate(e) {
+        return Ok(());
+    }
     let (lat, lon) = frame.latlon(e.east_m, e.north_m);
+    let ess = if e.ess.is_finite() { format!("{:.1}", e.ess) } else { String::new() };
     writeln!(
         w,
-        "{},{:.8},{:.8},{:.3},{:.3},{:.3},{:.3},{:.4},{:.1}",
+        "{},{:.8},{:.8},{:.3},{:.3},{:.3},{:.3},{:.4},{}",
         e.t_us,
         lat,
         lon,
@@ -23,13 +34,16 @@ pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> st
         e.cov[0][0].max(0.0).sqrt(),
         e.cov[1][1].max(0.0).sqrt(),
         e.cov[0][1],
-        e.ess
+        ess
     )
 }
 
 /// Writes one estimate as a JSON line (the estimates CSV's fields by the same names, plus
 /// the 95 % ellipse and the heading offset), for ground stations that draw it live.
 pub fn write_estimate_json(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+    if !is_finite_estimate(e) {
+        return Ok(());
+    }
     let (lat, lon) = frame.latlon(e.east_m, e.north_m);
     let el = e.ellipse95();
     let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };

@@ -256,7 +256,7 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     check_locate_outputs(a)?;
     // The truth first: a bad truth file is said before the whole filter has run.
     let truth_ll = a.truth.as_deref().map(read_truth).transpose()?;
-    let track = load_track(&a.track).with_context(|| format!("reading track {}", a.track.display()))?;
+    let track = load_track(&a.track)?;
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
     }

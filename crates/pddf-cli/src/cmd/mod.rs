@@ -82,7 +82,10 @@ pub fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> anyhow
 pub fn finite_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
     move |s: &str| {
         let v: f64 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
-        if !v.is_finite() || v < lo || v > hi {
+        if !v.is_finite() {
+            return Err(format!("'{s}' is not a finite number"));
+        }
+        if v < lo || v > hi {
             return Err(format!("{s} is outside the range {lo}–{hi}"));
         }
         Ok(v)

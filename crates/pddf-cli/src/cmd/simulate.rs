@@ -245,7 +245,7 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
             IqData::Ci16(v) => bytemuck::cast_slice(v),
             IqData::Cf32(v) => bytemuck::cast_slice(v),
         };
-        w.write_all(bytes).with_context(|| format!("writing {}", data.display()))?;
+        w.write_all(bytes)?; // (its errors name the file)
         pb.inc(n as u64);
         if crate::interrupted() {
             anyhow::bail!("stopped by a signal: no recording written");

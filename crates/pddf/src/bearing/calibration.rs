@@ -33,10 +33,20 @@ pub struct Calibration {
 impl Calibration {
     /// Reads a calibration TOML file.
     pub fn load(path: &Path) -> Result<Calibration> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let c: Calibration = toml::from_str(&text).map_err(|e| Error::format(path, e.to_string()))?;
-        if !c.bearing_offset_deg.is_finite() {
-            return Err(Error::format(path, "bearing_offset_deg must be a finite number"));
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml(path, &bytes)
+    }
+
+    /// Reads a calibration held in memory; `path` names it in messages.
+    pub fn from_toml(path: &Path, bytes: &[u8]) -> Result<Calibration> {
+        let text = std::str::from_utf8(bytes)
+            .map_err(|e| Error::format(path, format!("not UTF-8 text (byte {})", e.valid_up_to())))?;
+        let c: Calibration = toml::from_str(text).map_err(|e| Error::format(path, e.to_string().trim_end()))?;
+        if !(c.bearing_offset_deg.is_finite() && c.bearing_offset_deg.abs() <= 360.0) {
+            return Err(Error::format(path, "bearing_offset_deg must be a number of degrees within ±360"));
+        }
+        if c.switch_offset_samples.is_some_and(|o| o > 1 << 40) {
+            return Err(Error::format(path, "switch_offset_samples is beyond any rotation (at most 2^40)"));
         }
         Ok(c)
     }

@@ -34,12 +34,16 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
         let num = |k: usize| get(k).parse::<f64>().ok().filter(|v| v.is_finite());
-        let t = get(it).parse::<i64>().ok().or_else(|| num(it).map(|v| v.round() as i64));
+        let t = get(it)
+            .parse::<i64>()
+            .ok()
+            .or_else(|| num(it).filter(|v| v.abs() < 9e18).map(|v| v.round() as i64))
+            .filter(|t| (crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(t));
         let (Some(t), Some(lat), Some(lon)) = (t, num(ilat), num(ilon)) else {
             track.warnings.push(format!("{name}:{lineno}: cannot read time, latitude or longitude; row skipped"));
             continue;
         };
-        if lat.abs() > 90.0 || lon.abs() > 360.0 {
+        if lat.abs() > 90.0 || lon.abs() > 180.0 {
             track.warnings.push(format!("{name}:{lineno}: latitude/longitude out of range; row skipped"));
             continue;
         }
@@ -48,8 +52,12 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         if let Some(k) = ihdg {
             match (get(k), num(k)) {
                 ("", _) => {}
-                (_, Some(h)) => track.headings.push(HeadingSample { timestamp_us: t, heading_deg: h }),
-                (s, None) => track.warnings.push(format!("{name}:{lineno}: heading '{s}' unreadable; ignored")),
+                (_, Some(h)) if (-360.0..=720.0).contains(&h) => {
+                    track.headings.push(HeadingSample { timestamp_us: t, heading_deg: h })
+                }
+                (s, _) => {
+                    track.warnings.push(format!("{name}:{lineno}: heading '{s}' unreadable or out of range; ignored"))
+                }
             }
         }
     }

@@ -1,42 +1,139 @@
-//! GPX tracks (and routes or waypoints with times), read with the `gpx` crate.
+//! GPX tracks (and routes or waypoints with times), read with the `xml-rs` pull parser.
 //!
-//! Every track point with a time becomes a fix; points without a time are skipped with a
-//! warning (a localizer cannot place a bearing against them). GPX carries no heading, so
-//! the heading comes from the course over ground.
+//! Every `<trkpt>`, `<rtept>` or `<wpt>` with a position and a time becomes a fix. The
+//! reader keeps going where a whole-document GPX parser (the `gpx` crate, used before)
+//! stops: a point with a bad position, a typo in its `<time>`, or no time is skipped and
+//! named (`file:line: point N`), and a document cut short or broken keeps the points
+//! before the break. Only a file with no usable point is refused. GPX carries no
+//! heading, so the heading comes from the course over ground. The parser expands no
+//! entities beyond XML's five, so an "XML bomb" stays small.
 
 use super::{Fix, Track};
 use crate::error::{Error, Result};
-use crate::iq::parse_start_time;
+use crate::iq::{TIME_RANGE_US, parse_start_time};
 use std::path::Path;
+use xml::common::Position;
+use xml::reader::{EventReader, ParserConfig, XmlEvent};
+
+/// A point being read: its number, line, attributes, and the text of its children.
+#[derive(Default)]
+struct Pending {
+    index: usize,
+    line: u64,
+    lat: Option<String>,
+    lon: Option<String>,
+    ele: Option<String>,
+    time: Option<String>,
+}
 
 /// Parses a GPX document held in memory.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
-    let doc = ::gpx::read(bytes).map_err(|e| Error::format(path, format!("not a readable GPX file: {e}")))?;
+    let name = path.display();
+    let cfg = ParserConfig::new().trim_whitespace(true).ignore_comments(true);
+    let mut rd = EventReader::new_with_config(bytes, cfg);
     let mut track = Track::default();
-    let mut untimed = 0usize;
-    let points = doc
-        .tracks
-        .iter()
-        .flat_map(|t| t.segments.iter().flat_map(|s| s.points.iter()))
-        .chain(doc.routes.iter().flat_map(|r| r.points.iter()))
-        .chain(doc.waypoints.iter());
-    for p in points {
-        let Some(t) = p.time.as_ref().and_then(|t| t.format().ok()).and_then(|s| parse_start_time(&s).ok()) else {
-            untimed += 1;
-            continue;
+    let (mut points, mut untimed) = (0usize, 0usize);
+    let mut pt: Option<Pending> = None;
+    let mut child: Option<String> = None;
+    let mut saw_gpx = false;
+    loop {
+        let ev = match rd.next() {
+            Ok(ev) => ev,
+            Err(e) => {
+                let at = e.position().row + 1;
+                if !saw_gpx || (track.fixes.is_empty() && points == 0) {
+                    return Err(Error::format(path, format!("line {at}: not a readable GPX file: {}", e.msg())));
+                }
+                track.warnings.push(format!(
+                    "{name}:{at}: the XML breaks off here ({}); the {} points before it are kept",
+                    e.msg(),
+                    points
+                ));
+                break;
+            }
         };
-        let pt = p.point();
-        let (lon, lat) = (pt.x(), pt.y());
-        if !(lat.is_finite() && lon.is_finite()) {
-            untimed += 1;
-            continue;
+        // (The position of the event just read.)
+        let line = rd.position().row + 1;
+        match ev {
+            XmlEvent::StartElement { name: n, attributes, .. } => match n.local_name.as_str() {
+                "gpx" => saw_gpx = true,
+                "trkpt" | "rtept" | "wpt" => {
+                    points += 1;
+                    let attr = |k: &str| attributes.iter().find(|a| a.name.local_name == k).map(|a| a.value.clone());
+                    pt =
+                        Some(Pending { index: points, line, lat: attr("lat"), lon: attr("lon"), ..Default::default() });
+                }
+                other if pt.is_some() => child = Some(other.to_string()),
+                _ => {}
+            },
+            XmlEvent::Characters(t) | XmlEvent::CData(t) => {
+                if let (Some(p), Some(c)) = (pt.as_mut(), child.as_deref()) {
+                    match c {
+                        "ele" => p.ele = Some(t),
+                        "time" => p.time = Some(t),
+                        _ => {}
+                    }
+                }
+            }
+            XmlEvent::EndElement { name: n } => match n.local_name.as_str() {
+                "trkpt" | "rtept" | "wpt" => {
+                    if let Some(p) = pt.take() {
+                        point(&name.to_string(), p, &mut track, &mut untimed);
+                    }
+                    child = None;
+                }
+                _ => child = None,
+            },
+            XmlEvent::EndDocument => break,
+            _ => {}
         }
-        track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: p.elevation });
+    }
+    if !saw_gpx {
+        return Err(Error::format(path, "not a GPX file (no <gpx> element)"));
     }
     if untimed > 0 {
-        track.warnings.push(format!("{}: {untimed} points without a time or position skipped", path.display()));
+        track.warnings.push(format!(
+            "{name}: {untimed} of {points} points have no <time> and were skipped (a bearing cannot be placed \
+             against a point without a time)"
+        ));
+    }
+    if track.fixes.is_empty() {
+        return Err(Error::format(
+            path,
+            format!(
+                "no usable point: {points} points, {untimed} without a <time>{}",
+                if points == 0 { " (no <trkpt>, <rtept> or <wpt>)" } else { "" }
+            ),
+        ));
     }
     Ok(track)
+}
+
+/// One point, checked: a fix, or a warning with its place.
+fn point(name: &str, p: Pending, track: &mut Track, untimed: &mut usize) {
+    let at = format!("{name}:{}: point {}", p.line, p.index);
+    let num = |s: &Option<String>| s.as_deref().and_then(|v| v.trim().parse::<f64>().ok()).filter(|v| v.is_finite());
+    let (Some(lat), Some(lon)) = (num(&p.lat), num(&p.lon)) else {
+        track.warnings.push(format!("{at}: lat/lon missing or not numbers; skipped"));
+        return;
+    };
+    if lat.abs() > 90.0 || lon.abs() > 180.0 {
+        track.warnings.push(format!("{at}: lat {lat}, lon {lon} out of range (±90°, ±180°); skipped"));
+        return;
+    }
+    let Some(ts) = p.time.as_deref() else {
+        *untimed += 1;
+        return;
+    };
+    let t = match parse_start_time(ts) {
+        Ok(t) if (TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(&t) => t,
+        _ => {
+            track.warnings.push(format!("{at}: <time> '{}' is not an ISO 8601 time; skipped", ts.trim()));
+            return;
+        }
+    };
+    let alt = num(&p.ele);
+    track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
 }
 
 #[cfg(test)]
@@ -60,8 +157,28 @@ mod tests {
     }
 
     #[test]
+    fn bad_points_are_skipped_with_their_place() {
+        let doc = r#"<gpx version="1.1">
+<trk><trkseg>
+<trkpt lat="37.5" lon="180"><time>2017-07-29T14:46:35Z</time></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:4X:36Z</time></trkpt>
+<trkpt lat="99.9" lon="-122.0"><time>2017-07-29T14:46:37Z</time></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:38Z</time></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:39Z</ti"#;
+        let t = parse(Path::new("w.gpx"), doc.as_bytes()).unwrap();
+        // lon 180 is a real meridian; the typo, the latitude and the cut are named.
+        assert_eq!(t.fixes.len(), 2, "{:?}", t.warnings);
+        let w = t.warnings.lines().join("\n");
+        assert!(w.contains("w.gpx:4: point 2") && w.contains("14:4X"), "{w}");
+        assert!(w.contains("w.gpx:5: point 3") && w.contains("out of range"), "{w}");
+        assert!(w.contains("breaks off"), "{w}");
+    }
+
+    #[test]
     fn garbage_is_an_error() {
-        let e = parse(Path::new("w.gpx"), b"<gpx><trk>").unwrap_err().to_string();
-        assert!(e.contains("w.gpx"), "{e}");
+        for doc in [&b"<gpx><trk>"[..], b"not xml at all", b"<kml></kml>", b"<gpx version=\"1.1\"></gpx>"] {
+            let e = parse(Path::new("w.gpx"), doc).unwrap_err().to_string();
+            assert!(e.contains("w.gpx"), "{e}");
+        }
     }
 }

@@ -47,6 +47,11 @@ struct State {
     void_fixes: usize,
 }
 
+/// A latitude within ±90° and a longitude within ±180°, both finite.
+fn in_range(lat: f64, lon: f64) -> bool {
+    lat.is_finite() && lon.is_finite() && lat.abs() <= 90.0 && lon.abs() <= 180.0
+}
+
 fn tod_us(t: NaiveTime) -> i64 {
     t.num_seconds_from_midnight() as i64 * 1_000_000 + (t.nanosecond() as i64 / 1000).min(999_999)
 }
@@ -100,6 +105,7 @@ impl State {
                 }
                 let valid = r.status_of_fix != nmea::sentences::rmc::RmcStatusOfFix::Invalid;
                 match (r.lat, r.lon) {
+                    (Some(lat), Some(lon)) if valid && !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
                     (Some(lat), Some(lon)) if valid => self.fix(t, lat, lon, None),
                     _ => {
                         self.void_fixes += 1;
@@ -111,6 +117,7 @@ impl State {
                 let Some(t) = g.fix_time.map(tod_us) else { return };
                 let valid = !matches!(g.fix_type, None | Some(FixType::Invalid));
                 match (g.latitude, g.longitude) {
+                    (Some(lat), Some(lon)) if valid && !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
                     (Some(lat), Some(lon)) if valid => {
                         let alt = g.altitude.map(|a| a as f64 + g.geoid_separation.unwrap_or(0.0) as f64);
                         self.fix(t, lat, lon, alt)
@@ -140,6 +147,13 @@ impl State {
                 .warnings
                 .push(format!("{name}:{lineno}: fields of {:?} unreadable; skipped", framed.message_id)),
         }
+    }
+
+    fn out_of_range(&mut self, path: &Path, lineno: usize, lat: f64, lon: f64) {
+        self.track.warnings.push(format!(
+            "{}:{lineno}: position {lat:.5}, {lon:.5} out of range (±90°, ±180°); sentence skipped",
+            path.display()
+        ));
     }
 
     /// HDG: magnetic heading, deviation, E/W, variation, E/W.

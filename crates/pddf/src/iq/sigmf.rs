@@ -7,6 +7,7 @@
 
 use super::{Datatype, format_time_us, parse_start_time};
 use crate::array::{ArrayConfig, radius_from_side, wavelength_m};
+use crate::error::show;
 use crate::{Error, Result};
 use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
@@ -52,8 +53,16 @@ impl RecordingParams {
 
     /// Reads the parameters from a SigMF metadata file.
     pub fn from_sigmf_meta(meta_path: &Path) -> Result<RecordingParams> {
-        let text = std::fs::read_to_string(meta_path).map_err(|e| Error::io(meta_path, e))?;
-        let v: Value = serde_json::from_str(&text).map_err(|e| {
+        let bytes = std::fs::read(meta_path).map_err(|e| Error::io(meta_path, e))?;
+        Self::from_sigmf_json(meta_path, &bytes)
+    }
+
+    /// Reads the parameters from SigMF metadata held in memory; `meta_path` names it.
+    pub fn from_sigmf_json(meta_path: &Path, bytes: &[u8]) -> Result<RecordingParams> {
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            Error::format(meta_path, format!("not UTF-8 text (byte {}); SigMF metadata is JSON", e.valid_up_to()))
+        })?;
+        let v: Value = serde_json::from_str(text).map_err(|e| {
             Error::format(meta_path, format!("not valid JSON (line {}, column {}): {e}", e.line(), e.column()))
         })?;
         let global = v
@@ -75,7 +84,7 @@ impl RecordingParams {
             match num(obj, key)? {
                 None => Ok(None),
                 Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 9.0e15 => Ok(Some(f as u64)),
-                Some(f) => Err(fmt(format!("\"{key}\" must be a whole number ≥ 0, found {f}"))),
+                Some(f) => Err(fmt(format!("\"{key}\" must be a whole number from 0 to 9e15, found {}", show(f)))),
             }
         };
         let datatype = match global.get("core:datatype") {
@@ -125,7 +134,7 @@ impl RecordingParams {
         let datatype = self.datatype.ok_or_else(|| missing("the datatype", "core:datatype", "--datatype"))?;
         let fs = self.sample_rate_hz.ok_or_else(|| missing("the sample rate", "core:sample_rate", "--sample-rate"))?;
         if !(fs.is_finite() && (1e3..=1e9).contains(&fs)) {
-            return Err(Error::config(format!("{origin}: sample rate must be 1 kS/s to 1 GS/s, got {fs}")));
+            return Err(Error::config(format!("{origin}: sample rate must be 1 kS/s to 1 GS/s, got {}", show(fs))));
         }
         let fc = self
             .center_freq_hz
@@ -134,7 +143,8 @@ impl RecordingParams {
         for (what, f) in [("centre frequency", fc), ("tag frequency", ft)] {
             if !(f.is_finite() && (RADIO_HZ.0..=RADIO_HZ.1).contains(&f)) {
                 return Err(Error::config(format!(
-                    "{origin}: {what} {f} Hz is outside the radio range 9 kHz–300 GHz{}",
+                    "{origin}: {what} {} Hz is outside the radio range 9 kHz–300 GHz{}",
+                    show(f),
                     if f > 0.0 && f < 1e5 { " (in MHz? give Hz: 150.1e6)" } else { "" }
                 )));
             }

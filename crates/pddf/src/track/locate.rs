@@ -216,9 +216,10 @@ pub fn check_estimate(e: &Estimate, center_en: (f64, f64), size_m: f64, what: &s
     let sound = det > 0.0 && a > 0.0 && c > 0.0 && el.minor_m >= 1e-4 && el.major_m.is_finite() && el.major_m <= 1e7;
     if !sound {
         return Err(Error::config(format!(
-            "{what}: degenerate uncertainty (95 % ellipse {:.3e} m × {:.3e} m): the bearings do not fix a position \
+            "{what}: degenerate uncertainty (95 % ellipse {} m × {} m): the bearings do not fix a position \
              (parallel or constant bearings, or a constant heading that hides their directions)",
-            el.major_m, el.minor_m
+            crate::error::show(el.major_m),
+            crate::error::show(el.minor_m)
         )));
     }
     let off = (e.east_m - center_en.0).abs().max((e.north_m - center_en.1).abs());
