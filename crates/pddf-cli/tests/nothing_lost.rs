@@ -357,3 +357,179 @@ fn runs_killed_at_random_points_leave_whole_files() {
         assert!(!n.ends_with(".part") || n.starts_with(".est"), "left behind: {n}");
     }
 }
+
+#[test]
+fn raw_streams_carry_the_host_clock_and_raw_files_need_a_start() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    recording(p);
+    let opts = ["--datatype", "ci8", "--sample-rate", "2M", "--center-freq", "149.9M", "--tag-freq", "150M"];
+    let now_us = || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64;
+    let t0 = now_us();
+    let out = pddf()
+        .current_dir(p)
+        .args(["bearings", "-", "--dwell", "1515"])
+        .args(opts)
+        .pipe_stdin(p.join("x.sigmf-data"))
+        .unwrap()
+        .output()
+        .unwrap();
+    let t1 = now_us();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("host's UTC clock"), "{err}");
+    let csv = String::from_utf8(out.stdout).unwrap();
+    let first: i64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+    // The first bearing is a few ms into the stream, which began between t0 and t1.
+    assert!(first > t0 - 1_000_000 && first < t1 + 1_000_000, "{first} not in [{t0}, {t1}]");
+    // A raw file's time cannot be known: refused without --start, stamped with it.
+    std::fs::copy(p.join("x.sigmf-data"), p.join("raw.cs8")).unwrap();
+    fails_with(
+        &[
+            "bearings",
+            "raw.cs8",
+            "--dwell",
+            "1515",
+            "--datatype",
+            "ci8",
+            "--sample-rate",
+            "2M",
+            "--center-freq",
+            "149.9M",
+            "--tag-freq",
+            "150M",
+        ],
+        p,
+        &["--start"],
+    );
+    let out = pddf()
+        .current_dir(p)
+        .args(["bearings", "raw.cs8", "--dwell", "1515", "--start", "2026-12-14T09:00:00Z"])
+        .args(opts)
+        .output()
+        .unwrap();
+    let csv = String::from_utf8(out.stdout).unwrap();
+    let first: i64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!((first - 1_797_238_800_000_000).abs() < 100_000, "{first}");
+}
+
+/// Waits until `cond` holds (at most `secs`).
+fn wait_for(secs: f64, cond: impl Fn() -> bool) -> bool {
+    let t = std::time::Instant::now();
+    while t.elapsed().as_secs_f64() < secs {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    cond()
+}
+
+#[test]
+fn follow_survives_truncation_replacement_and_a_dropped_source() {
+    use std::io::Write;
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    survey(p);
+    let bearings = std::fs::read_to_string(p.join("s.bearings.csv")).unwrap();
+    let lines: Vec<&str> = bearings.lines().collect();
+    let live = p.join("live.csv");
+    let half = lines.len() / 2;
+    std::fs::write(&live, lines[..half].join("\n") + "\n").unwrap();
+    let est = p.join("est.csv");
+    let child = std::process::Command::new(bin())
+        .current_dir(p)
+        .args(["locate", "--follow", "--follow-timeout", "2", "--particles", "5000", "--bearings", "live.csv"])
+        .args(["--track", "s.track.csv", "-o"])
+        .arg(&est)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rows = || std::fs::read_to_string(&est).map(|s| s.lines().count()).unwrap_or(0);
+    assert!(wait_for(10.0, || rows() > 1));
+    // A garbage line: the warning gives its line in the file.
+    let mut f = std::fs::OpenOptions::new().append(true).open(&live).unwrap();
+    writeln!(f, "garbage").unwrap();
+    drop(f);
+    std::thread::sleep(Duration::from_millis(600));
+    // Truncated and written again from the top (a logger restarted in place).
+    std::fs::write(&live, lines[..10].join("\n") + "\n").unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    // Replaced by a new file (renamed over it).
+    let tmp = p.join("new.csv");
+    std::fs::write(&tmp, [&[lines[0]][..], &lines[half..]].concat().join("\n") + "\n").unwrap();
+    std::fs::rename(&tmp, &live).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains(&format!("live.csv:{}", half + 1)), "{err}");
+    assert_eq!(err.matches("was truncated").count(), 1, "{err}");
+    assert_eq!(err.matches("was replaced").count(), 1, "{err}");
+    assert_whole_csv(&est, pddf::output::ESTIMATES_HEADER);
+
+    // A TCP NMEA source that drops the connection half-way, then comes back.
+    let track = std::fs::read_to_string(p.join("s.track.csv")).unwrap();
+    let ck = |body: &str| format!("${body}*{:02X}\r\n", body.bytes().fold(0u8, |a, b| a ^ b));
+    let sentences: Vec<String> = track
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let t: i64 = f[0].parse().unwrap();
+            let dt = chrono_like(t);
+            let (lat, lon): (f64, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
+            let dm = |v: f64, w: usize| format!("{:0w$}{:08.5}", v.abs().trunc() as i64, v.abs().fract() * 60.0, w = w);
+            let mut s = ck(&format!("GPRMC,{},A,{},N,{},E,0.0,0.0,{},,,A", dt.1, dm(lat, 2), dm(lon, 3), dt.0));
+            if let Some(h) = f.get(4).filter(|h| !h.is_empty()) {
+                s += &ck(&format!("GPHDT,{h},T"));
+            }
+            s
+        })
+        .collect();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let server = std::thread::spawn(move || {
+        let n = sentences.len() / 2;
+        for part in [&sentences[..n], &sentences[n..]] {
+            let (mut s, _) = listener.accept().unwrap();
+            for l in part {
+                let _ = s.write_all(l.as_bytes());
+            }
+            std::thread::sleep(Duration::from_millis(300));
+            // dropped here: the source closes
+        }
+    });
+    let out = pddf()
+        .current_dir(p)
+        .args(["locate", "--follow", "--follow-timeout", "3", "--particles", "5000", "--bearings", "s.bearings.csv"])
+        .arg("--track")
+        .arg(format!("tcp://127.0.0.1:{port}"))
+        .args(["-o", "tcp.csv"])
+        .output()
+        .unwrap();
+    server.join().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("closed the connection; reconnecting"), "{err}");
+    assert!(err.contains("reconnected to the NMEA source"), "{err}");
+}
+
+/// (ddmmyy, hhmmss.ss) of UNIX µs, for RMC sentences.
+fn chrono_like(t_us: i64) -> (String, String) {
+    let secs = t_us.div_euclid(1_000_000);
+    let (day, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = day + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    let frac = t_us.rem_euclid(1_000_000) as f64 / 1e6;
+    (
+        format!("{d:02}{m:02}{:02}", y % 100),
+        format!("{:02}{:02}{:05.2}", sod / 3600, sod / 60 % 60, (sod % 60) as f64 + frac),
+    )
+}

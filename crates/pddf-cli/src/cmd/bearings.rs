@@ -100,7 +100,7 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         Some(p) => Calibration::load(p)?,
         None => Calibration::default(),
     };
-    let rec = open_recording(&a.recording, &a.rec, &cal)?;
+    let mut rec = open_recording(&a.recording, &a.rec, &cal)?;
     let meta = pddf::iq::sigmf::sigmf_pair(&a.recording).map(|(m, _)| m);
     let mut inputs: Vec<(&std::path::Path, &str)> = vec![(&a.recording, "recording"), (&rec.data_path, "recording")];
     if let Some(m) = &meta {
@@ -110,9 +110,60 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         inputs.push((c, "calibration"));
     }
     check_pipeline_outputs(&a.pipe, &inputs)?;
+    let stdin = a.recording == std::path::Path::new("-");
+    if a.rec.start.is_none() && !stdin {
+        let dated = match &meta {
+            Some(m) => pddf::iq::RecordingParams::from_sigmf_meta(m)?.start_us.is_some(),
+            None => false,
+        };
+        if !dated {
+            anyhow::bail!(
+                "{}: the recording's start time cannot be known ({}): give --start (ISO 8601 UTC such as \
+                 2026-12-14T09:00:00Z, or UNIX seconds), or the bearings will never line up with a GPS track",
+                a.recording.display(),
+                if meta.is_some() { "no captures[0].core:datetime" } else { "a raw file holds none" }
+            );
+        }
+    }
+    let file = if stdin && a.rec.start.is_none() {
+        // A live pipe: the host's UTC clock when the first samples arrive, less what was
+        // already waiting in the pipe.
+        let (reader, rec2) = stdin_on_host_clock(&rec)?;
+        eprintln!(
+            "pddf: standard input: no --start, so bearings are stamped from this host's UTC clock; first sample at {}",
+            pddf::iq::format_time_us(rec2.start_us)
+        );
+        let clock = pddf::iq::StreamClock { start_us: rec2.start_us, sample_rate_hz: rec2.sample_rate_hz };
+        let src = FileSource::from_reader(reader, rec2.data_path.clone(), rec2.datatype, clock, None);
+        rec = rec2;
+        src
+    } else {
+        FileSource::open(&rec)?
+    };
     // Read on a thread of its own, a few chunks ahead of the estimators.
-    let mut src = ReadAhead::new(Box::new(FileSource::open(&rec)?.with_chunk_samples(a.chunk)), 4);
+    let mut src = ReadAhead::new(Box::new(file.with_chunk_samples(a.chunk)), 4);
     run_source(&a, &cal, &rec, &mut src)
+}
+
+/// Waits for the first bytes on standard input and stamps the stream from the host's UTC
+/// clock at that moment, less the samples that were already waiting; returns a reader that
+/// gives those bytes, then the rest of standard input.
+fn stdin_on_host_clock(rec: &Recording) -> Result<(Box<dyn std::io::Read + Send>, Recording)> {
+    use std::io::Read;
+    let mut first = vec![0u8; 1 << 16];
+    let n = loop {
+        match std::io::stdin().read(&mut first) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted && !crate::interrupted() => continue,
+            r => break r.context("reading standard input")?,
+        }
+    };
+    let now_us =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0);
+    first.truncate(n);
+    let waiting_s = (n / rec.datatype.bytes_per_sample()) as f64 / rec.sample_rate_hz;
+    let start_us = now_us - (waiting_s * 1e6).round() as i64;
+    let reader = std::io::Cursor::new(first).chain(std::io::stdin());
+    Ok((Box::new(reader), Recording { start_us, ..rec.clone() }))
 }
 
 /// Refuses a bearings or pulses file that would overwrite an input or each other.
