@@ -104,9 +104,13 @@ fn calibrate_finds_switch_and_mounting_offsets() {
         assert!(pddf::angle::diff_deg(x.1, 90.0).abs() < 5.0, "{}", x.1);
     }
     let c = std::fs::read_to_string(&cal).unwrap();
-    // The blind alignment is good to about 1 % of a dwell (1515 samples).
+    // The blind alignment is exact, and the offset has one sign in the file, its note and
+    // the message.
     let off: i64 = c.lines().find_map(|l| l.strip_prefix("switch_offset_samples = ")).unwrap().parse().unwrap();
-    assert!((off - 2000).abs() <= 15, "{c}");
+    assert_eq!(off, 2000, "{c}");
+    let b: f64 = c.lines().find_map(|l| l.strip_prefix("bearing_offset_deg = ")).unwrap().parse().unwrap();
+    assert!((b - 20.0).abs() < 0.2, "{c}");
+    assert!(c.contains(&format!("bearing offset {b:+.2}°")), "{c}");
 }
 
 fn fails_with(args: &[&str], needles: &[&str]) {

@@ -40,7 +40,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     let rep = calibrate(&rec, a.bearing, &CoherentConfig::default(), max)?;
     crate::outfile::write_atomic(&a.output, rep.calibration.to_toml().as_bytes())?;
     eprintln!(
-        "pddf: switch offset {} samples, bearing offset {:+.2}° ({} bearings, spread {:.2}°, misalignment {:.3}); written to {}",
+        "pddf: switch offset {} samples, bearing offset {:+.2}° (added to every bearing; {} bearings, spread {:.2}°, misalignment {:.3}); written to {}",
         rep.calibration.switch_offset_samples.unwrap_or(0),
         rep.calibration.bearing_offset_deg,
         rep.bearings_used,

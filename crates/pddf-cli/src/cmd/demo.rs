@@ -4,7 +4,7 @@
 //!    antenna 2 facing the source, rotated 180° halfway. The recording is written as SigMF
 //!    and read back through `pddf bearings`' pipeline with both estimators.
 //! 2. Data set 1: a cart pulled at walking speed along a straight path, a 150 MHz tag about
-//!    100 m away, the transmitter off for the middle third, cart vibration and array flex.
+//!    90 m from the path, the transmitter off for the middle third, cart vibration and array flex.
 //! 3. Data set 2: the cart circling the tag.
 //!
 //! For the two data sets the survey simulator gives the platform's path, the GPS track and
@@ -123,7 +123,7 @@ pub fn field_sets(quick: bool, seed: u64) -> Vec<FieldSet> {
         FieldSet {
             name: "1",
             key: "ds1",
-            title: "data set 1: cart along a straight path, tag 100 m away, transmitter off for the middle third",
+            title: "data set 1: cart along a straight path, tag 90 m from the path, transmitter off for the middle third",
             survey: SurveyScenario {
                 seed: 101 + seed,
                 duration_s: d1,
@@ -346,6 +346,21 @@ pub fn run(a: DemoArgs) -> Result<()> {
         );
     }
     println!("(\"ellipse\": whether the truth lies inside the run's 95 % ellipse)");
+    let held = outcomes.iter().filter(|o| o.inside && o.filter == "pddf").count();
+    let ours = outcomes.iter().filter(|o| o.filter == "pddf").count();
+    println!("pddf's 95 % ellipse holds the truth in {held} of its {ours} runs");
+    if held * 10 < ours * 7 {
+        eprintln!(
+            "pddf demo: warning: only {held} of {ours} of pddf's ellipses hold the truth{}",
+            if a.quick {
+                ": --quick surveys last 60 s (data set 2 is less than one lap of its circle, data set 1 a short \
+                 baseline), too short for the learned noise model to be trusted; the full demo's ellipses hold \
+                 (see README), and `pddf evaluate` measures coverage over many seeds"
+            } else {
+                "; see `pddf evaluate` for the coverage over many seeds"
+            }
+        );
+    }
     eprintln!(
         "pddf demo: done in {:.0} s; results in {} (results.csv, commands.txt, *.png)",
         t_start.elapsed().as_secs_f64(),
@@ -427,7 +442,8 @@ fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
     let sc = sv.recording_scenario(&set.survey, &set.radio);
     let csv = a.out.join(format!("{}-bearings.csv", set.key));
     let all = if a.save_iq {
-        let meta = super::simulate::write_recording(&sc, &a.out.join(set.key), true)?;
+        // (Its own base name: the recording's bearing truth must not replace the survey's.)
+        let meta = super::simulate::write_recording(&sc, &a.out.join(format!("{}-iq", set.key)), true)?;
         let rec = Recording::open(&meta, &RecordingParams::default())?;
         let mut src = FileSource::open(&rec)?;
         bearings_to_csv(&rec, &mut src, Method::Coherent, &csv)?

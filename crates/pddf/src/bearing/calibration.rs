@@ -3,14 +3,16 @@
 //! Real hardware starts switching at an unknown sample (`switch_offset_samples`) and the
 //! array is mounted at an unknown angle to the platform's forward axis. `pddf calibrate`
 //! finds both from a recording with a known bearing:
-//! 1. the switch offset within a dwell, blind: with the dwells aligned, the two halves of
-//!    every dwell hold the same carrier, so the half-difference energy
-//!    `Σ|h1 − h2|² / Σ|h1 + h2|²` is smallest; misaligned, a phase step falls inside;
+//! 1. the switch offset within a dwell, blind and to the sample, from the phase steps
+//!    between antennas ([`crate::channelize::find_switch_phase`]); the half-difference
+//!    energy `Σ|h1 − h2|² / Σ|h1 + h2|²` at that offset is reported as a check;
 //! 2. the whole-dwell slip (which reads as a multiple of 360°/M) and the remaining
 //!    mounting offset, from the circular mean of `measured − known`.
 //!
-//! Applying it: the estimator uses the calibrated switch offset, and every bearing is
-//! rotated by `bearing_offset_deg`.
+//! Applying it: the estimator uses the calibrated switch offset, and `bearing_offset_deg`
+//! is added to every bearing (one sign everywhere: the file, its note and the message).
+//! An array mounted θ clockwise of the forward axis reads bearings θ too small, so its
+//! offset is `+θ`.
 
 use crate::angle::wrap_360;
 use crate::doa::BearingEstimate;
@@ -139,23 +141,22 @@ pub fn calibrate(
         return Err(Error::format(&rec.data_path, "no samples to calibrate from"));
     }
     let n = rec.array.dwell_samples;
-    // Coarse then fine search of the offset within one dwell.
-    let step = (n / 32).max(1);
-    let mut best = (f64::INFINITY, 0u64);
-    for o in (0..n).step_by(step as usize) {
-        let m = misalignment(rec, &chunk, o)?;
-        if m < best.0 {
-            best = (m, o);
-        }
+    // The dwell starts, to the sample, from the phase steps between antennas.
+    let sp = crate::channelize::find_switch_phase(&chunk, &rec.array, rec.sample_rate_hz, rec.tag_offset_hz())
+        .ok_or_else(|| {
+            Error::format(&rec.data_path, format!("fewer than two rotations of the switch ({} samples)", chunk.len()))
+        })?;
+    if sp.contrast < 1.5 {
+        return Err(Error::format(
+            &rec.data_path,
+            format!(
+                "the switching pattern is not visible (contrast {:.2}, needs 1.5): is the transmitter on, and at \
+                 --tag-freq?",
+                sp.contrast
+            ),
+        ));
     }
-    let (lo, hi) = (best.1 as i64 - step as i64, best.1 as i64 + step as i64);
-    for o in lo..=hi {
-        let o = o.rem_euclid(n as i64) as u64;
-        let m = misalignment(rec, &chunk, o)?;
-        if m < best.0 {
-            best = (m, o);
-        }
-    }
+    let best = (misalignment(rec, &chunk, sp.offset_samples)?, sp.offset_samples % n);
     // Bearings with the aligned switching, then the slip and the mounting offset.
     let mut aligned = rec.clone();
     aligned.array.switch_offset_samples = best.1;
@@ -188,10 +189,11 @@ pub fn calibrate(
             switch_offset_samples: Some(offset),
             bearing_offset_deg: -residual,
             note: format!(
-                "from {} with known bearing {known_deg}°: {} bearings, slip {slip} dwell(s), mounting offset {:.2}°",
+                "from {} with known bearing {known_deg}°: {} bearings, slip {slip} dwell(s), bearing offset {:+.2}° \
+                 (added to every bearing)",
                 rec.data_path.display(),
                 errs.len(),
-                residual
+                -residual
             ),
         },
         misalignment: best.0,

@@ -5,7 +5,10 @@
 //! guard for the switching transient) in two halves — a boxcar low-pass matched to the
 //! dwell, decimated to one value per dwell. The Doppler chain uses the
 //! [`crate::dsp::FreqXlatingFirDecimator`] directly, as the paper's flowgraph does.
+//! [`find_switch_phase`] finds where the dwells start from the signal itself.
 
 pub mod dwell;
+pub mod switch_phase;
 
 pub use dwell::{DwellIntegrator, DwellSum};
+pub use switch_phase::{SwitchPhase, find_switch_phase};

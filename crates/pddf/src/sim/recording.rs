@@ -7,7 +7,7 @@
 //!   complex white Gaussian noise (DESIGN.md, "Signal-to-noise");
 //! - `g_k = e^{jκcos(α(t)−β_k)} + b·e^{jψ}·e^{jκcos(α(t)+Δ−β_k)}` the array response
 //!   (direct wave plus an optional multipath wave), blended from the previous antenna's
-//!   over a switching transient `e^{−m/τ}`;
+//!   over a switching transient `e^{−(m+1)/τ}` (`m` = 0 the dwell's first sample);
 //! - `θ(n) = 2π(f_tag − f_c + δf)t + π·ḟ·t² + φ_pn(t) + φ0`: carrier offset `δf`, drift
 //!   `ḟ`, Wiener phase noise;
 //! - `p(t)` 1 for a CW tag, a pulse train for a pulsed tag;
@@ -466,7 +466,10 @@ impl RecordingGenerator {
                     if self.cur_dwell == u64::MAX {
                         self.g_prev = self.g_now;
                     }
-                    self.trans = self.g_prev - self.g_now;
+                    // The transient from the switch's first sample on: the old antenna's
+                    // response decays as e^{−(m+1)/τ} (none at all for an ideal switch,
+                    // whose first sample is the new antenna's).
+                    self.trans = (self.g_prev - self.g_now) * self.trans_decay;
                     self.cur_dwell = d;
                 }
                 let t = s as f64 / fs;
