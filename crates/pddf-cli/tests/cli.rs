@@ -409,3 +409,35 @@ fn live_without_a_radio_says_so() {
         &["Z9", "Opera Cake port"],
     );
 }
+
+#[test]
+fn survey_along_a_real_track_places_the_tag_and_keeps_the_track_clock() {
+    let dir = tempfile::tempdir().unwrap();
+    let track = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/zeus9-ijsselmeer-2018.nmea");
+    let base = dir.path().join("z");
+    pddf()
+        .args(["simulate", "survey", "--track"])
+        .arg(&track)
+        .args(["--tag-at", "52.8,5.4", "--duration", "120", "--out"])
+        .arg(&base)
+        .assert()
+        .success();
+    let t = pddf::gps::load_track(&track).unwrap();
+    let (t0, _) = t.span_us();
+    let bearings = std::fs::read_to_string(dir.path().join("z.bearings.csv")).unwrap();
+    let first: i64 = bearings.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+    let last: i64 = bearings.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!(first >= t0 && first < t0 + 1_000_000, "{first} vs {t0}");
+    assert!((last - first - 120_000_000).abs() < 10_000, "{}", last - first);
+    // The truth holds the tag where it was put.
+    let truth = std::fs::read_to_string(dir.path().join("z.truth.csv")).unwrap();
+    let row: Vec<f64> = truth.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert!((row[1] - 52.8).abs() < 1e-7 && (row[2] - 5.4).abs() < 1e-7, "{row:?}");
+    // The written track follows the real one at its own fix times.
+    let w = pddf::gps::load_track(&dir.path().join("z.track.csv")).unwrap();
+    for f in w.fixes.iter().take(20) {
+        let g = t.fixes.iter().min_by_key(|g| (g.timestamp_us - f.timestamp_us).abs()).unwrap();
+        assert!((g.timestamp_us - f.timestamp_us).abs() < 5_000);
+        assert!((g.lat_deg - f.lat_deg).abs() < 1e-6 && (g.lon_deg - f.lon_deg).abs() < 1e-6);
+    }
+}

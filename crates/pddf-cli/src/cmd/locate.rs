@@ -119,6 +119,10 @@ pub struct LocateArgs {
     /// Heading source (the paper preset uses the course over ground).
     #[arg(long, value_enum)]
     pub heading: Option<HeadingArg>,
+    /// Seconds added to every bearing's timestamp, when the bearings' clock differs from
+    /// the track's (DESIGN.md, "Time").
+    #[arg(long, value_parser = finite_in(-1e10, 1e10), allow_hyphen_values = true)]
+    pub time_offset: Option<f64>,
     /// Longest GPS gap bridged, s.
     #[arg(long, default_value_t = 15.0, value_parser = finite_in(0.0, 1e6))]
     pub max_gap: f64,
@@ -274,10 +278,15 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
         eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
     }
     let file = std::fs::File::open(&a.bearings).with_context(|| format!("cannot open {}", a.bearings.display()))?;
-    let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
+    let (mut bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
     for w in warns.lines() {
         eprintln!("pddf: warning: {w}");
     }
+    if let Some(dt) = a.time_offset {
+        let us = (dt * 1e6).round() as i64;
+        bearings.iter_mut().for_each(|b| b.timestamp_us += us);
+    }
+    check_overlap(a, &bearings, &track)?;
     let cfg = locate_config(a, &poses)?;
     let pb = crate::progress::count_bar(0, "locating");
     // Written beside the destination and renamed over it only when the run succeeds (or
@@ -320,6 +329,39 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     out.commit()?;
     let truth_en = truth_ll.map(|(la, lo)| poses.frame.en(la, lo));
     Ok(Located { result: r, poses, truth_en, elapsed_s })
+}
+
+/// Bearings and a track that do not overlap in time are refused, with both spans (the
+/// usual cause: a raw stream stamped without --start, or clocks in different zones); a
+/// small overlap is warned about.
+fn check_overlap(a: &LocateArgs, bearings: &[pddf::bearing::BearingRecord], track: &pddf::gps::Track) -> Result<()> {
+    let (Some(b0), Some(b1)) = (bearings.first(), bearings.last()) else { return Ok(()) };
+    let (b0, b1) = (b0.timestamp_us, b1.timestamp_us);
+    let (t0, t1) = track.span_us();
+    let show = |x: i64| pddf::iq::format_time_us(x);
+    let spans = format!(
+        "bearings {} span {} to {}; track {} spans {} to {}",
+        a.bearings.display(),
+        show(b0),
+        show(b1),
+        a.track.display(),
+        show(t0),
+        show(t1)
+    );
+    let overlap = (b1.min(t1) - b0.max(t0)).max(0);
+    if overlap == 0 {
+        bail!(
+            "the bearings and the track do not overlap in time ({spans}); if one clock is off, shift the bearings \
+             with --time-offset SECONDS, or give the recording's true --start to `pddf bearings`"
+        );
+    }
+    if ((overlap as f64) < 0.5 * (b1 - b0) as f64) && b1 > b0 {
+        eprintln!(
+            "pddf: warning: only {:.0} % of the bearings' span lies within the track ({spans})",
+            100.0 * overlap as f64 / (b1 - b0) as f64
+        );
+    }
+    Ok(())
 }
 
 /// Every output of `pddf locate`: none may be an input or another output, and each must
@@ -598,6 +640,10 @@ fn follow(a: &LocateArgs) -> Result<()> {
                     eprintln!("pddf: warning: {w}");
                 }
                 rows = r;
+                if let Some(dt) = a.time_offset {
+                    let us = (dt * 1e6).round() as i64;
+                    rows.iter_mut().for_each(|b| b.timestamp_us += us);
+                }
             }
             // Even with no new rows, a grown track may now cover bearings already waiting.
             if tail.header.is_some() {

@@ -138,6 +138,23 @@ pub fn sample_rate(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// A pulsed tag `WIDTH,PERIOD[,FIRST]` in seconds, as both simulators take it: the pulse
+/// must be shorter than the period (a swapped pair is refused, not run).
+pub fn pulse_arg(s: &str) -> anyhow::Result<(f64, f64, Option<f64>)> {
+    let v = floats(s, "--pulse", 2..=3)?;
+    let (w, p) = (v[0], v[1]);
+    if !(w > 0.0 && p > 0.0) {
+        anyhow::bail!("--pulse {s}: WIDTH,PERIOD must both be positive seconds");
+    }
+    if w >= p {
+        anyhow::bail!(
+            "--pulse {s}: the pulse ({w} s) is not shorter than the period ({p} s); the order is WIDTH,PERIOD \
+             (e.g. 0.02,1.1 for 20 ms every 1.1 s): did you swap them?"
+        );
+    }
+    Ok((w, p, v.get(2).copied()))
+}
+
 /// Two comma-separated finite numbers "a,b".
 pub fn pair(s: &str, what: &str) -> anyhow::Result<(f64, f64)> {
     let v = floats(s, what, 2..=2)?;

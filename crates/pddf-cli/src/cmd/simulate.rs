@@ -207,8 +207,8 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
             Some(Multipath { rel_amp: v[0], offset_deg: v[1], phase_deg: v.get(2).copied().unwrap_or(0.0) });
     }
     if let Some(p) = &a.pulse {
-        let v = floats(p, "--pulse", 2..=3)?;
-        sc.pulse = Some(Pulse { width_s: v[0], period_s: v[1], first_s: v.get(2).copied().unwrap_or(0.1) });
+        let (width_s, period_s, first) = super::pulse_arg(p)?;
+        sc.pulse = Some(Pulse { width_s, period_s, first_s: first.unwrap_or(0.1) });
     }
     for o in &a.off {
         let v = floats(o, "--off", 2..=2)?;

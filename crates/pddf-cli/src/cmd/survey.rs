@@ -33,6 +33,15 @@ pub struct SurveyArgs {
     /// A TOML scenario (fields of the survey scenario); options below override it.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
+    /// Follow a real track instead of a drawn path: a GPX, NMEA or track CSV file (a walk,
+    /// a boat's log, a drone's flight). The survey takes the track's times, positions and
+    /// direction of travel; place the tag with --tag (metres east,north of its first fix)
+    /// or --tag-at.
+    #[arg(long)]
+    pub track: Option<PathBuf>,
+    /// The tag's position "lat,lon" in degrees (instead of --tag).
+    #[arg(long)]
+    pub tag_at: Option<String>,
     /// Path shape.
     #[arg(long, value_enum)]
     pub path: Option<PathArg>,
@@ -69,7 +78,7 @@ pub struct SurveyArgs {
     /// Signal off between these seconds "a,b".
     #[arg(long)]
     pub off: Option<String>,
-    /// Pulsed tag "period,width" in seconds.
+    /// A pulsed tag: WIDTH_S,PERIOD_S (as `simulate recording` takes it), e.g. 0.02,1.1.
     #[arg(long)]
     pub pulse: Option<String>,
     /// Leave the heading column empty (course over ground).
@@ -121,14 +130,30 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     set!(bias_deg, a.bias);
     set!(outlier_rate, a.outliers);
     set!(seed, a.seed);
+    if let Some(p) = &a.track {
+        follow_real_track(&mut s, p, a.duration)?;
+    }
     if let Some(t) = &a.tag {
         (s.tag_east_m, s.tag_north_m) = pair(t, "--tag")?;
+    }
+    if let Some(t) = &a.tag_at {
+        let (lat, lon) = pair(t, "--tag-at")?;
+        if lat.abs() > 90.0 || lon.abs() > 180.0 {
+            anyhow::bail!("--tag-at {t}: latitude must be within ±90° and longitude within ±180°");
+        }
+        let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon {
+            lat_deg: s.origin_lat_deg,
+            lon_deg: s.origin_lon_deg,
+            alt_m: 0.0,
+        });
+        (s.tag_east_m, s.tag_north_m) = frame.en(lat, lon);
     }
     if let Some(o) = &a.off {
         s.off_intervals_s = vec![pair(o, "--off")?];
     }
     if let Some(p) = &a.pulse {
-        s.pulse = Some(pair(p, "--pulse")?);
+        let (width, period, _) = super::pulse_arg(p)?;
+        s.pulse = Some((period, width));
     }
     if a.no_heading {
         s.write_heading = false;
@@ -137,6 +162,40 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
         anyhow::bail!("duration, bearing rate and GPS rate must be positive, speed not negative");
     }
     Ok(s)
+}
+
+/// Makes the survey follow the fixes of a real track file: origin at its first fix, its
+/// start time, its span as the duration (or `duration_s`, if shorter), positions as they
+/// are (no GPS noise added: the file's own noise is in them), heading from the direction
+/// of travel (not written, so `pddf locate` takes the course over ground, as it would
+/// from the file).
+fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64>) -> Result<()> {
+    let track = pddf::gps::load_track(path)?;
+    for w in track.warnings.lines() {
+        eprintln!("pddf: warning: {w}");
+    }
+    let f0 = track.fixes[0];
+    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: f0.lat_deg, lon_deg: f0.lon_deg, alt_m: 0.0 });
+    s.origin_lat_deg = f0.lat_deg;
+    s.origin_lon_deg = f0.lon_deg;
+    s.start_us = f0.timestamp_us;
+    s.timed_path = track
+        .fixes
+        .iter()
+        .map(|f| {
+            let (e, n) = frame.en(f.lat_deg, f.lon_deg);
+            [(f.timestamp_us - f0.timestamp_us) as f64 * 1e-6, e, n]
+        })
+        .collect();
+    let span = s.timed_path.last().map_or(0.0, |p| p[0]);
+    if s.timed_path.len() < 2 || span <= 0.0 {
+        anyhow::bail!("{}: the track needs at least two fixes at different times", path.display());
+    }
+    s.duration_s = duration_s.map_or(span, |d| d.min(span));
+    s.gps_noise_m = 0.0;
+    s.heading_noise_deg = 0.0;
+    s.write_heading = false;
+    Ok(())
 }
 
 /// Writes a survey's track CSV.

@@ -106,6 +106,11 @@ pub struct SurveyScenario {
     pub write_heading: bool,
     /// Heading noise, degrees.
     pub heading_noise_deg: f64,
+    /// A real track to follow instead of `path`: `[t_s, east_m, north_m]` from the start,
+    /// in time order (the fixes of a GPX, NMEA or track CSV file in the local frame).
+    /// The platform is where the track puts it at each instant, facing its direction of
+    /// travel; GPS fixes are written at the track's own fix times. Empty: use `path`.
+    pub timed_path: Vec<[f64; 3]>,
 }
 
 impl Default for SurveyScenario {
@@ -141,8 +146,24 @@ impl Default for SurveyScenario {
             gps_noise_m: 1.0,
             write_heading: true,
             heading_noise_deg: 1.0,
+            timed_path: Vec::new(),
         }
     }
+}
+
+/// Position and heading (radians, the direction of travel) at time `t` on a timed path;
+/// the heading of a pause is that of the last movement (or the next, at the start).
+fn on_timed_path(path: &[[f64; 3]], t: f64) -> (f64, f64, f64) {
+    let i = path.partition_point(|p| p[0] <= t).clamp(1, path.len().max(2) - 1);
+    let (a, b) = (path[i - 1], path[i.min(path.len() - 1)]);
+    let u = if b[0] > a[0] { ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0) } else { 0.0 };
+    let (e, n) = (a[1] + u * (b[1] - a[1]), a[2] + u * (b[2] - a[2]));
+    let moved = |j: usize| {
+        let (p, q) = (path[j - 1], path[j]);
+        ((q[1] - p[1]).hypot(q[2] - p[2]) > 0.05).then(|| (q[1] - p[1]).atan2(q[2] - p[2]))
+    };
+    let h = (1..=i.min(path.len() - 1)).rev().find_map(moved).or_else(|| (i + 1..path.len()).find_map(moved));
+    (e, n, h.unwrap_or(0.0))
 }
 
 /// One truth row.
@@ -292,17 +313,30 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
     // From the seed, not the stream, so that adding the ripple left every other draw alone.
     let ripple_phase = (s.seed as f64 * 0.618_033_988_749_895).fract() * TAU;
     let mut schedule = Vec::with_capacity(n);
+    let timed = s.timed_path.len() >= 2;
+    let mut next_fix = 0usize;
     for k in 0..n {
         let t = k as f64 * dt;
         let t_us = s.start_us + (t * 1e6).round() as i64;
-        let (pe, pn, heading) = along(&pts, &cum, s.speed_mps * t);
+        let (pe, pn, heading) =
+            if timed { on_timed_path(&s.timed_path, t) } else { along(&pts, &cum, s.speed_mps * t) };
+        // GPS fixes: at the real track's own times, or at the GPS rate.
+        let gps_due = if timed {
+            let due = next_fix < s.timed_path.len() && s.timed_path[next_fix][0] <= t;
+            while next_fix < s.timed_path.len() && s.timed_path[next_fix][0] <= t {
+                next_fix += 1;
+            }
+            due
+        } else {
+            t >= next_gps
+        };
         if s.tag_speed_mps > 0.0 {
             te += s.tag_speed_mps * dt.sqrt() * g.sample(&mut rng);
             tn += s.tag_speed_mps * dt.sqrt() * g.sample(&mut rng);
         }
         let az = (te - pe).atan2(tn - pn).to_degrees();
         let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
-        if t >= next_gps {
+        if gps_due {
             next_gps += gps_dt;
             let (fe, fn_) = (pe + s.gps_noise_m * g.sample(&mut rng), pn + s.gps_noise_m * g.sample(&mut rng));
             let (lat, lon) = frame.latlon(fe, fn_);
