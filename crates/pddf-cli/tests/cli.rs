@@ -441,3 +441,32 @@ fn survey_along_a_real_track_places_the_tag_and_keeps_the_track_clock() {
         assert!((g.lat_deg - f.lat_deg).abs() < 1e-6 && (g.lon_deg - f.lon_deg).abs() < 1e-6);
     }
 }
+
+#[test]
+fn two_tags_in_one_capture_each_get_their_bearing() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "two", &["--bearing", "70", "--second-tag", "149.9M,200,25", "--duration", "1"]);
+    let out = pddf()
+        .arg("bearings")
+        .arg(format!("{}.sigmf-meta", base.display()))
+        .args(["--tag-freq", "150.1M,149.9M"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    let h: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| h.iter().position(|c| *c == n).unwrap();
+    let (ib, ic, it) = (col("bearing_deg"), col("confidence"), col("tag_hz"));
+    let mut n = [0usize; 2];
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        if f[ic].parse::<f64>().unwrap() < 0.5 {
+            continue;
+        }
+        let (k, truth) = if f[it] == "150100000" { (0, 70.0) } else { (1, 200.0) };
+        assert!(pddf::angle::diff_deg(f[ib].parse().unwrap(), truth).abs() < 5.0, "{l}");
+        n[k] += 1;
+    }
+    assert!(n[0] > 250 && n[1] > 250, "{n:?}");
+}

@@ -51,22 +51,23 @@ pub struct RecordingArgs {
     /// A TOML scenario file; the options below override it.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Sample rate, Hz.
-    #[arg(long)]
+    /// Sample rate, Hz or with a unit (2M) [default: 2M].
+    #[arg(long, value_parser = super::sample_rate)]
     pub sample_rate: Option<f64>,
-    /// Centre frequency, Hz.
-    #[arg(long)]
+    /// Centre frequency, Hz or with a unit (150M) [default: 150M].
+    #[arg(long, value_parser = super::radio_freq)]
     pub center_freq: Option<f64>,
-    /// Tag frequency, Hz.
-    #[arg(long)]
+    /// Tag frequency, Hz or with a unit (150.1M) [default: 100 kHz above the centre].
+    #[arg(long, value_parser = super::radio_freq)]
     pub tag_freq: Option<f64>,
-    /// Antennas (3–16).
+    /// Antennas (3–16) [default: 4].
     #[arg(long)]
     pub antennas: Option<usize>,
-    /// Samples per dwell.
+    /// Samples per dwell: how long the switch stays on each antenna [default: 1515, which
+    /// with 4 antennas at 2 MS/s turns the array 330 times a second].
     #[arg(long)]
     pub dwell: Option<u64>,
-    /// Array radius, metres.
+    /// Array radius, metres [default: a square of side 0.22 wavelengths].
     #[arg(long)]
     pub radius: Option<f64>,
     /// Array radius in wavelengths.
@@ -75,28 +76,29 @@ pub struct RecordingArgs {
     /// Spacing of neighbouring antennas in wavelengths (default 0.22).
     #[arg(long)]
     pub spacing_wavelengths: Option<f64>,
-    /// Switch offset, samples.
+    /// Switch offset, samples: the sample (within a rotation) at which antenna 0's dwell
+    /// starts, counted back from sample 0 [default: 0].
     #[arg(long)]
     pub switch_offset: Option<u64>,
-    /// Duration, seconds.
+    /// Duration, seconds [default: 2].
     #[arg(long)]
     pub duration: Option<f64>,
-    /// SNR in a 1 kHz band, dB.
+    /// Signal-to-noise ratio in a 1 kHz band, dB [default: 30].
     #[arg(long)]
     pub snr: Option<f64>,
-    /// Datatype: ci8, ci16_le, cf32_le.
+    /// Datatype: ci8, ci16_le, cf32_le [default: ci8, as a HackRF records].
     #[arg(long)]
     pub datatype: Option<String>,
-    /// RNG seed.
+    /// Random seed [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Start time: ISO 8601 UTC or UNIX seconds.
+    /// Start time: ISO 8601 UTC or UNIX seconds [default: 2025-12-14T09:00:00Z].
     #[arg(long)]
     pub start: Option<String>,
-    /// Bearing schedule.
+    /// Bearing schedule [default: fixed].
     #[arg(long, value_enum)]
     pub schedule: Option<Schedule>,
-    /// (First) bearing, degrees.
+    /// (First) bearing, degrees clockwise from the array's forward axis [default: 40].
     #[arg(long)]
     pub bearing: Option<f64>,
     /// Step size for `steps`, degrees.
@@ -114,7 +116,7 @@ pub struct RecordingArgs {
     /// Time of the flip, seconds (default: halfway).
     #[arg(long)]
     pub flip_at: Option<f64>,
-    /// Impairment preset.
+    /// Impairment preset [default: none].
     #[arg(long, value_enum)]
     pub impairments: Option<ImpairmentPreset>,
     /// A multipath wave: REL_AMP,OFFSET_DEG,PHASE_DEG.
@@ -123,6 +125,10 @@ pub struct RecordingArgs {
     /// A pulsed tag: WIDTH_S,PERIOD_S[,FIRST_S].
     #[arg(long)]
     pub pulse: Option<String>,
+    /// A second tag in the capture: FREQ,BEARING_DEG[,SNR_DB] (FREQ in Hz or with a unit,
+    /// 149.95M; SNR default that of the first).
+    #[arg(long)]
+    pub second_tag: Option<String>,
     /// Transmitter off between START_S,END_S (repeatable).
     #[arg(long)]
     pub off: Vec<String>,
@@ -205,6 +211,22 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
         let v = floats(m, "--multipath", 2..=3)?;
         sc.impairments.multipath =
             Some(Multipath { rel_amp: v[0], offset_deg: v[1], phase_deg: v.get(2).copied().unwrap_or(0.0) });
+    }
+    if let Some(t) = &a.second_tag {
+        let parts: Vec<&str> = t.split(',').collect();
+        if !(2..=3).contains(&parts.len()) {
+            anyhow::bail!("--second-tag {t}: expected FREQ,BEARING_DEG[,SNR_DB]");
+        }
+        let f = super::radio_freq(parts[0]).map_err(|e| anyhow::anyhow!("--second-tag: {e}"))?;
+        let rest = floats(&parts[1..].join(","), "--second-tag", 1..=2)?;
+        if (f - sc.center_freq_hz).abs() >= sc.sample_rate_hz / 2.0 {
+            anyhow::bail!("--second-tag: {f} Hz lies outside the captured band");
+        }
+        sc.second_tag = Some(pddf::sim::recording::SecondTag {
+            freq_hz: f,
+            bearing_deg: rest[0],
+            snr_db_1khz: rest.get(1).copied().unwrap_or(sc.snr_db_1khz),
+        });
     }
     if let Some(p) = &a.pulse {
         let (width_s, period_s, first) = super::pulse_arg(p)?;

@@ -226,6 +226,19 @@ pub struct RecordingScenario {
     pub pulse: Option<Pulse>,
     /// Transmitter off between these times (s), e.g. the paper's switched-off third.
     pub off_intervals_s: Vec<[f64; 2]>,
+    /// A second tag in the same capture (always on, at a fixed bearing).
+    pub second_tag: Option<SecondTag>,
+}
+
+/// A second transmitter in a recording: several tagged animals in one band.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SecondTag {
+    /// Its frequency, Hz (within the captured band).
+    pub freq_hz: f64,
+    /// Its bearing, degrees clockwise from the forward axis.
+    pub bearing_deg: f64,
+    /// Its SNR in a 1 kHz band, dB.
+    pub snr_db_1khz: f64,
 }
 
 impl Default for RecordingScenario {
@@ -249,6 +262,7 @@ impl Default for RecordingScenario {
             impairments: Impairments::default(),
             pulse: None,
             off_intervals_s: Vec::new(),
+            second_tag: None,
         }
     }
 }
@@ -353,6 +367,8 @@ pub struct RecordingGenerator {
     g_prev: Complex64,
     trans_decay: f64,
     trans: Complex64,
+    /// The second tag: amplitude, its array response this dwell, carrier offset (Hz).
+    second: Option<(f64, Complex64, f64)>,
 }
 
 impl RecordingGenerator {
@@ -365,7 +381,10 @@ impl RecordingGenerator {
         let gamma = sc.snr_per_sample();
         let imp = &sc.impairments;
         let duty = sc.pulse.as_ref().map_or(1.0, |p| p.width_s / p.period_s);
-        let rms = (1.0 + gamma * duty).sqrt();
+        let second_amp = sc
+            .second_tag
+            .map(|t| (10f64.powf((t.snr_db_1khz - 10.0 * (sc.sample_rate_hz / 1e3).log10()) / 10.0)).sqrt());
+        let rms = (1.0 + gamma * duty + second_amp.map_or(0.0, |a| a * a)).sqrt();
         let scale = imp.fill_rms / rms;
         let g = 10f64.powf(imp.iq_gain_db / 20.0);
         let ph = imp.iq_phase_deg.to_radians();
@@ -397,6 +416,9 @@ impl RecordingGenerator {
             g_prev: Complex64::new(0.0, 0.0),
             trans_decay: if imp.transient_samples > 0.0 { (-1.0 / imp.transient_samples).exp() } else { 0.0 },
             trans: Complex64::new(0.0, 0.0),
+            second: sc
+                .second_tag
+                .map(|t| (second_amp.unwrap_or(0.0), Complex64::new(1.0, 0.0), t.freq_hz - sc.center_freq_hz)),
         })
     }
 
@@ -471,12 +493,21 @@ impl RecordingGenerator {
                     // whose first sample is the new antenna's).
                     self.trans = (self.g_prev - self.g_now) * self.trans_decay;
                     self.cur_dwell = d;
+                    if let (Some(t), Some(sec)) = (self.sc.second_tag, self.second.as_mut()) {
+                        let kappa2 = self.array.kappa(t.freq_hz);
+                        let b = self.array.antenna_angle(k);
+                        sec.1 = Complex64::from_polar(1.0, kappa2 * (t.bearing_deg.to_radians() - b).cos());
+                    }
                 }
                 let t = s as f64 / fs;
                 let on = self.sc.tag_on(t);
                 let g = self.g_now + self.trans;
                 self.trans *= self.trans_decay;
-                let sig = if on { g * ph * self.amp } else { Complex64::new(0.0, 0.0) };
+                let mut sig = if on { g * ph * self.amp } else { Complex64::new(0.0, 0.0) };
+                if let Some((a2, g2, f2)) = self.second {
+                    // Its carrier from the sample index (exact, whatever the chunking).
+                    sig += g2 * Complex64::from_polar(a2, TAU * (f2 * t).rem_euclid(1.0) + 1.0);
+                }
                 let nr: f64 = self.rng.sample(StandardNormal);
                 let ni: f64 = self.rng.sample(StandardNormal);
                 let x = (sig + Complex64::new(nr, ni) * self.noise_scale) * self.scale;
