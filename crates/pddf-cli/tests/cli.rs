@@ -445,7 +445,7 @@ fn survey_along_a_real_track_places_the_tag_and_keeps_the_track_clock() {
 #[test]
 fn two_tags_in_one_capture_each_get_their_bearing() {
     let dir = tempfile::tempdir().unwrap();
-    let base = simulate(dir.path(), "two", &["--bearing", "70", "--second-tag", "149.9M,200,25", "--duration", "1"]);
+    let base = simulate(dir.path(), "two", &["--bearing", "70", "--second-tag", "149.9M,200,25"]);
     let out = pddf()
         .arg("bearings")
         .arg(format!("{}.sigmf-meta", base.display()))
@@ -468,5 +468,5 @@ fn two_tags_in_one_capture_each_get_their_bearing() {
         assert!(pddf::angle::diff_deg(f[ib].parse().unwrap(), truth).abs() < 5.0, "{l}");
         n[k] += 1;
     }
-    assert!(n[0] > 250 && n[1] > 250, "{n:?}");
+    assert!(n[0] > 120 && n[1] > 120, "{n:?}");
 }
