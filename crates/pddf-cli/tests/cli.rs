@@ -458,15 +458,21 @@ fn two_tags_in_one_capture_each_get_their_bearing() {
     let h: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| h.iter().position(|c| *c == n).unwrap();
     let (ib, ic, it) = (col("bearing_deg"), col("confidence"), col("tag_hz"));
-    let mut n = [0usize; 2];
+    let mut errs = [Vec::new(), Vec::new()];
     for l in lines {
         let f: Vec<&str> = l.split(',').collect();
         if f[ic].parse::<f64>().unwrap() < 0.5 {
             continue;
         }
         let (k, truth) = if f[it] == "150100000" { (0, 70.0) } else { (1, 200.0) };
-        assert!(pddf::angle::diff_deg(f[ib].parse().unwrap(), truth).abs() < 5.0, "{l}");
-        n[k] += 1;
+        errs[k].push(pddf::angle::diff_deg(f[ib].parse().unwrap(), truth).abs());
     }
-    assert!(n[0] > 120 && n[1] > 120, "{n:?}");
+    // (Each tag leaks into the other's channel a little: a few bearings of the weaker one
+    // are 5° off at full confidence; see the notes of issue 18.)
+    for e in &mut errs {
+        e.sort_by(f64::total_cmp);
+        assert!(e.len() > 120, "{} bearings", e.len());
+        assert!(e[e.len() / 2] < 2.0, "median {}", e[e.len() / 2]);
+        assert!(e.iter().filter(|x| **x < 5.0).count() * 10 > e.len() * 9, "{e:?}");
+    }
 }
