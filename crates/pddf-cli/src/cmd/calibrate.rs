@@ -16,8 +16,8 @@ pub struct CalibrateArgs {
     /// The known bearing of the transmitter, degrees clockwise from the forward axis.
     #[arg(long)]
     pub bearing: f64,
-    /// Where to write the calibration TOML.
-    #[arg(long, short, default_value = "pddf-calibration.toml")]
+    /// Where to write the calibration TOML (its folder is made if need be).
+    #[arg(long, short, default_value = "pddf-out/calibration.toml")]
     pub output: PathBuf,
     /// Seconds of the recording to use.
     #[arg(long, default_value_t = 1.0)]
@@ -35,6 +35,9 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         inputs.push((m, "recording's metadata"));
     }
     crate::outfile::check_outputs(&inputs, &[(&a.output, "--output")])?;
+    if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create the folder {}: {e}", dir.display()))?;
+    }
     crate::outfile::check_writable(&a.output, "--output")?;
     let max = (a.seconds.max(0.01) * rec.sample_rate_hz) as usize;
     let rep = calibrate(&rec, a.bearing, &CoherentConfig::default(), max)?;

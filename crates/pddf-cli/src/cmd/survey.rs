@@ -28,7 +28,7 @@ pub enum PathArg {
 #[derive(Args, Debug)]
 pub struct SurveyArgs {
     /// Output prefix: writes PREFIX.track.csv, PREFIX.bearings.csv, PREFIX.truth.csv.
-    #[arg(long, default_value = "survey")]
+    #[arg(long, default_value = "pddf-out/survey")]
     pub out: PathBuf,
     /// A TOML scenario (fields of the survey scenario); options below override it.
     #[arg(long)]
@@ -164,11 +164,11 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     Ok(s)
 }
 
-/// Makes the survey follow the fixes of a real track file: origin at its first fix, its
-/// start time, its span as the duration (or `duration_s`, if shorter), positions as they
-/// are (no GPS noise added: the file's own noise is in them), heading from the direction
-/// of travel (not written, so `pddf locate` takes the course over ground, as it would
-/// from the file).
+/// Makes the survey follow a real track file: origin at its first fix, its start time, its
+/// span as the duration (or `duration_s`, if shorter), positions as they are (no GPS
+/// noise added: the file's own noise is in them), and the heading `pddf locate` will read
+/// from the same file (its heading sentences or column, else the course over ground) at
+/// each fix, interpolated between them; the written track has no heading column.
 fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64>) -> Result<()> {
     let track = pddf::gps::load_track(path)?;
     for w in track.warnings.lines() {
@@ -179,12 +179,14 @@ fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64
     s.origin_lat_deg = f0.lat_deg;
     s.origin_lon_deg = f0.lon_deg;
     s.start_us = f0.timestamp_us;
+    let poses = pddf::gps::PoseTrack::new(&track, &pddf::gps::TrackOptions::default(), &path.display().to_string())?;
     s.timed_path = track
         .fixes
         .iter()
         .map(|f| {
             let (e, n) = frame.en(f.lat_deg, f.lon_deg);
-            [(f.timestamp_us - f0.timestamp_us) as f64 * 1e-6, e, n]
+            let h = poses.pose_at(f.timestamp_us).map_or(f64::NAN, |p| p.heading_rad);
+            [(f.timestamp_us - f0.timestamp_us) as f64 * 1e-6, e, n, h]
         })
         .collect();
     let span = s.timed_path.last().map_or(0.0, |p| p[0]);
@@ -256,6 +258,9 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
 /// Runs `pddf simulate survey`.
 pub fn run(a: SurveyArgs) -> Result<()> {
     let s = scenario(&a)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))?;
+    }
     let sv = simulate_survey(&s);
     let paths = write_survey(&sv, &a.out)?;
     eprintln!(

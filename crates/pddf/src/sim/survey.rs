@@ -106,11 +106,12 @@ pub struct SurveyScenario {
     pub write_heading: bool,
     /// Heading noise, degrees.
     pub heading_noise_deg: f64,
-    /// A real track to follow instead of `path`: `[t_s, east_m, north_m]` from the start,
-    /// in time order (the fixes of a GPX, NMEA or track CSV file in the local frame).
-    /// The platform is where the track puts it at each instant, facing its direction of
-    /// travel; GPS fixes are written at the track's own fix times. Empty: use `path`.
-    pub timed_path: Vec<[f64; 3]>,
+    /// A real track to follow instead of `path`: `[t_s, east_m, north_m, heading_rad]`
+    /// from the start, in time order (a GPX, NMEA or track CSV file in the local frame).
+    /// The platform is where the track puts it at each instant, facing `heading_rad` (NaN:
+    /// its direction of travel); GPS fixes are written at the track's own times. Empty:
+    /// use `path`.
+    pub timed_path: Vec<[f64; 4]>,
 }
 
 impl Default for SurveyScenario {
@@ -153,7 +154,7 @@ impl Default for SurveyScenario {
 
 /// Position and heading (radians, the direction of travel) at time `t` on a timed path;
 /// the heading of a pause is that of the last movement (or the next, at the start).
-fn on_timed_path(path: &[[f64; 3]], t: f64) -> (f64, f64, f64) {
+fn on_timed_path(path: &[[f64; 4]], t: f64) -> (f64, f64, f64) {
     let i = path.partition_point(|p| p[0] <= t).clamp(1, path.len().max(2) - 1);
     let (a, b) = (path[i - 1], path[i.min(path.len() - 1)]);
     let u = if b[0] > a[0] { ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0) } else { 0.0 };
@@ -162,6 +163,11 @@ fn on_timed_path(path: &[[f64; 3]], t: f64) -> (f64, f64, f64) {
         let (p, q) = (path[j - 1], path[j]);
         ((q[1] - p[1]).hypot(q[2] - p[2]) > 0.05).then(|| (q[1] - p[1]).atan2(q[2] - p[2]))
     };
+    if a[3].is_finite() && b[3].is_finite() {
+        // The given heading, interpolated the short way round.
+        let d = crate::angle::wrap_pi(b[3] - a[3]);
+        return (e, n, a[3] + u * d);
+    }
     let h = (1..=i.min(path.len() - 1)).rev().find_map(moved).or_else(|| (i + 1..path.len()).find_map(moved));
     (e, n, h.unwrap_or(0.0))
 }
