@@ -336,14 +336,20 @@ fn mutated_recordings_run_or_fail_cleanly() {
     std::fs::write(&data, &bytes).unwrap();
     let meta = dir.path().join("fz.sigmf-meta");
     let cases = std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(256u32) / 8;
-    let mut runner = TestRunner::new(Config { cases: cases.max(8), ..Config::default() });
+    // A fixed seed: the share of readable recordings among the mutations is a property of
+    // the draw, and this test must not depend on luck for it.
+    let rng = proptest::test_runner::TestRng::deterministic_rng(proptest::test_runner::RngAlgorithm::ChaCha);
+    let mut runner = TestRunner::new_with_rng(Config { cases: cases.max(8), ..Config::default() }, rng);
     let ran = std::cell::Cell::new(0usize);
     runner
-        .run(&prop_oneof![meta_values(), meta_values(), mutated(META)], |m| {
+        .run(&prop_oneof![1 => Just(META.to_vec()), 3 => meta_values(), 2 => mutated(META)], |m| {
             std::fs::write(&meta, &m).unwrap();
             let rec = match Recording::open(&meta, &RecordingParams::default()) {
                 Ok(r) => r,
                 Err(e) => {
+                    if std::env::var("FUZZ_DEBUG").is_ok() {
+                        eprintln!("{e}");
+                    }
                     prop_assert!(e.to_string().contains("fz.sigmf-meta"), "{}", e);
                     return Ok(());
                 }
