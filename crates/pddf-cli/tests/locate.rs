@@ -123,7 +123,9 @@ fn real_walk_track_and_bad_inputs() {
     let walk = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/garmin-stroll-2017.gpx");
     let out = pddf().args(["locate", "--bearings"]).arg(&bearings).arg("--track").arg(&walk).assert().failure();
     let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    assert!(err.contains("usable observation windows") && !err.contains("panicked"), "{err}");
+    // Bearings from another year than the track: said with both spans.
+    assert!(err.contains("do not overlap in time") && !err.contains("panicked"), "{err}");
+    assert!(err.contains("2025-12-06T05:46") && err.contains("2017-07-29T14:46:35"), "{err}");
 }
 
 #[test]
