@@ -300,3 +300,35 @@ fn follow_reads_a_live_nmea_source_over_tcp() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("tcp://127.0.0.1:1"));
 }
+
+/// The real walk (fixes thinned by the watch to 1–12 s apart, no heading): its course over
+/// ground comes from fixes at their own spacing, and a tag 40 m beside the middle of the
+/// 12.8 km walk, 4.7 km from the first fix, is found with no options.
+#[test]
+fn a_tag_beside_the_middle_of_a_real_walk_is_found_with_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    let walk = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/garmin-stroll-2017.gpx");
+    let base = dir.path().join("w");
+    pddf()
+        .args(["simulate", "survey", "--track"])
+        .arg(&walk)
+        .args(["--tag=-1326.2,-4485.3", "--rate", "10", "--out"])
+        .arg(&base)
+        .assert()
+        .success();
+    let out = pddf()
+        .args(["locate", "--particles", "30000", "--bearings"])
+        .arg(f(&base, "bearings.csv"))
+        .arg("--track")
+        .arg(&walk)
+        .arg("--truth")
+        .arg(f(&base, "truth.csv"))
+        .arg("-o")
+        .arg(dir.path().join("e.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("987 of 988 fixes moving"), "{err}");
+    assert!(error_m(&err) < 10.0 && err.contains("truth inside"), "{err}");
+}

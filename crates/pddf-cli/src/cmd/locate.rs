@@ -100,11 +100,13 @@ pub struct LocateArgs {
     /// metres in the first second, ten times as far in a hundred seconds).
     #[arg(long, default_value_t = 0.1, value_parser = finite_in(0.0, 100.0))]
     pub speed_scale: f64,
-    /// Side of the starting square, m (the paper used 200 and 2000): the tag is looked for
-    /// inside it.
-    #[arg(long, default_value_t = 2000.0, value_parser = finite_in(1.0, 1e6))]
-    pub grid_size: f64,
-    /// Centre of the starting square "lat,lon" (default: the first fix).
+    /// Side of the starting square, m, inside which the tag is looked for (the paper used
+    /// 200 and 2000). Default: the track's extent with 1.5 km of reach on every side
+    /// (with --center or --preset paper: 2000 m).
+    #[arg(long, value_parser = finite_in(1.0, 1e6))]
+    pub grid_size: Option<f64>,
+    /// Centre of the starting square "lat,lon" (default: the middle of the track's
+    /// extent; with --grid-size or --preset paper: the first fix).
     #[arg(long)]
     pub center: Option<String>,
     /// Start from a wedge along the first confident bearings instead of the square.
@@ -221,6 +223,14 @@ fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
         }
         None => None,
     };
+    // Where to search: given, the paper's first-fix square, or the track's extent.
+    let (grid_size_m, center) = match (a.grid_size, center) {
+        (None, None) if !paper => {
+            let (c, size) = pddf::track::locate::search_region(poses);
+            (size, Some(c))
+        }
+        (g, c) => (g.unwrap_or(2000.0), c),
+    };
     Ok(LocateConfig {
         method: if a.method == MethodArg::Batch { Method::Batch } else { Method::Filter },
         preset: if paper { Preset::Paper } else { Preset::Default },
@@ -230,7 +240,7 @@ fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
             MotionArg::Stationary => Motion::Stationary,
             MotionArg::RandomWalk => Motion::RandomWalk(a.speed_scale),
         },
-        grid_size_m: a.grid_size,
+        grid_size_m,
         grid_center_en: center,
         wedge: a.wedge,
         heading_offset: !a.no_heading_offset,
@@ -647,9 +657,10 @@ fn follow(a: &LocateArgs) -> Result<()> {
             }
             // Even with no new rows, a grown track may now cover bearings already waiting.
             if tail.header.is_some() {
-                let on = online.get_or_insert_with(|| {
-                    pddf::track::locate::Online::new(&locate_config(a, &poses).unwrap_or_default())
-                });
+                if online.is_none() {
+                    online = Some(pddf::track::locate::Online::new(&locate_config(a, &poses)?));
+                }
+                let Some(on) = online.as_mut() else { unreachable!() };
                 let made = on.push(&rows, &poses);
                 fresh += rows.len() + made.len();
                 for e in made {

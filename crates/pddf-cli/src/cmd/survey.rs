@@ -57,6 +57,10 @@ pub struct SurveyArgs {
     /// Duration, s.
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Bearings per second [default: 330, the demo array's rotation rate; other DF tools
+    /// log 1 Hz].
+    #[arg(long)]
+    pub rate: Option<f64>,
     /// Tag position "east,north" in metres from the origin.
     #[arg(long)]
     pub tag: Option<String>,
@@ -124,6 +128,7 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     set!(path_size_m, a.path_size);
     set!(speed_mps, a.speed);
     set!(duration_s, a.duration);
+    set!(bearing_rate_hz, a.rate);
     set!(tag_speed_mps, a.tag_speed);
     set!(white_deg, a.white);
     set!(corr_deg, a.corr);

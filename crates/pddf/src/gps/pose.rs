@@ -3,10 +3,14 @@
 //! Positions are interpolated linearly between fixes; headings circularly (unwrapped)
 //! between heading samples. Where the file has no heading, the heading is the course
 //! over ground: the direction of a least-squares velocity fitted to the fixes within
-//! `cog_window_s`, used where the platform moves faster than `min_speed_mps` and held
-//! through slower stretches. A bearing inside a gap of more than `max_gap_s` between
-//! fixes (or heading samples), or outside the track's span, gets no pose: the localizer
-//! stops fusing there rather than guess where the platform was.
+//! `cog_window_s` of each fix, widened to reach its neighbours when the receiver wrote
+//! fixes further apart (a watch that thins them to one every 5–12 s), so the window is
+//! one of time, not of a count of fixes. While the platform moves slower than
+//! `min_speed_mps` its course means nothing, and bearings there get no pose (a boat at
+//! anchor, a hovering drone, a walker who stops): they are not fused, and counted. A
+//! bearing inside a gap of more than `max_gap_s` between fixes (or heading samples), or
+//! outside the track's span, gets no pose either: the localizer stops fusing there
+//! rather than guess where the platform was.
 
 use super::Track;
 use crate::error::{Error, Result};
@@ -80,6 +84,9 @@ pub struct PoseTrack {
     hd: Vec<f64>,
     hd_max_gap_us: i64,
     max_gap_us: i64,
+    /// With the course over ground: whether each fix was too slow for its course to mean
+    /// anything (empty with a heading from the file).
+    slow: Vec<bool>,
     /// Where the heading comes from, said in words.
     pub heading_note: String,
 }
@@ -105,13 +112,13 @@ impl PoseTrack {
             HeadingMode::Auto => !track.headings.is_empty(),
             HeadingMode::Cog => false,
         };
-        let (hd_t_us, raw, note, hd_gap) = if use_file {
+        let (hd_t_us, raw, note, hd_gap, slow) = if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
             let h: Vec<f64> = track.headings.iter().map(|h| h.heading_deg.to_radians()).collect();
             let src = track.heading_source.clone().unwrap_or_else(|| "the file".into());
-            (t, h, format!("heading from {src}"), max_gap_us)
+            (t, h, format!("heading from {src}"), max_gap_us, Vec::new())
         } else {
-            let (h, moving) = course_over_ground(&t_us, &e, &n, opts);
+            let (h, moving, slow) = course_over_ground(&t_us, &e, &n, opts);
             if moving == 0 {
                 return Err(Error::format(
                     name,
@@ -124,15 +131,15 @@ impl PoseTrack {
             }
             let why = if track.headings.is_empty() { "no heading in the file" } else { "asked for" };
             let note = format!(
-                "heading from the course over ground ({why}; {moving} of {} fixes moving faster than {} m/s)",
+                "heading from the course over ground ({why}; {moving} of {} fixes moving faster than {} m/s{})",
                 t_us.len(),
-                opts.min_speed_mps
+                opts.min_speed_mps,
+                if moving < t_us.len() { "; bearings while slower are not used" } else { "" }
             );
-            // The course is held through slow stretches: no heading gap beyond the fix gaps.
-            (t_us.clone(), h, note, i64::MAX)
+            (t_us.clone(), h, note, i64::MAX, slow)
         };
         let hd = unwrap(&raw);
-        Ok(PoseTrack { frame, t_us, e, n, hd_t_us, hd, hd_max_gap_us: hd_gap, max_gap_us, heading_note: note })
+        Ok(PoseTrack { frame, t_us, e, n, hd_t_us, hd, hd_max_gap_us: hd_gap, max_gap_us, slow, heading_note: note })
     }
 
     /// Time span covered by fixes, µs.
@@ -147,6 +154,16 @@ impl PoseTrack {
 
     /// The pose at `t_us`, or `None` outside the track or inside a gap.
     pub fn pose_at(&self, t_us: i64) -> Option<Pose> {
+        if !self.slow.is_empty() {
+            // Between two slow fixes (or at a slow end) the course means nothing.
+            let k = self.t_us.len();
+            let i = self.t_us.partition_point(|&x| x <= t_us).clamp(1, k.max(2) - 1).min(k - 1);
+            let (a, b) = (self.slow[i.saturating_sub(1)], self.slow[i]);
+            let at_fix = self.t_us.get(i.saturating_sub(1)) == Some(&t_us);
+            if a && (b || at_fix || k == 1) {
+                return None;
+            }
+        }
         let (e, n) = interp2(&self.t_us, &self.e, &self.n, t_us, self.max_gap_us)?;
         let (h, _) = interp2(&self.hd_t_us, &self.hd, &self.hd, t_us, self.hd_max_gap_us)?;
         Some(Pose { east_m: e, north_m: n, heading_rad: h.rem_euclid(TAU) })
@@ -190,10 +207,12 @@ fn unwrap(x: &[f64]) -> Vec<f64> {
 }
 
 /// Course over ground at each fix (radians clockwise from north) from a least-squares
-/// velocity over `cog_window_s`, held where slower than `min_speed_mps`; also returns how
-/// many fixes were fast enough.
-pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOptions) -> (Vec<f64>, usize) {
+/// velocity over `cog_window_s` (widened to take in the neighbouring fixes when they lie
+/// further apart, up to `max_gap_s`), held where slower than `min_speed_mps`; also returns
+/// how many fixes were fast enough, and which were not.
+pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOptions) -> (Vec<f64>, usize, Vec<bool>) {
     let half = (opts.cog_window_s * 0.5e6) as i64;
+    let reach = (opts.max_gap_s * 1e6) as i64;
     let mut course: Vec<Option<f64>> = Vec::with_capacity(t_us.len());
     let (mut lo, mut hi) = (0usize, 0usize);
     for i in 0..t_us.len() {
@@ -203,6 +222,9 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
         while hi + 1 < t_us.len() && t_us[hi + 1] <= t_us[i] + half {
             hi += 1;
         }
+        // Sparse fixes: the window reaches at least the fix before and the fix after.
+        let lo = if lo == i && i > 0 && t_us[i] - t_us[i - 1] <= reach { i - 1 } else { lo };
+        let hi = if hi == i && i + 1 < t_us.len() && t_us[i + 1] - t_us[i] <= reach { i + 1 } else { hi };
         let m = (hi + 1 - lo) as f64;
         let tm = (lo..=hi).map(|j| (t_us[j] - t_us[i]) as f64 * 1e-6).sum::<f64>() / m;
         let (mut stt, mut ste, mut stn) = (0.0, 0.0, 0.0);
@@ -221,6 +243,7 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
         course.push(c);
     }
     let moving = course.iter().flatten().count();
+    let slow = course.iter().map(Option::is_none).collect();
     let first = course.iter().flatten().next().copied().unwrap_or(0.0);
     let mut last = first;
     let out = course
@@ -232,7 +255,7 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
             last
         })
         .collect();
-    (out, moving)
+    (out, moving, slow)
 }
 
 #[cfg(test)]
@@ -291,5 +314,30 @@ mod tests {
         }
         let e = PoseTrack::new(&still, &TrackOptions::default(), "still.gpx").unwrap_err().to_string();
         assert!(e.contains("still.gpx") && e.contains("never moves"), "{e}");
+    }
+
+    #[test]
+    fn sparse_fixes_give_a_course_and_stops_give_none() {
+        // Fixes 5 s apart at 1.5 m/s: every one moving, though the 4 s window holds one fix.
+        let mut t = walk(40, None);
+        t.fixes.retain(|f| f.timestamp_us % 5_000_000 == 0);
+        let pt = PoseTrack::new(&t, &TrackOptions::default(), "w").unwrap();
+        assert!(pt.heading_note.contains("8 of 8 fixes moving"), "{}", pt.heading_note);
+        assert!((pt.pose_at(12_000_000).unwrap().heading_rad.to_degrees() - 45.0).abs() < 1e-6);
+        // A stop of 20 s in the middle of a walk: no pose while standing, poses either side.
+        let mut t = walk(60, None);
+        let stop = t.fixes[20];
+        for f in &mut t.fixes[20..40] {
+            (f.lat_deg, f.lon_deg) = (stop.lat_deg, stop.lon_deg);
+        }
+        let f = LocalFrame::new(LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        for (k, fx) in t.fixes[40..].iter_mut().enumerate() {
+            let d = 1.5 * (20 + k) as f64 / 2f64.sqrt();
+            (fx.lat_deg, fx.lon_deg) = f.latlon(d, d);
+        }
+        let pt = PoseTrack::new(&t, &TrackOptions::default(), "w").unwrap();
+        assert!(pt.pose_at(30_000_000).is_none(), "standing still");
+        assert!(pt.pose_at(10_000_000).is_some() && pt.pose_at(50_000_000).is_some());
+        assert!(pt.heading_note.contains("not used"), "{}", pt.heading_note);
     }
 }

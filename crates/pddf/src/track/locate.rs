@@ -199,6 +199,25 @@ pub fn locate(
     locate_until(bearings, poses, cfg, on_step, &|| false)
 }
 
+/// The reach of a survey's bearings beyond its track, m: the default search square
+/// extends this far past the track's extent on every side.
+pub const SEARCH_REACH_M: f64 = 1500.0;
+
+/// The default search square from the data: the middle of the track's extent (its fixes'
+/// bounding box), and a side of that extent's longer side plus [`SEARCH_REACH_M`] each
+/// way, so that a tag beside the middle of a 5 km transect, or 1 km from a short track,
+/// lies well inside it. Returns (centre east/north, side), m.
+pub fn search_region(poses: &PoseTrack) -> ((f64, f64), f64) {
+    let (mut e0, mut e1, mut n0, mut n1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (_, e, n) in poses.fixes_en() {
+        (e0, e1, n0, n1) = (e0.min(e), e1.max(e), n0.min(n), n1.max(n));
+    }
+    if !(e0.is_finite() && n0.is_finite()) {
+        return ((0.0, 0.0), 2.0 * SEARCH_REACH_M);
+    }
+    (((e0 + e1) / 2.0, (n0 + n1) / 2.0), (e1 - e0).max(n1 - n0) + 2.0 * SEARCH_REACH_M)
+}
+
 /// Checks that a final estimate can be right before it is given as a result: a finite
 /// position no farther from the search square's centre than its side (half a side
 /// beyond its edge), and a finite, positive-definite covariance whose axes are neither
