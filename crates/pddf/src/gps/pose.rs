@@ -155,12 +155,11 @@ impl PoseTrack {
     /// The pose at `t_us`, or `None` outside the track or inside a gap.
     pub fn pose_at(&self, t_us: i64) -> Option<Pose> {
         if !self.slow.is_empty() {
-            // Between two slow fixes (or at a slow end) the course means nothing.
+            // Between two slow fixes the platform stood still and its course means nothing
+            // (one slow fix between moving ones is a pause too short to matter).
             let k = self.t_us.len();
             let i = self.t_us.partition_point(|&x| x <= t_us).clamp(1, k.max(2) - 1).min(k - 1);
-            let (a, b) = (self.slow[i.saturating_sub(1)], self.slow[i]);
-            let at_fix = self.t_us.get(i.saturating_sub(1)) == Some(&t_us);
-            if a && (b || at_fix || k == 1) {
+            if self.slow[i.saturating_sub(1)] && (self.slow[i] || k == 1) {
                 return None;
             }
         }
