@@ -110,11 +110,11 @@ fn real_walk_track_and_bad_inputs() {
     assert!(err.contains("bad.csv:2") && err.contains("bad.csv:3") && err.contains("bad.csv:4"), "{err}");
     // A missing column is an error naming the file.
     let nocol = dir.path().join("nocol.csv");
-    std::fs::write(&nocol, "timestamp_us,bearing_deg\n1,2\n").unwrap();
+    std::fs::write(&nocol, "timestamp_us,confidence\n1,0.5\n").unwrap();
     let out =
         pddf().args(["locate", "--bearings"]).arg(&nocol).arg("--track").arg(f(&b, "track.csv")).assert().failure();
     let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    assert!(err.contains("nocol.csv") && err.contains("confidence"), "{err}");
+    assert!(err.contains("nocol.csv") && err.contains("bearing_deg"), "{err}");
     // An empty track, and bearings that lie outside the track's span.
     let empty = dir.path().join("empty.csv");
     std::fs::write(&empty, "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg\n").unwrap();
@@ -331,4 +331,55 @@ fn a_tag_beside_the_middle_of_a_real_walk_is_found_with_defaults() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("987 of 988 fixes moving"), "{err}");
     assert!(error_m(&err) < 10.0 && err.contains("truth inside"), "{err}");
+}
+
+/// Bearings from another tool: 1 Hz, no confidence and no σ, as world azimuths. The
+/// localizer learns their noise itself and, told the frame, needs no heading.
+#[test]
+fn bare_world_azimuths_at_one_hertz_locate_like_our_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "w", &["--duration", "240", "--rate", "1", "--white", "4"]);
+    let track = std::fs::read_to_string(f(&b, "track.csv")).unwrap();
+    let heads: Vec<(i64, f64)> = track
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            (v[0].parse().unwrap(), v[4].parse().unwrap())
+        })
+        .collect();
+    let bearings = std::fs::read_to_string(f(&b, "bearings.csv")).unwrap();
+    let (mut rel, mut world) = (String::from("timestamp_us,bearing_deg\n"), String::from("bearing_deg,timestamp_us\n"));
+    for l in bearings.lines().skip(1) {
+        let v: Vec<&str> = l.split(',').collect();
+        let (t, brg): (i64, f64) = (v[0].parse().unwrap(), v[1].parse().unwrap());
+        let h = heads.iter().min_by_key(|(ht, _)| (ht - t).abs()).unwrap().1;
+        rel.push_str(&format!("{t},{brg}\n"));
+        world.push_str(&format!("{:.3},{t}\n", (brg + h).rem_euclid(360.0)));
+    }
+    let (pr, pw) = (dir.path().join("rel.csv"), dir.path().join("world.csv"));
+    std::fs::write(&pr, rel).unwrap();
+    std::fs::write(&pw, world).unwrap();
+    let run = |p: &Path, extra: &[&str]| {
+        let out = pddf()
+            .args(["locate", "--particles", "20000", "--bearings"])
+            .arg(p)
+            .arg("--track")
+            .arg(f(&b, "track.csv"))
+            .arg("--truth")
+            .arg(f(&b, "truth.csv"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{err}");
+        err
+    };
+    let (er, ew) = (run(&pr, &[]), run(&pw, &["--bearing-frame", "world"]));
+    assert!(ew.contains("world azimuths"), "{ew}");
+    let (a, b) = (error_m(&er), error_m(&ew));
+    assert!(a < 3.0 && b < 3.0, "relative {a} m, world {b} m\n{er}\n{ew}");
+    // The learned floor stands in for the missing σ: near the 4° the bearings really have.
+    let floor: f64 = ew.split("floor ").nth(1).unwrap().split('°').next().unwrap().parse().unwrap();
+    assert!((2.5..6.0).contains(&floor), "{ew}");
 }

@@ -51,6 +51,15 @@ pub enum MotionArg {
     RandomWalk,
 }
 
+/// What the bearings are measured from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FrameArg {
+    /// Clockwise from the array's forward axis (pddf's own bearings).
+    Relative,
+    /// World azimuths, clockwise from true north (towers, hand-held Yagis, most DF tools).
+    World,
+}
+
 /// Heading sources.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum HeadingArg {
@@ -121,6 +130,10 @@ pub struct LocateArgs {
     /// Heading source (the paper preset uses the course over ground).
     #[arg(long, value_enum)]
     pub heading: Option<HeadingArg>,
+    /// What the bearings are measured from: the array's forward axis, or true north
+    /// (then no heading is needed, and a platform that stands still keeps its bearings).
+    #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
+    pub bearing_frame: FrameArg,
     /// Seconds added to every bearing's timestamp, when the bearings' clock differs from
     /// the track's (DESIGN.md, "Time").
     #[arg(long, value_parser = finite_in(-1e10, 1e10), allow_hyphen_values = true)]
@@ -274,15 +287,7 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
     }
-    let paper = a.preset == PresetArg::Paper;
-    let heading = match a.heading {
-        Some(HeadingArg::Auto) => HeadingMode::Auto,
-        Some(HeadingArg::File) => HeadingMode::File,
-        Some(HeadingArg::Cog) => HeadingMode::Cog,
-        None if paper => HeadingMode::Cog,
-        None => HeadingMode::Auto,
-    };
-    let topts = TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() };
+    let topts = track_options(a);
     let poses = PoseTrack::new(&track, &topts, &a.track.display().to_string())?;
     if !quiet {
         eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
@@ -339,6 +344,20 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     out.commit()?;
     let truth_en = truth_ll.map(|(la, lo)| poses.frame.en(la, lo));
     Ok(Located { result: r, poses, truth_en, elapsed_s })
+}
+
+/// How the track becomes poses: the gap limit and where the heading comes from (none for
+/// world azimuths; the course over ground for the paper preset, as the paper did).
+fn track_options(a: &LocateArgs) -> TrackOptions {
+    let heading = match a.heading {
+        _ if a.bearing_frame == FrameArg::World => HeadingMode::North,
+        Some(HeadingArg::Auto) => HeadingMode::Auto,
+        Some(HeadingArg::File) => HeadingMode::File,
+        Some(HeadingArg::Cog) => HeadingMode::Cog,
+        None if a.preset == PresetArg::Paper => HeadingMode::Cog,
+        None => HeadingMode::Auto,
+    };
+    TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() }
 }
 
 /// Bearings and a track that do not overlap in time are refused, with both spans (the
@@ -597,7 +616,7 @@ fn follow(a: &LocateArgs) -> Result<()> {
     }
     check_locate_outputs(a)?;
     let json = a.format == FormatArg::Jsonl;
-    let topts = TrackOptions { max_gap_s: a.max_gap, ..Default::default() };
+    let topts = track_options(a);
     // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
     let name = a.track.display().to_string();
     let nmea_feed = match name.strip_prefix("tcp://") {

@@ -1,10 +1,13 @@
 //! Reading a bearings CSV back: the localizer's input.
 //!
-//! Columns are found by name; `timestamp_us`, `bearing_deg` and `confidence` are
-//! required, `sigma_deg` (the predicted 1-σ error, when the estimator wrote one) is used
-//! when present. A row that cannot be read — garbage, a NaN, a confidence outside
-//! `[0, 1]` — is skipped with a warning naming the file and line; rows out of time order
-//! are sorted, with a warning.
+//! Columns are found by name; `timestamp_us` and `bearing_deg` are required.
+//! `confidence` and `sigma_deg` (the predicted 1-σ error) are each optional, as other DF
+//! tools write one, the other, both or neither: with `sigma_deg` alone the confidence is
+//! the one that σ predicts (`erf(10°/(√2σ))`); with neither, every row counts as
+//! confident (1) and has no σ of its own, so the localizer's learned noise floor is the
+//! whole of its error model. A row that cannot be read — garbage, a NaN, a confidence
+//! outside `[0, 1]` — is skipped with a warning naming the file and line; rows out of
+//! time order are sorted, with a warning.
 
 use crate::error::{Error, Result, Warnings};
 use crate::iq::TIME_RANGE_US;
@@ -65,13 +68,16 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     let find = |n: &str| cols.iter().position(|c| *c == n);
-    let (Some(it), Some(ib), Some(ic)) = (find("timestamp_us"), find("bearing_deg"), find("confidence")) else {
+    let (Some(it), Some(ib)) = (find("timestamp_us"), find("bearing_deg")) else {
         return Err(Error::format(
             path,
-            format!("line 1: header must name timestamp_us, bearing_deg and confidence (found '{header}')"),
+            format!(
+                "line 1: header must name timestamp_us and bearing_deg (and optionally confidence, sigma_deg); \
+                 found '{header}'"
+            ),
         ));
     };
-    let is = find("sigma_deg");
+    let (ic, is) = (find("confidence"), find("sigma_deg"));
     let mut out = Vec::new();
     for (i, line) in lines {
         let lineno = i + 1 + line_offset;
@@ -89,7 +95,11 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
         let get = |k: usize| f.get(k).copied().unwrap_or("");
         let t = get(it).parse::<i64>().ok().filter(|t| (TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(t));
         let b = get(ib).parse::<f64>().ok().filter(|v| v.is_finite());
-        let c = get(ic).parse::<f64>().ok().filter(|v| !v.is_nan());
+        let sigma = is.and_then(|k| get(k).parse::<f64>().ok()).filter(|s| s.is_finite() && *s > 0.0);
+        let c = match ic {
+            Some(k) => get(k).parse::<f64>().ok().filter(|v| !v.is_nan()),
+            None => Some(sigma.map_or(1.0, crate::doa::confidence::confidence_from_sigma)),
+        };
         let (Some(t), Some(b), Some(c)) = (t, b, c) else {
             warnings.push(format!("{name}:{lineno}: cannot read timestamp, bearing or confidence; row skipped"));
             continue;
@@ -98,7 +108,6 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             warnings.push(format!("{name}:{lineno}: confidence {c} outside [0, 1]; row skipped"));
             continue;
         }
-        let sigma = is.and_then(|k| get(k).parse::<f64>().ok()).filter(|s| s.is_finite() && *s > 0.0);
         out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma });
     }
     if out.windows(2).any(|w| w[1].timestamp_us < w[0].timestamp_us) {
@@ -147,9 +156,19 @@ mod tests {
     }
 
     #[test]
+    fn confidence_and_sigma_are_optional() {
+        let (r, _) = read_bearings(Path::new("b.csv"), "bearing_deg,timestamp_us\n2,1\n".as_bytes()).unwrap();
+        assert_eq!((r[0].timestamp_us, r[0].bearing_deg, r[0].confidence, r[0].sigma_deg), (1, 2.0, 1.0, None));
+        let (r, _) =
+            read_bearings(Path::new("b.csv"), "timestamp_us,bearing_deg,sigma_deg\n1,2,10\n".as_bytes()).unwrap();
+        let want = crate::doa::confidence::confidence_from_sigma(10.0);
+        assert!((r[0].confidence - want).abs() < 1e-12 && r[0].sigma_deg == Some(10.0));
+    }
+
+    #[test]
     fn missing_column_and_empty_file() {
-        let e = read_bearings(Path::new("b.csv"), "timestamp_us,bearing_deg\n1,2\n".as_bytes()).unwrap_err();
-        assert!(e.to_string().contains("b.csv") && e.to_string().contains("confidence"));
+        let e = read_bearings(Path::new("b.csv"), "timestamp_us,confidence\n1,2\n".as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("b.csv") && e.to_string().contains("bearing_deg"));
         assert!(read_bearings(Path::new("b.csv"), "".as_bytes()).is_err());
     }
 }

@@ -29,6 +29,10 @@ pub enum HeadingMode {
     File,
     /// The course over ground, even when the file has a heading.
     Cog,
+    /// No heading: the bearings are world azimuths already (`--bearing-frame world`), so
+    /// the pose's heading is 0 (north) everywhere, and a standing platform (a tower, an
+    /// observer with a hand-held Yagi) keeps its poses.
+    North,
 }
 
 /// How a track is turned into poses.
@@ -110,9 +114,12 @@ impl PoseTrack {
             }
             HeadingMode::File => true,
             HeadingMode::Auto => !track.headings.is_empty(),
-            HeadingMode::Cog => false,
+            HeadingMode::Cog | HeadingMode::North => false,
         };
-        let (hd_t_us, raw, note, hd_gap, slow) = if use_file {
+        let (hd_t_us, raw, note, hd_gap, slow) = if opts.heading == HeadingMode::North {
+            let note = "bearings are world azimuths: no heading used".to_string();
+            (t_us.clone(), vec![0.0; t_us.len()], note, i64::MAX, Vec::new())
+        } else if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
             let h: Vec<f64> = track.headings.iter().map(|h| h.heading_deg.to_radians()).collect();
             let src = track.heading_source.clone().unwrap_or_else(|| "the file".into());
