@@ -524,7 +524,8 @@ mod tests {
     /// cloud's few ancestors out).
     #[test]
     fn starting_squares_agree() {
-        for seed in [3, 4] {
+        let mut rel = Vec::new();
+        for seed in [3, 4, 5, 6, 7, 8] {
             let s = SurveyScenario { duration_s: 120.0, seed, ..Default::default() };
             let sv = simulate_survey(&s);
             let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
@@ -542,10 +543,15 @@ mod tests {
             let (a, b) = (est(200.0), est(2000.0));
             let sd = (a.cov[0][0] + a.cov[1][1]).sqrt();
             let gap = (a.east_m - b.east_m).hypot(a.north_m - b.north_m);
-            // Without the final resample–move: 1.5 % and 0.8 % of the spread; with it 0.1 %
-            // and 0.4 %.
-            assert!(gap < 0.01 * sd, "seed {seed}: {gap:.3} m apart, sd {sd:.2} m");
+            // Without the final resample–move: 1.5 % and 0.8 % of the spread (seeds 3, 4).
+            assert!(gap < 0.02 * sd, "seed {seed}: {gap:.3} m apart, sd {sd:.2} m");
+            rel.push(gap / sd);
         }
+        // The mean of 30,000 particles carries a Monte-Carlo error of about sd/√ESS, near
+        // 1 % of the spread: on average over six seeds the squares agree well within it
+        // (0.4 % with Huber-pooled windows, 0.6 % with the mixture-pooled ones).
+        let mean = rel.iter().sum::<f64>() / rel.len() as f64;
+        assert!(mean < 0.01, "{rel:?}");
     }
 
     #[test]

@@ -11,9 +11,11 @@
 //! Within a window each bearing weighs `1/σᵢ²`, σᵢ from its `sigma_deg` or, without it,
 //! from its confidence ([`sigma_from_confidence`]); bearings below `min_confidence` are
 //! dropped (DESIGN.md: 0.5 is the line between use and don't; the default keeps weaker
-//! ones, which their weight already discounts). The mean is re-weighted with Huber
-//! weights against the window's own scatter, so a stray bearing cannot pull it, and its
-//! σ is the larger of the sandwich (empirical) and the model variance. A window whose
+//! ones, which their weight already discounts). The mean is re-weighted by each row's
+//! probability of being the tag's rather than noise (EM on a mixture of the row's own
+//! error, scaled to the window's scatter, and a uniform), so neither a stray bearing nor
+//! the noise rows of another tool between a pulsed tag's pulses can pull it, and its σ
+//! is the larger of the sandwich (empirical) and the model variance. A window whose
 //! bearings are uniform (Rayleigh test) carries no direction and is dropped.
 
 use crate::angle::wrap_pi;
@@ -175,24 +177,48 @@ fn pooled(t: &[i64], e: &[f64], n: &[f64], z: &[f64], s: &[f64], c: &[f64]) -> O
         (ss.atan2(cc), ss.hypot(cc))
     };
     if k >= 10 {
-        // Rayleigh test on the unweighted directions: n·R̄² > 3 keeps p < 0.05.
-        let (_, r) = mean_dir(&|_| 1.0);
-        if r * r / k as f64 <= 3.0 {
+        // Rayleigh test on the information-weighted directions, with the weights' effective
+        // count: n_eff·R̄_w² > 3 keeps p < 0.05. (Unweighted, a window holding one pulse of
+        // a pulsed tag among a hundred noise rows reads as uniform and is lost.)
+        let (_, r) = mean_dir(&|i| w[i]);
+        let (sw, sw2) = w.iter().fold((0.0, 0.0), |(a, b), &x| (a + x, b + x * x));
+        let (rbar, n_eff) = (r / sw, sw * sw / sw2);
+        if n_eff * rbar * rbar <= 3.0 {
             return None;
         }
     }
     let (mut m, _) = mean_dir(&|i| w[i]);
+    // Each row is the tag's (a von Mises-like error of its own σ, times a common scale)
+    // or noise (uniform on the circle): EM on that two-part mixture gives each row its
+    // probability of being the tag's, `h`. Rows far out in the tails get none, where a
+    // Huber weight would still give them 2/u; so the noise rows between a pulsed tag's
+    // pulses, even at confidence 0.1–0.3, stop pulling the window's mean.
     let mut h = vec![1.0; k];
     if k >= 3 {
-        for _ in 0..3 {
-            // Scale of the residuals relative to their predicted σ (median of χ²₁ is 0.455).
-            let mut u2: Vec<f64> = (0..k).map(|i| (wrap_pi(z[i] - m) / s[i]).powi(2)).collect();
-            u2.sort_by(f64::total_cmp);
-            let scale = (u2[k / 2] / 0.455).sqrt().max(1.0);
-            for i in 0..k {
-                let u = wrap_pi(z[i] - m).abs() / (s[i] * scale);
-                h[i] = if u > 2.0 { 2.0 / u } else { 1.0 };
+        let mut share = 0.5f64;
+        for _ in 0..4 {
+            // The scale from the rows' information-weighted median of u² (the tag's rows
+            // carry nearly all the information, so noise rows cannot inflate it).
+            let mut u2: Vec<(f64, f64)> = (0..k).map(|i| ((wrap_pi(z[i] - m) / s[i]).powi(2), w[i] * h[i])).collect();
+            u2.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let half = u2.iter().map(|x| x.1).sum::<f64>() / 2.0;
+            let (mut acc, mut med) = (0.0, u2[k / 2].0);
+            for &(u, wt) in &u2 {
+                acc += wt;
+                if acc >= half {
+                    med = u;
+                    break;
+                }
             }
+            let scale = (med / 0.455).sqrt().max(1.0);
+            let noise = (1.0 - share).max(1e-6) / std::f64::consts::TAU;
+            for i in 0..k {
+                let sd = s[i] * scale;
+                let u = wrap_pi(z[i] - m) / sd;
+                let tag = share * (-0.5 * u * u).exp() / (sd * (std::f64::consts::TAU).sqrt());
+                h[i] = tag / (tag + noise);
+            }
+            share = (h.iter().sum::<f64>() / k as f64).clamp(0.01, 0.999);
             m = mean_dir(&|i| w[i] * h[i]).0;
         }
     }
