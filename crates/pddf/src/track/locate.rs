@@ -252,6 +252,33 @@ pub fn check_estimate(e: &Estimate, center_en: (f64, f64), size_m: f64, what: &s
     Ok(())
 }
 
+/// When the filter's final estimate lies outside its own batch fit's 95 % ellipse, a note
+/// that says so, by how much, and which of the two the data support (the lower robust
+/// cost of the windows, the batch fit's own objective, at each).
+pub fn disagreement(
+    e: &Estimate,
+    f: &BatchFit,
+    windows: &[Window],
+    noise: &NoiseModel,
+    cfg: &BatchConfig,
+) -> Option<String> {
+    let (de, dn) = (e.east_m - f.east_m, e.north_m - f.north_m);
+    if super::Ellipse::contains(&f.cov_en(), 0.95, de, dn) {
+        return None;
+    }
+    let cf = batch::cost(windows, noise, cfg, [e.east_m, e.north_m, e.heading_offset_rad]);
+    let cb = batch::cost(windows, noise, cfg, [f.east_m, f.north_m, f.heading_offset_rad]);
+    Some(format!(
+        "the filter's estimate lies {:.1} m from its batch fit, outside the batch fit's 95 % ellipse; the data \
+         favour the {} (robust cost {:.1} against {:.1}){}",
+        de.hypot(dn),
+        if cf <= cb { "filter's" } else { "batch fit's" },
+        cf.min(cb),
+        cf.max(cb),
+        if cf <= cb { "" } else { ": try --method batch, or more --particles" }
+    ))
+}
+
 /// [`locate`] that stops early, without the final polish, once `stop` says so (a signal):
 /// the estimates so far are the result.
 pub fn locate_until(
@@ -421,6 +448,11 @@ pub fn locate_until(
         Some(_) => {}
         None => return Err(Error::config("stopped before the first window: no estimate")),
     }
+    if let (Some(last), Some(f), false) = (estimates.last(), &fit, stopped)
+        && let Some(note) = disagreement(last, f, &windows, &noise, &bcfg)
+    {
+        notes.push(note);
+    }
     if let (Some(last), Prior::Grid { east_m, north_m, size_m }) = (estimates.last(), prior) {
         // The filter cannot leave its starting square: an estimate pressed against an edge
         // means the tag is probably outside it.
@@ -552,6 +584,30 @@ mod tests {
         // (0.4 % with Huber-pooled windows, 0.6 % with the mixture-pooled ones).
         let mean = rel.iter().sum::<f64>() / rel.len() as f64;
         assert!(mean < 0.01, "{rel:?}");
+    }
+
+    #[test]
+    fn a_filter_far_from_its_batch_fit_is_said() {
+        let s = SurveyScenario { duration_s: 60.0, ..Default::default() };
+        let sv = simulate_survey(&s);
+        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+        let cfg = LocateConfig { method: Method::Batch, ..Default::default() };
+        let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
+        let f = r.batch.clone().unwrap();
+        let bcfg = BatchConfig::default();
+        let at = |de: f64| Estimate {
+            t_us: 0,
+            east_m: f.east_m + de,
+            north_m: f.north_m,
+            cov: [[1.0, 0.0], [0.0, 1.0]],
+            ess: 1.0,
+            heading_offset_rad: f.heading_offset_rad,
+            heading_offset_sd_rad: 0.0,
+        };
+        let sd = f.cov[0][0].sqrt();
+        assert!(disagreement(&at(0.5 * sd), &f, &r.windows, &r.noise, &bcfg).is_none());
+        let n = disagreement(&at(20.0 * sd), &f, &r.windows, &r.noise, &bcfg).unwrap();
+        assert!(n.contains("outside the batch fit's 95 % ellipse") && n.contains("batch fit's (robust"), "{n}");
     }
 
     #[test]
