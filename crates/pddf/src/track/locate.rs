@@ -593,7 +593,7 @@ mod tests {
         let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
         let cfg = LocateConfig { method: Method::Batch, ..Default::default() };
         let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
-        let f = r.batch.clone().unwrap();
+        let f = r.batch.unwrap();
         let bcfg = BatchConfig::default();
         let at = |de: f64| Estimate {
             t_us: 0,
