@@ -383,3 +383,39 @@ fn bare_world_azimuths_at_one_hertz_locate_like_our_own() {
     let floor: f64 = ew.split("floor ").nth(1).unwrap().split('°').next().unwrap().parse().unwrap();
     assert!((2.5..6.0).contains(&floor), "{ew}");
 }
+
+/// A radio host whose clock runs 4.2 s behind GPS: `--time-offset auto` finds it on a path
+/// that turns, and the estimate is as good as with the clocks agreeing.
+#[test]
+fn a_clock_offset_is_estimated_from_the_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "c", &["--path", "figure8", "--path-size", "40", "--duration", "300", "--rate", "50"]);
+    let text = std::fs::read_to_string(f(&b, "bearings.csv")).unwrap();
+    let mut late = String::new();
+    for (i, l) in text.lines().enumerate() {
+        if i == 0 {
+            late.push_str(l);
+        } else {
+            let (t, rest) = l.split_once(',').unwrap();
+            late.push_str(&format!("{},{rest}", t.parse::<i64>().unwrap() - 4_200_000));
+        }
+        late.push('\n');
+    }
+    let p = dir.path().join("late.csv");
+    std::fs::write(&p, late).unwrap();
+    let out = pddf()
+        .args(["locate", "--particles", "20000", "--time-offset", "auto", "--bearings"])
+        .arg(&p)
+        .arg("--track")
+        .arg(f(&b, "track.csv"))
+        .arg("--truth")
+        .arg(f(&b, "truth.csv"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let l = err.lines().find(|l| l.contains("time offset (estimated)")).unwrap_or_else(|| panic!("{err}"));
+    let v: f64 = l.split(": ").nth(2).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!((v - 4.2).abs() < 0.3, "{l}");
+    assert!(error_m(&err) < 2.0, "{err}");
+}

@@ -15,6 +15,22 @@ use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, lo
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// `--time-offset`: seconds, or estimated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeOffset {
+    /// This many seconds.
+    Seconds(f64),
+    /// Estimated from the data.
+    Auto,
+}
+
+fn time_offset_arg(s: &str) -> Result<TimeOffset, String> {
+    if s.trim().eq_ignore_ascii_case("auto") {
+        return Ok(TimeOffset::Auto);
+    }
+    finite_in(-1e10, 1e10)(s).map(TimeOffset::Seconds).map_err(|e| format!("{e} (or auto)"))
+}
+
 /// Estimators.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -135,9 +151,11 @@ pub struct LocateArgs {
     #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
     pub bearing_frame: FrameArg,
     /// Seconds added to every bearing's timestamp, when the bearings' clock differs from
-    /// the track's (DESIGN.md, "Time").
-    #[arg(long, value_parser = finite_in(-1e10, 1e10), allow_hyphen_values = true)]
-    pub time_offset: Option<f64>,
+    /// the track's (DESIGN.md, "Time"), or `auto` to estimate it (within ±30 s) from how
+    /// well the bearings meet; needs a path whose turn rate changes (not a straight line or
+    /// a plain circle).
+    #[arg(long, value_parser = time_offset_arg, allow_hyphen_values = true)]
+    pub time_offset: Option<TimeOffset>,
     /// Longest GPS gap bridged, s.
     #[arg(long, default_value_t = 15.0, value_parser = finite_in(0.0, 1e6))]
     pub max_gap: f64,
@@ -297,9 +315,23 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     for w in warns.lines() {
         eprintln!("pddf: warning: {w}");
     }
-    if let Some(dt) = a.time_offset {
-        let us = (dt * 1e6).round() as i64;
-        bearings.iter_mut().for_each(|b| b.timestamp_us += us);
+    match a.time_offset {
+        Some(TimeOffset::Seconds(dt)) => shift_bearings(&mut bearings, dt),
+        Some(TimeOffset::Auto) => {
+            let cfg = locate_config(a, &poses)?;
+            let bcfg = BatchConfig {
+                center_en: cfg.grid_center_en.unwrap_or((0.0, 0.0)),
+                size_m: cfg.grid_size_m,
+                ..Default::default()
+            };
+            let c = pddf::track::clock::estimate_clock_offset(&bearings, &poses, &cfg.windows, &bcfg, 30.0)?;
+            eprintln!(
+                "pddf: time offset (estimated): {:+.2} s ± {:.2} s added to the bearings' times",
+                c.offset_s, c.sd_s
+            );
+            shift_bearings(&mut bearings, c.offset_s);
+        }
+        None => {}
     }
     check_overlap(a, &bearings, &track)?;
     let cfg = locate_config(a, &poses)?;
@@ -344,6 +376,12 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     out.commit()?;
     let truth_en = truth_ll.map(|(la, lo)| poses.frame.en(la, lo));
     Ok(Located { result: r, poses, truth_en, elapsed_s })
+}
+
+/// Adds `dt_s` seconds to every bearing's time.
+fn shift_bearings(bearings: &mut [pddf::bearing::BearingRecord], dt_s: f64) {
+    let us = (dt_s * 1e6).round() as i64;
+    bearings.iter_mut().for_each(|b| b.timestamp_us += us);
 }
 
 /// How the track becomes poses: the gap limit and where the heading comes from (none for
@@ -614,6 +652,9 @@ fn follow(a: &LocateArgs) -> Result<()> {
     if a.method == MethodArg::Batch || a.preset == PresetArg::Paper {
         bail!("--follow runs the default filter only (no --method batch, no --preset paper)");
     }
+    if a.time_offset == Some(TimeOffset::Auto) {
+        bail!("--follow takes --time-offset in seconds, not auto (estimate it once from a recorded run)");
+    }
     check_locate_outputs(a)?;
     let json = a.format == FormatArg::Jsonl;
     let topts = track_options(a);
@@ -669,9 +710,8 @@ fn follow(a: &LocateArgs) -> Result<()> {
                     eprintln!("pddf: warning: {w}");
                 }
                 rows = r;
-                if let Some(dt) = a.time_offset {
-                    let us = (dt * 1e6).round() as i64;
-                    rows.iter_mut().for_each(|b| b.timestamp_us += us);
+                if let Some(TimeOffset::Seconds(dt)) = a.time_offset {
+                    shift_bearings(&mut rows, dt);
                 }
             }
             // Even with no new rows, a grown track may now cover bearings already waiting.

@@ -21,6 +21,7 @@
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 pub mod batch;
+pub mod clock;
 pub mod fastmath;
 pub mod filter;
 pub mod likelihood;
