@@ -34,10 +34,12 @@ pub struct PipelineArgs {
     /// Target bearings per second.
     #[arg(long, default_value_t = 330.0)]
     pub rate: f64,
-    /// Integration per bearing, seconds (default: one hop, in whole rotations).
+    /// Seconds of signal behind each bearing (longer: more accurate, slower to follow a
+    /// change) [default: the time between bearings, in whole turns of the switch].
     #[arg(long)]
     pub integration: Option<f64>,
-    /// Samples skipped after each antenna switch (default 0.6 µs worth).
+    /// Samples skipped after each antenna switch, while the signal settles [default:
+    /// 0.6 µs worth].
     #[arg(long)]
     pub guard: Option<u64>,
     /// Also write one row per detected tag pulse here (pulsed tags: start, width, SNR, the

@@ -137,10 +137,11 @@ pub struct LocateArgs {
     /// Start from a wedge along the first confident bearings instead of the square.
     #[arg(long)]
     pub wedge: bool,
-    /// Do not estimate the array's heading offset (take the heading as exact).
+    /// Do not estimate the heading offset (a constant error of the heading: an array
+    /// mounted a few degrees off, a compass error); take the heading as exact.
     #[arg(long)]
     pub no_heading_offset: bool,
-    /// Prior 1-σ of the heading offset, degrees.
+    /// How far off the heading may plausibly be (1-σ of the heading offset), degrees.
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 180.0))]
     pub heading_offset_sd: f64,
     /// Heading source (the paper preset uses the course over ground).
@@ -168,7 +169,9 @@ pub struct LocateArgs {
     /// Batch loss.
     #[arg(long, value_enum, default_value_t = LossArg::Huber)]
     pub loss: LossArg,
-    /// Print the Cramér–Rao bound of the geometry (at the truth with --truth, else at the estimate).
+    /// Print the Cramér–Rao bound: the smallest position error any unbiased estimator
+    /// could reach from these bearings and this geometry (at the truth with --truth, else
+    /// at the estimate).
     #[arg(long)]
     pub crlb: bool,
     /// Truth CSV (from `pddf simulate survey`): prints the error, adds an error plot.

@@ -39,7 +39,9 @@ pub struct RecordingArgs {
     /// Array radius, metres (centre to each antenna).
     #[arg(long, value_parser = finite_in(1e-4, 100.0))]
     pub radius: Option<f64>,
-    /// Switch offset, samples.
+    /// Switch offset, samples: where in its cycle the antenna switch was at the first
+    /// sample (antenna floor((n + offset)/dwell) mod M is on at sample n); `pddf
+    /// calibrate` finds it.
     #[arg(long)]
     pub switch_offset: Option<u64>,
     /// Start time of the first sample: ISO 8601 UTC or UNIX seconds.

@@ -101,7 +101,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         return Err(Error::format(
             path,
             format!(
-                "no usable point: {points} points, {untimed} without a <time>{}",
+                "no usable point: {points} points, {untimed} without a <time>{} (a track needs a time at \
+                 each point to place bearings against)",
                 if points == 0 { " (no <trkpt>, <rtept> or <wpt>)" } else { "" }
             ),
         ));
