@@ -419,3 +419,54 @@ fn a_clock_offset_is_estimated_from_the_data() {
     assert!((v - 4.2).abs() < 0.3, "{l}");
     assert!(error_m(&err) < 2.0, "{err}");
 }
+
+/// A heading from a compass file (`--heading FILE`, DESIGN.md's heading CSV) on a track
+/// without one: the same estimate as from the track with its heading column.
+#[test]
+fn a_heading_file_stands_in_for_the_tracks_heading() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "h", &["--duration", "120"]);
+    let track = std::fs::read_to_string(f(&b, "track.csv")).unwrap();
+    let (mut bare, mut heads) = (String::new(), String::from("timestamp_us,heading_deg\n"));
+    for (i, l) in track.lines().enumerate() {
+        let v: Vec<&str> = l.split(',').collect();
+        bare.push_str(&v[..4].join(","));
+        bare.push_str(if i == 0 { ",heading_deg\n" } else { ",\n" });
+        if i > 0 {
+            heads.push_str(&format!("{},{}\n", v[0], v[4]));
+        }
+    }
+    heads.push_str("garbage\n");
+    let (pt, ph) = (dir.path().join("bare.csv"), dir.path().join("compass.csv"));
+    std::fs::write(&pt, bare).unwrap();
+    std::fs::write(&ph, heads).unwrap();
+    let run = |track: &Path, extra: &[&str]| {
+        let out = pddf()
+            .args(["locate", "--particles", "20000", "--bearings"])
+            .arg(f(&b, "bearings.csv"))
+            .arg("--track")
+            .arg(track)
+            .arg("--truth")
+            .arg(f(&b, "truth.csv"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{err}");
+        err
+    };
+    let with_file = run(&pt, &["--heading", ph.to_str().unwrap()]);
+    assert!(with_file.contains("heading from heading file") && with_file.contains("compass.csv:"), "{with_file}");
+    let own = run(&f(&b, "track.csv"), &[]);
+    assert!((error_m(&with_file) - error_m(&own)).abs() < 0.05, "{with_file}\n{own}");
+    // The heading file is an input: never an output.
+    let out = pddf()
+        .args(["locate", "--bearings"])
+        .arg(f(&b, "bearings.csv"))
+        .arg("--track")
+        .arg(&pt)
+        .args(["--heading", ph.to_str().unwrap(), "-o", ph.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("same file"));
+}

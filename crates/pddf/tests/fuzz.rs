@@ -1,4 +1,5 @@
-//! Property tests over every parser: arbitrary bytes, and mutations of valid files (bytes
+//! Property tests over every parser (SigMF metadata, bearings, track and heading CSV,
+//! GPX, NMEA, calibration TOML): arbitrary bytes, and mutations of valid files (bytes
 //! flipped, cut, inserted; hostile tokens such as `NaN`, `1e308`, `-1`, a 0xFF byte, a
 //! 20-digit integer dropped in). Each must return, never panic; an error names the file;
 //! whatever is accepted is finite and within its physical range.
@@ -117,6 +118,9 @@ const TRACK: &[u8] = b"timestamp_us,lat_deg,lon_deg,alt_m,heading_deg\n\
 1765702801000000,52.00000000,5.00001900,1.0,90.5\n\
 1765702802000000,52.00000100,5.00003800,,\n\
 1765702803000000,52.00000200,5.00005700,1.2,91.0\n";
+
+const HEADINGS: &[u8] =
+    b"timestamp_us,heading_deg\n1765702800000000,90.5\n1765702800100000,91.0\n1765702800200000,359.5\n";
 
 const GPX: &[u8] = br#"<?xml version="1.0" encoding="UTF-8"?>
 <gpx version="1.1" creator="test" xmlns="http://www.topografix.com/GPX/1/1">
@@ -241,6 +245,20 @@ proptest! {
     }
     #[test]
     fn nmea_mutated(b in mutated(NMEA)) { check_track("fz.nmea", &b, pddf::gps::nmea::parse) }
+
+    #[test]
+    fn heading_csv(b in prop_oneof![mutated(HEADINGS), proptest::collection::vec(any::<u8>(), 0..300)]) {
+        let p = Path::new("fz-heading.csv");
+        match pddf::gps::csv::parse_headings(p, &b) {
+            Ok((h, w)) => {
+                prop_assert!(!h.is_empty());
+                prop_assert!(h.iter().all(|x| x.heading_deg.is_finite() && in_time_range(x.timestamp_us)));
+                prop_assert!(h.windows(2).all(|x| x[0].timestamp_us < x[1].timestamp_us));
+                prop_assert!(w.lines().iter().all(|l| l.contains("fz-heading.csv") || l.starts_with('…')));
+            }
+            Err(e) => prop_assert!(e.to_string().contains("fz-heading.csv"), "{}", e),
+        }
+    }
 
     #[test]
     fn sigmf_meta_from_any_bytes(b in proptest::collection::vec(any::<u8>(), 0..400)) { check_meta(&b) }

@@ -77,14 +77,26 @@ pub enum FrameArg {
 }
 
 /// Heading sources.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum HeadingArg {
-    /// The file's heading if any, else the course over ground.
+    /// The track's heading if any, else the course over ground.
     Auto,
-    /// The file's heading only.
+    /// The track's heading only.
     File,
     /// The course over ground.
     Cog,
+    /// A heading CSV (`timestamp_us,heading_deg`: a compass, IMU or autopilot), which
+    /// overrides the track's heading where both exist.
+    Csv(PathBuf),
+}
+
+fn heading_arg(s: &str) -> Result<HeadingArg, String> {
+    Ok(match s {
+        "auto" => HeadingArg::Auto,
+        "file" => HeadingArg::File,
+        "cog" => HeadingArg::Cog,
+        path => HeadingArg::Csv(PathBuf::from(path)),
+    })
 }
 
 /// Options of `pddf locate`.
@@ -144,8 +156,11 @@ pub struct LocateArgs {
     /// How far off the heading may plausibly be (1-σ of the heading offset), degrees.
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 180.0))]
     pub heading_offset_sd: f64,
-    /// Heading source (the paper preset uses the course over ground).
-    #[arg(long, value_enum)]
+    /// Where the heading comes from: auto (the track's, else the course over ground), file
+    /// (the track's only), cog (the course over ground; the paper preset's), or a heading
+    /// CSV FILE (`timestamp_us,heading_deg` from a compass, IMU or autopilot), which
+    /// overrides the track's heading where both exist.
+    #[arg(long, value_parser = heading_arg)]
     pub heading: Option<HeadingArg>,
     /// What the bearings are measured from: the array's forward axis, or true north
     /// (then no heading is needed, and a platform that stands still keeps its bearings).
@@ -304,9 +319,16 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     check_locate_outputs(a)?;
     // The truth first: a bad truth file is said before the whole filter has run.
     let truth_ll = a.truth.as_deref().map(read_truth).transpose()?;
-    let track = load_track(&a.track)?;
+    let mut track = load_track(&a.track)?;
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
+    }
+    if let Some(HeadingArg::Csv(p)) = &a.heading {
+        let (h, warns) = pddf::gps::csv::load_headings(p)?;
+        for w in warns.lines() {
+            eprintln!("pddf: warning: {w}");
+        }
+        track.override_headings(h, &format!("heading file {}", p.display()));
     }
     let topts = track_options(a);
     let poses = PoseTrack::new(&track, &topts, &a.track.display().to_string())?;
@@ -393,7 +415,7 @@ fn track_options(a: &LocateArgs) -> TrackOptions {
     let heading = match a.heading {
         _ if a.bearing_frame == FrameArg::World => HeadingMode::North,
         Some(HeadingArg::Auto) => HeadingMode::Auto,
-        Some(HeadingArg::File) => HeadingMode::File,
+        Some(HeadingArg::File | HeadingArg::Csv(_)) => HeadingMode::File,
         Some(HeadingArg::Cog) => HeadingMode::Cog,
         None if a.preset == PresetArg::Paper => HeadingMode::Cog,
         None => HeadingMode::Auto,
@@ -440,6 +462,9 @@ fn check_locate_outputs(a: &LocateArgs) -> Result<()> {
     let mut inputs: Vec<(&Path, &str)> = vec![(&a.bearings, "bearings"), (&a.track, "track")];
     if let Some(t) = &a.truth {
         inputs.push((t, "truth"));
+    }
+    if let Some(HeadingArg::Csv(h)) = &a.heading {
+        inputs.push((h, "heading file"));
     }
     let error_png = a.map.as_ref().map(|p| map_error_path(p));
     let mut outs: Vec<(&Path, &str)> = Vec::new();

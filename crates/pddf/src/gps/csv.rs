@@ -11,6 +11,55 @@ use std::path::Path;
 /// The track CSV header.
 pub const TRACK_HEADER: &str = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg";
 
+/// The heading CSV header (DESIGN.md).
+pub const HEADING_HEADER: &str = "timestamp_us,heading_deg";
+
+/// Reads a heading CSV (`timestamp_us,heading_deg`, degrees clockwise from true north:
+/// a compass, an IMU, an autopilot log), sorted by time; bad rows are skipped with their
+/// line, and a file with none usable is an error.
+pub fn load_headings(path: &Path) -> Result<(Vec<HeadingSample>, crate::error::Warnings)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_headings(path, &bytes)
+}
+
+/// [`load_headings`] of bytes held in memory.
+pub fn parse_headings(path: &Path, bytes: &[u8]) -> Result<(Vec<HeadingSample>, crate::error::Warnings)> {
+    let name = path.display();
+    let text = String::from_utf8_lossy(bytes);
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let Some((_, header)) = lines.next() else {
+        return Err(Error::format(path, format!("empty file: expected the header {HEADING_HEADER}")));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |n: &str| cols.iter().position(|c| *c == n);
+    let (Some(it), Some(ih)) = (find("timestamp_us"), find("heading_deg")) else {
+        return Err(Error::format(
+            path,
+            format!("line 1: header must name timestamp_us and heading_deg (found '{header}')"),
+        ));
+    };
+    let mut w = crate::error::Warnings::default();
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let t = f
+            .get(it)
+            .and_then(|s| s.parse::<i64>().ok())
+            .filter(|t| (crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(t));
+        let h = f.get(ih).and_then(|s| s.parse::<f64>().ok()).filter(|h| h.is_finite() && (-360.0..=720.0).contains(h));
+        match (t, h) {
+            (Some(t), Some(h)) => out.push(HeadingSample { timestamp_us: t, heading_deg: h }),
+            _ => w.push(format!("{name}:{}: cannot read time or heading; row skipped", i + 1)),
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::format(path, "no usable heading row"));
+    }
+    out.sort_by_key(|h| h.timestamp_us);
+    out.dedup_by_key(|h| h.timestamp_us);
+    Ok((out, w))
+}
+
 /// Parses a track CSV held in memory.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
     let name = path.display();

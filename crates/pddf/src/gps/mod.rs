@@ -80,6 +80,17 @@ impl Track {
         Ok(self)
     }
 
+    /// Replaces the track's headings within the span of `headings` by them (a separate
+    /// heading source overrides the track's where both exist); `source` names it.
+    pub fn override_headings(&mut self, headings: Vec<HeadingSample>, source: &str) {
+        let (Some(a), Some(b)) = (headings.first(), headings.last()) else { return };
+        let (a, b) = (a.timestamp_us, b.timestamp_us);
+        self.headings.retain(|h| h.timestamp_us < a || h.timestamp_us > b);
+        self.headings.extend(headings);
+        self.headings.sort_by_key(|h| h.timestamp_us);
+        self.heading_source = Some(source.to_string());
+    }
+
     /// Time span of the fixes, µs.
     pub fn span_us(&self) -> (i64, i64) {
         (self.fixes.first().map_or(0, |f| f.timestamp_us), self.fixes.last().map_or(0, |f| f.timestamp_us))
