@@ -1,12 +1,12 @@
 //! `pddf locate`: bearings + track → the tag's position with its 95 % ellipse.
 
 use super::{finite_in, pair};
-use crate::outfile::{AtomicFile, LineFile, check_outputs, check_writable, write_atomic};
+use crate::outfile::{AtomicFile, check_outputs, check_writable, write_atomic};
 use crate::plot;
 use anyhow::{Context, Result, bail};
 use clap::builder::TypedValueParser as _;
 use clap::{Args, ValueEnum};
-use pddf::bearing::{read_bearings, read_bearings_at};
+use pddf::bearing::read_bearings;
 use pddf::gps::pose::HeadingMode;
 use pddf::gps::{PoseTrack, TrackOptions, load_track};
 use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate, write_estimate_json};
@@ -260,7 +260,7 @@ pub struct Located {
 }
 
 /// The library configuration the options ask for (the grid centre in `poses`' frame).
-fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
+pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
     let paper = a.preset == PresetArg::Paper;
     let center = match &a.center {
         Some(c) => {
@@ -304,7 +304,7 @@ fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateConfig> {
 /// Runs `pddf locate`.
 pub fn run(a: LocateArgs) -> Result<()> {
     if a.follow {
-        return follow(&a);
+        return super::follow::follow(&a);
     }
     if a.track.to_string_lossy().starts_with("tcp://") {
         bail!("a live NMEA track ({}) needs --follow", a.track.display());
@@ -404,14 +404,14 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
 }
 
 /// Adds `dt_s` seconds to every bearing's time.
-fn shift_bearings(bearings: &mut [pddf::bearing::BearingRecord], dt_s: f64) {
+pub(super) fn shift_bearings(bearings: &mut [pddf::bearing::BearingRecord], dt_s: f64) {
     let us = (dt_s * 1e6).round() as i64;
     bearings.iter_mut().for_each(|b| b.timestamp_us += us);
 }
 
 /// How the track becomes poses: the gap limit and where the heading comes from (none for
 /// world azimuths; the course over ground for the paper preset, as the paper did).
-fn track_options(a: &LocateArgs) -> TrackOptions {
+pub(super) fn track_options(a: &LocateArgs) -> TrackOptions {
     let heading = match a.heading {
         _ if a.bearing_frame == FrameArg::World => HeadingMode::North,
         Some(HeadingArg::Auto) => HeadingMode::Auto,
@@ -458,7 +458,7 @@ fn check_overlap(a: &LocateArgs, bearings: &[pddf::bearing::BearingRecord], trac
 
 /// Every output of `pddf locate`: none may be an input or another output, and each must
 /// be writable, all checked before any work is done.
-fn check_locate_outputs(a: &LocateArgs) -> Result<()> {
+pub(super) fn check_locate_outputs(a: &LocateArgs) -> Result<()> {
     let mut inputs: Vec<(&Path, &str)> = vec![(&a.bearings, "bearings"), (&a.track, "track")];
     if let Some(t) = &a.truth {
         inputs.push((t, "truth"));
@@ -558,7 +558,7 @@ fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> 
     Ok(())
 }
 
-fn println_final(lat: f64, lon: f64, e: &pddf::track::Estimate, el: &pddf::track::Ellipse) {
+pub(super) fn println_final(lat: f64, lon: f64, e: &pddf::track::Estimate, el: &pddf::track::Ellipse) {
     eprintln!(
         "pddf: tag at {lat:.7}, {lon:.7}; 95 % ellipse {:.2} m × {:.2} m (semi-axes), major axis {:.0}° from north; heading offset {:.2}° ± {:.2}°",
         el.major_m,
@@ -620,252 +620,4 @@ fn outputs(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, truth_ll: Option
         }
     }
     Ok(())
-}
-
-/// A file that another program is still appending to, read line by line as it grows.
-/// A file cut shorter than what was read (truncated) or replaced by another (a new
-/// inode: deleted and made again, or renamed over) is read again from the top, and
-/// said once each time.
-struct Tail {
-    path: PathBuf,
-    offset: u64,
-    /// Lines consumed so far (for true line numbers in warnings).
-    lines: usize,
-    ident: Option<(u64, u64)>,
-    header: Option<String>,
-}
-
-impl Tail {
-    fn new(path: &Path) -> Tail {
-        Tail { path: path.to_path_buf(), offset: 0, lines: 0, ident: None, header: None }
-    }
-
-    /// The complete lines appended since the last call, and the file's line number of the
-    /// first of them minus one.
-    fn poll(&mut self) -> Result<(String, usize)> {
-        use std::io::{Read, Seek, SeekFrom};
-        use std::os::unix::fs::MetadataExt;
-        let mut f = match std::fs::File::open(&self.path) {
-            Ok(f) => f,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((String::new(), self.lines)),
-            Err(e) => return Err(e).with_context(|| format!("cannot open {}", self.path.display())),
-        };
-        let m = f.metadata().with_context(|| format!("reading {}", self.path.display()))?;
-        let ident = Some((m.dev(), m.ino()));
-        let what = if self.ident.is_some() && ident != self.ident {
-            Some("was replaced by a new file")
-        } else if m.len() < self.offset {
-            Some("was truncated")
-        } else {
-            None
-        };
-        if let Some(what) = what {
-            eprintln!("pddf: {} {what}; reading it again from the top", self.path.display());
-            (self.offset, self.lines, self.header) = (0, 0, None);
-        }
-        self.ident = ident;
-        f.seek(SeekFrom::Start(self.offset))?;
-        let mut buf = Vec::new();
-        f.read_to_end(&mut buf).with_context(|| format!("reading {}", self.path.display()))?;
-        let end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-        self.offset += end as u64;
-        let before = self.lines;
-        self.lines += buf[..end].iter().filter(|&&b| b == b'\n').count();
-        Ok((String::from_utf8_lossy(&buf[..end]).into_owned(), before))
-    }
-}
-
-/// `pddf locate --follow`: the online localizer on files that are still being written.
-fn follow(a: &LocateArgs) -> Result<()> {
-    if a.method == MethodArg::Batch || a.preset == PresetArg::Paper {
-        bail!("--follow runs the default filter only (no --method batch, no --preset paper)");
-    }
-    if a.time_offset == Some(TimeOffset::Auto) {
-        bail!("--follow takes --time-offset in seconds, not auto (estimate it once from a recorded run)");
-    }
-    check_locate_outputs(a)?;
-    let json = a.format == FormatArg::Jsonl;
-    let topts = track_options(a);
-    // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
-    let name = a.track.display().to_string();
-    let nmea_feed = match name.strip_prefix("tcp://") {
-        Some(addr) => Some(NmeaFeed::connect(addr)?),
-        None => None,
-    };
-    // A stream read while it grows: written in place, whole lines, flushed every poll.
-    let mut out = LineFile::create(a.output.as_deref())?;
-    if !json {
-        writeln!(out, "{ESTIMATES_HEADER}")?;
-        out.flush()?;
-    }
-    let read_track = || -> Option<PoseTrack> {
-        let track = match &nmea_feed {
-            Some(feed) => {
-                let bytes = feed.buf.lock().map(|b| b.clone()).unwrap_or_default();
-                pddf::gps::nmea::parse(&a.track, &bytes).ok()?
-            }
-            None => load_track(&a.track).ok()?,
-        };
-        PoseTrack::new(&track, &topts, &name).ok()
-    };
-    let mut tail = Tail::new(&a.bearings);
-    let mut online: Option<pddf::track::locate::Online> = None;
-    let mut last: Option<(pddf::track::Estimate, PoseTrack)> = None;
-    let mut idle = 0.0;
-    let mut feed_len = 0usize;
-    let poll = 0.25;
-    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track.display());
-    loop {
-        let mut fresh = 0usize;
-        // The track is small (a fix a second): read it whole each time.
-        let poses = read_track();
-        if let Some(poses) = poses {
-            let (text, before) = tail.poll()?;
-            let mut lines = text.lines();
-            let mut skipped = 0;
-            if tail.header.is_none() {
-                tail.header = lines.next().map(String::from);
-                skipped = 1;
-            }
-            let body: Vec<&str> = lines.collect();
-            let mut rows = Vec::new();
-            if let (Some(h), false) = (&tail.header, body.is_empty()) {
-                let chunk = format!("{h}\n{}\n", body.join("\n"));
-                // Line numbers in warnings are the file's: the chunk's line 2 is the file's
-                // line `before + skipped + 1`.
-                let (r, warns) = read_bearings_at(&a.bearings, std::io::Cursor::new(chunk), before + skipped - 1)?;
-                for w in warns.lines() {
-                    eprintln!("pddf: warning: {w}");
-                }
-                rows = r;
-                if let Some(TimeOffset::Seconds(dt)) = a.time_offset {
-                    shift_bearings(&mut rows, dt);
-                }
-            }
-            // Even with no new rows, a grown track may now cover bearings already waiting.
-            if tail.header.is_some() {
-                if online.is_none() {
-                    online = Some(pddf::track::locate::Online::new(&locate_config(a, &poses)?));
-                }
-                let Some(on) = online.as_mut() else { unreachable!() };
-                let made = on.push(&rows, &poses);
-                fresh += rows.len() + made.len();
-                for e in made {
-                    if json {
-                        write_estimate_json(&mut out, &poses.frame, &e)?;
-                    } else {
-                        write_estimate(&mut out, &poses.frame, &e)?;
-                    }
-                    last = Some((e, poses.clone()));
-                }
-                out.flush()?;
-            }
-        }
-        // A live NMEA source that keeps sending counts as activity too.
-        if let Some(feed) = &nmea_feed {
-            for m in feed.take_messages() {
-                eprintln!("pddf: {m}");
-            }
-            let len = feed.buf.lock().map(|b| b.len()).unwrap_or(0);
-            if len != feed_len {
-                feed_len = len;
-                fresh += 1;
-            }
-        }
-        if crate::interrupted() {
-            break;
-        }
-        idle = if fresh > 0 { 0.0 } else { idle + poll };
-        if idle >= a.follow_timeout {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_secs_f64(poll));
-    }
-    out.flush()?;
-    match last {
-        Some((e, poses)) => {
-            let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
-            println_final(lat, lon, &e, &e.ellipse95());
-            if let Some((te, tn)) =
-                a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo))
-            {
-                let (dx, dy) = (e.east_m - te, e.north_m - tn);
-                eprintln!("pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2})", dx.hypot(dy));
-            }
-            Ok(())
-        }
-        None => bail!("--follow: no estimate was made (no bearings covered by the track)"),
-    }
-}
-
-/// A live NMEA source (a chartplotter or GPS bridge on `HOST:PORT`): a reader thread
-/// appends its complete sentences to a shared buffer, and when the source closes or fails
-/// it reconnects with a backoff (0.5 s doubling to 10 s), saying so.
-struct NmeaFeed {
-    buf: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
-    messages: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
-}
-
-impl NmeaFeed {
-    /// Connects once (an error if the source cannot be reached at all), then keeps reading.
-    fn connect(addr: &str) -> Result<NmeaFeed> {
-        use std::io::BufRead;
-        use std::net::ToSocketAddrs;
-        let sock = addr
-            .to_socket_addrs()
-            .with_context(|| format!("tcp://{addr}: not a host:port"))?
-            .next()
-            .with_context(|| format!("tcp://{addr}: no address"))?;
-        let dial = move || std::net::TcpStream::connect_timeout(&sock, std::time::Duration::from_secs(5));
-        let first = dial().with_context(|| format!("cannot connect to the NMEA source tcp://{addr}"))?;
-        let buf = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let messages = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-        let (feed, msgs) = (buf.clone(), messages.clone());
-        let addr = addr.to_string();
-        std::thread::spawn(move || {
-            let say = |m: String| {
-                if let Ok(mut v) = msgs.lock() {
-                    v.push(m);
-                }
-            };
-            let mut stream = Some(first);
-            let mut backoff = 0.5f64;
-            loop {
-                if let Some(s) = stream.take() {
-                    let mut r = std::io::BufReader::new(s);
-                    let mut line = Vec::new();
-                    let why = loop {
-                        line.clear();
-                        match r.read_until(b'\n', &mut line) {
-                            Ok(0) => break "closed the connection".to_string(),
-                            Ok(_) => {
-                                backoff = 0.5;
-                                if line.ends_with(b"\n")
-                                    && let Ok(mut b) = feed.lock()
-                                {
-                                    b.extend_from_slice(&line);
-                                }
-                            }
-                            Err(e) => break format!("failed ({e})"),
-                        }
-                    };
-                    say(format!("the NMEA source tcp://{addr} {why}; reconnecting"));
-                }
-                std::thread::sleep(std::time::Duration::from_secs_f64(backoff));
-                match dial() {
-                    Ok(s) => {
-                        say(format!("reconnected to the NMEA source tcp://{addr}"));
-                        stream = Some(s);
-                    }
-                    Err(_) => backoff = (backoff * 2.0).min(10.0),
-                }
-            }
-        });
-        Ok(NmeaFeed { buf, messages })
-    }
-
-    /// Connection news since the last call.
-    fn take_messages(&self) -> Vec<String> {
-        self.messages.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
-    }
 }

@@ -4,6 +4,7 @@ pub mod bearings;
 pub mod calibrate;
 pub mod demo;
 pub mod evaluate;
+pub mod follow;
 pub mod live;
 pub mod locate;
 pub mod simulate;
