@@ -1,0 +1,156 @@
+//! How honest are the 95 % ellipses on data pddf's own simulator did not make?
+//!
+//! A second survey generator, written apart from `sim::survey` and its noise model: a
+//! random polyline walk at a random speed with pauses, a tag somewhere within 300 m, and
+//! bearing errors of other shapes — Student-t (3 degrees of freedom) and skewed, an AR(1)
+//! error correlated over 10–60 s, a mounting bias that drifts, GPS multipath jumps of a few
+//! metres lasting seconds, and bursts of confident wrong bearings. Bearings at 10 Hz,
+//! confidence 0.9, no σ (as another tool). The localizer runs with the command line's
+//! defaults (the search square from the track's extent). Printed: per instance the error
+//! and whether the ellipse holds the truth, then the coverage, the median error, and the
+//! ratio of the reported RMS size (√(σ_e² + σ_n²)) to the actual RMS error.
+//!
+//!     cargo run --release -p pddf --example foreign_coverage -- [instances] [first_seed]
+
+use pddf::bearing::BearingRecord;
+use pddf::geo::{LatLon, LocalFrame};
+use pddf::gps::{Fix, PoseTrack, Track, TrackOptions};
+use pddf::track::Ellipse;
+use pddf::track::locate::{LocateConfig, locate, search_region};
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal, StudentT};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+struct Instance {
+    track: Track,
+    bearings: Vec<BearingRecord>,
+    tag_lat_lon: (f64, f64),
+}
+
+fn generate(seed: u64) -> Instance {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed * 7919 + 17);
+    let g = Normal::new(0.0, 1.0).unwrap();
+    let t3 = StudentT::new(3.0).unwrap();
+    let frame = LocalFrame::new(LatLon { lat_deg: 47.0 + rng.random::<f64>(), lon_deg: 8.0, alt_m: 0.0 });
+    // A walk of 4–8 legs, 40–150 m each, at 0.8–3 m/s, with a pause of 0–20 s after each leg.
+    let speed = rng.random_range(0.8..3.0);
+    let mut pts = vec![(0.0f64, 0.0f64)];
+    let mut dir: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+    for _ in 0..rng.random_range(4..=8) {
+        dir += rng.random_range(-2.0..2.0);
+        let len = rng.random_range(40.0..150.0);
+        let (e, n) = *pts.last().unwrap();
+        pts.push((e + len * dir.sin(), n + len * dir.cos()));
+    }
+    let tag = (rng.random_range(-300.0..300.0), rng.random_range(-300.0..300.0));
+    let sd_white = rng.random_range(2.0..8.0);
+    let skew = rng.random_range(0.0..3.0);
+    let corr_sd = rng.random_range(0.5..3.0);
+    let corr_tau = rng.random_range(10.0..60.0);
+    let (mut bias, bias_walk) = (rng.random_range(-3.0..3.0), rng.random_range(0.0..0.05));
+    let t0_us = 1_790_000_000_000_000i64 + seed as i64 * 10_000_000_000;
+    let (mut track, mut bearings) = (Track::default(), Vec::new());
+    let (dt, mut t, mut corr) = (0.1, 0.0f64, 0.0f64);
+    let (mut jump, mut jump_left) = ((0.0, 0.0), 0.0f64);
+    let mut burst_left = 0.0f64;
+    let mut burst_dir = 0.0;
+    for leg in pts.windows(2) {
+        let (a, b) = (leg[0], leg[1]);
+        let len = (b.0 - a.0).hypot(b.1 - a.1);
+        let heading = (b.0 - a.0).atan2(b.1 - a.1);
+        let pause = rng.random_range(0.0..20.0);
+        let steps = ((len / speed + pause) / dt) as usize;
+        for k in 0..steps {
+            let u = ((k as f64 * dt * speed) / len).min(1.0);
+            let (e, n) = (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1));
+            let t_us = t0_us + (t * 1e6) as i64;
+            if k % 10 == 0 {
+                // 1 Hz GPS: white noise, and now and then a multipath jump for a few seconds.
+                if jump_left <= 0.0 && rng.random::<f64>() < 0.02 {
+                    jump = (rng.random_range(-6.0..6.0), rng.random_range(-6.0..6.0));
+                    jump_left = rng.random_range(2.0..8.0);
+                }
+                let off = if jump_left > 0.0 { jump } else { (0.0, 0.0) };
+                let (fe, fn_) = (e + 1.5 * g.sample(&mut rng) + off.0, n + 1.5 * g.sample(&mut rng) + off.1);
+                let (lat, lon) = frame.latlon(fe, fn_);
+                track.fixes.push(Fix { timestamp_us: t_us, lat_deg: lat, lon_deg: lon, alt_m: None });
+                track.headings.push(pddf::gps::HeadingSample {
+                    timestamp_us: t_us,
+                    heading_deg: (heading.to_degrees() + 2.0 * g.sample(&mut rng)).rem_euclid(360.0),
+                });
+            }
+            jump_left -= dt;
+            let rho = (-dt / corr_tau).exp();
+            corr = rho * corr + (1.0 - rho * rho).sqrt() * corr_sd * g.sample(&mut rng);
+            bias += bias_walk * g.sample(&mut rng) * dt.sqrt();
+            let white = sd_white * (t3.sample(&mut rng) / 3f64.sqrt()) + skew * g.sample(&mut rng).abs();
+            let az = (tag.0 - e).atan2(tag.1 - n).to_degrees();
+            let mut rel = az - heading.to_degrees() + white + corr + bias;
+            // Bursts of confident wrong bearings (a reflection), 1 % of the time.
+            if burst_left <= 0.0 && rng.random::<f64>() < 0.001 {
+                burst_left = rng.random_range(1.0..5.0);
+                burst_dir = rng.random_range(-90.0..90.0);
+            }
+            if burst_left > 0.0 {
+                rel += burst_dir;
+                burst_left -= dt;
+            }
+            bearings.push(BearingRecord {
+                timestamp_us: t_us,
+                bearing_deg: rel.rem_euclid(360.0),
+                confidence: 0.9,
+                sigma_deg: None,
+            });
+            t += dt;
+        }
+    }
+    track.heading_source = Some("generator".into());
+    let track = track.finish(std::path::Path::new("gen")).unwrap();
+    Instance { track, bearings, tag_lat_lon: frame.latlon(tag.0, tag.1) }
+}
+
+fn main() {
+    let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let (n, first) = (args.first().copied().unwrap_or(40), args.get(1).copied().unwrap_or(1));
+    let (mut held, mut errs2, mut sizes2, mut errs) = (0, 0.0, 0.0, Vec::new());
+    for seed in first..first + n {
+        let inst = generate(seed);
+        let poses = PoseTrack::new(&inst.track, &TrackOptions::default(), "gen").unwrap();
+        let (center, size) = search_region(&poses);
+        let cfg = LocateConfig {
+            particles: 30_000,
+            seed,
+            grid_size_m: size,
+            grid_center_en: Some(center),
+            ..Default::default()
+        };
+        let (te, tn) = poses.frame.en(inst.tag_lat_lon.0, inst.tag_lat_lon.1);
+        match locate(&inst.bearings, &poses, &cfg, &mut |_, _, _| {}) {
+            Ok(r) => {
+                let e = *r.last().unwrap();
+                let (de, dn) = (e.east_m - te, e.north_m - tn);
+                let inside = Ellipse::contains(&e.cov, 0.95, de, dn);
+                held += inside as usize;
+                errs2 += de * de + dn * dn;
+                sizes2 += e.cov[0][0] + e.cov[1][1];
+                errs.push(de.hypot(dn));
+                println!(
+                    "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, {}",
+                    de.hypot(dn),
+                    (e.cov[0][0] + e.cov[1][1]).sqrt(),
+                    if inside { "inside" } else { "OUTSIDE" }
+                );
+            }
+            Err(x) => println!("seed {seed:3}: no estimate: {x}"),
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let k = errs.len().max(1) as f64;
+    println!(
+        "{} instances: the 95 % ellipse holds the truth in {held} ({:.0} %); median error {:.2} m; reported RMS size / actual RMS error = {:.2}",
+        errs.len(),
+        100.0 * held as f64 / k,
+        errs.get(errs.len() / 2).copied().unwrap_or(f64::NAN),
+        (sizes2 / k).sqrt() / (errs2 / k).sqrt()
+    );
+}
