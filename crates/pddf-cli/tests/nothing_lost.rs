@@ -533,3 +533,34 @@ fn chrono_like(t_us: i64) -> (String, String) {
         format!("{:02}{:02}{:05.2}", sod / 3600, sod / 60 % 60, (sod % 60) as f64 + frac),
     )
 }
+
+#[test]
+fn hostile_simulator_and_pipeline_options_are_refused_without_a_panic() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    recording(p);
+    let cases: &[(&[&str], &str)] = &[
+        (&["simulate", "recording", "--out", "h", "--duration", "1e12"], "duration"),
+        (&["simulate", "recording", "--out", "h", "--snr", "1e308"], "SNR"),
+        (&["simulate", "recording", "--out", "h", "--bearing", "nan"], "bearing"),
+        (&["simulate", "recording", "--out", "h", "--schedule", "flip", "--flip-at", "nan"], "bearing schedule"),
+        (&["simulate", "recording", "--out", "h", "--multipath", "1e308,1,1"], "multipath"),
+        (&["simulate", "survey", "--out", "h", "--duration", "1e12"], "duration"),
+        (&["simulate", "survey", "--out", "h", "--rate", "1e9"], "bearing rate"),
+        (&["simulate", "survey", "--out", "h", "--white", "nan"], "white"),
+        (&["simulate", "survey", "--out", "h", "--off", "5,1"], "off interval"),
+        (&["simulate", "survey", "--out", "h", "--tag", "1e308,0"], "tag"),
+        (&["bearings", "x.sigmf-meta", "--guard", "18446744073709551615"], "--guard"),
+        (&["bearings", "x.sigmf-meta", "--rate", "nan"], "--rate"),
+        (&["bearings", "x.sigmf-meta", "--integration", "1e308"], "--integration"),
+        (&["calibrate", "x.sigmf-meta", "--bearing", "0", "--seconds", "1e308"], "--seconds"),
+        (&["evaluate", "--runs", "1", "--particles", "0"], "--particles"),
+    ];
+    for (args, needle) in cases {
+        fails_with(args, p, &[needle]);
+    }
+    for e in std::fs::read_dir(p).unwrap() {
+        let n = e.unwrap().file_name().to_string_lossy().to_string();
+        assert!(!n.starts_with('h'), "a refused run left {n}");
+    }
+}

@@ -32,15 +32,15 @@ pub struct PipelineArgs {
     #[arg(long)]
     pub calibration: Option<PathBuf>,
     /// Target bearings per second.
-    #[arg(long, default_value_t = 330.0)]
+    #[arg(long, default_value_t = 330.0, value_parser = super::finite_in(1e-3, 1e6))]
     pub rate: f64,
     /// Seconds of signal behind each bearing (longer: more accurate, slower to follow a
     /// change) [default: the time between bearings, in whole turns of the switch].
-    #[arg(long)]
+    #[arg(long, value_parser = super::finite_in(1e-6, 3600.0))]
     pub integration: Option<f64>,
     /// Samples skipped after each antenna switch, while the signal settles [default:
     /// 0.6 µs worth].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     pub guard: Option<u64>,
     /// Also write one row per detected tag pulse here (pulsed tags: start, width, SNR, the
     /// pulse's bearing and its σ, the period so far).

@@ -14,13 +14,13 @@ pub struct CalibrateArgs {
     /// The recording, made with the transmitter at a known bearing.
     pub recording: PathBuf,
     /// The known bearing of the transmitter, degrees clockwise from the forward axis.
-    #[arg(long)]
+    #[arg(long, value_parser = super::finite_in(-360.0, 720.0), allow_hyphen_values = true)]
     pub bearing: f64,
     /// Where to write the calibration TOML (its folder is made if need be).
     #[arg(long, short, default_value = "pddf-out/calibration.toml")]
     pub output: PathBuf,
     /// Seconds of the recording to use.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = super::finite_in(0.01, 600.0))]
     pub seconds: f64,
     #[command(flatten)]
     pub rec: RecordingArgs,

@@ -163,9 +163,7 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     if a.no_heading {
         s.write_heading = false;
     }
-    if !(s.duration_s > 0.0 && s.speed_mps >= 0.0 && s.bearing_rate_hz > 0.0 && s.gps_rate_hz > 0.0) {
-        anyhow::bail!("duration, bearing rate and GPS rate must be positive, speed not negative");
-    }
+    s.validate()?;
     Ok(s)
 }
 

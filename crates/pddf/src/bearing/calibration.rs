@@ -135,7 +135,9 @@ pub fn calibrate(
     if !known_deg.is_finite() {
         return Err(Error::config("the known bearing must be a number of degrees"));
     }
-    let mut src = FileSource::open(rec)?.with_chunk_samples(max_samples.max(rec.array.rotation_samples() as usize * 8));
+    // One chunk of at most 2^26 samples (64 MiB of ci8): bounded whatever is asked.
+    let want = max_samples.max(rec.array.rotation_samples() as usize * 8).min(1 << 26);
+    let mut src = FileSource::open(rec)?.with_chunk_samples(want);
     let mut chunk = IqChunk::new(rec.datatype, src.clock());
     if !src.read_chunk(&mut chunk)? {
         return Err(Error::format(&rec.data_path, "no samples to calibrate from"));

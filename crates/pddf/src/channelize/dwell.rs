@@ -74,7 +74,7 @@ impl DwellIntegrator {
     pub fn new(array: &ArrayConfig, fs: f64, offset_hz: f64, guard: u64) -> Result<Self> {
         array.validate()?;
         let n = array.dwell_samples;
-        if guard + 2 > n {
+        if guard.saturating_add(2) > n {
             return Err(Error::config(format!("guard of {guard} samples leaves nothing of a {n}-sample dwell")));
         }
         let freq = offset_hz / fs;

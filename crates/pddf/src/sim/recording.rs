@@ -295,7 +295,9 @@ impl RecordingScenario {
             antennas: self.antennas,
             radius_m: self.radius(),
             dwell_samples: self.dwell_samples,
-            switch_offset_samples: self.switch_offset_samples,
+            // Only its place within a rotation matters (and a huge one would overflow).
+            switch_offset_samples: self.switch_offset_samples
+                % (self.antennas as u64).max(1).saturating_mul(self.dwell_samples.max(1)),
         }
     }
 
@@ -325,14 +327,71 @@ impl RecordingScenario {
         if (self.tag_freq_hz - self.center_freq_hz).abs() >= fs / 2.0 {
             return Err(Error::config("the tag frequency lies outside the captured band"));
         }
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return Err(Error::config("duration must be positive"));
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 1e6) {
+            return Err(Error::config(format!(
+                "duration must be positive and at most 1e6 s, got {}",
+                crate::error::show(self.duration_s)
+            )));
         }
-        if !self.snr_db_1khz.is_finite() {
-            return Err(Error::config("SNR must be a number"));
+        if self.total_samples() > 1 << 40 {
+            return Err(Error::config("the recording would hold more than 2^40 samples: shorten --duration"));
+        }
+        if !(self.snr_db_1khz.is_finite() && (-200.0..=200.0).contains(&self.snr_db_1khz)) {
+            return Err(Error::config(format!(
+                "SNR must be a number of dB from −200 to 200, got {}",
+                crate::error::show(self.snr_db_1khz)
+            )));
+        }
+        let times_finite = match &self.bearing {
+            BearingSchedule::Flip { by_deg, at_s, .. } => by_deg.is_finite() && at_s.is_finite(),
+            BearingSchedule::Table { start_s, step_s, deg } => {
+                start_s.is_finite() && step_s.is_finite() && *step_s > 0.0 && deg.iter().all(|d| d.is_finite())
+            }
+            _ => true,
+        };
+        for t in [0.0, 0.5 * self.duration_s, self.duration_s] {
+            if !times_finite || !self.bearing.bearing_at(t).is_finite() {
+                return Err(Error::config("the bearing schedule must be finite numbers (bearing, rates, times)"));
+            }
+        }
+        let im = &self.impairments;
+        let nums = [
+            im.fill_rms,
+            im.dc_offset[0],
+            im.dc_offset[1],
+            im.iq_gain_db,
+            im.iq_phase_deg,
+            im.transient_samples,
+            im.carrier_offset_hz,
+            im.drift_hz_per_s,
+            im.phase_noise_deg_per_sqrt_s,
+        ];
+        if nums.iter().any(|v| !v.is_finite())
+            || !(im.fill_rms > 0.0 && im.fill_rms <= 1.0)
+            || im.transient_samples < 0.0
+        {
+            return Err(Error::config("impairments must be finite, with a fill in (0, 1] and a transient ≥ 0"));
+        }
+        if let Some(m) = &im.multipath
+            && !(m.rel_amp.is_finite()
+                && (0.0..=10.0).contains(&m.rel_amp)
+                && m.offset_deg.is_finite()
+                && m.phase_deg.is_finite())
+        {
+            return Err(Error::config("multipath: REL_AMP must be 0 to 10 and the angles finite degrees"));
+        }
+        if let Some(t) = &self.second_tag
+            && !(t.bearing_deg.is_finite()
+                && (-200.0..=200.0).contains(&t.snr_db_1khz)
+                && (t.freq_hz - self.center_freq_hz).abs() < fs / 2.0)
+        {
+            return Err(Error::config("second tag: a frequency within the band, a finite bearing, SNR −200 to 200 dB"));
+        }
+        if self.off_intervals_s.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(Error::config("off intervals must be finite seconds"));
         }
         if let Some(p) = &self.pulse
-            && !(p.width_s > 0.0 && p.period_s > p.width_s)
+            && !(p.width_s > 0.0 && p.period_s > p.width_s && p.period_s.is_finite() && p.first_s.is_finite())
         {
             return Err(Error::config("pulse width must be positive and shorter than the period"));
         }

@@ -114,6 +114,68 @@ pub struct SurveyScenario {
     pub timed_path: Vec<[f64; 4]>,
 }
 
+impl SurveyScenario {
+    /// Checks every number: finite and in its physical range, and a survey that fits in
+    /// memory (at most 5·10⁷ bearings). An error names the field, the value and the range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let check = |what: &str, v: f64, lo: f64, hi: f64| -> crate::Result<()> {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(crate::Error::config(format!(
+                    "survey: {what} must be within {lo}–{hi}, got {}",
+                    crate::error::show(v)
+                )))
+            }
+        };
+        check("the origin's latitude", self.origin_lat_deg, -89.0, 89.0)?;
+        check("the origin's longitude", self.origin_lon_deg, -180.0, 180.0)?;
+        check("the duration (s)", self.duration_s, 1e-3, 1e6)?;
+        check("the bearing rate (per s)", self.bearing_rate_hz, 1e-3, 1e5)?;
+        check("the number of bearings", self.duration_s * self.bearing_rate_hz, 1.0, 5e7)?;
+        check("the GPS rate (per s)", self.gps_rate_hz, 1e-3, 100.0)?;
+        check("the speed (m/s)", self.speed_mps, 0.0, 1000.0)?;
+        check("the path size (m)", self.path_size_m, 1e-3, 1e6)?;
+        check("the path centre's east (m)", self.path_center_en.0, -1e7, 1e7)?;
+        check("the path centre's north (m)", self.path_center_en.1, -1e7, 1e7)?;
+        check("the tag's east (m)", self.tag_east_m, -1e7, 1e7)?;
+        check("the tag's north (m)", self.tag_north_m, -1e7, 1e7)?;
+        check("the tag's walk (m/√s)", self.tag_speed_mps, 0.0, 100.0)?;
+        check("the white error (°)", self.white_deg, 0.0, 180.0)?;
+        check("the correlated error (°)", self.corr_deg, 0.0, 180.0)?;
+        check("its time constant (s)", self.corr_time_s, 1e-6, 1e6)?;
+        check("the ripple (°)", self.ripple_deg, 0.0, 180.0)?;
+        check("the ripple's frequency (Hz)", self.ripple_hz, 0.0, 1e3)?;
+        check("the mounting bias (°)", self.bias_deg, -360.0, 360.0)?;
+        check("the share of wild bearings", self.outlier_rate, 0.0, 1.0)?;
+        check("the multipath rate (per s)", self.multipath_rate_hz, 0.0, 100.0)?;
+        check("a multipath episode (s)", self.multipath_s, 0.0, 1e4)?;
+        check("the multipath offset (°)", self.multipath_deg, -360.0, 360.0)?;
+        check("the GPS noise (m)", self.gps_noise_m, 0.0, 1e4)?;
+        check("the heading noise (°)", self.heading_noise_deg, 0.0, 180.0)?;
+        if !(crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(&self.start_us) {
+            return Err(crate::Error::config("survey: the start time must lie between 1970 and 2200"));
+        }
+        for &(a, b) in &self.off_intervals_s {
+            if !(a.is_finite() && b.is_finite() && a < b) {
+                return Err(crate::Error::config(format!(
+                    "survey: an off interval must be START,END with START < END, got {a},{b}"
+                )));
+            }
+        }
+        if let Some((period, width)) = self.pulse
+            && !(width > 0.0 && period > width && period.is_finite())
+        {
+            return Err(crate::Error::config("survey: a pulse must be shorter than its period, both positive"));
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() < 1e7);
+        if !self.waypoints.iter().all(|w| finite(&[w.0, w.1])) || !self.timed_path.iter().all(|p| finite(&p[..3])) {
+            return Err(crate::Error::config("survey: waypoints and track points must be finite metres"));
+        }
+        Ok(())
+    }
+}
+
 impl Default for SurveyScenario {
     fn default() -> Self {
         SurveyScenario {
