@@ -23,7 +23,7 @@ pub struct EvaluateArgs {
     #[arg(long, default_value = "both")]
     pub method: String,
     /// Particles of the filter.
-    #[arg(long, default_value_t = 30_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(1..=20_000_000), |v| v as usize))]
+    #[arg(long, default_value_t = 30_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=20_000_000), |v| v as usize))]
     pub particles: usize,
     /// Also run the paper preset.
     #[arg(long)]

@@ -122,7 +122,7 @@ pub struct LocateArgs {
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 1e7))]
     pub follow_timeout: f64,
     /// Particles.
-    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=20_000_000).map(|v| v as usize))]
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(100..=20_000_000).map(|v| v as usize))]
     pub particles: usize,
     /// Estimator.
     #[arg(long, value_enum, default_value_t = MethodArg::Filter)]
@@ -440,17 +440,17 @@ fn check_overlap(a: &LocateArgs, bearings: &[pddf::bearing::BearingRecord], trac
         show(t0),
         show(t1)
     );
-    let overlap = (b1.min(t1) - b0.max(t0)).max(0);
-    if overlap == 0 {
+    let inside = bearings.iter().filter(|b| (t0..=t1).contains(&b.timestamp_us)).count();
+    if inside == 0 {
         bail!(
             "the bearings and the track do not overlap in time ({spans}); if one clock is off, shift the bearings \
-             with --time-offset SECONDS, or give the recording's true --start to `pddf bearings`"
+             with --time-offset SECONDS (or auto), or give the recording's true --start to `pddf bearings`"
         );
     }
-    if ((overlap as f64) < 0.5 * (b1 - b0) as f64) && b1 > b0 {
+    if inside * 2 < bearings.len() {
         eprintln!(
-            "pddf: warning: only {:.0} % of the bearings' span lies within the track ({spans})",
-            100.0 * overlap as f64 / (b1 - b0) as f64
+            "pddf: warning: only {:.0} % of the bearings lie within the track's span ({spans})",
+            100.0 * inside as f64 / bearings.len() as f64
         );
     }
     Ok(())

@@ -53,7 +53,10 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
     let header = loop {
         match lines.next() {
             None => {
-                return Err(Error::format(path, "empty file: expected the header timestamp_us,bearing_deg,confidence"));
+                return Err(Error::format(
+                    path,
+                    "empty file: expected a header naming timestamp_us and bearing_deg (and optionally confidence, sigma_deg)",
+                ));
             }
             Some((_, Err(e))) => return Err(Error::io(path, e)),
             Some((i, Ok(Err(())))) => {
