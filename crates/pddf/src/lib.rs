@@ -1,11 +1,18 @@
 //! # pddf — pseudo-Doppler direction finding for radio-tagged animals
 //!
-//! The library core. It is synchronous and knows nothing of command lines, plotting or
-//! threads. The modules follow the data flow of `DESIGN.md`:
+//! The library core. It knows nothing of command lines or plotting. Its stages are
+//! synchronous, with two exceptions that each own one helper thread: [`iq::ReadAhead`]
+//! reads a file a few chunks ahead of the estimators, and the doppler estimator runs its
+//! chain after stage 1 a chunk behind on a second core (`DopplerConfig::threaded`).
+//! The modules follow the data flow of `DESIGN.md`:
 //!
 //! ```text
-//! iq (SigMF / raw files, stdin) → dsp primitives → channelize (tag to 0 Hz, per-dwell sums)
-//!    → doa estimators (coherent, doppler) → bearing records (timestamp, bearing, confidence)
+//! iq (SigMF / raw files, stdin) → dsp primitives → channelize (tag to 0 Hz, per-dwell sums,
+//!    the switch phase) → doa estimators (coherent, doppler: where a bearing is computed)
+//!    → bearing (records, calibration, pulses) ─┐
+//! gps (track CSV, GPX, NMEA, heading CSV; poses) ┴→ track (the localizer: observe pools
+//!    bearings into windows and weighs each row, batch and filter weigh the windows, the
+//!    filter's resample–move moves the cloud; clock finds a clock offset) → output
 //! ```
 //!
 //! `sim` produces every input from a described scenario so each stage can be tested
