@@ -7,6 +7,17 @@ use pddf::sim::montecarlo::{Summary, run_case, standard_cases};
 use pddf::track::locate::{LocateConfig, Method, Preset};
 use std::path::PathBuf;
 
+/// The estimators `pddf evaluate` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EvalMethod {
+    /// The particle filter.
+    Filter,
+    /// The robust batch fit.
+    Batch,
+    /// Both, side by side.
+    Both,
+}
+
 /// Options of `pddf evaluate`.
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
@@ -20,8 +31,8 @@ pub struct EvaluateArgs {
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,
     /// Estimator: filter, batch, or both side by side.
-    #[arg(long, default_value = "both")]
-    pub method: String,
+    #[arg(long, value_enum, default_value_t = EvalMethod::Both)]
+    pub method: EvalMethod,
     /// Particles of the filter.
     #[arg(long, default_value_t = 30_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=20_000_000), |v| v as usize))]
     pub particles: usize,
@@ -57,14 +68,11 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     }
     let base = LocateConfig { particles: a.particles, ..LocateConfig::default() };
     let mut methods: Vec<(&str, LocateConfig)> = Vec::new();
-    if a.method == "filter" || a.method == "both" {
+    if matches!(a.method, EvalMethod::Filter | EvalMethod::Both) {
         methods.push(("filter", base.clone()));
     }
-    if a.method == "batch" || a.method == "both" {
+    if matches!(a.method, EvalMethod::Batch | EvalMethod::Both) {
         methods.push(("batch", LocateConfig { method: Method::Batch, ..base.clone() }));
-    }
-    if methods.is_empty() {
-        bail!("--method must be filter, batch or both");
     }
     if a.paper {
         methods.push(("paper", LocateConfig { preset: Preset::Paper, ..base.clone() }));
