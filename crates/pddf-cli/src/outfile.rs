@@ -195,9 +195,7 @@ pub fn write_with(dest: &Path, f: &dyn Fn(&mut dyn Write) -> std::io::Result<()>
 
 /// Writes `bytes` to `dest` whole, or not at all.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
-    let mut f = AtomicFile::create(dest)?;
-    f.write_all(bytes)?; // (its errors name the file)
-    f.commit()
+    write_with(dest, &|w| w.write_all(bytes))
 }
 
 /// Makes `dest` by a writer that needs a path of its own (an image encoder): `make` writes

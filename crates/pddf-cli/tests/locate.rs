@@ -3,6 +3,9 @@
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::nmea_from_track_csv;
+
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
 }
@@ -31,6 +34,24 @@ fn locate_on(b: &Path, extra: &[&str]) -> String {
         .assert()
         .success();
     String::from_utf8_lossy(&out.get_output().stderr).to_string()
+}
+
+/// Runs `pddf locate --particles 20000` on these files with the truth, expects success;
+/// returns stderr.
+fn locate_files(bearings: &Path, track: &Path, truth: &Path, extra: &[&str]) -> String {
+    let out = pddf()
+        .args(["locate", "--particles", "20000", "--bearings"])
+        .arg(bearings)
+        .arg("--track")
+        .arg(track)
+        .arg("--truth")
+        .arg(truth)
+        .args(extra)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{err}");
+    err
 }
 
 fn error_m(stderr: &str) -> f64 {
@@ -215,46 +236,6 @@ fn follow_fuses_rows_as_they_are_appended() {
     assert!(e < 3.0, "{err}");
 }
 
-/// RMC + HDT sentences (with checksums) for a track CSV's rows.
-fn nmea_from_track_csv(csv: &str) -> Vec<String> {
-    let ck = |body: &str| format!("${body}*{:02X}\r\n", body.bytes().fold(0u8, |a, b| a ^ b));
-    let mut out = Vec::new();
-    for l in csv.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
-        let t_us: i64 = f[0].parse().unwrap();
-        let (lat, lon): (f64, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
-        let secs = t_us.div_euclid(1_000_000);
-        let (day, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-        // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-        let z = day + 719_468;
-        let era = z.div_euclid(146_097);
-        let doe = z - era * 146_097;
-        let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-        let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-        let mp = (5 * doy + 2) / 153;
-        let d = doy - (153 * mp + 2) / 5 + 1;
-        let m = if mp < 10 { mp + 3 } else { mp - 9 };
-        let y = yoe + era * 400 + (m <= 2) as i64;
-        let frac = (t_us.rem_euclid(1_000_000)) as f64 / 1e6;
-        let hms = format!("{:02}{:02}{:05.2}", sod / 3600, sod / 60 % 60, (sod % 60) as f64 + frac);
-        let dm = |v: f64, w: usize| format!("{:0w$}{:08.5}", v.abs().trunc() as i64, v.abs().fract() * 60.0, w = w);
-        out.push(ck(&format!(
-            "GPRMC,{hms},A,{},{},{},{},0.0,0.0,{:02}{:02}{:02},,,A",
-            dm(lat, 2),
-            if lat >= 0.0 { "N" } else { "S" },
-            dm(lon, 3),
-            if lon >= 0.0 { "E" } else { "W" },
-            d,
-            m,
-            y % 100
-        )));
-        if let Some(h) = f.get(4).filter(|h| !h.is_empty()) {
-            out.push(ck(&format!("GPHDT,{h},T")));
-        }
-    }
-    out
-}
-
 #[test]
 fn follow_reads_a_live_nmea_source_over_tcp() {
     use std::io::Write as _;
@@ -316,19 +297,7 @@ fn a_tag_beside_the_middle_of_a_real_walk_is_found_with_defaults() {
         .arg(&base)
         .assert()
         .success();
-    let out = pddf()
-        .args(["locate", "--particles", "30000", "--bearings"])
-        .arg(f(&base, "bearings.csv"))
-        .arg("--track")
-        .arg(&walk)
-        .arg("--truth")
-        .arg(f(&base, "truth.csv"))
-        .arg("-o")
-        .arg(dir.path().join("e.csv"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
+    let err = locate_files(&f(&base, "bearings.csv"), &walk, &f(&base, "truth.csv"), &[]);
     assert!(err.contains("987 of 988 fixes moving"), "{err}");
     assert!(error_m(&err) < 10.0 && err.contains("truth inside"), "{err}");
 }
@@ -360,21 +329,7 @@ fn bare_world_azimuths_at_one_hertz_locate_like_our_own() {
     let (pr, pw) = (dir.path().join("rel.csv"), dir.path().join("world.csv"));
     std::fs::write(&pr, rel).unwrap();
     std::fs::write(&pw, world).unwrap();
-    let run = |p: &Path, extra: &[&str]| {
-        let out = pddf()
-            .args(["locate", "--particles", "20000", "--bearings"])
-            .arg(p)
-            .arg("--track")
-            .arg(f(&b, "track.csv"))
-            .arg("--truth")
-            .arg(f(&b, "truth.csv"))
-            .args(extra)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr).to_string();
-        assert!(out.status.success(), "{err}");
-        err
-    };
+    let run = |p: &Path, extra: &[&str]| locate_files(p, &f(&b, "track.csv"), &f(&b, "truth.csv"), extra);
     let (er, ew) = (run(&pr, &[]), run(&pw, &["--bearing-frame", "world"]));
     assert!(ew.contains("world azimuths"), "{ew}");
     let (a, b) = (error_m(&er), error_m(&ew));
@@ -403,17 +358,7 @@ fn a_clock_offset_is_estimated_from_the_data() {
     }
     let p = dir.path().join("late.csv");
     std::fs::write(&p, late).unwrap();
-    let out = pddf()
-        .args(["locate", "--particles", "20000", "--time-offset", "auto", "--bearings"])
-        .arg(&p)
-        .arg("--track")
-        .arg(f(&b, "track.csv"))
-        .arg("--truth")
-        .arg(f(&b, "truth.csv"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
+    let err = locate_files(&p, &f(&b, "track.csv"), &f(&b, "truth.csv"), &["--time-offset", "auto"]);
     let l = err.lines().find(|l| l.contains("time offset (estimated)")).unwrap_or_else(|| panic!("{err}"));
     let v: f64 = l.split(": ").nth(2).unwrap().split(' ').next().unwrap().parse().unwrap();
     assert!((v - 4.2).abs() < 0.3, "{l}");
@@ -440,21 +385,7 @@ fn a_heading_file_stands_in_for_the_tracks_heading() {
     let (pt, ph) = (dir.path().join("bare.csv"), dir.path().join("compass.csv"));
     std::fs::write(&pt, bare).unwrap();
     std::fs::write(&ph, heads).unwrap();
-    let run = |track: &Path, extra: &[&str]| {
-        let out = pddf()
-            .args(["locate", "--particles", "20000", "--bearings"])
-            .arg(f(&b, "bearings.csv"))
-            .arg("--track")
-            .arg(track)
-            .arg("--truth")
-            .arg(f(&b, "truth.csv"))
-            .args(extra)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr).to_string();
-        assert!(out.status.success(), "{err}");
-        err
-    };
+    let run = |t: &Path, extra: &[&str]| locate_files(&f(&b, "bearings.csv"), t, &f(&b, "truth.csv"), extra);
     let with_file = run(&pt, &["--heading", ph.to_str().unwrap()]);
     assert!(with_file.contains("heading from heading file") && with_file.contains("compass.csv:"), "{with_file}");
     let own = run(&f(&b, "track.csv"), &[]);

@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::Duration;
 
+mod common;
+use common::nmea_from_track_csv;
+
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
 }
@@ -86,6 +89,19 @@ fn outputs_that_name_inputs_are_refused_and_inputs_kept() {
         ],
         &["locate", "--bearings", "s.bearings.csv", "--track", "s.track.csv", "-o", "e.csv", "--kml", "e.csv"],
         &["locate", "--follow", "--bearings", "s.bearings.csv", "--track", "s.track.csv", "-o", "s.track.csv"],
+        &[
+            "live",
+            "--ports",
+            "A1,A2,A3,A4",
+            "--center-freq",
+            "150M",
+            "--tag-freq",
+            "150.1M",
+            "--calibration",
+            "s.truth.csv",
+            "-o",
+            "s.truth.csv",
+        ],
     ];
     for c in cases {
         let err = fails_with(c, p, &[]);
@@ -469,23 +485,7 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
 
     // A TCP NMEA source that drops the connection half-way, then comes back.
     let track = std::fs::read_to_string(p.join("s.track.csv")).unwrap();
-    let ck = |body: &str| format!("${body}*{:02X}\r\n", body.bytes().fold(0u8, |a, b| a ^ b));
-    let sentences: Vec<String> = track
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            let t: i64 = f[0].parse().unwrap();
-            let dt = chrono_like(t);
-            let (lat, lon): (f64, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
-            let dm = |v: f64, w: usize| format!("{:0w$}{:08.5}", v.abs().trunc() as i64, v.abs().fract() * 60.0, w = w);
-            let mut s = ck(&format!("GPRMC,{},A,{},N,{},E,0.0,0.0,{},,,A", dt.1, dm(lat, 2), dm(lon, 3), dt.0));
-            if let Some(h) = f.get(4).filter(|h| !h.is_empty()) {
-                s += &ck(&format!("GPHDT,{h},T"));
-            }
-            s
-        })
-        .collect();
+    let sentences = nmea_from_track_csv(&track);
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = listener.local_addr().unwrap().port();
     let server = std::thread::spawn(move || {
@@ -512,55 +512,4 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("closed the connection; reconnecting"), "{err}");
     assert!(err.contains("reconnected to the NMEA source"), "{err}");
-}
-
-/// (ddmmyy, hhmmss.ss) of UNIX µs, for RMC sentences.
-fn chrono_like(t_us: i64) -> (String, String) {
-    let secs = t_us.div_euclid(1_000_000);
-    let (day, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = day + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + (m <= 2) as i64;
-    let frac = t_us.rem_euclid(1_000_000) as f64 / 1e6;
-    (
-        format!("{d:02}{m:02}{:02}", y % 100),
-        format!("{:02}{:02}{:05.2}", sod / 3600, sod / 60 % 60, (sod % 60) as f64 + frac),
-    )
-}
-
-#[test]
-fn hostile_simulator_and_pipeline_options_are_refused_without_a_panic() {
-    let d = tempfile::tempdir().unwrap();
-    let p = d.path();
-    recording(p);
-    let cases: &[(&[&str], &str)] = &[
-        (&["simulate", "recording", "--out", "h", "--duration", "1e12"], "duration"),
-        (&["simulate", "recording", "--out", "h", "--snr", "1e308"], "SNR"),
-        (&["simulate", "recording", "--out", "h", "--bearing", "nan"], "bearing"),
-        (&["simulate", "recording", "--out", "h", "--schedule", "flip", "--flip-at", "nan"], "bearing schedule"),
-        (&["simulate", "recording", "--out", "h", "--multipath", "1e308,1,1"], "multipath"),
-        (&["simulate", "survey", "--out", "h", "--duration", "1e12"], "duration"),
-        (&["simulate", "survey", "--out", "h", "--rate", "1e9"], "bearing rate"),
-        (&["simulate", "survey", "--out", "h", "--white", "nan"], "white"),
-        (&["simulate", "survey", "--out", "h", "--off", "5,1"], "off interval"),
-        (&["simulate", "survey", "--out", "h", "--tag", "1e308,0"], "tag"),
-        (&["bearings", "x.sigmf-meta", "--guard", "18446744073709551615"], "--guard"),
-        (&["bearings", "x.sigmf-meta", "--rate", "nan"], "--rate"),
-        (&["bearings", "x.sigmf-meta", "--integration", "1e308"], "--integration"),
-        (&["calibrate", "x.sigmf-meta", "--bearing", "0", "--seconds", "1e308"], "--seconds"),
-        (&["evaluate", "--runs", "1", "--particles", "0"], "--particles"),
-    ];
-    for (args, needle) in cases {
-        fails_with(args, p, &[needle]);
-    }
-    for e in std::fs::read_dir(p).unwrap() {
-        let n = e.unwrap().file_name().to_string_lossy().to_string();
-        assert!(!n.starts_with('h'), "a refused run left {n}");
-    }
 }

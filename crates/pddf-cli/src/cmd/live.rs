@@ -76,8 +76,12 @@ pub fn run(a: LiveArgs) -> Result<()> {
     let ports = parse_ports(&a.ports)?;
     let b = bearings_args(&a, ports.len());
     if b.rec.center_freq.is_none() || b.rec.tag_freq.is_empty() {
-        bail!("pddf live needs --center-freq and --tag-freq (Hz)");
+        bail!("pddf live needs --center-freq and --tag-freq (Hz, or with a unit: 150.1M)");
     }
+    // The calibration is the one input: never an output.
+    let inputs: Vec<(&std::path::Path, &str)> =
+        b.pipe.calibration.iter().map(|c| (c.as_path(), "calibration")).collect();
+    super::bearings::check_pipeline_outputs(&b.pipe, &inputs)?;
     device::run(&a, &b, &ports)
 }
 

@@ -310,7 +310,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
         bail!("a live NMEA track ({}) needs --follow", a.track.display());
     }
     let l = execute(&a, false)?;
-    report(&a, &l.result, &l.poses, l.elapsed_s)
+    report(&a, &l.result, &l.poses, l.truth_en, l.elapsed_s)
 }
 
 /// Reads the inputs, runs the localizer, writes the estimates CSV and the map files;
@@ -488,7 +488,7 @@ fn map_error_path(map: &Path) -> PathBuf {
     PathBuf::from(format!("{}-error.png", map.with_extension("").display()))
 }
 
-fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> Result<()> {
+fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, truth: Option<(f64, f64)>, elapsed: f64) -> Result<()> {
     for n in &r.notes {
         eprintln!("pddf: note: {n}");
     }
@@ -526,7 +526,6 @@ fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, elapsed: f64) -> 
             el.major_m
         );
     }
-    let truth = a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo));
     if let Some((te, tn)) = truth {
         let (dx, dy) = (e.east_m - te, e.north_m - tn);
         let inside = pddf::track::Ellipse::contains(&e.cov, 0.95, dx, dy);
