@@ -6,12 +6,12 @@
 //! Run with `cargo bench -p pddf --bench filter` (`-- peer` for the bootstrap part alone).
 
 use pddf::gps::{PoseTrack, TrackOptions};
+use pddf::localize::NoiseModel;
+use pddf::localize::likelihood::VonMisesMixture;
+use pddf::localize::locate::{LocateConfig, locate};
+use pddf::localize::motion::RandomWalk;
+use pddf::localize::{FilterConfig, ParticleFilter, Prior, WindowOptions, build_windows};
 use pddf::sim::survey::{PathKind, SurveyScenario, simulate_survey};
-use pddf::track::NoiseModel;
-use pddf::track::likelihood::VonMisesMixture;
-use pddf::track::locate::{LocateConfig, locate};
-use pddf::track::motion::RandomWalk;
-use pddf::track::{FilterConfig, ParticleFilter, Prior, WindowOptions, build_windows};
 use std::io::Write;
 use std::time::Instant;
 

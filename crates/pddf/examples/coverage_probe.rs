@@ -1,9 +1,9 @@
 //! Coverage of the batch fit's 95 % ellipse on the "cart" case with one error source at a
 //! time switched off: which one the ellipse under-covers.
 //! `cargo run --release -p pddf --example coverage_probe [runs]`.
+use pddf::localize::locate::{LocateConfig, Method};
 use pddf::sim::montecarlo::{run_case, standard_cases};
 use pddf::sim::survey::SurveyScenario;
-use pddf::track::locate::{LocateConfig, Method};
 
 /// A named change to the case's survey.
 type Variant = (&'static str, Box<dyn Fn(&mut SurveyScenario)>);

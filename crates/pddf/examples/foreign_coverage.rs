@@ -15,8 +15,8 @@
 use pddf::bearing::BearingRecord;
 use pddf::geo::{LatLon, LocalFrame};
 use pddf::gps::{Fix, PoseTrack, Track, TrackOptions};
-use pddf::track::Ellipse;
-use pddf::track::locate::{LocateConfig, locate, search_region};
+use pddf::localize::Ellipse;
+use pddf::localize::locate::{LocateConfig, locate, search_region};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal, StudentT};
 use rand_xoshiro::Xoshiro256PlusPlus;

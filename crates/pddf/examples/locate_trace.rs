@@ -2,9 +2,9 @@
 //! (error, predicted spread, heading offset, ESS) beside the batch fit:
 //! `cargo run --release -p pddf --example locate_trace -- CASE SEED PARTICLES`.
 use pddf::gps::{PoseTrack, TrackOptions};
+use pddf::localize::locate::{LocateConfig, locate};
 use pddf::sim::montecarlo::standard_cases;
 use pddf::sim::survey::{SurveyScenario, simulate_survey};
-use pddf::track::locate::{LocateConfig, locate};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -10,7 +10,7 @@
 //! iq (SigMF / raw files, stdin) → dsp primitives → channelize (tag to 0 Hz, per-dwell sums,
 //!    the switch phase) → doa estimators (coherent, doppler: where a bearing is computed)
 //!    → bearing (records, calibration, pulses) ─┐
-//! gps (track CSV, GPX, NMEA, heading CSV; poses) ┴→ track (the localizer: observe pools
+//! gps (track CSV, GPX, NMEA, heading CSV; poses) ┴→ localize (the localizer: observe pools
 //!    bearings into windows and weighs each row, batch and filter weigh the windows, the
 //!    filter's resample–move moves the cloud; clock finds a clock offset) → output
 //! ```
@@ -29,8 +29,8 @@ pub mod error;
 pub mod geo;
 pub mod gps;
 pub mod iq;
+pub mod localize;
 pub mod output;
 pub mod sim;
-pub mod track;
 
 pub use error::{Error, Result};

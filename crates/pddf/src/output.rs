@@ -2,7 +2,7 @@
 //! (Google Earth), all in WGS84 degrees.
 
 use crate::geo::LocalFrame;
-use crate::track::{Ellipse, Estimate};
+use crate::localize::{Ellipse, Estimate};
 use serde_json::json;
 use std::io::Write;
 

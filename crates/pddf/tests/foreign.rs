@@ -5,8 +5,8 @@
 
 use pddf::bearing::BearingRecord;
 use pddf::gps::{PoseTrack, TrackOptions};
+use pddf::localize::locate::{LocateConfig, Method, locate};
 use pddf::sim::survey::{SurveyScenario, simulate_survey};
-use pddf::track::locate::{LocateConfig, Method, locate};
 use rand::{RngExt, SeedableRng};
 
 fn error(bearings: &[BearingRecord], poses: &PoseTrack, truth: (f64, f64), method: Method, seed: u64) -> f64 {

@@ -1,7 +1,7 @@
 //! Monte-Carlo checks of the localizer against simulator truth and the Cramér–Rao bound.
 
+use pddf::localize::locate::{LocateConfig, Method};
 use pddf::sim::montecarlo::{Case, run_case, standard_cases};
-use pddf::track::locate::{LocateConfig, Method};
 
 fn case(name: &str) -> Case {
     standard_cases().into_iter().find(|c| c.name == name).unwrap()

@@ -301,7 +301,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
                 dx,
                 dy,
                 paper_total_m: row.paper_total_m,
-                inside: pddf::track::Ellipse::contains(&e.cov, 0.95, dx, dy),
+                inside: pddf::localize::Ellipse::contains(&e.cov, 0.95, dx, dy),
                 secs: l.elapsed_s,
             });
         }

@@ -3,8 +3,8 @@
 use crate::outfile::write_with;
 use anyhow::{Result, bail};
 use clap::Args;
+use pddf::localize::locate::{LocateConfig, Method, Preset};
 use pddf::sim::montecarlo::{Summary, run_case, standard_cases};
-use pddf::track::locate::{LocateConfig, Method, Preset};
 use std::path::PathBuf;
 
 /// The estimators `pddf evaluate` runs.

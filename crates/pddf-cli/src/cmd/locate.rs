@@ -9,9 +9,9 @@ use clap::{Args, ValueEnum};
 use pddf::bearing::read_bearings;
 use pddf::gps::pose::HeadingMode;
 use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::localize::batch::{self, BatchConfig, Loss};
+use pddf::localize::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
 use pddf::output::{ESTIMATES_HEADER, MapData, ellipse_ring, write_estimate, write_estimate_json};
-use pddf::track::batch::{self, BatchConfig, Loss};
-use pddf::track::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -275,7 +275,7 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
     // Where to search: given, the paper's first-fix square, or the track's extent.
     let (grid_size_m, center) = match (a.grid_size, center) {
         (None, None) if !paper => {
-            let (c, size) = pddf::track::locate::search_region(poses);
+            let (c, size) = pddf::localize::locate::search_region(poses);
             (size, Some(c))
         }
         (g, c) => (g.unwrap_or(2000.0), c),
@@ -296,7 +296,7 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
         heading_offset_sd_deg: a.heading_offset_sd,
         loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
         paper_sigma_deg: a.paper_sigma,
-        windows: pddf::track::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
+        windows: pddf::localize::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
         ..LocateConfig::default()
     })
 }
@@ -349,7 +349,7 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
                 size_m: cfg.grid_size_m,
                 ..Default::default()
             };
-            let c = pddf::track::clock::estimate_clock_offset(&bearings, &poses, &cfg.windows, &bcfg, 30.0)?;
+            let c = pddf::localize::clock::estimate_clock_offset(&bearings, &poses, &cfg.windows, &bcfg, 30.0)?;
             eprintln!(
                 "pddf: time offset (estimated): {:+.2} s ± {:.2} s added to the bearings' times",
                 c.offset_s, c.sd_s
@@ -528,7 +528,7 @@ fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, truth: Option<(f6
     }
     if let Some((te, tn)) = truth {
         let (dx, dy) = (e.east_m - te, e.north_m - tn);
-        let inside = pddf::track::Ellipse::contains(&e.cov, 0.95, dx, dy);
+        let inside = pddf::localize::Ellipse::contains(&e.cov, 0.95, dx, dy);
         eprintln!(
             "pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2}); truth {} the 95 % ellipse",
             dx.hypot(dy),
@@ -557,7 +557,7 @@ fn report(a: &LocateArgs, r: &LocateResult, poses: &PoseTrack, truth: Option<(f6
     Ok(())
 }
 
-pub(super) fn println_final(lat: f64, lon: f64, e: &pddf::track::Estimate, el: &pddf::track::Ellipse) {
+pub(super) fn println_final(lat: f64, lon: f64, e: &pddf::localize::Estimate, el: &pddf::localize::Ellipse) {
     eprintln!(
         "pddf: tag at {lat:.7}, {lon:.7}; 95 % ellipse {:.2} m × {:.2} m (semi-axes), major axis {:.0}° from north; heading offset {:.2}° ± {:.2}°",
         el.major_m,

@@ -4,15 +4,15 @@
 //!
 //! Each run simulates a survey ([`super::survey`]), reads its track the way `pddf locate`
 //! does (poses interpolated at each bearing, origin at the first fix), runs
-//! [`crate::track::locate::locate`] and scores the final estimate against the true tag.
+//! [`crate::localize::locate::locate`] and scores the final estimate against the true tag.
 //! The bound is evaluated at the truth with the noise model the run learned.
 
 use super::survey::{PathKind, SurveyScenario, simulate_survey};
 use crate::Result;
 use crate::gps::{PoseTrack, TrackOptions};
-use crate::track::batch::{self, BatchConfig};
-use crate::track::locate::{LocateConfig, Method, Motion, locate};
-use crate::track::{Ellipse, Estimate};
+use crate::localize::batch::{self, BatchConfig};
+use crate::localize::locate::{LocateConfig, Method, Motion, locate};
+use crate::localize::{Ellipse, Estimate};
 
 /// A named scenario.
 #[derive(Debug, Clone)]

@@ -865,7 +865,7 @@ fn cholesky3(c: &[[f64; 3]; 3], d: usize) -> [[f64; 3]; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::track::motion::Stationary;
+    use crate::localize::motion::Stationary;
 
     /// Windows from a circle of radius 60 m around a tag at (10, 20), σ = 1°.
     fn circle_windows(bias_rad: f64) -> Vec<Window> {
