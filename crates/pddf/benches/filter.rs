@@ -10,7 +10,7 @@ use pddf::localize::NoiseModel;
 use pddf::localize::likelihood::VonMisesMixture;
 use pddf::localize::locate::{LocateConfig, locate};
 use pddf::localize::motion::RandomWalk;
-use pddf::localize::{FilterConfig, ParticleFilter, Prior, WindowOptions, build_windows};
+use pddf::localize::{FilterConfig, Moves, ParticleFilter, Prior, WindowOptions, build_windows};
 use pddf::sim::survey::{PathKind, SurveyScenario, simulate_survey};
 use std::io::Write;
 use std::time::Instant;
@@ -108,7 +108,7 @@ fn peer() {
     drop(f);
     let cfg = FilterConfig {
         particles: n,
-        rejuvenate: false,
+        moves: Moves::None,
         prior: Prior::Grid { east_m: 0.0, north_m: 0.0, size_m: size },
         heading_offset_sd_rad: sd_b,
         ..FilterConfig::default()

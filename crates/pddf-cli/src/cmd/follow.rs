@@ -103,7 +103,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         PoseTrack::new(&track, &topts, &name).ok()
     };
     let mut tail = Tail::new(&a.bearings);
-    let mut online: Option<pddf::localize::locate::Online> = None;
+    let mut online: Option<pddf::localize::online::Online> = None;
     let mut last: Option<(pddf::localize::Estimate, PoseTrack)> = None;
     let mut idle = 0.0;
     let mut feed_len = 0usize;
@@ -139,7 +139,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
             // Even with no new rows, a grown track may now cover bearings already waiting.
             if tail.header.is_some() {
                 if online.is_none() {
-                    online = Some(pddf::localize::locate::Online::new(&locate_config(a, &poses)?));
+                    online = Some(pddf::localize::online::Online::new(&locate_config(a, &poses)?));
                 }
                 let Some(on) = online.as_mut() else { unreachable!() };
                 let made = on.push(&rows, &poses);

@@ -275,7 +275,7 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
     // Where to search: given, the paper's first-fix square, or the track's extent.
     let (grid_size_m, center) = match (a.grid_size, center) {
         (None, None) if !paper => {
-            let (c, size) = pddf::localize::locate::search_region(poses);
+            let (c, size) = pddf::localize::checks::search_region(poses);
             (size, Some(c))
         }
         (g, c) => (g.unwrap_or(2000.0), c),

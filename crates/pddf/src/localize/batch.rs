@@ -15,6 +15,7 @@
 //! the prior on b. Its inverse is the Cramér–Rao bound on (E, N, b) for the noise model;
 //! the batch covariance is the same matrix at the estimate.
 
+use super::linalg::{add_bearing_info, close_heading, inv3};
 use super::observe::Window;
 use super::{CHI2_2DOF_95, NoiseModel};
 use crate::angle::wrap_pi;
@@ -170,49 +171,10 @@ fn prior_cost(cfg: &BatchConfig, b: f64) -> f64 {
 pub fn fisher(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, th: [f64; 3]) -> [[f64; 3]; 3] {
     let mut j = [[0.0; 3]; 3];
     for w in windows {
-        let (de, dn) = (th[0] - w.east_m, th[1] - w.north_m);
-        let d2 = (de * de + dn * dn).max(1e-6);
-        let g = [-dn / d2, de / d2, 1.0];
-        let s2 = total_sigma(w, noise).powi(2);
-        for r in 0..3 {
-            for c in 0..3 {
-                j[r][c] += g[r] * g[c] / s2;
-            }
-        }
+        add_bearing_info(&mut j, [th[0], th[1]], w.east_m, w.north_m, noise.temper / total_sigma(w, noise).powi(2));
     }
-    for row in j.iter_mut() {
-        for v in row.iter_mut() {
-            *v *= noise.temper;
-        }
-    }
-    if cfg.heading_offset {
-        j[2][2] += 1.0 / cfg.heading_offset_sd_rad.powi(2);
-    } else {
-        j[2] = [0.0, 0.0, 1.0];
-        j[0][2] = 0.0;
-        j[1][2] = 0.0;
-    }
+    close_heading(&mut j, cfg.heading_offset.then_some(cfg.heading_offset_sd_rad));
     j
-}
-
-/// Inverse of a symmetric 3×3 matrix (`None` when singular).
-pub fn inv3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let c = |r: usize, k: usize| {
-        let (r1, r2) = ((r + 1) % 3, (r + 2) % 3);
-        let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
-        m[r1][k1] * m[r2][k2] - m[r1][k2] * m[r2][k1]
-    };
-    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
-    if !det.is_finite() || det.abs() < 1e-300 {
-        return None;
-    }
-    let mut out = [[0.0; 3]; 3];
-    for (r, row) in out.iter_mut().enumerate() {
-        for (k, v) in row.iter_mut().enumerate() {
-            *v = c(k, r) / det;
-        }
-    }
-    Some(out)
 }
 
 /// The Cramér–Rao bound on (E, N, b) at θ: the inverse Fisher information.

@@ -11,8 +11,10 @@
 //! 50 % ESS.
 
 use super::batch::{self, BatchConfig, BatchFit, Loss};
-use super::filter::{FilterConfig, Likelihood, ParticleFilter, Prior};
-use super::motion::{MotionModel, PaperBrownian, RandomWalk, Stationary};
+use super::checks::{check_estimate, disagreement};
+use super::filter::{FilterConfig, ParticleFilter};
+use super::model::{Likelihood, Moves, Prior};
+use super::motion::{MotionModel, PaperBrownian, RandomWalk, Stationary, walk_spread_m2};
 use super::observe::{Window, WindowOptions, WindowStats, build_windows};
 use super::resample::Scheme;
 use super::{Estimate, NoiseModel};
@@ -107,33 +109,6 @@ impl Default for LocateConfig {
     }
 }
 
-/// Variance per axis, m², of a random walk of speed scale `q` (m/√s) between the
-/// information-weighted mean of its path over `windows` and its last position:
-/// `q²·Σᵢⱼ w̃ᵢw̃ⱼ·min(τᵢ, τⱼ)`, `τ` the time to the last window, `w̃` each window's share of
-/// the position information (`1/(σ²d²)`, `d` the range from `at`). Windows are in time
-/// order, so `min(τᵢ, τⱼ)` is the later one's and the double sum takes one pass.
-pub fn walk_spread_m2(windows: &[Window], noise: &NoiseModel, at: [f64; 2], q: f64) -> f64 {
-    let Some(last) = windows.last() else { return 0.0 };
-    let info: Vec<f64> = windows
-        .iter()
-        .map(|w| {
-            let d2 = (at[0] - w.east_m).powi(2) + (at[1] - w.north_m).powi(2);
-            1.0 / (w.sigma_rad.hypot(noise.floor_rad).powi(2) * d2.max(1e-6))
-        })
-        .collect();
-    let total: f64 = info.iter().sum();
-    if total <= 0.0 || !total.is_finite() {
-        return 0.0;
-    }
-    let (mut before, mut sum) = (0.0, 0.0);
-    for (w, i) in windows.iter().zip(&info) {
-        let (wt, tau) = (i / total, (last.t_us - w.t_us) as f64 * 1e-6);
-        sum += wt * tau * (wt + 2.0 * before);
-        before += wt;
-    }
-    q * q * sum
-}
-
 /// MH sweeps of the final resample–move.
 pub const FINAL_SWEEPS: usize = 10;
 
@@ -199,86 +174,6 @@ pub fn locate(
     locate_until(bearings, poses, cfg, on_step, &|| false)
 }
 
-/// The reach of a survey's bearings beyond its track, m: the default search square
-/// extends this far past the track's extent on every side.
-pub const SEARCH_REACH_M: f64 = 1500.0;
-
-/// The default search square from the data: the middle of the track's extent (its fixes'
-/// bounding box), and a side of that extent's longer side plus [`SEARCH_REACH_M`] each
-/// way, so that a tag beside the middle of a 5 km transect, or 1 km from a short track,
-/// lies well inside it. Returns (centre east/north, side), m.
-pub fn search_region(poses: &PoseTrack) -> ((f64, f64), f64) {
-    let (mut e0, mut e1, mut n0, mut n1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (_, e, n) in poses.fixes_en() {
-        (e0, e1, n0, n1) = (e0.min(e), e1.max(e), n0.min(n), n1.max(n));
-    }
-    if !(e0.is_finite() && n0.is_finite()) {
-        return ((0.0, 0.0), 2.0 * SEARCH_REACH_M);
-    }
-    (((e0 + e1) / 2.0, (n0 + n1) / 2.0), (e1 - e0).max(n1 - n0) + 2.0 * SEARCH_REACH_M)
-}
-
-/// Checks that a final estimate can be right before it is given as a result: a finite
-/// position no farther from the search square's centre than its side (half a side
-/// beyond its edge), and a finite, positive-definite covariance whose axes are neither
-/// below 0.1 mm (a degenerate fit) nor beyond 10,000 km. `what` names the estimator.
-pub fn check_estimate(e: &Estimate, center_en: (f64, f64), size_m: f64, what: &str) -> Result<()> {
-    let finite = [e.east_m, e.north_m, e.cov[0][0], e.cov[0][1], e.cov[1][1]].iter().all(|v| v.is_finite());
-    if !finite {
-        return Err(Error::config(format!(
-            "{what}: no finite estimate (the bearings do not fix a position: all parallel, or too few directions)"
-        )));
-    }
-    let (a, b, c) = (e.cov[0][0], e.cov[0][1], e.cov[1][1]);
-    let det = a * c - b * b;
-    let el = e.ellipse95();
-    let sound = det > 0.0 && a > 0.0 && c > 0.0 && el.minor_m >= 1e-4 && el.major_m.is_finite() && el.major_m <= 1e7;
-    if !sound {
-        return Err(Error::config(format!(
-            "{what}: degenerate uncertainty (95 % ellipse {} m × {} m): the bearings do not fix a position \
-             (parallel or constant bearings, or a constant heading that hides their directions)",
-            crate::error::show(el.major_m),
-            crate::error::show(el.minor_m)
-        )));
-    }
-    let off = (e.east_m - center_en.0).abs().max((e.north_m - center_en.1).abs());
-    if off > size_m {
-        return Err(Error::config(format!(
-            "{what}: the estimate lies {off:.0} m from the centre of the {size_m:.0} m search square, far outside it: \
-             the bearings do not meet inside it (move the square with --center, enlarge it with --grid-size, or \
-             check the bearings' frame and the track's heading)"
-        )));
-    }
-    Ok(())
-}
-
-/// When the filter's final estimate lies outside its own batch fit's 95 % ellipse, a note
-/// that says so, by how much, and which of the two the data support (the lower robust
-/// cost of the windows, the batch fit's own objective, at each).
-pub fn disagreement(
-    e: &Estimate,
-    f: &BatchFit,
-    windows: &[Window],
-    noise: &NoiseModel,
-    cfg: &BatchConfig,
-) -> Option<String> {
-    let (de, dn) = (e.east_m - f.east_m, e.north_m - f.north_m);
-    if super::Ellipse::contains(&f.cov_en(), 0.95, de, dn) {
-        return None;
-    }
-    let cf = batch::cost(windows, noise, cfg, [e.east_m, e.north_m, e.heading_offset_rad]);
-    let cb = batch::cost(windows, noise, cfg, [f.east_m, f.north_m, f.heading_offset_rad]);
-    Some(format!(
-        "the filter's estimate lies {:.1} m from its batch fit, outside the batch fit's 95 % ellipse; the data \
-         favour the {} (robust cost {:.1} against {:.1}){}",
-        de.hypot(dn),
-        if cf <= cb { "filter's" } else { "batch fit's" },
-        cf.min(cb),
-        cf.max(cb),
-        if cf <= cb { "" } else { ": try --method batch, or more --particles" }
-    ))
-}
-
 /// [`locate`] that stops early, without the final polish, once `stop` says so (a signal):
 /// the estimates so far are the result.
 pub fn locate_until(
@@ -291,9 +186,67 @@ pub fn locate_until(
     if !(cfg.grid_size_m.is_finite() && cfg.grid_size_m > 0.0) {
         return Err(Error::config(format!("grid size must be a positive number of metres, got {}", cfg.grid_size_m)));
     }
-    let mut notes = Vec::new();
     let paper = cfg.preset == Preset::Paper;
-    let (windows, stats) = if paper {
+    let (windows, stats) = observe(bearings, poses, cfg)?;
+    let mut notes = Vec::new();
+    if stats.no_pose > 0 {
+        notes.push(format!("{} bearings outside the track's span or in GPS gaps were not fused", stats.no_pose));
+    }
+    let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
+    let center = cfg.grid_center_en.unwrap_or((fe, fn_));
+    let bcfg = BatchConfig {
+        loss: cfg.loss,
+        heading_offset: cfg.heading_offset && !paper,
+        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+        center_en: center,
+        size_m: cfg.grid_size_m,
+    };
+    let (noise, fit) = learn(&windows, cfg, &bcfg);
+    if cfg.method == Method::Batch {
+        let f = fit.ok_or_else(|| {
+            Error::config("the batch fit failed: the bearings do not fix a position (degenerate geometry)")
+        })?;
+        let est = batch_estimate(&f, &windows, &noise, cfg.motion);
+        check_estimate(&est, center, cfg.grid_size_m, "the batch fit")?;
+        on_step(&est, windows.len(), windows.len());
+        let r = LocateResult {
+            estimates: vec![est],
+            batch: Some(f),
+            noise,
+            windows,
+            stats,
+            cloud: vec![],
+            updates: 0,
+            notes,
+        };
+        return Ok(r);
+    }
+    let prior = start_prior(&windows, cfg, &noise, center);
+    let (fcfg, motion) = filter_setup(cfg, prior);
+    let mut pf = ParticleFilter::new(fcfg, noise, motion);
+    let (estimates, stopped) = run_filter(&mut pf, &windows, on_step, stop, &mut notes);
+    let (p, wts) = pf.cloud();
+    let stride = (p.len() / 3000).max(1);
+    let cloud = (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect();
+    let Some(last) = estimates.last() else {
+        return Err(Error::config("stopped before the first window: no estimate"));
+    };
+    if !stopped {
+        check_estimate(last, center, cfg.grid_size_m, "the particle filter")?;
+        if let Some(f) = &fit
+            && let Some(note) = disagreement(last, f, &windows, &noise, &bcfg)
+        {
+            notes.push(note);
+        }
+    }
+    notes.extend(edge_note(last, &prior));
+    Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
+}
+
+/// The observation windows of a run: the paper's 1 Hz down-sampling for its preset,
+/// pooled windows otherwise; an error when fewer than two are usable.
+fn observe(bearings: &[BearingRecord], poses: &PoseTrack, cfg: &LocateConfig) -> Result<(Vec<Window>, WindowStats)> {
+    let (windows, stats) = if cfg.preset == Preset::Paper {
         let w = paper_windows(bearings, poses, cfg.paper_sigma_deg.to_radians());
         let st = WindowStats { bearings: bearings.len(), used: w.len(), ..Default::default() };
         (w, st)
@@ -311,74 +264,59 @@ pub fn locate_until(
             cfg.windows.min_confidence
         )));
     }
-    if stats.no_pose > 0 {
-        notes.push(format!("{} bearings outside the track's span or in GPS gaps were not fused", stats.no_pose));
+    Ok((windows, stats))
+}
+
+/// The noise model and the batch fit: the fit learns the noise model from its residuals
+/// (twice: the floor changes the weights, the weights change the fit), unless `cfg`
+/// gives one. The paper's preset has neither (no floor, no tempering, no outliers).
+fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>) {
+    if cfg.preset == Preset::Paper {
+        return (NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 }, None);
     }
-    let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
-    let center = cfg.grid_center_en.unwrap_or((fe, fn_));
-    let bcfg = BatchConfig {
-        loss: cfg.loss,
-        heading_offset: cfg.heading_offset && !paper,
-        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-        center_en: center,
-        size_m: cfg.grid_size_m,
-    };
-    // Batch fit, learning the noise model from its residuals (twice: the floor changes
-    // the weights, the weights change the fit).
     let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
     let mut noise = cfg.noise.unwrap_or(base);
     let mut fit = None;
-    if !paper {
-        for _ in 0..2 {
-            fit = batch::fit(&windows, &noise, &bcfg);
-            if cfg.noise.is_some() {
-                break;
-            }
-            if let Some(f) = &fit {
-                noise = batch::learn_noise(&windows, [f.east_m, f.north_m, f.heading_offset_rad], &base, bcfg.loss);
-            }
+    for _ in 0..2 {
+        fit = batch::fit(windows, &noise, bcfg);
+        if cfg.noise.is_some() {
+            break;
         }
-        if cfg.noise.is_none() {
-            fit = batch::fit(&windows, &noise, &bcfg);
+        if let Some(f) = &fit {
+            noise = batch::learn_noise(windows, [f.east_m, f.north_m, f.heading_offset_rad], &base, bcfg.loss);
         }
-    } else {
-        noise = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
     }
-    if cfg.method == Method::Batch {
-        let f = fit.ok_or_else(|| {
-            Error::config("the batch fit failed: the bearings do not fix a position (degenerate geometry)")
-        })?;
-        let mut cov = f.cov_en();
-        if let Motion::RandomWalk(q) = cfg.motion {
-            // One position fitted to a walking tag is the information-weighted mean of
-            // its path; where it is at the end has wandered from that by the walk since.
-            let spread = walk_spread_m2(&windows, &noise, [f.east_m, f.north_m], q);
-            cov[0][0] += spread;
-            cov[1][1] += spread;
-        }
-        let est = Estimate {
-            t_us: windows.last().map_or(0, |w| w.t_us),
-            east_m: f.east_m,
-            north_m: f.north_m,
-            cov,
-            ess: f64::NAN,
-            heading_offset_rad: f.heading_offset_rad,
-            heading_offset_sd_rad: f.cov[2][2].max(0.0).sqrt(),
-        };
-        check_estimate(&est, center, cfg.grid_size_m, "the batch fit")?;
-        on_step(&est, windows.len(), windows.len());
-        return Ok(LocateResult {
-            estimates: vec![est],
-            batch: Some(f),
-            noise,
-            windows,
-            stats,
-            cloud: Vec::new(),
-            updates: 0,
-            notes,
-        });
+    if cfg.noise.is_none() {
+        fit = batch::fit(windows, &noise, bcfg);
     }
-    let prior = if cfg.wedge && !paper {
+    (noise, fit)
+}
+
+/// The batch fit as the final estimate. For a walking tag its covariance grows by the
+/// walk since: one position fitted to a walking tag is the information-weighted mean of
+/// its path, and where it is at the end has wandered from that.
+fn batch_estimate(f: &BatchFit, windows: &[Window], noise: &NoiseModel, motion: Motion) -> Estimate {
+    let mut cov = f.cov_en();
+    if let Motion::RandomWalk(q) = motion {
+        let spread = walk_spread_m2(windows, noise, [f.east_m, f.north_m], q);
+        cov[0][0] += spread;
+        cov[1][1] += spread;
+    }
+    Estimate {
+        t_us: windows.last().map_or(0, |w| w.t_us),
+        east_m: f.east_m,
+        north_m: f.north_m,
+        cov,
+        ess: f64::NAN,
+        heading_offset_rad: f.heading_offset_rad,
+        heading_offset_sd_rad: f.cov[2][2].max(0.0).sqrt(),
+    }
+}
+
+/// The starting cloud: the search square, or (with `cfg.wedge`) a wedge along the first
+/// confident window.
+fn start_prior(windows: &[Window], cfg: &LocateConfig, noise: &NoiseModel, center: (f64, f64)) -> Prior {
+    if cfg.wedge && cfg.preset != Preset::Paper {
         let first = windows.iter().find(|w| w.confidence >= 0.5).unwrap_or(&windows[0]);
         Prior::Wedge {
             east_m: first.east_m,
@@ -389,13 +327,26 @@ pub fn locate_until(
         }
     } else {
         Prior::Grid { east_m: center.0, north_m: center.1, size_m: cfg.grid_size_m }
-    };
+    }
+}
+
+/// The particle filter's configuration and motion model for `cfg`, starting from
+/// `prior`: the one place a run's choices become the filter's, for [`locate`] and for the
+/// online localizer alike. Ours: systematic resampling, resample–move (aged for a random
+/// walk), the heading offset, the von Mises likelihood. The paper's: multinomial
+/// resampling alone, no offset, its Gaussian, its velocity Brownian motion.
+pub fn filter_setup(cfg: &LocateConfig, prior: Prior) -> (FilterConfig, Box<dyn MotionModel>) {
+    let paper = cfg.preset == Preset::Paper;
     let fcfg = FilterConfig {
         particles: cfg.particles,
         seed: cfg.seed,
         resample_below: 0.5,
         scheme: if paper { Scheme::Multinomial } else { Scheme::Systematic },
-        rejuvenate: !paper,
+        moves: match (paper, cfg.motion) {
+            (true, _) => Moves::None,
+            (false, Motion::Stationary) => Moves::ResampleMove { walk_speed_mps: 0.0 },
+            (false, Motion::RandomWalk(q)) => Moves::ResampleMove { walk_speed_mps: q.max(0.0) },
+        },
         heading_offset: cfg.heading_offset && !paper,
         heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
         likelihood: if paper {
@@ -411,15 +362,25 @@ pub fn locate_until(
         (false, Motion::Stationary) => Box::new(Stationary),
         (false, Motion::RandomWalk(q)) => Box::new(RandomWalk { speed_mps: q }),
     };
-    let mut pf = ParticleFilter::new(fcfg, noise, motion);
+    (fcfg, motion)
+}
+
+/// Steps the filter over every window (until `stop`), then polishes the last estimate;
+/// returns the estimates and whether it stopped early.
+fn run_filter(
+    pf: &mut ParticleFilter,
+    windows: &[Window],
+    on_step: &mut dyn FnMut(&Estimate, usize, usize),
+    stop: &dyn Fn() -> bool,
+    notes: &mut Vec<String>,
+) -> (Vec<Estimate>, bool) {
     let mut estimates = Vec::with_capacity(windows.len());
     let total = windows.len();
-    let mut stopped = false;
     for (i, w) in windows.iter().enumerate() {
         if stop() {
-            stopped = true;
             notes.push(format!("stopped after {i} of {total} windows; the last estimate is that step's"));
-            break;
+            // (The last estimate has been handed on already.)
+            return (estimates, true);
         }
         let e = pf.step(w);
         if i + 1 < total {
@@ -433,92 +394,26 @@ pub fn locate_until(
     // made, in the cloud's spread: 0.01–0.09 on walks and carts; 0.36–0.81 on the
     // 15-minute UAS survey, whose history is pooled into groups of ~150 m of path: there
     // it is declined at 0.2 and the filter's own last step stands.
-    if !stopped && let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
+    if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
         *last = p;
     }
-    // (Stopped early, the last estimate has been handed on already.)
-    if !stopped && let Some(last) = estimates.last() {
+    if let Some(last) = estimates.last() {
         on_step(last, total, total);
     }
-    let (p, wts) = pf.cloud();
-    let stride = (p.len() / 3000).max(1);
-    let cloud = (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect();
-    match estimates.last() {
-        Some(last) if !stopped => check_estimate(last, center, cfg.grid_size_m, "the particle filter")?,
-        Some(_) => {}
-        None => return Err(Error::config("stopped before the first window: no estimate")),
-    }
-    if let (Some(last), Some(f), false) = (estimates.last(), &fit, stopped)
-        && let Some(note) = disagreement(last, f, &windows, &noise, &bcfg)
-    {
-        notes.push(note);
-    }
-    if let (Some(last), Prior::Grid { east_m, north_m, size_m }) = (estimates.last(), prior) {
-        // The filter cannot leave its starting square: an estimate pressed against an edge
-        // means the tag is probably outside it.
-        let margin = (size_m / 2.0 - (last.east_m - east_m).abs()).min(size_m / 2.0 - (last.north_m - north_m).abs());
-        if margin < 0.02 * size_m {
-            notes.push(format!(
-                "the estimate lies {margin:.0} m from the edge of the {size_m:.0} m starting square: the tag may be \
-                 outside it; move its centre (--center) or enlarge it (--grid-size)"
-            ));
-        }
-    }
-    Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
+    (estimates, false)
 }
 
-/// The localizer for inputs that are still growing (`pddf locate --follow`): bearings
-/// are pooled into windows as soon as the track covers them and each window steps the
-/// filter at once. There is no batch fit to learn the noise from, so a cautious fixed
-/// model stands in ([`Online::NOISE`]: a 2° floor, tempering 0.3, 2 % outliers); the
-/// rest is the default filter (stationary tag, heading offset, resample–move).
-pub struct Online {
-    cfg: LocateConfig,
-    pf: Option<ParticleFilter>,
-    pending: Vec<BearingRecord>,
-}
-
-impl Online {
-    /// The noise model of a run that cannot learn its own.
-    pub const NOISE: NoiseModel =
-        NoiseModel { floor_rad: 2.0 * std::f64::consts::PI / 180.0, temper: 0.3, outlier: 0.02 };
-
-    /// An online localizer with `cfg`'s particles, seed, grid and heading-offset prior.
-    pub fn new(cfg: &LocateConfig) -> Self {
-        Online { cfg: cfg.clone(), pf: None, pending: Vec::new() }
-    }
-
-    /// Takes newly arrived bearings (any order), and steps the filter on every window the
-    /// current track covers; returns the estimates made, in time order.
-    pub fn push(&mut self, bearings: &[BearingRecord], poses: &PoseTrack) -> Vec<Estimate> {
-        self.pending.extend_from_slice(bearings);
-        self.pending.sort_by_key(|b| b.timestamp_us);
-        let (_, end_us) = poses.span_us();
-        let ready = self.pending.partition_point(|b| b.timestamp_us <= end_us);
-        if ready == 0 {
-            return Vec::new();
-        }
-        let now: Vec<BearingRecord> = self.pending.drain(..ready).collect();
-        let (windows, _) = build_windows(&now, poses, &self.cfg.windows);
-        let mut out = Vec::with_capacity(windows.len());
-        for w in &windows {
-            let pf = self.pf.get_or_insert_with(|| {
-                let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
-                let (ce, cn) = self.cfg.grid_center_en.unwrap_or((fe, fn_));
-                let fcfg = FilterConfig {
-                    particles: self.cfg.particles,
-                    seed: self.cfg.seed,
-                    heading_offset: self.cfg.heading_offset,
-                    heading_offset_sd_rad: self.cfg.heading_offset_sd_deg.to_radians(),
-                    prior: Prior::Grid { east_m: ce, north_m: cn, size_m: self.cfg.grid_size_m },
-                    ..FilterConfig::default()
-                };
-                ParticleFilter::new(fcfg, Self::NOISE, Box::new(Stationary))
-            });
-            out.push(pf.step(w));
-        }
-        out
-    }
+/// The filter cannot leave its starting square: a note when the estimate is pressed
+/// against an edge, since the tag is then probably outside it.
+fn edge_note(last: &Estimate, prior: &Prior) -> Option<String> {
+    let Prior::Grid { east_m, north_m, size_m } = *prior else { return None };
+    let margin = (size_m / 2.0 - (last.east_m - east_m).abs()).min(size_m / 2.0 - (last.north_m - north_m).abs());
+    (margin < 0.02 * size_m).then(|| {
+        format!(
+            "the estimate lies {margin:.0} m from the edge of the {size_m:.0} m starting square: the tag may be \
+             outside it; move its centre (--center) or enlarge it (--grid-size)"
+        )
+    })
 }
 
 #[cfg(test)]
@@ -526,30 +421,6 @@ mod tests {
     use super::*;
     use crate::gps::TrackOptions;
     use crate::sim::survey::{SurveyScenario, simulate_survey};
-
-    /// Equal information over `[0, T]`: the mean of a walk's path is `q²T/3` from its end.
-    #[test]
-    fn walk_spread_of_an_even_track() {
-        let ws: Vec<Window> = (0..=1000)
-            .map(|k| {
-                let a = k as f64 / 1000.0 * std::f64::consts::TAU;
-                Window {
-                    t_us: k * 100_000,
-                    east_m: 50.0 * a.sin(),
-                    north_m: 50.0 * a.cos(),
-                    z_rad: 0.0,
-                    sigma_rad: 0.01,
-                    n: 1,
-                    confidence: 1.0,
-                }
-            })
-            .collect();
-        let v = walk_spread_m2(&ws, &NoiseModel::default(), [0.0, 0.0], 0.2);
-        let want = 0.04 * 100.0 / 3.0;
-        assert!((v / want - 1.0).abs() < 0.01, "{v} vs {want}");
-        assert_eq!(walk_spread_m2(&ws[..1], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
-        assert_eq!(walk_spread_m2(&[], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
-    }
 
     /// The 200 m and 2 km starting squares end at the same estimate, to a hundredth of the
     /// estimate's own spread (the final resample–move takes the Monte-Carlo noise of the
@@ -584,30 +455,6 @@ mod tests {
         // (0.4 % with Huber-pooled windows, 0.6 % with the mixture-pooled ones).
         let mean = rel.iter().sum::<f64>() / rel.len() as f64;
         assert!(mean < 0.01, "{rel:?}");
-    }
-
-    #[test]
-    fn a_filter_far_from_its_batch_fit_is_said() {
-        let s = SurveyScenario { duration_s: 60.0, ..Default::default() };
-        let sv = simulate_survey(&s);
-        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
-        let cfg = LocateConfig { method: Method::Batch, ..Default::default() };
-        let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
-        let f = r.batch.unwrap();
-        let bcfg = BatchConfig::default();
-        let at = |de: f64| Estimate {
-            t_us: 0,
-            east_m: f.east_m + de,
-            north_m: f.north_m,
-            cov: [[1.0, 0.0], [0.0, 1.0]],
-            ess: 1.0,
-            heading_offset_rad: f.heading_offset_rad,
-            heading_offset_sd_rad: 0.0,
-        };
-        let sd = f.cov[0][0].sqrt();
-        assert!(disagreement(&at(0.5 * sd), &f, &r.windows, &r.noise, &bcfg).is_none());
-        let n = disagreement(&at(20.0 * sd), &f, &r.windows, &r.noise, &bcfg).unwrap();
-        assert!(n.contains("outside the batch fit's 95 % ellipse") && n.contains("batch fit's (robust"), "{n}");
     }
 
     #[test]

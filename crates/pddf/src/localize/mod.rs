@@ -4,34 +4,51 @@
 //! ```text
 //! bearings CSV ─┐
 //!               ├─ observe: pose at each bearing, world azimuth, pooled windows
-//! track ────────┘      │
+//! track ────────┘      │      (where each row is weighed: signal or noise)
 //!                      ├─ batch: robust ML fit (Huber/Andrews), learned noise model, CRLB
-//!                      └─ filter: particle filter (stationary / random-walk / paper motion)
-//!                                   → one Estimate per window
+//!                      └─ filter: the SMC loop, one step per window → one Estimate each
+//!                            ├─ model: prior, likelihood, the posterior so far (Target)
+//!                            ├─ motion: how the tag moves (where the cloud moves in time)
+//!                            ├─ weights: each particle's likelihood into its log-weight
+//!                            ├─ resample: normalising, ESS, the resampling schemes
+//!                            ├─ history: past windows pooled for the MH target
+//!                            └─ mh: resample–move's MH sweeps (where the cloud moves
+//!                                   towards the posterior)
 //! ```
 //!
-//! The model kept apart from the algorithm: [`motion`] (how the tag moves),
-//! [`likelihood`] (how a bearing relates to a position), [`resample`] (plain functions),
-//! [`filter`] (the loop). The noise model — a floor σ added to every window's own σ, a
-//! tempering λ for correlated errors, an outlier share — is learned from the residuals of
-//! the batch fit ([`batch::learn_noise`]) unless given.
+//! [`locate`] runs one of these end to end (and holds the one place a run's options
+//! become the filter's configuration, [`locate::filter_setup`]); [`online`] runs the
+//! same filter on inputs that are still growing; [`checks`] gives the default search
+//! square and the checks an estimate must pass; [`clock`] finds a clock offset between
+//! bearings and track; [`linalg`] is the small linear algebra the batch fit and the MH
+//! kernel share. The noise model — a floor σ added to every window's own σ, a tempering
+//! λ for correlated errors, an outlier share — is learned from the residuals of the
+//! batch fit ([`batch::learn_noise`]) unless given.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the maths here
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 pub mod batch;
+pub mod checks;
 pub mod clock;
 pub mod fastmath;
 pub mod filter;
+pub mod history;
 pub mod likelihood;
+pub mod linalg;
 pub mod locate;
+pub mod mh;
+pub mod model;
 pub mod motion;
 pub mod normals;
 pub mod observe;
+pub mod online;
 pub mod resample;
+pub mod weights;
 
-pub use filter::{FilterConfig, Likelihood, ParticleFilter, Prior};
+pub use filter::{FilterConfig, ParticleFilter};
+pub use model::{Likelihood, Moves, Prior};
 pub use observe::{Window, WindowOptions, WindowStats, build_windows};
 
 /// What the noise of pooled bearings looks like beyond each window's own σ.

@@ -15,7 +15,9 @@
 //!   (σ ≈ 55 m/s after two minutes) and the cloud flies apart; the paper's reported
 //!   errors fit the fresh-velocity reading, which is the one implemented.
 
+use super::NoiseModel;
 use super::normals::Normals;
+use super::observe::Window;
 
 /// Particles as columns.
 #[derive(Debug, Clone, Default)]
@@ -84,13 +86,6 @@ pub trait MotionModel: Send + Sync {
     fn propagate(&self, p: &mut Particles, dt_s: f64, g: &mut Normals);
     /// A short name for messages.
     fn name(&self) -> String;
-    /// For a tag that stays put or wanders as a random walk of the position alone, its
-    /// speed scale q (m/√s; 0 for a stationary tag): the filter then moves its cloud by
-    /// MH towards the posterior of the current position, past windows counting for less
-    /// the longer ago they were (the walk since). `None` for other models.
-    fn walk_speed_mps(&self) -> Option<f64> {
-        None
-    }
 }
 
 /// The random number generator of the filter (seeded; reproducible across platforms).
@@ -104,9 +99,6 @@ impl MotionModel for Stationary {
     fn propagate(&self, _: &mut Particles, _: f64, _: &mut Normals) {}
     fn name(&self) -> String {
         "stationary".into()
-    }
-    fn walk_speed_mps(&self) -> Option<f64> {
-        Some(0.0)
     }
 }
 
@@ -124,9 +116,6 @@ impl MotionModel for RandomWalk {
     }
     fn name(&self) -> String {
         format!("random walk ({} m/√s)", self.speed_mps)
-    }
-    fn walk_speed_mps(&self) -> Option<f64> {
-        Some(self.speed_mps.max(0.0))
     }
 }
 
@@ -169,6 +158,33 @@ impl MotionModel for PaperBrownian {
     }
 }
 
+/// Variance per axis, m², of a random walk of speed scale `q` (m/√s) between the
+/// information-weighted mean of its path over `windows` and its last position:
+/// `q²·Σᵢⱼ w̃ᵢw̃ⱼ·min(τᵢ, τⱼ)`, `τ` the time to the last window, `w̃` each window's share of
+/// the position information (`1/(σ²d²)`, `d` the range from `at`). Windows are in time
+/// order, so `min(τᵢ, τⱼ)` is the later one's and the double sum takes one pass.
+pub fn walk_spread_m2(windows: &[Window], noise: &NoiseModel, at: [f64; 2], q: f64) -> f64 {
+    let Some(last) = windows.last() else { return 0.0 };
+    let info: Vec<f64> = windows
+        .iter()
+        .map(|w| {
+            let d2 = (at[0] - w.east_m).powi(2) + (at[1] - w.north_m).powi(2);
+            1.0 / (w.sigma_rad.hypot(noise.floor_rad).powi(2) * d2.max(1e-6))
+        })
+        .collect();
+    let total: f64 = info.iter().sum();
+    if total <= 0.0 || !total.is_finite() {
+        return 0.0;
+    }
+    let (mut before, mut sum) = (0.0, 0.0);
+    for (w, i) in windows.iter().zip(&info) {
+        let (wt, tau) = (i / total, (last.t_us - w.t_us) as f64 * 1e-6);
+        sum += wt * tau * (wt + 2.0 * before);
+        before += wt;
+    }
+    q * q * sum
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,5 +213,29 @@ mod tests {
         assert_eq!(p.b, vec![0.2, 0.2]);
         assert!((p.sb[0] - 0.2f64.sin()).abs() < 1e-15);
         assert!(p.ve.is_empty());
+    }
+
+    /// Equal information over `[0, T]`: the mean of a walk's path is `q²T/3` from its end.
+    #[test]
+    fn walk_spread_of_an_even_track() {
+        let ws: Vec<Window> = (0..=1000)
+            .map(|k| {
+                let a = k as f64 / 1000.0 * std::f64::consts::TAU;
+                Window {
+                    t_us: k * 100_000,
+                    east_m: 50.0 * a.sin(),
+                    north_m: 50.0 * a.cos(),
+                    z_rad: 0.0,
+                    sigma_rad: 0.01,
+                    n: 1,
+                    confidence: 1.0,
+                }
+            })
+            .collect();
+        let v = walk_spread_m2(&ws, &NoiseModel::default(), [0.0, 0.0], 0.2);
+        let want = 0.04 * 100.0 / 3.0;
+        assert!((v / want - 1.0).abs() < 0.01, "{v} vs {want}");
+        assert_eq!(walk_spread_m2(&ws[..1], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
+        assert_eq!(walk_spread_m2(&[], &NoiseModel::default(), [0.0, 0.0], 0.2), 0.0);
     }
 }
