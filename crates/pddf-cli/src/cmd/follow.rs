@@ -175,6 +175,17 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         }
         std::thread::sleep(std::time::Duration::from_secs_f64(poll));
     }
+    // The input has ended (or a signal came): the windows still open are closed and fused.
+    if let (Some(on), Some(poses)) = (online.as_mut(), read_track()) {
+        for e in on.finish(&poses) {
+            if json {
+                write_estimate_json(&mut out, &poses.frame, &e)?;
+            } else {
+                write_estimate(&mut out, &poses.frame, &e)?;
+            }
+            last = Some((e, poses.clone()));
+        }
+    }
     out.flush()?;
     match last {
         Some((e, poses)) => {

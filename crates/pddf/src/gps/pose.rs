@@ -93,6 +93,8 @@ pub struct PoseTrack {
     slow: Vec<bool>,
     /// Where the heading comes from, said in words.
     pub heading_note: String,
+    /// The latest time whose pose later fixes cannot change, UNIX µs.
+    settled_us: i64,
 }
 
 impl PoseTrack {
@@ -146,12 +148,34 @@ impl PoseTrack {
             (t_us.clone(), h, note, i64::MAX, slow)
         };
         let hd = unwrap(&raw);
-        Ok(PoseTrack { frame, t_us, e, n, hd_t_us, hd, hd_max_gap_us: hd_gap, max_gap_us, slow, heading_note: note })
+        let cog = !use_file && opts.heading != HeadingMode::North;
+        let settled_us = settled_until(&t_us, &hd_t_us, cog, (opts.cog_window_s * 0.5e6) as i64);
+        Ok(PoseTrack {
+            frame,
+            t_us,
+            e,
+            n,
+            hd_t_us,
+            hd,
+            hd_max_gap_us: hd_gap,
+            max_gap_us,
+            slow,
+            heading_note: note,
+            settled_us,
+        })
     }
 
     /// Time span covered by fixes, µs.
     pub fn span_us(&self) -> (i64, i64) {
         (self.t_us[0], *self.t_us.last().unwrap_or(&self.t_us[0]))
+    }
+
+    /// The latest time whose pose is final, UNIX µs: a track that is still growing (a
+    /// live NMEA feed) can change the course over ground at its last fixes when the next
+    /// ones arrive (the course is fitted over a window centred on each fix), never before
+    /// this. With a heading from the file, the end of both the fixes and the headings.
+    pub fn settled_until_us(&self) -> i64 {
+        self.settled_us
     }
 
     /// Positions of the fixes (east, north), m.
@@ -210,6 +234,20 @@ fn unwrap(x: &[f64]) -> Vec<f64> {
         out.push(v + off);
     }
     out
+}
+
+/// See [`PoseTrack::settled_until_us`]: with the course over ground (`cog`, fitted over
+/// ±`half_us` and at least the neighbouring fixes) the fix `j` before the last whose
+/// window no later fix can join (`t_j + half < t_last`); otherwise the end of the fixes
+/// and of the heading samples.
+fn settled_until(t_us: &[i64], hd_t_us: &[i64], cog: bool, half_us: i64) -> i64 {
+    let last = *t_us.last().unwrap_or(&i64::MIN);
+    if !cog {
+        return last.min(*hd_t_us.last().unwrap_or(&last));
+    }
+    let j = t_us.partition_point(|&t| t.saturating_add(half_us) < last);
+    // `j` fixes have final windows; the pose between fixes j−1 and j needs both.
+    if j == 0 { i64::MIN } else { t_us[j - 1] }
 }
 
 /// Course over ground at each fix (radians clockwise from north) from a least-squares

@@ -109,6 +109,10 @@ impl Default for LocateConfig {
     }
 }
 
+/// The paper's filter has no noise model beyond its fixed Gaussian: no floor, no
+/// tempering, no outliers.
+pub const PAPER_NOISE: NoiseModel = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+
 /// MH sweeps of the final resample–move.
 pub const FINAL_SWEEPS: usize = 10;
 
@@ -272,7 +276,7 @@ fn observe(bearings: &[BearingRecord], poses: &PoseTrack, cfg: &LocateConfig) ->
 /// gives one. The paper's preset has neither (no floor, no tempering, no outliers).
 fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>) {
     if cfg.preset == Preset::Paper {
-        return (NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 }, None);
+        return (PAPER_NOISE, None);
     }
     let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
     let mut noise = cfg.noise.unwrap_or(base);

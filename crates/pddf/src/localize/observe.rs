@@ -87,11 +87,27 @@ pub fn build_windows(
     poses: &PoseTrack,
     opts: &WindowOptions,
 ) -> (Vec<Window>, WindowStats) {
+    let (out, stats, _) = pool_windows(bearings, poses, opts, true);
+    (out, stats)
+}
+
+/// [`build_windows`] for a stream that goes on: with `close_last` false the last window,
+/// which later bearings may still join, is left open and not returned. Also returns how
+/// many leading bearings the returned windows are final for (all of them when
+/// `close_last`): the rest are to be pooled again with the bearings that follow, so a
+/// stream cut anywhere gives the windows the whole would.
+pub fn pool_windows(
+    bearings: &[BearingRecord],
+    poses: &PoseTrack,
+    opts: &WindowOptions,
+    close_last: bool,
+) -> (Vec<Window>, WindowStats, usize) {
     let mut stats = WindowStats { bearings: bearings.len(), ..Default::default() };
     let mut out = Vec::new();
     let mut acc = Pool::default();
+    let mut open_from = 0;
     let max_us = (opts.window_max_s * 1e6) as i64;
-    for b in bearings {
+    for (i, b) in bearings.iter().enumerate() {
         let Some(p) = poses.pose_at(b.timestamp_us) else {
             stats.no_pose += 1;
             acc.flush(&mut out, &mut stats);
@@ -111,6 +127,7 @@ pub fn build_windows(
         }
         if acc.start.is_none() {
             acc.start = Some((b.timestamp_us, p.east_m, p.north_m));
+            open_from = i;
         }
         acc.push(
             b.timestamp_us,
@@ -122,8 +139,11 @@ pub fn build_windows(
         );
         stats.used += 1;
     }
-    acc.flush(&mut out, &mut stats);
-    (out, stats)
+    if close_last || acc.start.is_none() {
+        acc.flush(&mut out, &mut stats);
+        return (out, stats, bearings.len());
+    }
+    (out, stats, open_from)
 }
 
 #[derive(Default)]
