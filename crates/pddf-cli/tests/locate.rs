@@ -401,3 +401,48 @@ fn a_heading_file_stands_in_for_the_tracks_heading() {
         .unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("same file"));
 }
+
+/// A bearings file of two tags (a `tag_hz` column) is refused without `--tag-freq` (exit
+/// 1, no estimates written), and with it the chosen tag's rows locate that tag.
+#[test]
+fn several_tags_in_one_file_are_located_one_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "s", &["--duration", "90"]);
+    let text = std::fs::read_to_string(f(&b, "bearings.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut two = format!("{},tag_hz\n", lines.next().unwrap());
+    for (k, l) in lines.enumerate() {
+        // The real tag at 150.1 MHz; a second one at 149.9 MHz whose bearings are 90° off.
+        two.push_str(&format!("{l},150100000\n"));
+        if k % 2 == 0 {
+            let mut c: Vec<String> = l.split(',').map(String::from).collect();
+            c[1] = format!("{:.3}", (c[1].parse::<f64>().unwrap() + 90.0) % 360.0);
+            two.push_str(&format!("{},149900000\n", c.join(",")));
+        }
+    }
+    let tags = dir.path().join("tags.csv");
+    std::fs::write(&tags, two).unwrap();
+    let out = dir.path().join("est.csv");
+    let run = |extra: &[&str]| {
+        pddf()
+            .args(["locate", "--particles", "5000", "--bearings"])
+            .arg(&tags)
+            .arg("--track")
+            .arg(f(&b, "track.csv"))
+            .arg("-o")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert_eq!(run(&[]).status.code(), Some(1));
+    assert!(!out.exists());
+    assert!(run(&["--tag-freq", "150.1M"]).status.success());
+    let est = std::fs::read_to_string(&out).unwrap();
+    let last: Vec<f64> = est.lines().last().unwrap().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+    let truth = std::fs::read_to_string(f(&b, "truth.csv")).unwrap();
+    let t: Vec<f64> = truth.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+    let (dn, de) = ((last[1] - t[1]) * 111_320.0, (last[2] - t[2]) * 111_320.0 * t[1].to_radians().cos());
+    assert!(de.hypot(dn) < 5.0, "{:.2} m from the tag", de.hypot(dn));
+    assert_eq!(run(&["--tag-freq", "151M"]).status.code(), Some(1));
+}

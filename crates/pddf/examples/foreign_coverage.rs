@@ -101,6 +101,7 @@ fn generate(seed: u64) -> Instance {
                 bearing_deg: rel.rem_euclid(360.0),
                 confidence: 0.9,
                 sigma_deg: None,
+                tag_hz: None,
             });
             t += dt;
         }

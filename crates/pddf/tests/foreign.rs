@@ -54,3 +54,66 @@ fn noise_rows_between_pulses_do_not_hurt() {
         assert!(*w <= 2.0 * a + 0.3, "with noise rows {with:?}, pulses alone {alone:?}");
     }
 }
+
+/// A KrakenSDR station's own CSV, written as KrakenSDR writes it (its counter-clockwise
+/// DoA stored as `360 − θ`, PAPR confidence in dB, the GPS position of the latest fix on
+/// every row, the heading, the DoA spectrum), read as both the bearings and the track:
+/// it locates as well as the same rows given natively, on several seeds.
+#[test]
+fn a_krakensdr_csv_is_read_as_bearings_and_track() {
+    use std::fmt::Write as _;
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 1..=3u64 {
+        let s = SurveyScenario { duration_s: 150.0, gps_rate_hz: 1.0, seed, ..Default::default() };
+        let sv = simulate_survey(&s);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+        // Kraken updates a few times a second: every 60th row (5.5 a second).
+        let rows: Vec<&BearingRecord> = sv.bearings.iter().step_by(60).collect();
+        let mut text = String::new();
+        let mut native = Vec::new();
+        for b in &rows {
+            let k = sv.track.fixes.partition_point(|f| f.timestamp_us <= b.timestamp_us);
+            let Some(fix) = k.checked_sub(1).map(|k| &sv.track.fixes[k]) else { continue };
+            let hd = sv.track.headings[k - 1].heading_deg;
+            let theta_ccw = (360.0 - b.bearing_deg).rem_euclid(360.0);
+            // Kraken's confidence: the DoA spectrum's peak-to-average ratio, dB.
+            let papr: f64 = if b.confidence > 0.5 { rng.random_range(8.0..16.0) } else { rng.random_range(0.5..3.0) };
+            write!(
+                text,
+                "{}, {}, {papr:.2}, -42.1, 150100000, UCA, 220, kraken-1, {:.8}, {:.8}, {hd:.1}, {hd:.1}, GPS, R, R, R, R",
+                b.timestamp_us / 1000,
+                360.0 - theta_ccw,
+                fix.lat_deg,
+                fix.lon_deg
+            )
+            .unwrap();
+            for j in 0..360 {
+                write!(text, ", {:.2}", -((j as f64 - theta_ccw).abs().min(30.0))).unwrap();
+            }
+            text.push_str(" \n");
+            native.push(BearingRecord {
+                timestamp_us: b.timestamp_us / 1000 * 1000,
+                sigma_deg: None,
+                tag_hz: None,
+                ..**b
+            });
+        }
+        let path = dir.path().join(format!("kraken-{seed}.csv"));
+        std::fs::write(&path, &text).unwrap();
+        let (kb, warns) = pddf::bearing::read_bearings(&path, text.as_bytes()).unwrap();
+        assert!(warns.is_empty(), "{:?}", warns.lines());
+        assert_eq!(kb.len(), native.len());
+        let track = pddf::gps::load_track(&path).unwrap();
+        let kposes = PoseTrack::new(&track, &TrackOptions::default(), "kraken").unwrap();
+        assert!(kposes.heading_note.contains("KrakenSDR"), "{}", kposes.heading_note);
+        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+        let (lat, lon) = sv.frame.latlon(s.tag_east_m, s.tag_north_m);
+        let (ek, en) = (
+            error(&kb, &kposes, kposes.frame.en(lat, lon), Method::Filter, seed),
+            error(&native, &poses, poses.frame.en(lat, lon), Method::Filter, seed),
+        );
+        eprintln!("seed {seed}: from the Kraken CSV {ek:.2} m, natively {en:.2} m");
+        assert!(ek <= (2.0 * en).max(en + 2.0), "seed {seed}: from the Kraken CSV {ek:.2} m, natively {en:.2} m");
+        assert!(ek < 8.0, "seed {seed}: {ek:.2} m");
+    }
+}

@@ -107,6 +107,10 @@ fn mutated(base: &'static [u8]) -> impl Strategy<Value = Vec<u8>> {
 }
 
 /// Valid inputs that the mutations start from.
+/// Two KrakenSDR DoA rows (its "Kraken App" CSV, spectrum cut short).
+const KRAKEN: &[u8] = b"1765000000123, 30.5, 11.52, -41.3, 150100000, UCA, 220, k1, 52.0001, 5.0002, 271.0, 271.0, GPS, R, R, R, R, -30.00, -29.00, 0.00\n\
+1765000001123, 31.5, 2.10, -44.0, 150100000, UCA, 220, k1, 52.0002, 5.0003, 272.0, 272.0, GPS, R, R, R, R, -30.00, -29.00, 0.00\n";
+
 const BEARINGS: &[u8] = b"timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz\n\
 1765702800000000,10.5,0.97,1.2,25.0\n\
 1765702800003030,11.0,0.95,1.4,24.1\n\
@@ -224,6 +228,12 @@ proptest! {
     fn bearings_csv_from_any_bytes(b in proptest::collection::vec(any::<u8>(), 0..400)) { check_bearings(&b) }
     #[test]
     fn bearings_csv_mutated(b in mutated(BEARINGS)) { check_bearings(&b) }
+
+    #[test]
+    fn kraken_csv_mutated(b in mutated(KRAKEN)) {
+        check_bearings(&b);
+        check_track("fz-kraken.csv", &b, |p, bytes| pddf::bearing::kraken::track(p, &String::from_utf8_lossy(bytes)));
+    }
 
     #[test]
     fn track_csv_from_any_bytes(b in proptest::collection::vec(any::<u8>(), 0..400)) {

@@ -10,6 +10,7 @@ use super::locate::{
 };
 use crate::outfile::LineFile;
 use anyhow::{Context, Result, bail};
+use pddf::bearing::kraken::looks_like_kraken;
 use pddf::bearing::read_bearings_at;
 use pddf::gps::{PoseTrack, load_track};
 use pddf::output::{ESTIMATES_HEADER, write_estimate, write_estimate_json};
@@ -115,23 +116,32 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         let poses = read_track();
         if let Some(poses) = poses {
             let (text, before) = tail.poll()?;
-            let mut lines = text.lines();
+            let mut lines = text.lines().peekable();
             let mut skipped = 0;
             if tail.header.is_none() {
-                tail.header = lines.next().map(String::from);
-                skipped = 1;
+                tail.header = lines.peek().map(|l| l.to_string());
+                // A KrakenSDR file has no header: its first line is a row.
+                if !tail.header.as_deref().is_some_and(looks_like_kraken) {
+                    lines.next();
+                    skipped = 1;
+                }
             }
             let body: Vec<&str> = lines.collect();
             let mut rows = Vec::new();
             if let (Some(h), false) = (&tail.header, body.is_empty()) {
-                let chunk = format!("{h}\n{}\n", body.join("\n"));
-                // Line numbers in warnings are the file's: the chunk's line 2 is the file's
-                // line `before + skipped + 1`.
-                let (r, warns) = read_bearings_at(&a.bearings, std::io::Cursor::new(chunk), before + skipped - 1)?;
+                // Line numbers in warnings are the file's: behind a copy of the header the
+                // chunk's line 2 is the file's line `before + skipped + 1`; a headerless
+                // KrakenSDR chunk's line 1 is the file's line `before + skipped + 1`.
+                let (chunk, offset) = if looks_like_kraken(h) {
+                    (format!("{}\n", body.join("\n")), before + skipped)
+                } else {
+                    (format!("{h}\n{}\n", body.join("\n")), before + skipped - 1)
+                };
+                let (r, warns) = read_bearings_at(&a.bearings, std::io::Cursor::new(chunk), offset)?;
                 for w in warns.lines() {
                     eprintln!("pddf: warning: {w}");
                 }
-                rows = r;
+                rows = pddf::bearing::select_tag(r, a.tag_freq, &a.bearings)?;
                 if let Some(TimeOffset::Seconds(dt)) = a.time_offset {
                     shift_bearings(&mut rows, dt);
                 }

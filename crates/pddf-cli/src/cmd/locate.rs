@@ -6,7 +6,7 @@ use crate::plot;
 use anyhow::{Context, Result, bail};
 use clap::builder::TypedValueParser as _;
 use clap::{Args, ValueEnum};
-use pddf::bearing::read_bearings;
+use pddf::bearing::{read_bearings, select_tag};
 use pddf::gps::pose::HeadingMode;
 use pddf::gps::{PoseTrack, TrackOptions, load_track};
 use pddf::localize::batch::{self, BatchConfig, Loss};
@@ -175,6 +175,10 @@ pub struct LocateArgs {
     /// Longest GPS gap bridged, s.
     #[arg(long, default_value_t = 15.0, value_parser = finite_in(0.0, 1e6))]
     pub max_gap: f64,
+    /// The tag to locate, in a bearings file of several (a `tag_hz` column, or a
+    /// KrakenSDR file's channels): its frequency, e.g. 150.1M.
+    #[arg(long, value_parser = super::radio_freq)]
+    pub tag_freq: Option<f64>,
     /// Bearings below this confidence are not used.
     #[arg(long, default_value_t = 0.2, value_parser = finite_in(0.0, 1.0))]
     pub min_confidence: f64,
@@ -336,10 +340,11 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
         eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
     }
     let file = std::fs::File::open(&a.bearings).with_context(|| format!("cannot open {}", a.bearings.display()))?;
-    let (mut bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
+    let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
     for w in warns.lines() {
         eprintln!("pddf: warning: {w}");
     }
+    let mut bearings = select_tag(bearings, a.tag_freq, &a.bearings)?;
     match a.time_offset {
         Some(TimeOffset::Seconds(dt)) => shift_bearings(&mut bearings, dt),
         Some(TimeOffset::Auto) => {

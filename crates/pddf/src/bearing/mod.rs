@@ -6,12 +6,13 @@
 //! an interrupted run keeps every row already made.
 
 pub mod calibration;
+pub mod kraken;
 pub mod pulses;
 pub mod reader;
 
 pub use calibration::Calibration;
 pub use pulses::{PULSES_HEADER, PulseDetector, PulseOptions, PulseRecord};
-pub use reader::{BearingRecord, read_bearings, read_bearings_at};
+pub use reader::{BearingRecord, read_bearings, read_bearings_at, select_tag};
 
 use crate::Result;
 use crate::doa::{BearingEstimate, BearingEstimator};

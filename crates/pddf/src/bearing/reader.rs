@@ -7,7 +7,11 @@
 //! confident (1) and has no σ of its own, so the localizer's learned noise floor is the
 //! whole of its error model. A row that cannot be read — garbage, a NaN, a confidence
 //! outside `[0, 1]` — is skipped with a warning naming the file and line; rows out of
-//! time order are sorted, with a warning.
+//! time order are sorted, with a warning. A `tag_hz` column (several tags in one file)
+//! is kept on each row.
+//!
+//! A file whose first line is a KrakenSDR DoA row rather than a header is read as
+//! KrakenSDR's CSV ([`super::kraken`]), with its own angle convention and confidence.
 
 use crate::error::{Error, Result, Warnings};
 use crate::iq::TIME_RANGE_US;
@@ -25,6 +29,9 @@ pub struct BearingRecord {
     pub confidence: f64,
     /// Predicted 1-σ error, degrees, when the file has it.
     pub sigma_deg: Option<f64>,
+    /// The tag's frequency, Hz, when the file holds several (its `tag_hz` column, or a
+    /// KrakenSDR row's channel).
+    pub tag_hz: Option<f64>,
 }
 
 /// Reads a bearings CSV from `r`; `path` names it in messages.
@@ -69,6 +76,9 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             Some((_, Ok(Ok(l)))) => break l,
         }
     };
+    if super::kraken::looks_like_kraken(&header) {
+        return Ok(read_kraken(path, header, lines, line_offset, warnings));
+    }
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     let find = |n: &str| cols.iter().position(|c| *c == n);
     let (Some(it), Some(ib)) = (find("timestamp_us"), find("bearing_deg")) else {
@@ -80,7 +90,7 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             ),
         ));
     };
-    let (ic, is) = (find("confidence"), find("sigma_deg"));
+    let (ic, is, itag) = (find("confidence"), find("sigma_deg"), find("tag_hz"));
     let mut out = Vec::new();
     for (i, line) in lines {
         let lineno = i + 1 + line_offset;
@@ -111,13 +121,84 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             warnings.push(format!("{name}:{lineno}: confidence {c} outside [0, 1]; row skipped"));
             continue;
         }
-        out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma });
+        let tag_hz = itag.and_then(|k| get(k).parse::<f64>().ok()).filter(|f| f.is_finite() && *f > 0.0);
+        out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma, tag_hz });
     }
+    sort_rows(path, &mut out, &mut warnings);
+    Ok((out, warnings))
+}
+
+/// Sorts rows into time order (stably), saying so when they were not.
+fn sort_rows(path: &Path, out: &mut [BearingRecord], warnings: &mut Warnings) {
     if out.windows(2).any(|w| w[1].timestamp_us < w[0].timestamp_us) {
-        warnings.push(format!("{name}: rows are out of time order; sorted them"));
+        warnings.push(format!("{}: rows are out of time order; sorted them", path.display()));
         out.sort_by_key(|r| r.timestamp_us);
     }
-    Ok((out, warnings))
+}
+
+/// The rest of [`read_bearings_at`] for a KrakenSDR CSV whose first row is `first`.
+fn read_kraken(
+    path: &Path,
+    first: String,
+    lines: impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, ()>>)>,
+    line_offset: usize,
+    mut warnings: Warnings,
+) -> (Vec<BearingRecord>, Warnings) {
+    let mut out = Vec::new();
+    let mut take = |lineno: Option<usize>, line: &str, warnings: &mut Warnings| match super::kraken::parse_row(line) {
+        Some(r) => out.push(r.bearing()),
+        None => warnings.push(match lineno {
+            Some(n) => format!("{}:{n}: not a KrakenSDR row; skipped", path.display()),
+            None => format!("{}: a line that is not a KrakenSDR row; skipped", path.display()),
+        }),
+    };
+    take(None, &first, &mut warnings);
+    for (i, line) in lines {
+        let lineno = i + 1 + line_offset;
+        match line {
+            Ok(Ok(l)) if l.trim().is_empty() || l.starts_with('#') => {}
+            Ok(Ok(l)) => take(Some(lineno), &l, &mut warnings),
+            Ok(Err(())) => warnings.push(format!("{}:{lineno}: not text (not UTF-8); row skipped", path.display())),
+            Err(e) => {
+                warnings.push(format!("{}: read failed at line {lineno}: {e}", path.display()));
+                break;
+            }
+        }
+    }
+    sort_rows(path, &mut out, &mut warnings);
+    (out, warnings)
+}
+
+/// Rows of one tag from a file that may hold several (a `tag_hz` column; a KrakenSDR
+/// file's channels): with `tag_hz`, the rows within 1 kHz of it (rows with no tag are
+/// kept: a file of one tag); without, all rows, unless they hold several tags, which is
+/// an error naming them (bearings of two tags cannot be fused as one). `path` names the
+/// file.
+pub fn select_tag(rows: Vec<BearingRecord>, tag_hz: Option<f64>, path: &Path) -> Result<Vec<BearingRecord>> {
+    let mut tags: Vec<f64> = Vec::new();
+    for f in rows.iter().filter_map(|r| r.tag_hz) {
+        if !tags.iter().any(|t| (t - f).abs() < 1e3) {
+            tags.push(f);
+        }
+    }
+    tags.sort_by(f64::total_cmp);
+    let list = || tags.iter().map(|t| format!("{:.4} MHz", t / 1e6)).collect::<Vec<_>>().join(", ");
+    match tag_hz {
+        Some(want) => {
+            if !tags.is_empty() && !tags.iter().any(|t| (t - want).abs() < 1e3) {
+                return Err(Error::format(
+                    path,
+                    format!("no bearings of the tag at {:.4} MHz; the file holds {}", want / 1e6, list()),
+                ));
+            }
+            Ok(rows.into_iter().filter(|r| r.tag_hz.is_none_or(|f| (f - want).abs() < 1e3)).collect())
+        }
+        None if tags.len() > 1 => Err(Error::format(
+            path,
+            format!("the file holds bearings of {} tags ({}): choose one with --tag-freq", tags.len(), list()),
+        )),
+        None => Ok(rows),
+    }
 }
 
 #[cfg(test)]
@@ -173,5 +254,21 @@ mod tests {
         let e = read_bearings(Path::new("b.csv"), "timestamp_us,confidence\n1,2\n".as_bytes()).unwrap_err();
         assert!(e.to_string().contains("b.csv") && e.to_string().contains("bearing_deg"));
         assert!(read_bearings(Path::new("b.csv"), "".as_bytes()).is_err());
+    }
+
+    #[test]
+    fn one_tag_is_chosen_from_several() {
+        let csv =
+            "timestamp_us,bearing_deg,confidence,tag_hz\n1,10,0.9,150100000\n2,20,0.9,149900000\n3,30,0.9,150100000\n";
+        let p = Path::new("t.csv");
+        let (rows, _) = read_bearings(p, csv.as_bytes()).unwrap();
+        assert_eq!(rows[1].tag_hz, Some(149.9e6));
+        let e = select_tag(rows.clone(), None, p).unwrap_err().to_string();
+        assert!(e.contains("t.csv") && e.contains("2 tags") && e.contains("149.9000 MHz"), "{e}");
+        let one = select_tag(rows.clone(), Some(150.1004e6), p).unwrap();
+        assert_eq!(one.iter().map(|r| r.timestamp_us).collect::<Vec<_>>(), vec![1, 3]);
+        assert!(select_tag(rows, Some(151e6), p).unwrap_err().to_string().contains("no bearings of the tag"));
+        let (plain, _) = read_bearings(p, "timestamp_us,bearing_deg\n1,2\n".as_bytes()).unwrap();
+        assert_eq!(select_tag(plain, Some(150e6), p).unwrap().len(), 1);
     }
 }

@@ -106,21 +106,27 @@ pub enum TrackFormat {
     Gpx,
     /// NMEA 0183 log.
     Nmea,
+    /// A KrakenSDR DoA CSV: the station's position and heading on every row.
+    Kraken,
 }
 
 impl TrackFormat {
     /// Guesses the format from the extension, then from the first non-blank bytes.
     pub fn detect(path: &Path, head: &[u8]) -> TrackFormat {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let text = String::from_utf8_lossy(head);
+        let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
+        let kraken = crate::bearing::kraken::looks_like_kraken(first);
         match ext.as_str() {
             "gpx" => return TrackFormat::Gpx,
             "nmea" | "nma" | "log" => return TrackFormat::Nmea,
+            "csv" if kraken => return TrackFormat::Kraken,
             "csv" => return TrackFormat::Csv,
             _ => {}
         }
-        let text = String::from_utf8_lossy(head);
-        let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
-        if first.starts_with("<?xml") || first.starts_with("<gpx") {
+        if kraken {
+            TrackFormat::Kraken
+        } else if first.starts_with("<?xml") || first.starts_with("<gpx") {
             TrackFormat::Gpx
         } else if first.starts_with('$') || first.starts_with('!') {
             TrackFormat::Nmea
@@ -138,6 +144,7 @@ pub fn load_track(path: &Path) -> Result<Track> {
         TrackFormat::Csv => csv::parse(path, &bytes)?,
         TrackFormat::Gpx => gpx::parse(path, &bytes)?,
         TrackFormat::Nmea => nmea::parse(path, &bytes)?,
+        TrackFormat::Kraken => crate::bearing::kraken::track(path, &String::from_utf8_lossy(&bytes))?,
     };
     track.finish(path)
 }

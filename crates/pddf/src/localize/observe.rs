@@ -296,7 +296,13 @@ mod tests {
             // 1.1 m/s north: heading 0°, so the world azimuth is the bearing; 5 % outliers.
             let b =
                 if rng.random::<f64>() < 0.05 { rng.random_range(0.0..360.0) } else { 30.0 + noise.sample(&mut rng) };
-            bs.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: 0.9, sigma_deg: Some(5.0) });
+            bs.push(BearingRecord {
+                timestamp_us: t,
+                bearing_deg: b,
+                confidence: 0.9,
+                sigma_deg: Some(5.0),
+                tag_hz: None,
+            });
         }
         let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());
         assert_eq!(st.used, 3300);
@@ -320,6 +326,7 @@ mod tests {
                 bearing_deg: rng.random_range(0.0..360.0),
                 confidence: 0.6,
                 sigma_deg: None,
+                tag_hz: None,
             })
             .collect();
         let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());

@@ -438,6 +438,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
                 bearing_deg: rng.random_range(0.0..360.0),
                 confidence: 0.15 * rng.random::<f64>(),
                 sigma_deg: Some(100.0),
+                tag_hz: None,
             }
         } else if rng.random::<f64>() < s.outlier_rate {
             BearingRecord {
@@ -445,6 +446,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
                 bearing_deg: rng.random_range(0.0..360.0),
                 confidence: confidence_from_sigma(s.white_deg),
                 sigma_deg: Some(s.white_deg),
+                tag_hz: None,
             }
         } else {
             let sigma = if mp_left > 0.0 { s.white_deg * 1.5 } else { s.white_deg };
@@ -453,6 +455,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
                 bearing_deg: wrap_360(rel + s.white_deg * g.sample(&mut rng) + corr + ripple + mp),
                 confidence: confidence_from_sigma(sigma),
                 sigma_deg: Some(sigma),
+                tag_hz: None,
             }
         };
         mp_left -= dt;
