@@ -8,7 +8,8 @@
 //! confidence 0.9, no σ (as another tool). The localizer runs with the command line's
 //! defaults (the search square from the track's extent). Printed: per instance the error
 //! and whether the ellipse holds the truth, then the coverage, the median error, and the
-//! ratio of the reported RMS size (√(σ_e² + σ_n²)) to the actual RMS error.
+//! ratio of the reported RMS size (√(σ_e² + σ_n²)) to the actual RMS error, scale-free
+//! (each instance's error against its own reported size) and pooled.
 //!
 //!     cargo run --release -p pddf --example foreign_coverage -- [instances] [first_seed]
 
@@ -115,6 +116,7 @@ fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let (n, first) = (args.first().copied().unwrap_or(40), args.get(1).copied().unwrap_or(1));
     let (mut held, mut errs2, mut sizes2, mut errs) = (0, 0.0, 0.0, Vec::new());
+    let mut norm2 = 0.0;
     for seed in first..first + n {
         let inst = generate(seed);
         let poses = PoseTrack::new(&inst.track, &TrackOptions::default(), "gen").unwrap();
@@ -135,6 +137,7 @@ fn main() {
                 held += inside as usize;
                 errs2 += de * de + dn * dn;
                 sizes2 += e.cov[0][0] + e.cov[1][1];
+                norm2 += (de * de + dn * dn) / (e.cov[0][0] + e.cov[1][1]);
                 errs.push(de.hypot(dn));
                 println!(
                     "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, {}",
@@ -149,10 +152,18 @@ fn main() {
     errs.sort_by(f64::total_cmp);
     let k = errs.len().max(1) as f64;
     println!(
-        "{} instances: the 95 % ellipse holds the truth in {held} ({:.0} %); median error {:.2} m; reported RMS size / actual RMS error = {:.2}",
+        "{} instances: the 95 % ellipse holds the truth in {held} ({:.0} %); median error {:.2} m",
         errs.len(),
         100.0 * held as f64 / k,
         errs.get(errs.len() / 2).copied().unwrap_or(f64::NAN),
+    );
+    // Instances differ in scale a thousandfold (a tag 20 m off a long walk, one 300 m off
+    // a short one): the pooled ratio is the largest instance's. Per instance, E|e|² is the
+    // reported tr Σ when the ellipses are honest, so 1/√mean(|e|²/tr Σ) is the size ratio
+    // that weighs every instance alike.
+    println!(
+        "reported RMS size / actual RMS error: {:.2} scale-free (1/√mean(|e|²/tr Σ)), {:.2} pooled over instances",
+        1.0 / (norm2 / k).sqrt(),
         (sizes2 / k).sqrt() / (errs2 / k).sqrt()
     );
 }
