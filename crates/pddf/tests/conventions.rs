@@ -18,6 +18,7 @@ const C: f64 = 299_792_458.0;
 /// Samples of a steady carrier `offset_hz` from the centre arriving from `alpha_deg`
 /// (clockwise from the forward axis), on `m` antennas of radius `r_m`, dwell `n`, switch
 /// offset `o`, as cf32 with a little deterministic dither.
+#[allow(clippy::too_many_arguments)]
 fn plane_wave(
     m: usize,
     r_m: f64,
