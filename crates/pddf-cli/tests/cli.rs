@@ -476,3 +476,68 @@ fn two_tags_in_one_capture_each_get_their_bearing() {
         assert!(e.iter().filter(|x| **x < 5.0).count() * 10 > e.len() * 9, "{e:?}");
     }
 }
+
+/// `pddf bearings FILE.wav` on the real Doppler DF capture: the bearings CSV, one row per
+/// 40 ms; without `--start` it stops before writing anything (exit 1), and a mono WAV is
+/// refused naming the file.
+#[test]
+fn doppler_audio_gives_the_bearings_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let wav = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/doppler-test-2023-04-10-ft-70d.wav");
+    let out = dir.path().join("a.csv");
+    let run = |extra: &[&str]| {
+        Command::cargo_bin("pddf").unwrap().arg("bearings").arg(&wav).arg("-o").arg(&out).args(extra).output().unwrap()
+    };
+    assert_eq!(run(&[]).status.code(), Some(1));
+    assert!(!out.exists());
+    assert!(run(&["--start", "2023-04-10T12:00:00Z"]).status.success());
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<Vec<f64>> =
+        csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert!((280..300).contains(&rows.len()), "{} rows", rows.len());
+    assert_eq!(csv.lines().next().unwrap(), "timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz");
+    // 25 rows a second from the given start; about a third of them on the carrier.
+    assert!((rows[1][0] - rows[0][0] - 40_000.0).abs() < 200.0 && rows[0][0] > 1_681_128_000e6);
+    let confident = rows.iter().filter(|r| r[2] >= 0.5).count();
+    assert!((60..120).contains(&confident), "{confident} confident rows");
+    // A calibration's bearing offset is the unit's north offset.
+    let cal = dir.path().join("north.toml");
+    std::fs::write(&cal, "bearing_offset_deg = 73.0\n").unwrap();
+    let out2 = dir.path().join("b.csv");
+    let o = Command::cargo_bin("pddf")
+        .unwrap()
+        .arg("bearings")
+        .arg(&wav)
+        .args(["--start", "2023-04-10T12:00:00Z", "--calibration"])
+        .arg(&cal)
+        .arg("-o")
+        .arg(&out2)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let b: Vec<f64> = std::fs::read_to_string(&out2)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    for (r, c) in rows.iter().zip(&b) {
+        assert!(((c - r[1] - 73.0 + 540.0).rem_euclid(360.0) - 180.0).abs() < 0.01);
+    }
+    // Mono is not a Doppler DF recording.
+    let mono = dir.path().join("mono.wav");
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 48_000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(&mono, spec).unwrap();
+    for _ in 0..1000 {
+        w.write_sample(0i16).unwrap();
+    }
+    w.finalize().unwrap();
+    let o = Command::cargo_bin("pddf").unwrap().arg("bearings").arg(&mono).args(["--start", "0"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("mono.wav"));
+}

@@ -21,6 +21,7 @@
 
 pub mod angle;
 pub mod array;
+pub mod audio;
 pub mod bearing;
 pub mod channelize;
 pub mod doa;

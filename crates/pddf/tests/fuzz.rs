@@ -161,6 +161,56 @@ const META: &[u8] = br#"{
 
 const CALIBRATION: &[u8] = b"switch_offset_samples = 17\nbearing_offset_deg = -0.5\nnote = \"known bearing 90\"\n";
 
+/// A short stereo WAV (a tone and north pulses), as bytes.
+fn small_wav() -> Vec<u8> {
+    let spec = hound::WavSpec {
+        channels: 2,
+        sample_rate: 48_000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut c = std::io::Cursor::new(Vec::new());
+    let mut w = hound::WavWriter::new(&mut c, spec).unwrap();
+    for n in 0..2400 {
+        w.write_sample(((n as f64 * 0.21).sin() * 8000.0) as i16).unwrap();
+        w.write_sample(if n % 30 == 0 { 20000i16 } else { -3000 }).unwrap();
+    }
+    w.finalize().unwrap();
+    c.into_inner()
+}
+
+fn wav_mutated() -> impl Strategy<Value = Vec<u8>> {
+    let base: &'static [u8] = Box::leak(small_wav().into_boxed_slice());
+    mutated(base)
+}
+
+/// A damaged WAV opens with an error naming the file, or reads to its end (bearings or
+/// an error naming it): never a panic, never a NaN bearing.
+fn check_wav(bytes: &[u8]) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("fz.wav");
+    std::fs::write(&p, bytes).unwrap();
+    match pddf::audio::WavSource::open(&p, pddf::audio::AudioChannel::Left) {
+        Ok(mut src) => {
+            let r = pddf::audio::run_audio(
+                &mut src,
+                &Default::default(),
+                0,
+                &Calibration::default(),
+                &mut |b| {
+                    assert!(b.bearing_deg.is_finite() && (0.0..=1.0).contains(&b.confidence), "{b:?}");
+                    Ok(())
+                },
+                &mut |_, _| Ok(()),
+            );
+            if let Err(e) = r {
+                assert!(e.to_string().contains("fz.wav"), "{e}");
+            }
+        }
+        Err(e) => assert!(e.to_string().contains("fz.wav"), "{e}"),
+    }
+}
+
 fn in_time_range(t: i64) -> bool {
     (pddf::iq::TIME_RANGE_US.0..=pddf::iq::TIME_RANGE_US.1).contains(&t)
 }
@@ -228,6 +278,9 @@ proptest! {
     fn bearings_csv_from_any_bytes(b in proptest::collection::vec(any::<u8>(), 0..400)) { check_bearings(&b) }
     #[test]
     fn bearings_csv_mutated(b in mutated(BEARINGS)) { check_bearings(&b) }
+
+    #[test]
+    fn doppler_wav_mutated(b in wav_mutated()) { check_wav(&b) }
 
     #[test]
     fn kraken_csv_mutated(b in mutated(KRAKEN)) {

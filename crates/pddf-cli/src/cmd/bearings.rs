@@ -19,6 +19,15 @@ pub enum Method {
     Doppler,
 }
 
+/// The channel of a Doppler DF WAV that holds the receiver's audio.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AudioChannelArg {
+    /// Left.
+    Left,
+    /// Right.
+    Right,
+}
+
 /// What the bearing pipeline makes and writes: shared by `pddf bearings` and `pddf live`.
 #[derive(Args, Debug, Clone)]
 pub struct PipelineArgs {
@@ -31,11 +40,12 @@ pub struct PipelineArgs {
     /// Calibration file written by `pddf calibrate`.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
-    /// Target bearings per second.
-    #[arg(long, default_value_t = 330.0, value_parser = super::finite_in(1e-3, 1e6))]
-    pub rate: f64,
+    /// Target bearings per second [default: 330; 25 for Doppler audio].
+    #[arg(long, value_parser = super::finite_in(1e-3, 1e6))]
+    pub rate: Option<f64>,
     /// Seconds of signal behind each bearing (longer: more accurate, slower to follow a
-    /// change) [default: the time between bearings, in whole turns of the switch].
+    /// change) [default: the time between bearings, in whole turns of the switch; 0.04 s
+    /// for Doppler audio].
     #[arg(long, value_parser = super::finite_in(1e-6, 3600.0))]
     pub integration: Option<f64>,
     /// Samples skipped after each antenna switch, while the signal settles [default:
@@ -51,8 +61,13 @@ pub struct PipelineArgs {
 /// Options of `pddf bearings`.
 #[derive(Args, Debug)]
 pub struct BearingsArgs {
-    /// The recording: NAME.sigmf-meta, NAME.sigmf-data, NAME, a raw file, or - for stdin.
+    /// The recording: NAME.sigmf-meta, NAME.sigmf-data, NAME, a raw file, - for stdin, or
+    /// a classic Doppler DF unit's stereo audio, FILE.wav.
     pub recording: PathBuf,
+    /// Doppler audio (FILE.wav): the channel with the receiver's audio; the other holds
+    /// the switcher's north pulses.
+    #[arg(long, value_enum, default_value_t = AudioChannelArg::Left)]
+    pub audio_channel: AudioChannelArg,
     #[command(flatten)]
     pub pipe: PipelineArgs,
     /// Chunk size in samples.
@@ -102,6 +117,9 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         Some(p) => Calibration::load(p)?,
         None => Calibration::default(),
     };
+    if a.recording.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("wav")) {
+        return super::audio::run(&a, &cal);
+    }
     let mut rec = open_recording(&a.recording, &a.rec, &cal)?;
     let meta = pddf::iq::sigmf::sigmf_pair(&a.recording).map(|(m, _)| m);
     let mut inputs: Vec<(&std::path::Path, &str)> = vec![(&a.recording, "recording"), (&rec.data_path, "recording")];
@@ -196,7 +214,7 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
         }
         let r = Recording { tag_freq_hz: f, ..rec.clone() };
         ests.push(
-            estimator(&r, a.pipe.method, a.pipe.rate, a.pipe.integration, a.pipe.guard)
+            estimator(&r, a.pipe.method, a.pipe.rate.unwrap_or(330.0), a.pipe.integration, a.pipe.guard)
                 .with_context(|| format!("tag {f} Hz"))?,
         );
     }

@@ -183,12 +183,13 @@ fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv:
             output: Some(csv.to_path_buf()),
             method,
             calibration: None,
-            rate: 330.0,
+            rate: Some(330.0),
             integration: None,
             guard: None,
             pulses: None,
         },
         chunk: 1 << 16,
+        audio_channel: super::bearings::AudioChannelArg::Left,
         rec: Default::default(),
     };
     run_source(&args, &Calibration::default(), rec, src)?;

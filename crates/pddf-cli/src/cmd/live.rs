@@ -68,7 +68,13 @@ fn bearings_args(a: &LiveArgs, antennas: usize) -> BearingsArgs {
     rec.sample_rate = rec.sample_rate.or(Some(2e6));
     rec.dwell = rec.dwell.or(Some(1515));
     rec.antennas = rec.antennas.or(Some(antennas));
-    BearingsArgs { recording: PathBuf::from("(HackRF)"), pipe: a.pipe.clone(), chunk: 65536, rec }
+    BearingsArgs {
+        recording: PathBuf::from("(HackRF)"),
+        pipe: a.pipe.clone(),
+        chunk: 65536,
+        rec,
+        audio_channel: super::bearings::AudioChannelArg::Left,
+    }
 }
 
 /// Runs `pddf live`.

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod audio;
 pub mod bearings;
 pub mod calibrate;
 pub mod demo;

@@ -1,0 +1,167 @@
+//! Classic Doppler DF audio: a receiver's audio carrying the rotation tone, and the
+//! antenna switcher's north (sync) pulse, as a stereo WAV (DESIGN.md, "Doppler audio").
+//!
+//! ```text
+//! WAV (stereo) ─┬─ audio channel ─────────────────┐
+//!               └─ north channel → north::NorthDetector (pulse times, sub-sample)
+//!                                                 └→ tone::ToneEstimator: the tone's
+//!                     phase against the north-locked rotation, its SNR against the
+//!                     neighbouring frequencies → bearing, σ, confidence (the IQ
+//!                     estimators' semantics) → the same bearings CSV
+//! ```
+//!
+//! A switched array on an FM receiver makes the audio carry a tone at the rotation rate
+//! `f_r` whose phase against the switcher's north pulse is the bearing (plus a constant
+//! north offset of the unit, the calibration's `bearing_offset_deg`). Between
+//! transmissions an open squelch gives receiver hiss: there is no tone, its neighbouring
+//! frequencies carry as much as the tone's, and the rows read low confidence.
+
+pub mod north;
+pub mod tone;
+
+pub use north::NorthDetector;
+pub use tone::{ToneConfig, ToneEstimator};
+
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Which channel holds the receiver's audio (the other holds the north pulses).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AudioChannel {
+    /// Left (channel 0), as rotaryclub and most units record it.
+    #[default]
+    Left,
+    /// Right (channel 1).
+    Right,
+}
+
+/// A stereo WAV read in blocks of frames, in bounded memory.
+pub struct WavSource {
+    path: PathBuf,
+    reader: hound::WavReader<std::io::BufReader<std::fs::File>>,
+    /// Sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Frames in the file.
+    pub frames: u64,
+    scale: f32,
+    float: bool,
+    audio: AudioChannel,
+    read: u64,
+}
+
+impl WavSource {
+    /// Opens `path`: a stereo WAV of 8–32-bit integer or 32-bit float samples.
+    pub fn open(path: &Path, audio: AudioChannel) -> Result<WavSource> {
+        let reader = hound::WavReader::open(path).map_err(|e| Error::format(path, format!("not a WAV file: {e}")))?;
+        let spec = reader.spec();
+        if spec.channels != 2 {
+            return Err(Error::format(
+                path,
+                format!(
+                    "{} channel(s): a Doppler DF recording is stereo (the receiver's audio and the north pulse)",
+                    spec.channels
+                ),
+            ));
+        }
+        if !(8_000..=384_000).contains(&spec.sample_rate) {
+            return Err(Error::format(path, format!("sample rate {} Hz outside 8–384 kHz", spec.sample_rate)));
+        }
+        let float = spec.sample_format == hound::SampleFormat::Float;
+        if !float && !(8..=32).contains(&spec.bits_per_sample) {
+            return Err(Error::format(path, format!("{}-bit samples are not supported", spec.bits_per_sample)));
+        }
+        let scale = if float { 1.0 } else { 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f32 };
+        Ok(WavSource {
+            path: path.to_path_buf(),
+            frames: reader.duration() as u64,
+            reader,
+            sample_rate_hz: spec.sample_rate as f64,
+            scale,
+            float,
+            audio,
+            read: 0,
+        })
+    }
+
+    /// Frames read so far.
+    pub fn position(&self) -> u64 {
+        self.read
+    }
+
+    /// Reads up to `max` frames into `audio` and `north` (cleared first); `false` at the
+    /// end of the file. A truncated last frame is dropped; a read error names the file
+    /// and the frame.
+    pub fn read_block(&mut self, max: usize, audio: &mut Vec<f32>, north: &mut Vec<f32>) -> Result<bool> {
+        audio.clear();
+        north.clear();
+        let (a, n) = match self.audio {
+            AudioChannel::Left => (0, 1),
+            AudioChannel::Right => (1, 0),
+        };
+        let mut frame = [0f32; 2];
+        let mut k = 0;
+        let (float, scale) = (self.float, self.scale);
+        let mut samples: Box<dyn Iterator<Item = hound::Result<f32>>> = if float {
+            Box::new(self.reader.samples::<f32>())
+        } else {
+            Box::new(self.reader.samples::<i32>().map(move |s| s.map(|v| v as f32 * scale)))
+        };
+        while audio.len() < max {
+            match samples.next() {
+                Some(Ok(v)) => {
+                    frame[k] = if v.is_finite() { v } else { 0.0 };
+                    k += 1;
+                    if k == 2 {
+                        audio.push(frame[a]);
+                        north.push(frame[n]);
+                        k = 0;
+                    }
+                }
+                Some(Err(e)) => {
+                    return Err(Error::format(
+                        &self.path,
+                        format!("cannot read frame {}: {e}", self.read + audio.len() as u64),
+                    ));
+                }
+                None => break,
+            }
+        }
+        drop(samples);
+        self.read += audio.len() as u64;
+        Ok(!audio.is_empty())
+    }
+}
+
+/// Runs the north detector and the tone estimator over every block of `src`, applying
+/// `cal` (its `bearing_offset_deg` is the unit's north offset), handing each bearing to
+/// `sink` and calling `tick` after every block. Stops early, keeping everything done,
+/// when either returns an error. `start_us` is the UNIX time of the first frame.
+pub fn run_audio(
+    src: &mut WavSource,
+    cfg: &ToneConfig,
+    start_us: i64,
+    cal: &crate::bearing::Calibration,
+    sink: &mut dyn FnMut(&crate::doa::BearingEstimate) -> std::io::Result<()>,
+    tick: &mut dyn FnMut(&WavSource, &crate::bearing::RunSummary) -> std::io::Result<()>,
+) -> Result<crate::bearing::RunSummary> {
+    let clock = crate::iq::StreamClock { start_us, sample_rate_hz: src.sample_rate_hz };
+    let mut north = NorthDetector::new(src.sample_rate_hz);
+    let mut tone = ToneEstimator::new(cfg.clone(), clock);
+    let (mut audio, mut pulse, mut ticks, mut out) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut sum = crate::bearing::RunSummary::default();
+    let io = |e: std::io::Error| Error::io("output", e);
+    while src.read_block(1 << 14, &mut audio, &mut pulse)? {
+        sum.samples += audio.len() as u64;
+        ticks.clear();
+        north.process(&pulse, &mut ticks);
+        tone.process(&audio, &ticks, &mut out);
+        for b in out.drain(..) {
+            let b = cal.apply(&b);
+            sink(&b).map_err(io)?;
+            sum.bearings += 1;
+            sum.confident += (b.confidence >= 0.5) as u64;
+        }
+        tick(src, &sum).map_err(io)?;
+    }
+    Ok(sum)
+}
