@@ -490,8 +490,18 @@ fn doppler_audio_gives_the_bearings_csv() {
     };
     assert_eq!(run(&[]).status.code(), Some(1));
     assert!(!out.exists());
-    assert!(run(&["--start", "2023-04-10T12:00:00Z"]).status.success());
+    let kn5r = dir.path().join("a.kn5r");
+    assert!(run(&["--start", "2023-04-10T12:00:00Z", "--kn5r", kn5r.to_str().unwrap()]).status.success());
     let csv = std::fs::read_to_string(&out).unwrap();
+    // One KN5R "C" sentence per row: 26 characters, the bearing ×10, the row's time in ms.
+    let sentences = std::fs::read_to_string(&kn5r).unwrap();
+    let first_row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    let s0 = sentences.lines().next().unwrap();
+    assert_eq!(sentences.lines().count(), csv.lines().count() - 1);
+    assert!(sentences.lines().all(|l| l.len() == 26 && l.starts_with('C')));
+    let brg: f64 = first_row[1].parse().unwrap();
+    assert_eq!(s0[1..5].parse::<u32>().unwrap(), ((brg * 10.0).round() as u32) % 3600);
+    assert_eq!(s0[11..].parse::<i64>().unwrap(), first_row[0].parse::<i64>().unwrap() / 1000);
     let rows: Vec<Vec<f64>> =
         csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
     assert!((280..300).contains(&rows.len()), "{} rows", rows.len());

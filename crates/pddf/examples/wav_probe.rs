@@ -9,7 +9,7 @@ fn main() {
         &Default::default(),
         0,
         &Default::default(),
-        &mut |b| {
+        &mut |b, _| {
             rows.push(*b);
             Ok(())
         },

@@ -21,7 +21,7 @@ fn bearings(path: &Path, channel: AudioChannel, cfg: &ToneConfig) -> (Vec<Bearin
         cfg,
         0,
         &Calibration::default(),
-        &mut |b| {
+        &mut |b, _| {
             rows.push(*b);
             Ok(())
         },

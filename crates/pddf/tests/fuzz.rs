@@ -197,7 +197,7 @@ fn check_wav(bytes: &[u8]) {
                 &Default::default(),
                 0,
                 &Calibration::default(),
-                &mut |b| {
+                &mut |b, _| {
                     assert!(b.bearing_deg.is_finite() && (0.0..=1.0).contains(&b.confidence), "{b:?}");
                     Ok(())
                 },

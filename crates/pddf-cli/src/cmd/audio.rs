@@ -60,6 +60,7 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
         }
         None => None,
     };
+    let mut kn5r = a.pipe.kn5r.as_deref().map(|p| LineFile::create(Some(p))).transpose()?;
     let mut detector = PulseDetector::new(PulseOptions::default());
     let mut found = Vec::new();
     let pb = crate::progress::count_bar(src.frames, "bearings");
@@ -69,7 +70,10 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
         &cfg,
         start_us,
         cal,
-        &mut |b| {
+        &mut |b, level| {
+            if let (Some(f), Some(line)) = (kn5r.as_mut(), pddf::bearing::kn5r::c_sentence(b, Some(level))) {
+                writeln!(f, "{line}")?;
+            }
             detector.process(b, &mut found);
             if let Some(f) = pulse_out.as_mut() {
                 for p in found.drain(..) {
@@ -88,6 +92,9 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
     );
     pb.finish_and_clear();
     w.borrow_mut().flush()?;
+    if let Some(f) = kn5r.as_mut() {
+        f.flush()?;
+    }
     detector.finish(&mut found);
     if let Some(f) = pulse_out.as_mut() {
         for p in found.drain(..) {

@@ -56,6 +56,10 @@ pub struct PipelineArgs {
     /// pulse's bearing and its σ, the period so far).
     #[arg(long)]
     pub pulses: Option<PathBuf>,
+    /// Also write each bearing as a KN5R-RDF "C" sentence here (a file, a FIFO or a
+    /// serial port): bearing, quality and time for the displays of classic Doppler units.
+    #[arg(long)]
+    pub kn5r: Option<PathBuf>,
 }
 
 /// Options of `pddf bearings`.
@@ -195,6 +199,9 @@ pub fn check_pipeline_outputs(pipe: &PipelineArgs, inputs: &[(&std::path::Path, 
     if let Some(p) = &pipe.pulses {
         outs.push((p, "--pulses"));
     }
+    if let Some(p) = &pipe.kn5r {
+        outs.push((p, "--kn5r"));
+    }
     crate::outfile::check_outputs(inputs, &outs)
 }
 
@@ -236,6 +243,10 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
         }
         None => None,
     };
+    if tagged && a.pipe.kn5r.is_some() {
+        anyhow::bail!("--kn5r carries one tag's bearings; give one --tag-freq");
+    }
+    let mut kn5r = a.pipe.kn5r.as_deref().map(|p| LineFile::create(Some(p))).transpose()?;
     let mut detectors = vec![PulseDetector::new(PulseOptions::default()); tags.len()];
     let mut found = Vec::new();
     let mut n_pulses = 0usize;
@@ -262,6 +273,9 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
         &mut |b, k| {
             detectors[k].process(b, &mut found);
             write_pulses(&mut found)?;
+            if let (Some(f), Some(line)) = (kn5r.as_mut(), pddf::bearing::kn5r::c_sentence(b, None)) {
+                writeln!(f, "{line}")?;
+            }
             w.borrow_mut().write_tag(b, tags[k])
         },
         &mut |s: &mut dyn IqSource, _| {
@@ -288,6 +302,9 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
         f.flush()?;
     }
     w.borrow_mut().flush()?;
+    if let Some(f) = kn5r.as_mut() {
+        f.flush()?;
+    }
     let summary = match summary {
         Err(_) if crate::interrupted() => return Ok(()),
         s => s?,

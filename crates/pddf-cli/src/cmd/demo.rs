@@ -187,6 +187,7 @@ fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv:
             integration: None,
             guard: None,
             pulses: None,
+            kn5r: None,
         },
         chunk: 1 << 16,
         audio_channel: super::bearings::AudioChannelArg::Left,

@@ -20,7 +20,7 @@ pub mod north;
 pub mod tone;
 
 pub use north::NorthDetector;
-pub use tone::{ToneConfig, ToneEstimator};
+pub use tone::{ToneConfig, ToneEstimator, ToneRow};
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -133,15 +133,15 @@ impl WavSource {
 }
 
 /// Runs the north detector and the tone estimator over every block of `src`, applying
-/// `cal` (its `bearing_offset_deg` is the unit's north offset), handing each bearing to
-/// `sink` and calling `tick` after every block. Stops early, keeping everything done,
+/// `cal` (its `bearing_offset_deg` is the unit's north offset), handing each bearing and
+/// its tone level to `sink` and calling `tick` after every block. Stops early, keeping everything done,
 /// when either returns an error. `start_us` is the UNIX time of the first frame.
 pub fn run_audio(
     src: &mut WavSource,
     cfg: &ToneConfig,
     start_us: i64,
     cal: &crate::bearing::Calibration,
-    sink: &mut dyn FnMut(&crate::doa::BearingEstimate) -> std::io::Result<()>,
+    sink: &mut dyn FnMut(&crate::doa::BearingEstimate, f64) -> std::io::Result<()>,
     tick: &mut dyn FnMut(&WavSource, &crate::bearing::RunSummary) -> std::io::Result<()>,
 ) -> Result<crate::bearing::RunSummary> {
     let clock = crate::iq::StreamClock { start_us, sample_rate_hz: src.sample_rate_hz };
@@ -155,9 +155,9 @@ pub fn run_audio(
         ticks.clear();
         north.process(&pulse, &mut ticks);
         tone.process(&audio, &ticks, &mut out);
-        for b in out.drain(..) {
-            let b = cal.apply(&b);
-            sink(&b).map_err(io)?;
+        for r in out.drain(..) {
+            let b = cal.apply(&r.bearing);
+            sink(&b, r.tone_level).map_err(io)?;
             sum.bearings += 1;
             sum.confident += (b.confidence >= 0.5) as u64;
         }

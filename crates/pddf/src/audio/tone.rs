@@ -40,6 +40,16 @@ impl Default for ToneConfig {
     }
 }
 
+/// One window's result: the bearing, and the tone's amplitude (full scale 1), the level
+/// a classic unit's display shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToneRow {
+    /// The bearing.
+    pub bearing: BearingEstimate,
+    /// The tone's amplitude above the noise, full scale 1.
+    pub tone_level: f64,
+}
+
 /// Neighbouring frequencies measured for the noise, in rotations per window.
 const NOISE_BINS: [f64; 8] = [-5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0];
 
@@ -66,7 +76,7 @@ impl ToneEstimator {
 
     /// Consumes the next block of audio and the north pulses found in it (stream positions
     /// in samples, in order), appending every bearing whose window is complete.
-    pub fn process(&mut self, audio: &[f32], pulses: &[f64], out: &mut Vec<BearingEstimate>) {
+    pub fn process(&mut self, audio: &[f32], pulses: &[f64], out: &mut Vec<ToneRow>) {
         self.buf.extend_from_slice(audio);
         for &t in pulses {
             self.number(t);
@@ -92,7 +102,7 @@ impl ToneEstimator {
     }
 
     /// The next window's bearing, when its pulses and audio are all in.
-    fn next_window(&mut self) -> Option<BearingEstimate> {
+    fn next_window(&mut self) -> Option<ToneRow> {
         let p = self.period?;
         let fr = self.clock.sample_rate_hz / p;
         let r = (self.cfg.integration_s * fr).round().max(4.0) as i64;
@@ -119,7 +129,7 @@ impl ToneEstimator {
     }
 
     /// The bearing of the audio between rotations `k0` and `k1`, from the pulses `win`.
-    fn window(&self, win: &[(i64, f64)], k0: i64, k1: i64) -> BearingEstimate {
+    fn window(&self, win: &[(i64, f64)], k0: i64, k1: i64) -> ToneRow {
         // Least-squares line t = a + b·k through the pulses (k relative to k0).
         let n = win.len() as f64;
         let mk = win.iter().map(|&(k, _)| (k - k0) as f64).sum::<f64>() / n;
@@ -166,14 +176,17 @@ impl ToneEstimator {
         } else {
             -99.0
         };
-        BearingEstimate {
+        let bearing = BearingEstimate {
             timestamp_us: self.clock.time_us(center),
             center_sample: center,
             bearing_deg: if s > 0.0 { wrap_360((-x[0].arg()).to_degrees()) } else { 0.0 },
             confidence: if sigma_deg < 180.0 { confidence_from_sigma(sigma_deg) } else { 0.0 },
             sigma_deg,
             snr_db_1khz: snr.max(-99.0),
-        }
+        };
+        // |X| ≈ A·L/2: the tone's amplitude, in full-scale units.
+        let tone_level = if len > 0 && sig > 0.0 { 2.0 * sig.sqrt() / len as f64 } else { 0.0 };
+        ToneRow { bearing, tone_level }
     }
 }
 
@@ -217,6 +230,7 @@ mod tests {
                 let t: Vec<f64> = ticks.iter().copied().filter(|&t| t >= lo && t < hi).collect();
                 est.process(block, &t, &mut out);
             }
+            let out: Vec<BearingEstimate> = out.iter().map(|r| r.bearing).collect();
             assert!(out.len() > 180, "{}", out.len());
             let err: Vec<f64> = out.iter().map(|b| (b.bearing_deg - theta + 540.0).rem_euclid(360.0) - 180.0).collect();
             let mean = err.iter().sum::<f64>() / err.len() as f64;
@@ -245,7 +259,7 @@ mod tests {
         let ticks: Vec<f64> = (0..).map(|k| 1.0 + k as f64 * p).take_while(|&t| t < audio.len() as f64).collect();
         let mut out = Vec::new();
         est.process(&audio, &ticks, &mut out);
-        let high = out.iter().filter(|b| b.confidence >= 0.5).count();
+        let high = out.iter().filter(|r| r.bearing.confidence >= 0.5).count();
         assert!(out.len() > 200 && high * 20 < out.len(), "{high} of {}", out.len());
     }
 }

@@ -6,6 +6,7 @@
 //! an interrupted run keeps every row already made.
 
 pub mod calibration;
+pub mod kn5r;
 pub mod kraken;
 pub mod pulses;
 pub mod reader;
