@@ -5,6 +5,7 @@ use crate::outfile::LineFile;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
+use pddf::channelize::{SwitchLock, SwitchLockConfig};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};
 use std::io::Write;
@@ -165,8 +166,40 @@ pub fn run(a: BearingsArgs) -> Result<()> {
         FileSource::open(&rec)?
     };
     // Read on a thread of its own, a few chunks ahead of the estimators.
-    let mut src = ReadAhead::new(Box::new(file.with_chunk_samples(a.chunk)), 4);
-    run_source(&a, &cal, &rec, &mut src)
+    let src = ReadAhead::new(Box::new(file.with_chunk_samples(a.chunk)), 4);
+    let known = a.rec.switch_offset.is_some()
+        || cal.switch_offset_samples.is_some()
+        || match &meta {
+            Some(m) => pddf::iq::RecordingParams::from_sigmf_meta(m)?.switch_offset_samples.is_some(),
+            None => false,
+        };
+    run_locked(&a, &cal, &rec, Box::new(src), !known, None)
+}
+
+/// [`run_source`], with the switch phase found blind and kept ([`SwitchLock`]) when
+/// `blind` (no offset is known: a raw stream, metadata without one, a radio without a
+/// calibration); `transfer_samples` is the source's transfer size where drops are whole
+/// transfers.
+pub fn run_locked(
+    a: &BearingsArgs,
+    cal: &Calibration,
+    rec: &Recording,
+    src: Box<dyn IqSource>,
+    blind: bool,
+    transfer_samples: Option<u64>,
+) -> Result<()> {
+    if !blind {
+        let mut src = src;
+        return run_source(a, cal, rec, &mut *src);
+    }
+    let cfg = SwitchLockConfig { transfer_samples, ..Default::default() };
+    let mut lock = SwitchLock::new(src, &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
+    eprintln!("pddf: no switch offset known (metadata, --switch-offset or a calibration): finding it from the signal");
+    lock.lock()?;
+    let mut rec = rec.clone();
+    rec.array.switch_offset_samples = 0;
+    rec.start_us = lock.clock_start_us();
+    run_source(a, cal, &rec, &mut lock)
 }
 
 /// Waits for the first bytes on standard input and stamps the stream from the host's UTC

@@ -106,7 +106,7 @@ mod device {
 #[cfg(feature = "hackrf")]
 mod device {
     use super::*;
-    use crate::cmd::bearings::run_source;
+    use crate::cmd::bearings::run_locked;
     use anyhow::Context;
     use pddf::bearing::Calibration;
     use pddf::iq::{IqChunk, IqData, IqSource, Recording, StreamClock};
@@ -199,8 +199,11 @@ mod device {
             rx.submit();
         }
         eprintln!("pddf live: receiving at {fc:.0} Hz, {fs:.0} S/s, ports {}; Ctrl-C ends", a.ports);
-        let mut src =
+        let src =
             HackRfSource { rx, clock: StreamClock { start_us, sample_rate_hz: fs }, next: 0, warnings: Vec::new() };
-        run_source(b, &cal, &rec, &mut src)
+        // Without a calibration or --switch-offset the switch phase is found from the
+        // signal and kept through dropped transfers (1 << 17 bytes: 65536 samples each).
+        let blind = b.rec.switch_offset.is_none() && cal.switch_offset_samples.is_none();
+        run_locked(b, &cal, &rec, Box::new(src), blind, Some(1 << 16))
     }
 }

@@ -5,10 +5,13 @@
 //! guard for the switching transient) in two halves — a boxcar low-pass matched to the
 //! dwell, decimated to one value per dwell. The Doppler chain uses the
 //! [`crate::dsp::FreqXlatingFirDecimator`] directly, as the paper's flowgraph does.
-//! [`find_switch_phase`] finds where the dwells start from the signal itself.
+//! [`find_switch_phase`] finds where the dwells start from the signal itself, and
+//! [`SwitchLock`] keeps finding it in a stream that may drop samples.
 
 pub mod dwell;
+pub mod switch_lock;
 pub mod switch_phase;
 
 pub use dwell::{DwellIntegrator, DwellSum};
+pub use switch_lock::{LockEvent, SwitchLock, SwitchLockConfig};
 pub use switch_phase::{SwitchPhase, find_switch_phase};

@@ -42,15 +42,34 @@ pub fn find_switch_phase(
     sample_rate_hz: f64,
     tag_offset_hz: f64,
 ) -> Option<SwitchPhase> {
+    let mut steps = vec![0.0; array.dwell_samples as usize];
+    let rotations = accumulate_steps(chunk, array, sample_rate_hz, tag_offset_hz, &mut steps);
+    if rotations < 2 {
+        return None;
+    }
+    Some(phase_from_steps(&steps, rotations))
+}
+
+/// Adds the step energies `|A_s − B_s|²` of `chunk` to `steps` (one per position `s mod
+/// N`, `N` the dwell; see the module docs) and returns the whole rotations the chunk
+/// held. Chunks are independent (each needs a dwell to fill its window, which a long
+/// chunk hardly notices), so a stream's chunks can be summed in any order.
+pub fn accumulate_steps(
+    chunk: &IqChunk,
+    array: &ArrayConfig,
+    sample_rate_hz: f64,
+    tag_offset_hz: f64,
+    steps: &mut [f64],
+) -> u64 {
     let n = array.dwell_samples as usize;
     let rot = array.rotation_samples() as usize;
     let len = chunk.len();
-    if n == 0 || rot == 0 || len < 2 * rot + 1 {
-        return None;
+    if n == 0 || rot == 0 || steps.len() != n || len < n + 1 {
+        return 0;
     }
+    let t = steps;
     // T[s mod N] += |A_s − B_s|², with A and B running sums over a ring of 2L samples.
     let l = (n / 2).max(1);
-    let mut t = vec![0.0f64; n];
     let mut ring = vec![Complex64::new(0.0, 0.0); 2 * l];
     let (mut a, mut b) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
     let w = -std::f64::consts::TAU * tag_offset_hz / sample_rate_hz;
@@ -62,7 +81,7 @@ pub fn find_switch_phase(
         |i: usize| Complex64::from_polar(1.0, (w * (first + i as u64) as f64).rem_euclid(std::f64::consts::TAU));
     let mut lo = exact(0);
     for i in 0..len {
-        lo = if i % 1024 == 0 { exact(i) } else { lo * step };
+        lo = if i.is_multiple_of(1024) { exact(i) } else { lo * step };
         let (re, im) = chunk.data.get(i);
         let x = Complex64::new(re as f64, im as f64) * lo;
         // ring[i mod 2L] holds x_i; B covers [i−2L+1, i−L], A covers [i−L+1, i].
@@ -78,21 +97,29 @@ pub fn find_switch_phase(
             t[(s % n as u64) as usize] += (a - b).norm_sqr();
         }
     }
-    let rotations = (len / rot) as u64;
+    (len / rot) as u64
+}
+
+/// The switch phase from summed step energies (see [`accumulate_steps`]) over
+/// `rotations` rotations.
+pub fn phase_from_steps(t: &[f64], rotations: u64) -> SwitchPhase {
+    let n = t.len().max(1);
     let median = |mut v: Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
     };
     let (p, peak) = t.iter().enumerate().fold((0, f64::NEG_INFINITY), |m, (i, &v)| if v > m.1 { (i, v) } else { m });
+    if t.is_empty() || !peak.is_finite() || peak <= 0.0 {
+        return SwitchPhase { offset_samples: 0, contrast: 0.0, rotations };
+    }
     // Contrast: the peak over the level half a dwell away (where the windows straddle no
     // step and hold noise alone), both per position.
-    let floor = median(t.clone()).min(t[(p + n / 2) % n]).max(1e-300);
+    let floor = median(t.to_vec()).min(t[(p + n / 2) % n]).max(1e-300);
     // (The highest position is the step's location in the increments T(s+1) − T(s), whose
     // noise is independent from one position to the next; a fit of T's whole shape is
     // not better, because T's noise is correlated over the windows' overlap.)
-    let start = p;
     // A dwell starts where (s + o) mod N = 0.
-    Some(SwitchPhase { offset_samples: ((n - start) % n) as u64, contrast: peak / floor, rotations })
+    SwitchPhase { offset_samples: ((n - p) % n) as u64, contrast: peak / floor, rotations }
 }
 
 #[cfg(test)]
