@@ -368,7 +368,9 @@ fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
     let bin = assert_cmd::cargo::cargo_bin("pddf");
     let mut child = std::process::Command::new(bin)
         .args(["bearings", "-", "--datatype", "cs8", "--sample-rate", "2e6", "--center-freq", "150e6"])
-        .args(["--tag-freq", "149.95e6", "--dwell", "1515", "--start", "1765702800", "-o"])
+        // The switch offset given: found blind, the last second would wait for more
+        // samples to be checked against (docs/reference.md, "The switch phase found blind").
+        .args(["--tag-freq", "149.95e6", "--dwell", "1515", "--switch-offset", "0", "--start", "1765702800", "-o"])
         .arg(&out)
         .stdin(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

@@ -337,7 +337,9 @@ fn runs_killed_at_random_points_leave_whole_files() {
         let mut child = std::process::Command::new(bin())
             .current_dir(p)
             .args(["bearings", "-", "--datatype", "ci8", "--sample-rate", "2e6", "--center-freq", "149.9M"])
-            .args(["--tag-freq", "150M", "--dwell", "1515", "-o"])
+            // The offset given: the recording is fed looped, and each loop moves the switch
+            // phase (0.3 s is not whole dwells), which a blind lock rightly reads as drops.
+            .args(["--tag-freq", "150M", "--dwell", "1515", "--switch-offset", "0", "-o"])
             .arg(&b)
             .stdin(Stdio::piped())
             .stderr(Stdio::piped())

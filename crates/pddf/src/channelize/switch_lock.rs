@@ -210,10 +210,11 @@ impl SwitchLock {
         }
     }
 
-    /// Reads until the first window is decided (locked or not) and returns the first
-    /// event; the estimators' clock is then [`Self::clock_start_us`].
+    /// Reads until the first window is decided (locked or not: at most `lock_s` of
+    /// signal) and returns its event; the estimators' clock is then
+    /// [`Self::clock_start_us`].
     pub fn lock(&mut self) -> Result<Option<LockEvent>> {
-        while self.out.is_empty() && !self.ended {
+        while !self.started && !self.ended {
             self.pump()?;
         }
         Ok(self.events.first().cloned())
