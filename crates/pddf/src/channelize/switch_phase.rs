@@ -75,26 +75,48 @@ pub fn accumulate_steps(
     let w = -std::f64::consts::TAU * tag_offset_hz / sample_rate_hz;
     let first = chunk.first_sample;
     // The mixer's phase from the sample's stream index (so chunks agree), set exactly
-    // every 1024 samples and advanced by a complex rotation in between.
+    // every 1024 samples.
     let step = Complex64::from_polar(1.0, w);
     let exact =
         |i: usize| Complex64::from_polar(1.0, (w * (first + i as u64) as f64).rem_euclid(std::f64::consts::TAU));
-    let mut lo = exact(0);
+    // step^k for a block of 1024: each sample's mixer is its block's exact phase times
+    // one of these, with no multiplication chained from sample to sample.
+    let mut table = [Complex64::new(1.0, 0.0); 1024];
+    for k in 1..1024 {
+        table[k] = table[k - 1] * step;
+    }
+    let mut block = exact(0);
+    // Ring slots and the position s mod N advance by one a sample: counters that wrap,
+    // not divisions, in the per-sample loop.
+    let (ring_len, mut slot, mut half) = (2 * l, 0usize, l);
+    let mut pos = ((first + 1) % n as u64 + n as u64 - (l % n) as u64) as usize % n;
     for i in 0..len {
-        lo = if i.is_multiple_of(1024) { exact(i) } else { lo * step };
+        if i.is_multiple_of(1024) {
+            block = exact(i);
+        }
         let (re, im) = chunk.data.get(i);
-        let x = Complex64::new(re as f64, im as f64) * lo;
+        let x = Complex64::new(re as f64, im as f64) * (block * table[i % 1024]);
         // ring[i mod 2L] holds x_i; B covers [i−2L+1, i−L], A covers [i−L+1, i].
-        let slot = i % (2 * l);
-        let leaving_a = ring[(i + l) % (2 * l)]; // x_{i−L}: from A into B
+        let leaving_a = ring[half]; // x_{i−L}: from A into B
         let leaving_b = ring[slot]; // x_{i−2L}: out of B
         a += x - leaving_a;
         b += leaving_a - leaving_b;
         ring[slot] = x;
-        if i + 1 >= 2 * l {
+        if i + 1 >= ring_len {
             // The window's split point s = i − L + 1 is a candidate dwell start.
-            let s = first + (i + 1 - l) as u64;
-            t[(s % n as u64) as usize] += (a - b).norm_sqr();
+            t[pos] += (a - b).norm_sqr();
+        }
+        slot += 1;
+        if slot == ring_len {
+            slot = 0;
+        }
+        half += 1;
+        if half == ring_len {
+            half = 0;
+        }
+        pos += 1;
+        if pos == n {
+            pos = 0;
         }
     }
     (len / rot) as u64
