@@ -553,3 +553,57 @@ fn doppler_audio_gives_the_bearings_csv() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mono.wav"));
 }
+
+/// `pddf live` end to end without hardware: a fake HackRF from a recording, its switch
+/// phase hidden (a random start) and 2 % of its transfers lost. The switch phase is
+/// found blind, every drop is made up, and no confident row is more than 10° from the
+/// truth (the blind ambiguity, a multiple of 90°, fixed once for the run), on several
+/// seeds.
+#[test]
+fn live_on_a_fake_hackrf_locks_blind_and_survives_drops() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("lv");
+    pddf()
+        .args(["simulate", "recording", "--out"])
+        .arg(&base)
+        .args(["--duration", "5", "--snr", "25", "--schedule", "sweep", "--sweep-rate", "10"])
+        .args(["--switch-offset", "1234", "--impairments", "hackrf"])
+        .assert()
+        .success();
+    let truth = std::fs::read_to_string(format!("{}.truth.csv", base.display())).unwrap();
+    let truth: Vec<(i64, f64)> = truth
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[1].parse().unwrap())
+        })
+        .collect();
+    let at = |t: i64| truth[truth.partition_point(|x| x.0 < t).min(truth.len() - 1)].1;
+    for seed in ["1", "2", "3"] {
+        let out = dir.path().join(format!("live{seed}.csv"));
+        let o = pddf()
+            .arg("live")
+            .arg("--fake")
+            .arg(format!("{}.sigmf-meta", base.display()))
+            .args(["--fake-drops", "0.02", "--fake-seed", seed, "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r = rows(&std::fs::read_to_string(&out).unwrap());
+        let good: Vec<&(i64, f64, f64)> = r.iter().filter(|x| x.2 >= 0.5).collect();
+        let err = |x: &(i64, f64, f64), k: f64| pddf::angle::diff_deg(x.1, at(x.0) + 90.0 * k);
+        let k = (0..4).min_by_key(|&k| -(good.iter().filter(|x| err(x, k as f64).abs() < 10.0).count() as i64)).unwrap()
+            as f64;
+        let bad = good.iter().filter(|x| err(x, k).abs() > 10.0).count();
+        // Each drop costs about a second of rows (the window that holds it and the one
+        // before); the rest are kept.
+        let err_text = String::from_utf8_lossy(&o.stderr);
+        let drops = err_text.matches("samples dropped").count();
+        assert!(err_text.contains("switch phase found blind"), "{err_text}");
+        let want = ((5.0 - 1.3 * drops as f64).max(0.3) * 330.0 * 0.8) as usize;
+        assert!(good.len() >= want, "seed {seed}: {} confident rows with {drops} drops", good.len());
+        assert_eq!(bad, 0, "seed {seed}: {bad} of {} confident rows more than 10° off", good.len());
+    }
+}

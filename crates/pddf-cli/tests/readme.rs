@@ -1,7 +1,8 @@
 //! The README is tested: every command in its indented code blocks runs, in order, in a
 //! temporary folder, and must succeed. `cargo run --release --` and a bare `pddf` are the
 //! binary under test; the demo runs with `--quick`. Left out, and only these: commands
-//! that need radio hardware (`hackrf_transfer`, `hackrf_operacake`, `live`), live runs
+//! that need radio hardware (`hackrf_transfer`, `hackrf_operacake`, `live` but for
+//! `live --fake`), live runs
 //! that wait for a radio (`--follow`, a trailing `&`), and the set-up, test, install and
 //! benchmark commands themselves (`cargo test`, `cargo install`, `cargo bench`, `bash
 //! scripts/…`), which CI runs or which download peers.
@@ -36,7 +37,9 @@ fn commands(readme: &str) -> Vec<String> {
 fn skipped(cmd: &str) -> bool {
     let hw = ["hackrf_transfer", "hackrf_operacake", "--features hackrf", " live "];
     let setup = ["cargo test", "cargo install", "cargo bench", "bash scripts/"];
-    hw.iter().chain(&setup).any(|s| cmd.contains(s)) || cmd.contains("--follow") || cmd.trim_end().ends_with('&')
+    // `live --fake` needs no radio: it runs.
+    let hardware = hw.iter().any(|s| cmd.contains(s)) && !cmd.contains("--fake");
+    hardware || setup.iter().any(|s| cmd.contains(s)) || cmd.contains("--follow") || cmd.trim_end().ends_with('&')
 }
 
 #[test]

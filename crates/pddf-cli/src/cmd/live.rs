@@ -4,6 +4,9 @@
 //! Cake in time (dwell) mode over the given ports, and runs the same pipeline as
 //! `pddf bearings` on the stream until Ctrl-C. Built only with `--features hackrf` (the
 //! pure-Rust `waverave-hackrf` driver); without it, or without a device, it says so.
+//! Without a calibration the switch phase is found blind and kept through dropped
+//! transfers (`channelize::SwitchLock`). `--fake REC` runs all of it on a fake HackRF
+//! fed from a recording (`iq::fake`), in any build.
 //!
 //! The stock tools do the same through a pipe:
 //!
@@ -41,6 +44,20 @@ pub struct LiveArgs {
     /// --dwell (1515), --antennas (the number of ports) and --radius as for recordings.
     #[command(flatten)]
     pub rec: RecordingArgs,
+    /// No hardware: a fake HackRF fed from this recording (SigMF), delivering it as the
+    /// driver does, in 65536-sample transfers from a random point of the switch cycle
+    /// (its metadata's switch offset is hidden), for trying and testing `pddf live`.
+    #[arg(long)]
+    pub fake: Option<PathBuf>,
+    /// With --fake: the share of transfers lost, as on a busy USB bus.
+    #[arg(long, default_value_t = 0.0, value_parser = super::finite_in(0.0, 0.5))]
+    pub fake_drops: f64,
+    /// With --fake: the seed of the drops and the starting point.
+    #[arg(long, default_value_t = 1)]
+    pub fake_seed: u64,
+    /// With --fake: deliver at the sample rate (with jitter), not as fast as possible.
+    #[arg(long)]
+    pub fake_realtime: bool,
 }
 
 /// Opera Cake port names A1–A4, B1–B4 as the driver's numbers 0–7.
@@ -79,6 +96,9 @@ fn bearings_args(a: &LiveArgs, antennas: usize) -> BearingsArgs {
 
 /// Runs `pddf live`.
 pub fn run(a: LiveArgs) -> Result<()> {
+    if let Some(rec) = &a.fake {
+        return run_fake(&a, rec);
+    }
     let ports = parse_ports(&a.ports)?;
     let b = bearings_args(&a, ports.len());
     if b.rec.center_freq.is_none() || b.rec.tag_freq.is_empty() {
@@ -89,6 +109,49 @@ pub fn run(a: LiveArgs) -> Result<()> {
         b.pipe.calibration.iter().map(|c| (c.as_path(), "calibration")).collect();
     super::bearings::check_pipeline_outputs(&b.pipe, &inputs)?;
     device::run(&a, &b, &ports)
+}
+
+/// `pddf live --fake REC`: the live pipeline (blind switch lock, drops made up, the
+/// bearings CSV) on a fake HackRF fed from a recording.
+fn run_fake(a: &LiveArgs, path: &std::path::Path) -> Result<()> {
+    use pddf::bearing::Calibration;
+    use pddf::iq::fake::{FakeHackRf, FakeHackRfConfig};
+    let cal = match &a.pipe.calibration {
+        Some(p) => Calibration::load(p)?,
+        None => Calibration::default(),
+    };
+    let mut b = bearings_args(a, 4);
+    b.recording = path.to_path_buf();
+    // The recording's metadata describes it; only what is given on the command line
+    // overrides it, and its switch offset is hidden, as a live radio's is.
+    b.rec = a.rec.clone();
+    let rec = super::bearings::open_recording(path, &b.rec, &cal)?;
+    let mut inputs: Vec<(&std::path::Path, &str)> = vec![(path, "recording"), (&rec.data_path, "recording")];
+    if let Some(c) = &a.pipe.calibration {
+        inputs.push((c, "calibration"));
+    }
+    super::bearings::check_pipeline_outputs(&b.pipe, &inputs)?;
+    let transfer = 1usize << 16;
+    let file = pddf::iq::FileSource::open(&rec)?.with_chunk_samples(transfer);
+    let cfg = FakeHackRfConfig {
+        transfer_samples: transfer,
+        drop_rate: a.fake_drops,
+        seed: a.fake_seed,
+        max_skip: rec.array.rotation_samples(),
+        realtime: a.fake_realtime,
+    };
+    let fake = FakeHackRf::new(Box::new(file), cfg);
+    let mut rec = rec.clone();
+    rec.start_us = fake.clock().start_us;
+    eprintln!(
+        "pddf live: a fake HackRF from {} ({} transfers of {transfer} samples{})",
+        path.display(),
+        if a.fake_realtime { "paced" } else { "accelerated" },
+        if a.fake_drops > 0.0 { format!(", {:.1} % lost", 100.0 * a.fake_drops) } else { String::new() }
+    );
+    let blind = b.rec.switch_offset.is_none() && cal.switch_offset_samples.is_none();
+    use pddf::iq::IqSource as _;
+    super::bearings::run_locked(&b, &cal, &rec, Box::new(fake), blind, Some(transfer as u64))
 }
 
 #[cfg(not(feature = "hackrf"))]

@@ -319,11 +319,13 @@ impl SwitchLock {
             (Some(o), true) if split || moved(&self.steps, p.offset_samples, o) => {
                 let delta = (p.offset_samples + n - o) % n;
                 // With drops of whole transfers, the smallest number of them (up to 64)
-                // that moves the phase by δ (within 3 samples: the peak's own noise) is
-                // the drop: made up whole, times and antennas stay true.
+                // that moves the phase by δ is the drop: made up whole, times and
+                // antennas stay true.
+                // Within 12 samples: a window that holds the drop mixes both phases and
+                // moves the peak a few samples off either (6 seen at 25 dB).
                 let near = |a: u64| {
                     let d = (a + n - delta) % n;
-                    d.min(n - d) <= 3
+                    d.min(n - d) <= 12
                 };
                 let j = self
                     .cfg
@@ -333,7 +335,8 @@ impl SwitchLock {
                 let resolved = j.is_some();
                 insert = j.unwrap_or(delta);
                 flag = true;
-                self.locked = Some(p.offset_samples);
+                // A resolved drop says exactly where the phase went.
+                self.locked = Some(if resolved { (o + insert) % n } else { p.offset_samples });
                 self.events.push(LockEvent::Slip {
                     at_sample: at,
                     from: o,

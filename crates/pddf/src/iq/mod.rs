@@ -6,6 +6,7 @@
 //! `cf32_le`) so kernels can read the HackRF's int8 directly; [`IqData::scale`] gives the
 //! factor to full scale 1.0.
 
+pub mod fake;
 pub mod readahead;
 pub mod reader;
 pub mod sigmf;

@@ -627,6 +627,59 @@ impl crate::iq::IqSource for RecordingGenerator {
     }
 }
 
+/// A scenario's samples as an [`crate::iq::IqSource`] (chunks of `chunk_samples`), for
+/// running a pipeline on the simulator without a file: the fake HackRF's feed, soak runs.
+pub struct GeneratedSource {
+    g: RecordingGenerator,
+    clock: crate::iq::StreamClock,
+    datatype: crate::iq::Datatype,
+    next: u64,
+    chunk_samples: usize,
+}
+
+impl GeneratedSource {
+    /// The source of `sc` (validated), in chunks of `chunk_samples`.
+    pub fn new(sc: &RecordingScenario, chunk_samples: usize) -> Result<GeneratedSource> {
+        Ok(GeneratedSource {
+            g: RecordingGenerator::new(sc)?,
+            clock: crate::iq::StreamClock { start_us: sc.start_us, sample_rate_hz: sc.sample_rate_hz },
+            datatype: sc.datatype,
+            next: 0,
+            chunk_samples: chunk_samples.max(1),
+        })
+    }
+}
+
+impl crate::iq::IqSource for GeneratedSource {
+    fn clock(&self) -> crate::iq::StreamClock {
+        self.clock
+    }
+
+    fn read_chunk(&mut self, c: &mut crate::iq::IqChunk) -> Result<bool> {
+        if self.g.remaining() == 0 {
+            return Ok(false);
+        }
+        if std::mem::discriminant(&c.data) != std::mem::discriminant(&IqData::new(self.datatype)) {
+            c.data = IqData::new(self.datatype);
+        }
+        let n = self.g.fill(&mut c.data, self.chunk_samples) as u64;
+        c.first_sample = self.next;
+        c.clock = self.clock;
+        c.flagged.clear();
+        self.next += n;
+        Ok(true)
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+
+    fn progress(&self) -> (u64, Option<u64>) {
+        let b = self.datatype.bytes_per_sample() as u64;
+        (self.next * b, Some(self.g.total() * b))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
