@@ -9,7 +9,7 @@ use pddf::channelize::{SwitchLock, SwitchLockConfig};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator};
 use pddf::iq::fake::{FakeHackRf, FakeHackRfConfig};
 use pddf::iq::{IqChunk, IqSource};
-use pddf::sim::{BearingSchedule, GeneratedSource, RecordingScenario};
+use pddf::sim::{BearingSchedule, RecordingGenerator, RecordingScenario};
 
 /// The process's peak resident memory, kB (Linux).
 fn peak_kb() -> u64 {
@@ -29,7 +29,7 @@ fn main() {
         seed: 7,
         ..Default::default()
     };
-    let src = GeneratedSource::new(&sc, 1 << 16).unwrap();
+    let src = RecordingGenerator::new(&sc).unwrap();
     let fake = FakeHackRf::new(
         Box::new(src),
         FakeHackRfConfig { drop_rate: 0.005, max_skip: 6060, seed: 3, ..Default::default() },

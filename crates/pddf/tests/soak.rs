@@ -10,7 +10,7 @@ use pddf::channelize::{SwitchLock, SwitchLockConfig};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator};
 use pddf::iq::fake::{FakeHackRf, FakeHackRfConfig};
 use pddf::iq::{IqChunk, IqSource};
-use pddf::sim::{BearingSchedule, GeneratedSource, RecordingScenario};
+use pddf::sim::{BearingSchedule, RecordingGenerator, RecordingScenario};
 
 fn peak_kb() -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
@@ -28,7 +28,7 @@ fn ninety_seconds_of_live_stream_in_bounded_memory() {
         ..Default::default()
     };
     let fake = FakeHackRf::new(
-        Box::new(GeneratedSource::new(&sc, 1 << 16).unwrap()),
+        Box::new(RecordingGenerator::new(&sc).unwrap()),
         FakeHackRfConfig { drop_rate: 0.01, max_skip: 6060, seed: 5, ..Default::default() },
     );
     let mut rec = sc.recording("soak".into());

@@ -5,7 +5,7 @@ use crate::outfile::LineFile;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
-use pddf::channelize::{SwitchLock, SwitchLockConfig};
+use pddf::channelize::{CarrierConfig, CarrierTracker, SwitchLock, SwitchLockConfig};
 use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
 use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};
 use std::io::Write;
@@ -61,6 +61,11 @@ pub struct PipelineArgs {
     /// serial port): bearing, quality and time for the displays of classic Doppler units.
     #[arg(long)]
     pub kn5r: Option<PathBuf>,
+    /// Find the tag's carrier within ±5 kHz of --tag-freq and follow it (a cheap tag's
+    /// crystal is off, or drifts with temperature): without it a tag 300 Hz off is lost.
+    /// Costs throughput (the stream is mixed again); one tag only.
+    #[arg(long)]
+    pub track_carrier: bool,
 }
 
 /// Options of `pddf bearings`.
@@ -188,6 +193,16 @@ pub fn run_locked(
     blind: bool,
     transfer_samples: Option<u64>,
 ) -> Result<()> {
+    let src: Box<dyn IqSource> = if a.pipe.track_carrier {
+        if a.rec.tag_freq.len() > 1 {
+            anyhow::bail!("--track-carrier follows one tag's carrier; give one --tag-freq");
+        }
+        let cfg = CarrierConfig::default();
+        eprintln!("pddf: following the tag's carrier within ±{:.0} Hz of {:.0} Hz", cfg.search_hz, rec.tag_freq_hz);
+        Box::new(CarrierTracker::new(src, rec.sample_rate_hz, rec.tag_offset_hz(), cfg))
+    } else {
+        src
+    };
     if !blind {
         let mut src = src;
         return run_source(a, cal, rec, &mut *src);

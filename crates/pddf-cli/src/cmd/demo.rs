@@ -188,6 +188,7 @@ fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv:
             guard: None,
             pulses: None,
             kn5r: None,
+            track_carrier: false,
         },
         chunk: 1 << 16,
         audio_channel: super::bearings::AudioChannelArg::Left,

@@ -8,10 +8,12 @@
 //! [`find_switch_phase`] finds where the dwells start from the signal itself, and
 //! [`SwitchLock`] keeps finding it in a stream that may drop samples.
 
+pub mod carrier;
 pub mod dwell;
 pub mod switch_lock;
 pub mod switch_phase;
 
+pub use carrier::{CarrierConfig, CarrierTracker};
 pub use dwell::{DwellIntegrator, DwellSum};
 pub use switch_lock::{LockEvent, SwitchLock, SwitchLockConfig};
 pub use switch_phase::{SwitchPhase, find_switch_phase};

@@ -8,6 +8,4 @@ pub mod montecarlo;
 pub mod recording;
 pub mod survey;
 
-pub use recording::{
-    BearingSchedule, GeneratedSource, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario,
-};
+pub use recording::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};

@@ -150,6 +150,9 @@ pub struct Impairments {
     pub phase_noise_deg_per_sqrt_s: f64,
     /// An optional multipath wave.
     pub multipath: Option<Multipath>,
+    /// Receiver gain steps (an AGC or a hand on the gain knob): `[time s, step dB]`, each
+    /// from its time on, applied to signal and noise alike before the ADC.
+    pub gain_steps: Vec<[f64; 2]>,
 }
 
 impl Default for Impairments {
@@ -164,6 +167,7 @@ impl Default for Impairments {
             drift_hz_per_s: 0.0,
             phase_noise_deg_per_sqrt_s: 0.0,
             multipath: None,
+            gain_steps: Vec::new(),
         }
     }
 }
@@ -182,6 +186,7 @@ impl Impairments {
             drift_hz_per_s: 2.0,
             phase_noise_deg_per_sqrt_s: 2.0,
             multipath: None,
+            gain_steps: Vec::new(),
         }
     }
 }
@@ -372,6 +377,13 @@ impl RecordingScenario {
         {
             return Err(Error::config("impairments must be finite, with a fill in (0, 1] and a transient ≥ 0"));
         }
+        if im.gain_steps.len() > 10_000
+            || im.gain_steps.iter().any(|g| !(g[0].is_finite() && g[1].is_finite() && g[1].abs() <= 60.0))
+        {
+            return Err(Error::config(
+                "gain steps must be at most 10,000 finite [time s, step dB] pairs, each within ±60 dB",
+            ));
+        }
         if let Some(m) = &im.multipath
             && !(m.rel_amp.is_finite()
                 && (0.0..=10.0).contains(&m.rel_amp)
@@ -537,6 +549,9 @@ impl RecordingGenerator {
             let w = TAU * (f_off + drift * t0) / fs + step_pn;
             let mut ph = Complex64::from_polar(1.0, theta0);
             let rot = Complex64::from_polar(1.0, w);
+            // The receiver's gain over this block (steps land on block boundaries, 128 µs).
+            let gain_db: f64 = self.sc.impairments.gain_steps.iter().filter(|g| g[0] <= t0).map(|g| g[1]).sum();
+            let gain = self.scale * 10f64.powf(gain_db / 20.0);
             for s in b0..b1 {
                 let d = self.array.dwell_of(s);
                 if d != self.cur_dwell {
@@ -569,7 +584,7 @@ impl RecordingGenerator {
                 }
                 let nr: f64 = self.rng.sample(StandardNormal);
                 let ni: f64 = self.rng.sample(StandardNormal);
-                let x = (sig + Complex64::new(nr, ni) * self.noise_scale) * self.scale;
+                let x = (sig + Complex64::new(nr, ni) * self.noise_scale) * gain;
                 let y = self.mu * x + self.nu * x.conj() + self.dc;
                 match out {
                     IqData::Ci8(v) => {
@@ -624,59 +639,6 @@ impl crate::iq::IqSource for RecordingGenerator {
     fn progress(&self) -> (u64, Option<u64>) {
         let bps = self.sc.datatype.bytes_per_sample() as u64;
         (self.next * bps, Some(self.total * bps))
-    }
-}
-
-/// A scenario's samples as an [`crate::iq::IqSource`] (chunks of `chunk_samples`), for
-/// running a pipeline on the simulator without a file: the fake HackRF's feed, soak runs.
-pub struct GeneratedSource {
-    g: RecordingGenerator,
-    clock: crate::iq::StreamClock,
-    datatype: crate::iq::Datatype,
-    next: u64,
-    chunk_samples: usize,
-}
-
-impl GeneratedSource {
-    /// The source of `sc` (validated), in chunks of `chunk_samples`.
-    pub fn new(sc: &RecordingScenario, chunk_samples: usize) -> Result<GeneratedSource> {
-        Ok(GeneratedSource {
-            g: RecordingGenerator::new(sc)?,
-            clock: crate::iq::StreamClock { start_us: sc.start_us, sample_rate_hz: sc.sample_rate_hz },
-            datatype: sc.datatype,
-            next: 0,
-            chunk_samples: chunk_samples.max(1),
-        })
-    }
-}
-
-impl crate::iq::IqSource for GeneratedSource {
-    fn clock(&self) -> crate::iq::StreamClock {
-        self.clock
-    }
-
-    fn read_chunk(&mut self, c: &mut crate::iq::IqChunk) -> Result<bool> {
-        if self.g.remaining() == 0 {
-            return Ok(false);
-        }
-        if std::mem::discriminant(&c.data) != std::mem::discriminant(&IqData::new(self.datatype)) {
-            c.data = IqData::new(self.datatype);
-        }
-        let n = self.g.fill(&mut c.data, self.chunk_samples) as u64;
-        c.first_sample = self.next;
-        c.clock = self.clock;
-        c.flagged.clear();
-        self.next += n;
-        Ok(true)
-    }
-
-    fn take_warnings(&mut self) -> Vec<String> {
-        Vec::new()
-    }
-
-    fn progress(&self) -> (u64, Option<u64>) {
-        let b = self.datatype.bytes_per_sample() as u64;
-        (self.next * b, Some(self.g.total() * b))
     }
 }
 
