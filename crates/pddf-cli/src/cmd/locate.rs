@@ -182,6 +182,11 @@ pub struct LocateArgs {
     /// Bearings below this confidence are not used.
     #[arg(long, default_value_t = 0.2, value_parser = finite_in(0.0, 1.0))]
     pub min_confidence: f64,
+    /// The bearings are known only up to a rotation by a multiple of 360°/M (bearings from
+    /// a blind switch lock, which cannot tell which dwell is antenna 0): give M (the
+    /// antennas) and the rotation the data fit best is found and applied first.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub heading_ambiguity: u32,
     /// The paper preset's Gaussian bearing σ, degrees (its "variance can be adjusted").
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.01, 180.0))]
     pub paper_sigma: f64,
@@ -300,6 +305,7 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
         heading_offset_sd_deg: a.heading_offset_sd,
         loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
         paper_sigma_deg: a.paper_sigma,
+        heading_ambiguity: a.heading_ambiguity,
         windows: pddf::localize::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
         ..LocateConfig::default()
     })
