@@ -169,13 +169,17 @@ impl FreqXlatingFirDecimator {
         self.produced
     }
 
-    /// Forgets the history; the next output's window starts at `start`.
+    /// Forgets everything the stream taught it — the history and the DC estimate — so
+    /// that it runs on as a new decimator would; the next output's window starts at
+    /// `start`.
     pub fn reset(&mut self, start: u64) {
         self.next_start = start;
         self.start0 = start;
         self.hist.clear();
         self.hist_first = start;
         self.produced = 0;
+        self.dc = Complex64::new(0.0, 0.0);
+        self.dc_count = 0;
     }
 
     /// Finishes the output whose window starts at `next_start`, from its dot product
@@ -428,6 +432,32 @@ mod tests {
             for (a, b) in o.iter().zip(&outs[0]) {
                 assert!((a - b).norm() < 1e-5);
             }
+        }
+    }
+
+    /// After a reset the decimator gives what a new one started there gives, its DC
+    /// estimate included (it used to keep the old stream's).
+    #[test]
+    fn reset_forgets_the_dc_estimate_too() {
+        let h = triangular_taps(8);
+        let clock = StreamClock { start_us: 0, sample_rate_hz: 1.0 };
+        let mk = |off: f32, first: u64| {
+            let x: Vec<f32> = (0..2000).flat_map(|i| [off + 0.01 * (i % 7) as f32, -off]).collect();
+            IqChunk { first_sample: first, clock, data: IqData::Cf32(x), flagged: vec![] }
+        };
+        let mut used = FreqXlatingFirDecimator::new(&h, 8, 0.1).unwrap().with_dc_removal(64);
+        let mut junk = vec![];
+        used.process(&mk(0.9, 0), &mut junk);
+        used.reset(10_000);
+        let mut fresh = FreqXlatingFirDecimator::new(&h, 8, 0.1).unwrap().with_dc_removal(64);
+        fresh.reset(10_000);
+        let (mut a, mut b) = (vec![], vec![]);
+        used.process(&mk(-0.3, 10_000), &mut a);
+        fresh.process(&mk(-0.3, 10_000), &mut b);
+        assert_eq!(a.len(), b.len());
+        assert!(!a.is_empty());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).norm() < 1e-6, "{x} {y}");
         }
     }
 }
