@@ -19,6 +19,8 @@
 //! against truth. Radians inside, degrees at the edges; every angle wrap lives in
 //! [`angle`].
 
+#![warn(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
+
 pub mod angle;
 pub mod array;
 pub mod audio;

@@ -294,6 +294,10 @@ mod avx512 {
         true
     }
 
+    /// # Safety
+    ///
+    /// AVX-512F must be available, and every window `k·step .. k·step + h2.len()` of
+    /// `out` must lie within `x` ([`rdot_many_f32`] checks both).
     #[target_feature(enable = "avx512f")]
     unsafe fn real_kernel(x: &[f32], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
         let w = h2.len();
@@ -301,7 +305,8 @@ mod avx512 {
         let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
         let h = h2.as_ptr();
         for (k, o) in out.iter_mut().enumerate() {
-            // SAFETY (whole block): see `cdot_many_i8`.
+            // SAFETY: the caller checked the features and that window `k` lies within `x`
+            // (see `cdot_many_i8`); the tail is read by masked loads.
             unsafe {
                 let base = x.as_ptr().add(k * step);
                 // Four accumulators over the long windows, so the adds do not wait on each other.
@@ -325,13 +330,18 @@ mod avx512 {
         }
     }
 
+    /// # Safety
+    ///
+    /// AVX-512F, BW and VL must be available, and every window `k·step .. k·step + w` of
+    /// `out` must lie within `x`, with `w ≤` the taps' length ([`cdot_many_i8`] checks).
     #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
     unsafe fn kernel(x: &[i8], tre: &[f32], tim: &[f32], w: usize, step: usize, out: &mut [Dot]) {
         let (full, rem) = (w / 16, w % 16);
         let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
         let (tr, ti) = (tre.as_ptr(), tim.as_ptr());
         for (k, o) in out.iter_mut().enumerate() {
-            // SAFETY (whole block): see `cdot_many_i8`.
+            // SAFETY: the caller checked the features and that window `k` lies within `x`
+            // (see `cdot_many_i8`); the tail is read by masked loads.
             unsafe {
                 let base = x.as_ptr().add(k * step);
                 let (mut ar, mut ai, mut s) = (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());

@@ -71,6 +71,11 @@ fn softplus_neg(u: __m512) -> __m512 {
 }
 
 /// `δ = x − ln ε` for eight particles at `i`.
+///
+/// # Safety
+///
+/// AVX-512F must be available, and each pointer in `p` must have eight doubles readable
+/// from `i` on.
 #[inline]
 #[target_feature(enable = "avx512f")]
 unsafe fn delta(i: usize, p: [*const f64; 4], c: &[__m512d; 7]) -> __m512d {
@@ -98,6 +103,12 @@ unsafe fn delta(i: usize, p: [*const f64; 4], c: &[__m512d; 7]) -> __m512d {
     _mm512_fmadd_pd(kappa, _mm512_sub_pd(cos_r, one), peak_m_eps)
 }
 
+/// The likelihood pass over whole steps of sixteen particles.
+///
+/// # Safety
+///
+/// AVX-512F must be available, and every slice must be at least as long as `logw`
+/// ([`loglik_vm_add`] passes them cut to one length).
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f")]
 unsafe fn likelihood_kernel(
@@ -127,7 +138,8 @@ unsafe fn likelihood_kernel(
     let lw = logw.as_mut_ptr();
     let mut i = 0;
     while i + 16 <= logw.len() {
-        // SAFETY (whole block): see `loglik_vm_add`.
+        // SAFETY: `i + 16 ≤ logw.len()`, which is every slice's length (see
+        // `loglik_vm_add`), so `delta`'s loads and the stores at `i`, `i + 8` stay inside.
         unsafe {
             let (d0, d1) = (delta(i, p, &c), delta(i + 8, p, &c));
             let neg = |d: __m512d| _mm512_cvtpd_ps(_mm512_sub_pd(zero, _mm512_abs_pd(d)));
@@ -231,9 +243,14 @@ fn transform(lo8: __m512i, hi8: __m512i) -> (__m512, __m512) {
 }
 
 /// `dst[0..8] += k·(lanes 0–7 of g)`, `dst[8..16] += k·(lanes 8–15)`.
+///
+/// # Safety
+///
+/// AVX-512F must be available, and `dst` must point at sixteen writable doubles.
 #[inline]
 #[target_feature(enable = "avx512f")]
 unsafe fn add16(dst: *mut f64, g: __m512, k: __m512d) {
+    // SAFETY: the caller gives sixteen doubles at `dst`.
     unsafe {
         let lo = _mm512_cvtps_pd(_mm512_castps512_ps256(g));
         let hi = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(g))));
@@ -242,10 +259,17 @@ unsafe fn add16(dst: *mut f64, g: __m512, k: __m512d) {
     }
 }
 
+/// The motion noise sixteen pairs a step.
+///
+/// # Safety
+///
+/// AVX-512F must be available ([`add_pairs`] checks it).
 #[target_feature(enable = "avx512f")]
 unsafe fn normals_kernel(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
     let n = a.len().min(b.len());
-    // SAFETY (whole block): see `add_pairs`.
+    // SAFETY: AVX-512F is available (the caller's contract); the state is 4 × 16 words,
+    // and the stores stay within `a[..n]`, `b[..n]` (whole steps below `n - n % 16`, the
+    // rest through stack arrays).
     unsafe {
         let mut lo: [__m512i; 4] = std::array::from_fn(|k| _mm512_loadu_si512(s[k].as_ptr() as *const _));
         let mut hi: [__m512i; 4] = std::array::from_fn(|k| _mm512_loadu_si512(s[k].as_ptr().add(8) as *const _));
