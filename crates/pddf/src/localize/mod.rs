@@ -20,7 +20,8 @@
 //! become the filter's configuration, [`locate::filter_setup`]); [`online`] runs the
 //! same filter on inputs that are still growing; [`checks`] gives the default search
 //! square and the checks an estimate must pass; [`clock`] finds a clock offset between
-//! bearings and track; [`linalg`] is the small linear algebra the batch fit and the MH
+//! bearings and track; [`lenth`] is Lenth's classic triangulation (MLE, Huber, Andrews)
+//! for fixes from fixed towers; [`linalg`] is the small linear algebra the batch fit and the MH
 //! kernel share. The noise model — a floor σ added to every window's own σ, a tempering
 //! λ for correlated errors, an outlier share — is learned from the residuals of the
 //! batch fit ([`batch::learn_noise`]) unless given.
@@ -35,6 +36,7 @@ pub mod clock;
 pub mod fastmath;
 pub mod filter;
 pub mod history;
+pub mod lenth;
 pub mod likelihood;
 pub mod linalg;
 pub mod locate;
