@@ -446,3 +446,67 @@ fn several_tags_in_one_file_are_located_one_at_a_time() {
     assert!(de.hypot(dn) < 5.0, "{:.2} m from the tag", de.hypot(dn));
     assert_eq!(run(&["--tag-freq", "151M"]).status.code(), Some(1));
 }
+
+/// Towers: `pddf locate --stations S --bearings B` gives one row per fix, located by
+/// Lenth's estimators, with a status where there is none (one station only); the track
+/// is not needed. Every estimator lands near the truth on good bearings, and a fix with
+/// a gross error says so in its ellipse.
+#[test]
+fn towers_give_a_series_of_fixes() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = dir.path().join("towers.csv");
+    std::fs::write(&st, "station,lat_deg,lon_deg,heading_deg\nT1,52.000,5.000,\nT2,52.010,5.000,\nT3,52.000,5.015,\n")
+        .unwrap();
+    // The animal at (500 m E, 400 m N) of T1 for fix 1, then (520, 380) for fix 2; a
+    // fix 3 from T1 alone. Bearings computed in a flat frame, good to a few metres here.
+    let (m_lat, m_lon) = (111_320.0, 111_320.0 * 52f64.to_radians().cos());
+    let towers = [(0.0, 0.0), (0.0, 0.010 * m_lat), (0.015 * m_lon, 0.0)];
+    let brg = |t: (f64, f64), p: (f64, f64)| (p.0 - t.0).atan2(p.1 - t.1).to_degrees().rem_euclid(360.0);
+    let mut b = String::from("timestamp_us,station,bearing_deg,fix\n");
+    for (fix, p, noise) in [("1", (500.0, 400.0), [0.5, -0.3, 0.2]), ("2", (520.0, 380.0), [-0.4, 0.6, 40.0])] {
+        for (k, t) in towers.iter().enumerate() {
+            b.push_str(&format!(
+                "{},T{},{:.3},{fix}\n",
+                1_765_000_000_000_000i64 + k as i64,
+                k + 1,
+                brg(*t, p) + noise[k]
+            ));
+        }
+    }
+    b.push_str("1765000100000000,T1,40.0,3\n");
+    let bp = dir.path().join("b.csv");
+    std::fs::write(&bp, b).unwrap();
+    let run = |loss: &str| {
+        let out = dir.path().join(format!("fix-{loss}.csv"));
+        let o = pddf()
+            .args(["locate", "--stations"])
+            .arg(&st)
+            .arg("--bearings")
+            .arg(&bp)
+            .args(["--loss", loss, "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out).unwrap()
+    };
+    for loss in ["mle", "huber", "andrews"] {
+        let text = run(loss);
+        let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+        assert!(text.lines().next().unwrap().ends_with(",fix,n_bearings,status"));
+        assert_eq!(rows.len(), 3, "{text}");
+        assert_eq!((rows[2][9], rows[2][10], rows[2][11]), ("3", "1", "one_station"));
+        let (e, n): (f64, f64) = (rows[0][3].parse().unwrap(), rows[0][4].parse().unwrap());
+        assert!((e - 500.0).hypot(n - 400.0) < 15.0, "{loss}: fix 1 at ({e}, {n})");
+        // Fix 2 has a 40° error at T3: with three lines no estimator can tell which is
+        // wrong (Lenth's eight-bearing example, in the library's tests, shows Andrews
+        // resisting one); it is still a fix, with a wide ellipse.
+        assert_eq!(rows[1][11], "ok", "{loss}: {text}");
+        let sd: f64 = rows[1][5].parse().unwrap();
+        assert!(sd > 2.0 * rows[0][5].parse::<f64>().unwrap(), "{loss}: {text}");
+    }
+    // --loss mle needs towers.
+    let o =
+        pddf().args(["locate", "--bearings"]).arg(&bp).args(["--track", "x.csv", "--loss", "mle"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -82,7 +82,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
     let json = a.format == FormatArg::Jsonl;
     let topts = track_options(a);
     // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
-    let name = a.track.display().to_string();
+    let name = a.track().display().to_string();
     let nmea_feed = match name.strip_prefix("tcp://") {
         Some(addr) => Some(NmeaFeed::connect(addr)?),
         None => None,
@@ -97,9 +97,9 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         let track = match &nmea_feed {
             Some(feed) => {
                 let bytes = feed.buf.lock().map(|b| b.clone()).unwrap_or_default();
-                pddf::gps::nmea::parse(&a.track, &bytes).ok()?
+                pddf::gps::nmea::parse(a.track(), &bytes).ok()?
             }
-            None => load_track(&a.track).ok()?,
+            None => load_track(a.track()).ok()?,
         };
         PoseTrack::new(&track, &topts, &name).ok()
     };
@@ -109,7 +109,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
     let mut idle = 0.0;
     let mut feed_len = 0usize;
     let poll = 0.25;
-    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track.display());
+    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track().display());
     loop {
         let mut fresh = 0usize;
         // The track is small (a fix a second): read it whole each time.

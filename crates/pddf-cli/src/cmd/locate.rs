@@ -99,15 +99,32 @@ fn heading_arg(s: &str) -> Result<HeadingArg, String> {
     })
 }
 
+impl LocateArgs {
+    /// The track's path (clap requires it unless --stations is given, which returns
+    /// before any track is read).
+    pub fn track(&self) -> &Path {
+        self.track.as_deref().unwrap_or(Path::new(""))
+    }
+}
+
 /// Options of `pddf locate`.
 #[derive(Args, Debug)]
 pub struct LocateArgs {
     /// Bearings CSV.
     #[arg(long)]
     pub bearings: PathBuf,
-    /// Track: CSV, GPX or NMEA.
+    /// Track: CSV, GPX, NMEA or a KrakenSDR CSV (not needed with --stations).
+    #[arg(long, required_unless_present = "stations")]
+    pub track: Option<PathBuf>,
+    /// Fixed stations (towers): `station,lat_deg,lon_deg[,alt_m][,heading_deg]`. The
+    /// bearings then carry a `station` column (and may carry `fix`); one fix per group,
+    /// by Lenth's estimators (--loss), instead of the particle filter over a track.
     #[arg(long)]
-    pub track: PathBuf,
+    pub stations: Option<PathBuf>,
+    /// With --stations and no `fix` column: bearings within this many seconds of a
+    /// group's first one form one fix.
+    #[arg(long, default_value_t = 60.0, value_parser = super::finite_in(1e-3, 1e7))]
+    pub fix_window: f64,
     /// Estimates CSV (default: standard output).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
@@ -218,6 +235,8 @@ pub struct LocateArgs {
 /// Losses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum LossArg {
+    /// Lenth's maximum likelihood (with --stations only).
+    Mle,
     /// Huber.
     Huber,
     /// Andrews' sine.
@@ -303,7 +322,11 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
         wedge: a.wedge,
         heading_offset: !a.no_heading_offset,
         heading_offset_sd_deg: a.heading_offset_sd,
-        loss: if a.loss == LossArg::Andrews { Loss::Andrews } else { Loss::Huber },
+        loss: match a.loss {
+            LossArg::Andrews => Loss::Andrews,
+            LossArg::Huber => Loss::Huber,
+            LossArg::Mle => bail!("--loss mle is Lenth's estimator for fixes from towers: give --stations"),
+        },
         paper_sigma_deg: a.paper_sigma,
         heading_ambiguity: a.heading_ambiguity,
         windows: pddf::localize::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
@@ -313,11 +336,14 @@ pub(super) fn locate_config(a: &LocateArgs, poses: &PoseTrack) -> Result<LocateC
 
 /// Runs `pddf locate`.
 pub fn run(a: LocateArgs) -> Result<()> {
+    if let Some(st) = &a.stations {
+        return super::stations::run(&a, st);
+    }
     if a.follow {
         return super::follow::follow(&a);
     }
-    if a.track.to_string_lossy().starts_with("tcp://") {
-        bail!("a live NMEA track ({}) needs --follow", a.track.display());
+    if a.track().to_string_lossy().starts_with("tcp://") {
+        bail!("a live NMEA track ({}) needs --follow", a.track().display());
     }
     let l = execute(&a, false)?;
     report(&a, &l.result, &l.poses, l.truth_en, l.elapsed_s)
@@ -329,7 +355,7 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
     check_locate_outputs(a)?;
     // The truth first: a bad truth file is said before the whole filter has run.
     let truth_ll = a.truth.as_deref().map(read_truth).transpose()?;
-    let mut track = load_track(&a.track)?;
+    let mut track = load_track(a.track())?;
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
     }
@@ -341,9 +367,9 @@ pub fn execute(a: &LocateArgs, quiet: bool) -> Result<Located> {
         track.override_headings(h, &format!("heading file {}", p.display()));
     }
     let topts = track_options(a);
-    let poses = PoseTrack::new(&track, &topts, &a.track.display().to_string())?;
+    let poses = PoseTrack::new(&track, &topts, &a.track().display().to_string())?;
     if !quiet {
-        eprintln!("pddf: {}: {} fixes; {}", a.track.display(), track.fixes.len(), poses.heading_note);
+        eprintln!("pddf: {}: {} fixes; {}", a.track().display(), track.fixes.len(), poses.heading_note);
     }
     let file = std::fs::File::open(&a.bearings).with_context(|| format!("cannot open {}", a.bearings.display()))?;
     let (bearings, warns) = read_bearings(&a.bearings, std::io::BufReader::new(file))?;
@@ -447,7 +473,7 @@ fn check_overlap(a: &LocateArgs, bearings: &[pddf::bearing::BearingRecord], trac
         a.bearings.display(),
         show(b0),
         show(b1),
-        a.track.display(),
+        a.track().display(),
         show(t0),
         show(t1)
     );
@@ -470,7 +496,7 @@ fn check_overlap(a: &LocateArgs, bearings: &[pddf::bearing::BearingRecord], trac
 /// Every output of `pddf locate`: none may be an input or another output, and each must
 /// be writable, all checked before any work is done.
 pub(super) fn check_locate_outputs(a: &LocateArgs) -> Result<()> {
-    let mut inputs: Vec<(&Path, &str)> = vec![(&a.bearings, "bearings"), (&a.track, "track")];
+    let mut inputs: Vec<(&Path, &str)> = vec![(&a.bearings, "bearings"), (a.track(), "track")];
     if let Some(t) = &a.truth {
         inputs.push((t, "truth"));
     }

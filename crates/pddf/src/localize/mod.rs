@@ -47,6 +47,7 @@ pub mod normals;
 pub mod observe;
 pub mod online;
 pub mod resample;
+pub mod stations;
 pub mod weights;
 
 pub use filter::{FilterConfig, ParticleFilter};

@@ -1,0 +1,67 @@
+//! `pddf locate --stations S --bearings B`: a series of fixes from fixed towers, by
+//! Lenth's estimators (the library's `localize::stations` and `localize::lenth`).
+
+use super::locate::{LocateArgs, LossArg};
+use crate::outfile::{AtomicFile, check_outputs};
+use anyhow::{Context, Result};
+use pddf::localize::lenth::LenthLoss;
+use pddf::localize::stations::{fix_series, parse_station_bearings, parse_stations};
+use pddf::output::ESTIMATES_HEADER;
+use std::io::Write;
+use std::path::Path;
+
+/// Runs the command.
+pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
+    let outs: Vec<(&Path, &str)> = a.output.iter().map(|o| (o.as_path(), "--output")).collect();
+    check_outputs(&[(stations, "stations"), (&a.bearings, "bearings")], &outs)?;
+    let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
+    let st = parse_stations(stations, &read(stations)?)?;
+    let (bearings, warnings) = parse_station_bearings(&a.bearings, &read(&a.bearings)?)?;
+    for w in &warnings {
+        eprintln!("pddf: warning: {w}");
+    }
+    let loss = match a.loss {
+        LossArg::Mle => LenthLoss::Mle,
+        LossArg::Huber => LenthLoss::Huber(1.5),
+        LossArg::Andrews => LenthLoss::Andrews(1.5),
+    };
+    let (frame, rows) = fix_series(&st, &bearings, a.fix_window, loss)?;
+    let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
+    writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status")?;
+    let mut ok = 0;
+    for r in &rows {
+        match &r.result {
+            Ok(f) => {
+                ok += 1;
+                let (lat, lon) = frame.latlon(f.x, f.y);
+                writeln!(
+                    out,
+                    "{},{lat:.8},{lon:.8},{:.3},{:.3},{:.3},{:.3},{:.4},,{},{},ok",
+                    r.t_us,
+                    f.x,
+                    f.y,
+                    f.cov[0][0].sqrt(),
+                    f.cov[1][1].sqrt(),
+                    f.cov[0][1],
+                    r.fix,
+                    r.n_bearings
+                )?;
+            }
+            Err(why) => writeln!(out, "{},,,,,,,,,{},{},{why}", r.t_us, r.fix, r.n_bearings)?,
+        }
+    }
+    out.commit()?;
+    eprintln!(
+        "pddf: {} stations, {} bearings → {} fixes ({ok} located by {}), in the frame of station {}",
+        st.len(),
+        bearings.len(),
+        rows.len(),
+        match loss {
+            LenthLoss::Mle => "maximum likelihood",
+            LenthLoss::Huber(_) => "Huber (1.5)",
+            LenthLoss::Andrews(_) => "Andrews (1.5)",
+        },
+        st[0].name
+    );
+    Ok(())
+}
