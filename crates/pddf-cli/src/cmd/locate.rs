@@ -121,6 +121,10 @@ pub struct LocateArgs {
     /// by Lenth's estimators (--loss), instead of the particle filter over a track.
     #[arg(long)]
     pub stations: Option<PathBuf>,
+    /// With --stations given as `easting_m,northing_m`: their UTM zone and hemisphere,
+    /// e.g. 13N.
+    #[arg(long)]
+    pub utm_zone: Option<String>,
     /// With --stations and no `fix` column: bearings within this many seconds of a
     /// group's first one form one fix.
     #[arg(long, default_value_t = 60.0, value_parser = super::finite_in(1e-3, 1e7))]

@@ -5,7 +5,7 @@ use super::locate::{LocateArgs, LossArg};
 use crate::outfile::{AtomicFile, check_outputs};
 use anyhow::{Context, Result};
 use pddf::localize::lenth::LenthLoss;
-use pddf::localize::stations::{fix_series, parse_station_bearings, parse_stations};
+use pddf::localize::stations::{UtmZone, fix_series, parse_station_bearings, parse_stations};
 use pddf::output::ESTIMATES_HEADER;
 use std::io::Write;
 use std::path::Path;
@@ -15,7 +15,8 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
     let outs: Vec<(&Path, &str)> = a.output.iter().map(|o| (o.as_path(), "--output")).collect();
     check_outputs(&[(stations, "stations"), (&a.bearings, "bearings")], &outs)?;
     let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
-    let st = parse_stations(stations, &read(stations)?)?;
+    let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
+    let st = parse_stations(stations, &read(stations)?, utm)?;
     let (bearings, warnings) = parse_station_bearings(&a.bearings, &read(&a.bearings)?)?;
     for w in &warnings {
         eprintln!("pddf: warning: {w}");

@@ -54,26 +54,86 @@ pub struct FixRow {
     pub result: std::result::Result<LenthFix, &'static str>,
 }
 
-/// Reads a stations CSV (`station,lat_deg,lon_deg`, optional `alt_m`, `heading_deg`).
-pub fn parse_stations(path: &Path, text: &str) -> Result<Vec<Station>> {
+/// A UTM zone: its number and hemisphere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UtmZone {
+    /// 1–60.
+    pub number: u8,
+    /// Northern hemisphere.
+    pub north: bool,
+}
+
+impl UtmZone {
+    /// Parses `13N` / `33S` (the number and the hemisphere; a latitude band letter other
+    /// than N or S is refused, as its meaning differs from the hemisphere's).
+    pub fn parse(s: &str) -> Result<UtmZone> {
+        let t = s.trim().to_ascii_uppercase();
+        let (num, hemi) = t.split_at(t.len().saturating_sub(1));
+        let number = num.parse::<u8>().ok().filter(|n| (1..=60).contains(n));
+        match (number, hemi) {
+            (Some(number), "N") => Ok(UtmZone { number, north: true }),
+            (Some(number), "S") => Ok(UtmZone { number, north: false }),
+            _ => Err(Error::config(format!(
+                "UTM zone '{s}': give the zone number 1–60 and the hemisphere, N or S (e.g. 13N, 33S)"
+            ))),
+        }
+    }
+
+    /// Latitude and longitude of `(easting, northing)` in this zone (WGS84), checked to lie
+    /// in it (within a degree of its edges).
+    pub fn to_lat_lon(&self, easting: f64, northing: f64) -> std::result::Result<(f64, f64), String> {
+        // The crate reads the hemisphere from a latitude band: N and above are north.
+        let band = if self.north { 'N' } else { 'M' };
+        let (lat, lon) = utm::wsg84_utm_to_lat_lon(easting, northing, self.number, band)
+            .map_err(|e| format!("easting {easting}, northing {northing} is not a UTM position ({e:?})"))?;
+        let centre = -183.0 + 6.0 * self.number as f64;
+        if (lon - centre).abs() > 4.0 {
+            return Err(format!(
+                "easting {easting}, northing {northing} lies at longitude {lon:.2}°, outside zone {}{}",
+                self.number,
+                if self.north { 'N' } else { 'S' }
+            ));
+        }
+        Ok((lat, lon))
+    }
+}
+
+/// Reads a stations CSV: `station,lat_deg,lon_deg`, or `station,easting_m,northing_m`
+/// with `utm` (its zone), each with optional `alt_m`, `heading_deg`.
+pub fn parse_stations(path: &Path, text: &str, utm: Option<UtmZone>) -> Result<Vec<Station>> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
     let Some((_, header)) = lines.next() else { return Err(Error::format(path, "empty stations file")) };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     let find = |n: &str| cols.iter().position(|c| *c == n);
-    let (Some(is), Some(ila), Some(ilo)) = (find("station"), find("lat_deg"), find("lon_deg")) else {
+    let projected = find("lat_deg").is_none() && find("easting_m").is_some() && find("northing_m").is_some();
+    let (ia, ib) = if projected { ("easting_m", "northing_m") } else { ("lat_deg", "lon_deg") };
+    let (Some(is), Some(ila), Some(ilo)) = (find("station"), find(ia), find(ib)) else {
         return Err(Error::format(
             path,
-            format!("line 1: header must name station, lat_deg, lon_deg; found '{header}'"),
+            format!(
+                "line 1: header must name station and lat_deg, lon_deg (or easting_m, northing_m with --utm-zone); \
+                 found '{header}'"
+            ),
         ));
     };
+    if projected && utm.is_none() {
+        return Err(Error::format(
+            path,
+            "easting_m/northing_m are UTM coordinates: give their zone with --utm-zone (e.g. 13N)",
+        ));
+    }
     let ih = find("heading_deg");
     let mut out: Vec<Station> = Vec::new();
     for (i, l) in lines {
         let f: Vec<&str> = l.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
         let num = |k: usize| get(k).parse::<f64>().ok().filter(|v| v.is_finite());
-        let (Some(lat), Some(lon)) = (num(ila), num(ilo)) else {
-            return Err(Error::format(path, format!("line {}: cannot read the latitude and longitude", i + 1)));
+        let (Some(a), Some(b)) = (num(ila), num(ilo)) else {
+            return Err(Error::format(path, format!("line {}: cannot read the station's coordinates", i + 1)));
+        };
+        let (lat, lon) = match utm.filter(|_| projected) {
+            Some(z) => z.to_lat_lon(a, b).map_err(|e| Error::format(path, format!("line {}: {e}", i + 1)))?,
+            None => (a, b),
         };
         if lat.abs() > 90.0 || lon.abs() > 180.0 {
             return Err(Error::format(path, format!("line {}: latitude {lat} or longitude {lon} out of range", i + 1)));
@@ -228,6 +288,7 @@ mod tests {
         parse_stations(
             Path::new("s.csv"),
             "station,lat_deg,lon_deg,heading_deg\nA,52.0,5.0,\nB,52.01,5.0,90\nC,52.0,5.02,\n",
+            None,
         )
         .unwrap()
     }
@@ -266,8 +327,30 @@ mod tests {
         assert_eq!(rows[0].result, Err("behind"));
         let bad = vec![mk(1, &Station { name: "Z".into(), ..st[0].clone() }, 10.0, None)];
         assert!(fix_series(&st, &bad, 60.0, LenthLoss::Mle).unwrap_err().to_string().contains("'Z'"));
-        assert!(
-            parse_stations(Path::new("s.csv"), "station,lat_deg\nA,1\n").unwrap_err().to_string().contains("s.csv")
-        );
+        let e = parse_stations(Path::new("s.csv"), "station,lat_deg\nA,1\n", None).unwrap_err();
+        assert!(e.to_string().contains("s.csv"));
+    }
+
+    /// UTM stations: a known point (zone 31N: 500000 E, 5761038.2 N is 52° N, 3° E: the
+    /// central meridian, where northing is 0.9996 of the meridian arc, integrated apart), the
+    /// southern hemisphere, a zone that does not fit, and the zone missing.
+    #[test]
+    fn utm_stations_and_their_zones() {
+        let z = UtmZone::parse("31n").unwrap();
+        let st =
+            parse_stations(Path::new("u.csv"), "station,easting_m,northing_m\nA,500000,5761038.2\n", Some(z)).unwrap();
+        assert!((st[0].lat_deg - 52.0).abs() < 1e-6 && (st[0].lon_deg - 3.0).abs() < 1e-6, "{:?}", st[0]);
+        let south = UtmZone::parse("33S").unwrap();
+        let (lat, _) = south.to_lat_lon(500000.0, 6243186.0).unwrap();
+        assert!(lat < 0.0);
+        assert!(UtmZone::parse("13X").is_err() && UtmZone::parse("61N").is_err());
+        let e =
+            parse_stations(Path::new("u.csv"), "station,easting_m,northing_m\nA,500000,5762155\n", None).unwrap_err();
+        assert!(e.to_string().contains("--utm-zone"), "{e}");
+        // Easting beyond any zone's range is refused, naming the file and line.
+        let e = parse_stations(Path::new("u.csv"), "station,easting_m,northing_m\nA,1999000,5762155\n", Some(z))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("u.csv") && e.contains("line 2"), "{e}");
     }
 }
