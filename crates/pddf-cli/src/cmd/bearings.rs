@@ -333,6 +333,9 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
             for msg in s.take_warnings() {
                 pb.suspend(|| eprintln!("pddf: warning: {msg}"));
             }
+            for msg in s.take_notes() {
+                pb.suspend(|| eprintln!("pddf: {msg}"));
+            }
             pb.set_position(s.progress().0);
             if let Some(f) = pulse_out.borrow_mut().as_mut() {
                 f.flush()?;

@@ -174,6 +174,8 @@ pub struct SwitchLock {
     clock_shift: u64,
     /// Each window chunk's own step energies and rotations.
     chunk_steps: Vec<(Vec<f64>, u64)>,
+    /// Locks found, kept for [`IqSource::take_notes`].
+    notes: Vec<LockEvent>,
 }
 
 impl SwitchLock {
@@ -207,6 +209,7 @@ impl SwitchLock {
             held: Vec::new(),
             clock_shift: 0,
             chunk_steps: Vec::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -441,10 +444,24 @@ impl IqSource for SwitchLock {
         }
     }
 
+    /// The input's warnings, and the slips and windows without a lock (bearings lost).
     fn take_warnings(&mut self) -> Vec<String> {
         let mut w = self.inner.take_warnings();
-        w.extend(self.take_events().into_iter().map(|e| e.to_string()));
+        let (locks, rest): (Vec<LockEvent>, Vec<LockEvent>) =
+            self.take_events().into_iter().partition(|e| matches!(e, LockEvent::Locked { .. }));
+        self.notes.extend(locks);
+        w.extend(rest.into_iter().map(|e| e.to_string()));
         w
+    }
+
+    /// The locks found.
+    fn take_notes(&mut self) -> Vec<String> {
+        let mut n = self.inner.take_notes();
+        let (locks, rest): (Vec<LockEvent>, Vec<LockEvent>) =
+            self.take_events().into_iter().partition(|e| matches!(e, LockEvent::Locked { .. }));
+        self.events.extend(rest);
+        n.extend(std::mem::take(&mut self.notes).into_iter().chain(locks).map(|e| e.to_string()));
+        n
     }
 
     fn progress(&self) -> (u64, Option<u64>) {

@@ -119,6 +119,10 @@ impl IqSource for FakeHackRf {
         self.inner.take_warnings()
     }
 
+    fn take_notes(&mut self) -> Vec<String> {
+        self.inner.take_notes()
+    }
+
     fn progress(&self) -> (u64, Option<u64>) {
         self.inner.progress()
     }

@@ -201,6 +201,11 @@ pub trait IqSource {
     fn read_chunk(&mut self, chunk: &mut IqChunk) -> Result<bool>;
     /// Warnings gathered since the last call (truncation, non-finite samples).
     fn take_warnings(&mut self) -> Vec<String>;
+    /// What a stage found that is worth telling but is no fault (a switch phase found),
+    /// since the last call.
+    fn take_notes(&mut self) -> Vec<String> {
+        Vec::new()
+    }
     /// Bytes read so far and the total, when known.
     fn progress(&self) -> (u64, Option<u64>);
 }
