@@ -97,7 +97,8 @@ impl IqSource for FakeHackRf {
             let lost_from = chunk.first_sample;
             chunk.first_sample = self.next;
             for r in chunk.flagged.iter_mut() {
-                *r = (r.0 - lost_from + self.next, r.1 - lost_from + self.next);
+                // A range may start before this chunk (a split keeps the ranges it overlaps).
+                *r = (r.0.max(lost_from) - lost_from + self.next, r.1.max(lost_from) - lost_from + self.next);
             }
             chunk.clock = self.clock();
             self.next += len;
@@ -125,5 +126,54 @@ impl IqSource for FakeHackRf {
 
     fn progress(&self) -> (u64, Option<u64>) {
         self.inner.progress()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::iq::{Datatype, IqData};
+
+    /// One chunk of 100 samples, the first 50 flagged (NaN replaced upstream).
+    struct One(bool);
+
+    impl IqSource for One {
+        fn clock(&self) -> StreamClock {
+            StreamClock { start_us: 0, sample_rate_hz: 1e6 }
+        }
+        fn read_chunk(&mut self, c: &mut IqChunk) -> Result<bool> {
+            if std::mem::replace(&mut self.0, true) {
+                return Ok(false);
+            }
+            *c = IqChunk {
+                first_sample: 0,
+                clock: self.clock(),
+                data: IqData::Ci8(vec![1; 200]),
+                flagged: vec![(0, 50)],
+            };
+            Ok(true)
+        }
+        fn take_warnings(&mut self) -> Vec<String> {
+            Vec::new()
+        }
+        fn progress(&self) -> (u64, Option<u64>) {
+            (0, None)
+        }
+    }
+
+    /// The skipped start cuts a flagged range: what is left of it is renumbered from the
+    /// first delivered sample, and the clock starts at the skip.
+    #[test]
+    fn a_flagged_range_cut_by_the_skip_is_kept_in_range() {
+        let mut f =
+            FakeHackRf::new(Box::new(One(false)), FakeHackRfConfig { max_skip: 40, seed: 9, ..Default::default() });
+        let skip = f.skip_samples();
+        assert!(skip > 0 && skip < 40);
+        let mut c = IqChunk::new(Datatype::Ci8, f.clock());
+        assert!(f.read_chunk(&mut c).unwrap());
+        assert_eq!((c.first_sample, c.len() as u64), (0, 100 - skip));
+        assert_eq!(c.flagged, vec![(0, 50 - skip)]);
+        assert_eq!(f.clock().start_us, skip as i64);
+        assert!(!f.read_chunk(&mut c).unwrap());
     }
 }
