@@ -103,6 +103,10 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         };
         PoseTrack::new(&track, &topts, &name).ok()
     };
+    // One estimate as the chosen format has it.
+    let write_one = |out: &mut dyn std::io::Write, poses: &PoseTrack, e: &pddf::localize::Estimate| {
+        if json { write_estimate_json(out, &poses.frame, e) } else { write_estimate(out, &poses.frame, e) }
+    };
     let mut tail = Tail::new(&a.bearings);
     let mut online: Option<pddf::localize::online::Online> = None;
     let mut last: Option<(pddf::localize::Estimate, PoseTrack)> = None;
@@ -155,11 +159,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
                 let made = on.push(&rows, &poses);
                 fresh += rows.len() + made.len();
                 for e in made {
-                    if json {
-                        write_estimate_json(&mut out, &poses.frame, &e)?;
-                    } else {
-                        write_estimate(&mut out, &poses.frame, &e)?;
-                    }
+                    write_one(&mut out, &poses, &e)?;
                     last = Some((e, poses.clone()));
                 }
                 out.flush()?;
@@ -188,11 +188,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
     // The input has ended (or a signal came): the windows still open are closed and fused.
     if let (Some(on), Some(poses)) = (online.as_mut(), read_track()) {
         for e in on.finish(&poses) {
-            if json {
-                write_estimate_json(&mut out, &poses.frame, &e)?;
-            } else {
-                write_estimate(&mut out, &poses.frame, &e)?;
-            }
+            write_one(&mut out, &poses, &e)?;
             last = Some((e, poses.clone()));
         }
     }
