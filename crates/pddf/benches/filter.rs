@@ -15,7 +15,13 @@ use pddf::sim::survey::{PathKind, SurveyScenario, simulate_survey};
 use std::io::Write;
 use std::time::Instant;
 
+mod common;
+
 fn main() {
+    common::with_portable_rerun(run);
+}
+
+fn run() {
     // `cargo bench -p pddf --bench filter -- peer` runs only the bootstrap beside the peer.
     if std::env::args().skip(1).any(|a| a == "peer") {
         peer();

@@ -11,7 +11,13 @@ use pddf::iq::{Datatype, IqChunk, StreamClock};
 use pddf::sim::{RecordingGenerator, RecordingScenario};
 use std::time::Instant;
 
+mod common;
+
 fn main() {
+    common::with_portable_rerun(run);
+}
+
+fn run() {
     // Optional filters: `cargo bench -p pddf --bench kernels -- doppler 150`.
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let dwells: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();

@@ -35,5 +35,6 @@ pub mod iq;
 pub mod localize;
 pub mod output;
 pub mod sim;
+pub mod simd;
 
 pub use error::{Error, Result};

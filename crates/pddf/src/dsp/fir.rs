@@ -10,6 +10,7 @@
 use super::kernels::{Dot, Sample, split_table};
 use super::nco::PhasorStepper;
 use crate::iq::{IqChunk, IqData};
+use crate::simd::Level;
 use crate::{Error, Result};
 use num_complex::{Complex32, Complex64};
 use std::f64::consts::{PI, TAU};
@@ -94,6 +95,8 @@ pub struct FreqXlatingFirDecimator {
     dc: Complex64,
     dc_count: u64,
     phasor: PhasorStepper,
+    /// The batch kernels, chosen when the decimator is built.
+    simd: Level,
 }
 
 impl FreqXlatingFirDecimator {
@@ -138,6 +141,7 @@ impl FreqXlatingFirDecimator {
             dc: Complex64::new(0.0, 0.0),
             dc_count: 0,
             phasor: PhasorStepper::new(freq, decim as i64),
+            simd: Level::detect(),
         })
     }
 
@@ -291,7 +295,7 @@ impl FreqXlatingFirDecimator {
                 if let (Some(h2), 0) = (&self.h2, self.dc_len) {
                     let mut dots = std::mem::take(&mut self.rdots);
                     dots.resize(count, (0.0, 0.0));
-                    T::rdot_many(&x[a0..], h2, step, &mut dots);
+                    T::rdot_many(self.simd, &x[a0..], h2, step, &mut dots);
                     self.emit_all(dots.iter().copied(), scale, out);
                     self.rdots = dots;
                 } else {
@@ -299,7 +303,7 @@ impl FreqXlatingFirDecimator {
                     dots.resize(count, Dot::default());
                     // The window's plain sums (the DC estimate) must not see the padding.
                     let w = if self.dc_len > 0 { 2 * self.taps_len } else { self.padded };
-                    T::cdot_many(&x[a0..], &self.tre[..w], &self.tim[..w], step, &mut dots);
+                    T::cdot_many(self.simd, &x[a0..], &self.tre[..w], &self.tim[..w], step, &mut dots);
                     if self.dc_len > 0 {
                         for d in &dots {
                             let acc = Complex64::new(d.re as f64, d.im as f64) * scale as f64;

@@ -10,7 +10,8 @@
 //! one call) of the two kernels the decimators spend most in, i8 complex and f32 real,
 //! also have AVX-512 intrinsics versions, used when the processor has them.
 
-use multiversion::multiversion;
+use crate::simd::Level;
+use crate::simd::vectorised;
 
 /// Builds the `(tre, tim)` pair of real tables for a complex table `t` (see module docs).
 pub fn split_table(t: &[num_complex::Complex<f64>]) -> (Vec<f32>, Vec<f32>) {
@@ -138,34 +139,38 @@ macro_rules! rdot_body {
 
 macro_rules! kernels_impl {
     ($t:ty, $cdot:ident, $cdot_many:ident, $rdot:ident, $rdot_many:ident) => {
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $cdot(x: &[$t], tre: &[f32], tim: &[f32]) -> Dot {
-            cdot_body!(x, tre, tim)
-        }
-
-        /// `out[k]` = the dot product of the window starting at `x[k·step]`: many outputs of
-        /// a decimating filter in one call, with no dispatch between them.
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $cdot_many(x: &[$t], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
-            let w = tre.len().min(tim.len());
-            for (k, o) in out.iter_mut().enumerate() {
-                let a = (k * step).min(x.len());
-                *o = cdot_body!(&x[a..(a + w).min(x.len())], tre, tim);
+        vectorised! {
+            fn $cdot(x: &[$t], tre: &[f32], tim: &[f32]) -> Dot {
+                cdot_body!(x, tre, tim)
             }
         }
 
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $rdot(x: &[$t], h2: &[f32]) -> (f32, f32) {
-            rdot_body!(x, h2)
+        vectorised! {
+            /// `out[k]` = the dot product of the window starting at `x[k·step]`: many outputs of
+            /// a decimating filter in one call, with no dispatch between them.
+            fn $cdot_many(x: &[$t], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+                let w = tre.len().min(tim.len());
+                for (k, o) in out.iter_mut().enumerate() {
+                    let a = (k * step).min(x.len());
+                    *o = cdot_body!(&x[a..(a + w).min(x.len())], tre, tim);
+                }
+            }
         }
 
-        /// As the complex one, for real taps (`out[k] = (re, im)`).
-        #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "aarch64+neon"))]
-        fn $rdot_many(x: &[$t], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
-            let w = h2.len();
-            for (k, o) in out.iter_mut().enumerate() {
-                let a = (k * step).min(x.len());
-                *o = rdot_body!(&x[a..(a + w).min(x.len())], h2);
+        vectorised! {
+            fn $rdot(x: &[$t], h2: &[f32]) -> (f32, f32) {
+                rdot_body!(x, h2)
+            }
+        }
+
+        vectorised! {
+            /// As the complex one, for real taps (`out[k] = (re, im)`).
+            fn $rdot_many(x: &[$t], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+                let w = h2.len();
+                for (k, o) in out.iter_mut().enumerate() {
+                    let a = (k * step).min(x.len());
+                    *o = rdot_body!(&x[a..(a + w).min(x.len())], h2);
+                }
             }
         }
     };
@@ -184,10 +189,11 @@ pub trait Sample: Copy + Default + Send + Sync + 'static {
     /// `h2 = [h0, h0, h1, h1, …]`; lengths are truncated to the shortest.
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32);
     /// `out[k] = cdot(x[k·step ..], …)`: the windows of a decimating filter, `step`
-    /// values (not samples) apart.
-    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]);
+    /// values (not samples) apart, by the kernels of `simd` (the stage's, chosen when it
+    /// was built).
+    fn cdot_many(simd: Level, x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]);
     /// As [`Sample::cdot_many`] for [`Sample::rdot`].
-    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]);
+    fn rdot_many(simd: Level, x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]);
     /// The value as `f32` (unscaled).
     fn to_f32(self) -> f32;
 }
@@ -199,14 +205,17 @@ impl Sample for i8 {
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_i8(x, h2)
     }
-    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+    fn cdot_many(simd: Level, x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
         #[cfg(target_arch = "x86_64")]
-        if avx512::cdot_many_i8(x, tre, tim, step, out) {
+        if let Level::Avx512(t) = simd
+            && crate::simd::avx512::cdot_many_i8(t, x, tre, tim, step, out)
+        {
             return;
         }
+        let _ = simd;
         cdot_many_i8(x, tre, tim, step, out)
     }
-    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+    fn rdot_many(_: Level, x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
         rdot_many_i8(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
@@ -220,10 +229,10 @@ impl Sample for i16 {
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_i16(x, h2)
     }
-    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+    fn cdot_many(_: Level, x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
         cdot_many_i16(x, tre, tim, step, out)
     }
-    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+    fn rdot_many(_: Level, x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
         rdot_many_i16(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
@@ -237,136 +246,21 @@ impl Sample for f32 {
     fn rdot(x: &[Self], h2: &[f32]) -> (f32, f32) {
         rdot_f32(x, h2)
     }
-    fn cdot_many(x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
+    fn cdot_many(_: Level, x: &[Self], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) {
         cdot_many_f32(x, tre, tim, step, out)
     }
-    fn rdot_many(x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
+    fn rdot_many(simd: Level, x: &[Self], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
         #[cfg(target_arch = "x86_64")]
-        if avx512::rdot_many_f32(x, h2, step, out) {
+        if let Level::Avx512(t) = simd
+            && crate::simd::avx512::rdot_many_f32(t, x, h2, step, out)
+        {
             return;
         }
+        let _ = simd;
         rdot_many_f32(x, h2, step, out)
     }
     fn to_f32(self) -> f32 {
         self
-    }
-}
-
-/// The i8 batch kernel written with AVX-512 intrinsics: the short windows of the Doppler
-/// chain's first decimator are dominated by the horizontal sums, which the portable
-/// version leaves as chains of dependent adds; here they are the processor's reductions,
-/// and a masked last step covers windows that are not a multiple of 16 (so the plain sums
-/// never see samples past the window).
-#[cfg(target_arch = "x86_64")]
-mod avx512 {
-    use super::Dot;
-    use std::arch::x86_64::*;
-
-    /// Fills `out` as the portable `cdot_many` would (within float rounding) and returns
-    /// true, or returns false (leaving `out`) when the processor lacks AVX-512 or the
-    /// windows do not fit in `x`.
-    pub fn cdot_many_i8(x: &[i8], tre: &[f32], tim: &[f32], step: usize, out: &mut [Dot]) -> bool {
-        let w = tre.len().min(tim.len());
-        let fits = out.is_empty() || (out.len() - 1) * step + w <= x.len();
-        if !(fits
-            && is_x86_feature_detected!("avx512f")
-            && is_x86_feature_detected!("avx512bw")
-            && is_x86_feature_detected!("avx512vl"))
-        {
-            return false;
-        }
-        // SAFETY: the features were just detected; every load below stays within
-        // `x[k·step .. k·step + w]` and `tre/tim[..w]` (checked above), the last partial
-        // step by masked loads, which do not touch masked-out lanes.
-        unsafe { kernel(x, tre, tim, w, step, out) };
-        true
-    }
-
-    /// As [`cdot_many_i8`] for the real-tap kernel on `f32` samples (`out[k] = (re, im)`).
-    pub fn rdot_many_f32(x: &[f32], h2: &[f32], step: usize, out: &mut [(f32, f32)]) -> bool {
-        let w = h2.len();
-        let fits = out.is_empty() || (out.len() - 1) * step + w <= x.len();
-        if !(fits && is_x86_feature_detected!("avx512f")) {
-            return false;
-        }
-        // SAFETY: as in `cdot_many_i8`.
-        unsafe { real_kernel(x, h2, step, out) };
-        true
-    }
-
-    /// # Safety
-    ///
-    /// AVX-512F must be available, and every window `k·step .. k·step + h2.len()` of
-    /// `out` must lie within `x` ([`rdot_many_f32`] checks both).
-    #[target_feature(enable = "avx512f")]
-    unsafe fn real_kernel(x: &[f32], h2: &[f32], step: usize, out: &mut [(f32, f32)]) {
-        let w = h2.len();
-        let (quads, full, rem) = (w / 64, w / 16, w % 16);
-        let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
-        let h = h2.as_ptr();
-        for (k, o) in out.iter_mut().enumerate() {
-            // SAFETY: the caller checked the features and that window `k` lies within `x`
-            // (see `cdot_many_i8`); the tail is read by masked loads.
-            unsafe {
-                let base = x.as_ptr().add(k * step);
-                // Four accumulators over the long windows, so the adds do not wait on each other.
-                let mut a = [_mm512_setzero_ps(); 4];
-                for q in 0..quads {
-                    for (j, aj) in a.iter_mut().enumerate() {
-                        let c = 64 * q + 16 * j;
-                        *aj = _mm512_fmadd_ps(_mm512_loadu_ps(base.add(c)), _mm512_loadu_ps(h.add(c)), *aj);
-                    }
-                }
-                for c in 4 * quads..full {
-                    a[0] = _mm512_fmadd_ps(_mm512_loadu_ps(base.add(16 * c)), _mm512_loadu_ps(h.add(16 * c)), a[0]);
-                }
-                if rem > 0 {
-                    let v = _mm512_maskz_loadu_ps(mask, base.add(16 * full));
-                    a[1] = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, h.add(16 * full)), a[1]);
-                }
-                let acc = _mm512_add_ps(_mm512_add_ps(a[0], a[1]), _mm512_add_ps(a[2], a[3]));
-                *o = (_mm512_mask_reduce_add_ps(0x5555, acc), _mm512_mask_reduce_add_ps(0xAAAA, acc));
-            }
-        }
-    }
-
-    /// # Safety
-    ///
-    /// AVX-512F, BW and VL must be available, and every window `k·step .. k·step + w` of
-    /// `out` must lie within `x`, with `w ≤` the taps' length ([`cdot_many_i8`] checks).
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-    unsafe fn kernel(x: &[i8], tre: &[f32], tim: &[f32], w: usize, step: usize, out: &mut [Dot]) {
-        let (full, rem) = (w / 16, w % 16);
-        let mask: __mmask16 = ((1u32 << rem) - 1) as u16;
-        let (tr, ti) = (tre.as_ptr(), tim.as_ptr());
-        for (k, o) in out.iter_mut().enumerate() {
-            // SAFETY: the caller checked the features and that window `k` lies within `x`
-            // (see `cdot_many_i8`); the tail is read by masked loads.
-            unsafe {
-                let base = x.as_ptr().add(k * step);
-                let (mut ar, mut ai, mut s) = (_mm512_setzero_ps(), _mm512_setzero_ps(), _mm512_setzero_ps());
-                for c in 0..full {
-                    let b = _mm_loadu_si128(base.add(16 * c) as *const __m128i);
-                    let v = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(b));
-                    ar = _mm512_fmadd_ps(v, _mm512_loadu_ps(tr.add(16 * c)), ar);
-                    ai = _mm512_fmadd_ps(v, _mm512_loadu_ps(ti.add(16 * c)), ai);
-                    s = _mm512_add_ps(v, s);
-                }
-                if rem > 0 {
-                    let b = _mm_maskz_loadu_epi8(mask, base.add(16 * full));
-                    let v = _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(b));
-                    ar = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, tr.add(16 * full)), ar);
-                    ai = _mm512_fmadd_ps(v, _mm512_maskz_loadu_ps(mask, ti.add(16 * full)), ai);
-                    s = _mm512_add_ps(v, s);
-                }
-                *o = Dot {
-                    re: _mm512_reduce_add_ps(ar),
-                    im: _mm512_reduce_add_ps(ai),
-                    sum_i: _mm512_mask_reduce_add_ps(0x5555, s),
-                    sum_q: _mm512_mask_reduce_add_ps(0xAAAA, s),
-                };
-            }
-        }
     }
 }
 
@@ -401,7 +295,7 @@ mod tests {
             let x: Vec<i8> = (0..4000).map(|_| rng.random_range(-128..=127) as i8).collect();
             let count = (x.len() - tre.len()) / step + 1;
             let mut many = vec![Dot::default(); count];
-            i8::cdot_many(&x, &tre, &tim, step, &mut many);
+            i8::cdot_many(Level::detect(), &x, &tre, &tim, step, &mut many);
             for (k, m) in many.iter().enumerate() {
                 let one = i8::cdot(&x[k * step..k * step + tre.len()], &tre, &tim);
                 let tol = 1e-3 * taps as f32;
@@ -420,7 +314,7 @@ mod tests {
             let x: Vec<f32> = (0..6000).map(|_| rng.random_range(-1.0..1.0)).collect();
             let count = (x.len() - h2.len()) / step + 1;
             let mut many = vec![(0.0, 0.0); count];
-            f32::rdot_many(&x, &h2, step, &mut many);
+            f32::rdot_many(Level::detect(), &x, &h2, step, &mut many);
             for (k, m) in many.iter().enumerate() {
                 let one = f32::rdot(&x[k * step..k * step + h2.len()], &h2);
                 assert!((m.0 - one.0).abs() < 1e-4 && (m.1 - one.1).abs() < 1e-4, "{taps} taps, window {k}");

@@ -28,8 +28,6 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the maths here
 
-#[cfg(target_arch = "x86_64")]
-mod avx512;
 pub mod batch;
 pub mod checks;
 pub mod clock;

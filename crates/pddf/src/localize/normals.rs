@@ -16,20 +16,31 @@
 //! - `ln u₁` from the exponent and `2·atanh((m−1)/(m+1))` on the mantissa `m`.
 //!
 //! On x86-64 processors with AVX-512 the transform is written with intrinsics
-//! ([`super::avx512`]; the mantissa and exponent come from `getmant`/`getexp`); elsewhere a portable loop does
+//! ([`crate::simd::avx512`]; the mantissa and exponent come from `getmant`/`getexp`); elsewhere a portable loop does
 //! the same sums. The two agree to single-precision rounding (tested), so a seed gives
 //! the same run on the same kind of processor, and runs within rounding of it elsewhere.
 
 use super::motion::FilterRng;
+use crate::simd::Level;
+use crate::simd::vectorised;
 use rand::Rng;
 
 /// Generators side by side.
-pub(super) const LANES: usize = 16;
+pub(crate) const LANES: usize = 16;
+
+/// `2·atanh(t)/(2t)` = Σ t²ᵏ/(2k+1) to t⁸, in powers of t² (`|t| ≤ 0.2`: truncation < 1e-8).
+pub(crate) const ATANH_SERIES: [f32; 5] = [1.0, 1.0 / 3.0, 1.0 / 5.0, 1.0 / 7.0, 1.0 / 9.0];
+/// `cos φ` to φ⁸, in powers of φ² (on `[−π/4, π/4]`: error < 3e-8).
+pub(crate) const COS_SERIES: [f32; 5] = [1.0, -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0];
+/// `sin φ / φ` to φ⁸, in powers of φ².
+pub(crate) const SINC_SERIES: [f32; 5] = [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
 
 /// Sixteen xoshiro256++ generators in columns, and the Box–Muller transform on their output.
 #[derive(Debug, Clone)]
 pub struct Normals {
     s: [[u64; LANES]; 4],
+    /// The transform's kernels, chosen when the generators are made.
+    simd: Level,
 }
 
 impl Normals {
@@ -45,7 +56,7 @@ impl Normals {
                 s[0][j] = 0x9e37_79b9_7f4a_7c15;
             }
         }
-        Normals { s }
+        Normals { s, simd: Level::detect() }
     }
 
     /// `a[i] += sa·g₁ᵢ` and `b[i] += sb·g₂ᵢ` for independent standard normals `g` (over
@@ -53,11 +64,11 @@ impl Normals {
     pub fn add_pairs(&mut self, a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
         let n = a.len().min(b.len());
         let (a, b) = (&mut a[..n], &mut b[..n]);
-        #[cfg(target_arch = "x86_64")]
-        if super::avx512::add_pairs(&mut self.s, a, b, sa, sb) {
-            return;
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512(t) => crate::simd::avx512::add_pairs(t, &mut self.s, a, b, sa, sb),
+            _ => portable_add_pairs(&mut self.s, a, b, sa, sb),
         }
-        portable_add_pairs(&mut self.s, a, b, sa, sb);
     }
 
     /// Fills `a` and `b` with independent standard normals.
@@ -68,32 +79,33 @@ impl Normals {
     }
 }
 
-/// The portable loop (vectorised by the compiler); a last partial chunk uses the first
-/// lanes of a whole step.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-fn portable_add_pairs(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
-    let n = a.len().min(b.len());
-    let mut st = *s;
-    let split = n - n % LANES;
-    let (ah, at) = a[..n].split_at_mut(split);
-    let (bh, bt) = b[..n].split_at_mut(split);
-    for (ac, bc) in ah.chunks_exact_mut(LANES).zip(bh.chunks_exact_mut(LANES)) {
-        let x = next16(&mut st);
-        for j in 0..LANES {
-            let (g1, g2) = box_muller(x[j]);
-            ac[j] += sa * g1 as f64;
-            bc[j] += sb * g2 as f64;
+vectorised! {
+    /// The portable loop (vectorised by the compiler); a last partial chunk uses the first
+    /// lanes of a whole step.
+    fn portable_add_pairs(s: &mut [[u64; LANES]; 4], a: &mut [f64], b: &mut [f64], sa: f64, sb: f64) {
+        let n = a.len().min(b.len());
+        let mut st = *s;
+        let split = n - n % LANES;
+        let (ah, at) = a[..n].split_at_mut(split);
+        let (bh, bt) = b[..n].split_at_mut(split);
+        for (ac, bc) in ah.chunks_exact_mut(LANES).zip(bh.chunks_exact_mut(LANES)) {
+            let x = next16(&mut st);
+            for j in 0..LANES {
+                let (g1, g2) = box_muller(x[j]);
+                ac[j] += sa * g1 as f64;
+                bc[j] += sb * g2 as f64;
+            }
         }
-    }
-    if !at.is_empty() {
-        let x = next16(&mut st);
-        for j in 0..at.len() {
-            let (g1, g2) = box_muller(x[j]);
-            at[j] += sa * g1 as f64;
-            bt[j] += sb * g2 as f64;
+        if !at.is_empty() {
+            let x = next16(&mut st);
+            for j in 0..at.len() {
+                let (g1, g2) = box_muller(x[j]);
+                at[j] += sa * g1 as f64;
+                bt[j] += sb * g2 as f64;
+            }
         }
+        *s = st;
     }
-    *s = st;
 }
 
 /// One step of each of the sixteen xoshiro256++ generators (Blackman & Vigna 2019).
@@ -114,18 +126,22 @@ fn next16(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
     out
 }
 
-/// `2·atanh(t)/t` to t⁸ (`|t| ≤ 0.2`: truncation < 1e-8).
+/// `c₀ + x·(c₁ + x·(…))`, unfused (as the portable loop has always summed it).
 #[inline(always)]
-fn atanh_series(t2: f32) -> f32 {
-    2.0 * (1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0)))))
+fn horner(x: f32, c: &[f32; 5]) -> f32 {
+    c[0] + x * (c[1] + x * (c[2] + x * (c[3] + x * c[4])))
 }
 
-/// `cos φ` and `sin φ / φ` on `[−π/4, π/4]` by their series to φ⁸ (error < 3e-8).
+/// `2·atanh(t)/t` from `t²` ([`ATANH_SERIES`]).
+#[inline(always)]
+fn atanh_series(t2: f32) -> f32 {
+    2.0 * horner(t2, &ATANH_SERIES)
+}
+
+/// `cos φ` and `sin φ / φ` on `[−π/4, π/4]` from `φ²` ([`COS_SERIES`], [`SINC_SERIES`]).
 #[inline(always)]
 fn cos_sinc(p2: f32) -> (f32, f32) {
-    let c = 1.0 + p2 * (-0.5 + p2 * (1.0 / 24.0 + p2 * (-1.0 / 720.0 + p2 * (1.0 / 40_320.0))));
-    let s = 1.0 + p2 * (-1.0 / 6.0 + p2 * (1.0 / 120.0 + p2 * (-1.0 / 5040.0 + p2 * (1.0 / 362_880.0))));
-    (c, s)
+    (horner(p2, &COS_SERIES), horner(p2, &SINC_SERIES))
 }
 
 /// Two independent standard normals from 64 random bits (Box–Muller; see the module).

@@ -7,7 +7,7 @@
 //! in expectation). Systematic uses one uniform for all slots, stratified one per slot,
 //! multinomial (the textbook's, the noisiest) independent draws.
 
-use multiversion::multiversion;
+use crate::simd::vectorised;
 use rand::{Rng, RngExt};
 
 /// Normalises log-weights in place to weights that sum to 1 (into `w`) and returns
@@ -31,72 +31,74 @@ pub fn normalize_from_max(logw: &[f64], max: f64, w: &mut Vec<f64>) -> (f64, f64
     (max + (sum / logw.len() as f64).ln(), 1.0 / s2)
 }
 
-/// The largest finite value (−∞ when there is none), vectorised.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-fn finite_max(x: &[f64]) -> f64 {
-    const L: usize = 8;
-    let mut m = [f64::NEG_INFINITY; L];
-    let c = x.chunks_exact(L);
-    let r = c.remainder();
-    for c in c {
-        for j in 0..L {
-            let v = if c[j] < f64::INFINITY { c[j] } else { f64::NEG_INFINITY };
-            m[j] = if v > m[j] { v } else { m[j] };
+vectorised! {
+    /// The largest finite value (−∞ when there is none), vectorised.
+    fn finite_max(x: &[f64]) -> f64 {
+        const L: usize = 8;
+        let mut m = [f64::NEG_INFINITY; L];
+        let c = x.chunks_exact(L);
+        let r = c.remainder();
+        for c in c {
+            for j in 0..L {
+                let v = if c[j] < f64::INFINITY { c[j] } else { f64::NEG_INFINITY };
+                m[j] = if v > m[j] { v } else { m[j] };
+            }
         }
-    }
-    for &v in r {
-        if v.is_finite() && v > m[0] {
-            m[0] = v;
+        for &v in r {
+            if v.is_finite() && v > m[0] {
+                m[0] = v;
+            }
         }
+        m.iter().copied().fold(f64::NEG_INFINITY, f64::max)
     }
-    m.iter().copied().fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// `w = exp(logw − max) / Σ`, returning `(Σ, Σw²)` of the normalised weights (−∞ and NaN
-/// log-weights give 0); vectorised.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-fn exp_shifted(logw: &[f64], max: f64, w: &mut [f64]) -> (f64, f64) {
-    const L: usize = 8;
-    let n = logw.len().min(w.len());
-    let (logw, w) = (&logw[..n], &mut w[..n]);
-    // Eight partial sums over exact chunks, so that the loop and its reduction vectorise.
-    const F: bool = super::fastmath::has_fma!();
-    #[inline(always)]
-    fn one(l: f64, max: f64) -> f64 {
-        // NaN and −∞ fail `l >= max − 745` and become 0 (a select, not a branch).
-        let keep = if l >= max - 745.0 { 1.0 } else { 0.0 };
-        super::fastmath::exp_fast_with::<F>((l - max).max(-745.0)) * keep
-    }
-    let mut acc = [0.0f64; L];
-    let (lc, wc) = (logw.chunks_exact(L), w.chunks_exact_mut(L));
-    let (lr, split) = (lc.remainder(), n - n % L);
-    for (lc, wc) in lc.zip(wc) {
-        for j in 0..L {
-            let v = one(lc[j], max);
-            wc[j] = v;
+vectorised! {
+    /// `w = exp(logw − max) / Σ`, returning `(Σ, Σw²)` of the normalised weights (−∞ and NaN
+    /// log-weights give 0); vectorised.
+    fn exp_shifted(logw: &[f64], max: f64, w: &mut [f64]) -> (f64, f64) {
+        const L: usize = 8;
+        let n = logw.len().min(w.len());
+        let (logw, w) = (&logw[..n], &mut w[..n]);
+        // Eight partial sums over exact chunks, so that the loop and its reduction vectorise.
+        const F: bool = super::fastmath::has_fma!();
+        #[inline(always)]
+        fn one(l: f64, max: f64) -> f64 {
+            // NaN and −∞ fail `l >= max − 745` and become 0 (a select, not a branch).
+            let keep = if l >= max - 745.0 { 1.0 } else { 0.0 };
+            super::fastmath::exp_fast_with::<F>((l - max).max(-745.0)) * keep
+        }
+        let mut acc = [0.0f64; L];
+        let (lc, wc) = (logw.chunks_exact(L), w.chunks_exact_mut(L));
+        let (lr, split) = (lc.remainder(), n - n % L);
+        for (lc, wc) in lc.zip(wc) {
+            for j in 0..L {
+                let v = one(lc[j], max);
+                wc[j] = v;
+                acc[j] += v;
+            }
+        }
+        for (j, &l) in lr.iter().enumerate() {
+            let v = one(l, max);
+            w[split + j] = v;
             acc[j] += v;
         }
-    }
-    for (j, &l) in lr.iter().enumerate() {
-        let v = one(l, max);
-        w[split + j] = v;
-        acc[j] += v;
-    }
-    let sum: f64 = acc.iter().sum();
-    let inv = 1.0 / sum;
-    let mut acc2 = [0.0f64; L];
-    let mut wc = w.chunks_exact_mut(L);
-    for c in wc.by_ref() {
-        for j in 0..L {
-            c[j] *= inv;
-            acc2[j] += c[j] * c[j];
+        let sum: f64 = acc.iter().sum();
+        let inv = 1.0 / sum;
+        let mut acc2 = [0.0f64; L];
+        let mut wc = w.chunks_exact_mut(L);
+        for c in wc.by_ref() {
+            for j in 0..L {
+                c[j] *= inv;
+                acc2[j] += c[j] * c[j];
+            }
         }
+        for (j, v) in wc.into_remainder().iter_mut().enumerate() {
+            *v *= inv;
+            acc2[j] += *v * *v;
+        }
+        (sum, acc2.iter().sum())
     }
-    for (j, v) in wc.into_remainder().iter_mut().enumerate() {
-        *v *= inv;
-        acc2[j] += *v * *v;
-    }
-    (sum, acc2.iter().sum())
 }
 
 /// Walks the cumulative weights once, filling slot `i` with the first particle whose

@@ -5,28 +5,28 @@
 //! A particle is (E, N, b): the tag's position and the array's heading offset. A window
 //! is a world azimuth `z` taken from the platform at `(pe, pn)`; the residual is
 //! `z + b − az(particle)`, and its cosine is computed by dot products,
-//! `cos(z + b − az) = (cos(z+b)·ΔN + sin(z+b)·ΔE)/d`, with no arctangent. The kernels
-//! with a fixed instruction set live in [`super::avx512`]; these are portable loops
-//! compiled for each target by `multiversion`.
+//! `cos(z + b − az) = (cos(z+b)·ΔN + sin(z+b)·ΔE)/d`, with no arctangent. These are
+//! portable loops compiled for each SIMD target ([`crate::simd`]).
 
 use super::fastmath::{has_fma, ln_add_exp_with, mad};
 use super::likelihood::{VonMisesMixture, gaussian_ln};
 use super::motion::Particles;
 use crate::angle::wrap_pi;
-use multiversion::multiversion;
+use crate::simd::vectorised;
 
-/// `λ·ln p(z | particle)` for every particle into `out`: the hot loop, vectorised.
-/// `w = [sin z, cos z, platform east, platform north]`.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-pub fn loglik_vm(out: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) {
-    let n = out.len().min(p.e.len());
-    let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
-    let out = &mut out[..n];
-    let (kappa, log_peak, ln_eps) = lik.parts();
-    let k = (kappa, log_peak, ln_eps, ln_eps > f64::NEG_INFINITY);
-    const F: bool = has_fma!();
-    for i in 0..n {
-        out[i] = lam * vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w);
+vectorised! {
+    /// `λ·ln p(z | particle)` for every particle into `out`: the hot loop, vectorised.
+    /// `w = [sin z, cos z, platform east, platform north]`.
+    pub fn loglik_vm(out: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) {
+        let n = out.len().min(p.e.len());
+        let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
+        let out = &mut out[..n];
+        let (kappa, log_peak, ln_eps) = lik.parts();
+        let k = (kappa, log_peak, ln_eps, ln_eps > f64::NEG_INFINITY);
+        const F: bool = has_fma!();
+        for i in 0..n {
+            out[i] = lam * vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w);
+        }
     }
 }
 
@@ -46,65 +46,58 @@ fn vm_term<const F: bool>(e: f64, n: f64, cb: f64, sb: f64, k: (f64, f64, f64, b
 }
 
 /// `logw[i] += λ·ln p(z | particle i)` (as [`loglik_vm`]) in the same pass, returning the
-/// largest finite log-weight (−∞ when none is): with AVX-512 intrinsics where the
-/// processor has them ([`super::avx512`]), the rest by the portable loop.
+/// largest finite log-weight (−∞ when none is).
 pub fn loglik_vm_add(logw: &mut [f64], p: &Particles, lik: &VonMisesMixture, w: [f64; 4], lam: f64) -> f64 {
     let n = logw.len().min(p.e.len()).min(p.n.len()).min(p.cb.len()).min(p.sb.len());
-    let (e, nn, cb, sb) = (&p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n]);
-    #[cfg(target_arch = "x86_64")]
-    if let Some((done, max)) = super::avx512::loglik_vm_add(logw, e, nn, cb, sb, lik.parts(), w, lam) {
-        let rest =
-            loglik_vm_add_portable(&mut logw[done..n], &e[done..], &nn[done..], &cb[done..], &sb[done..], lik, w, lam);
-        return max.max(rest);
-    }
-    loglik_vm_add_portable(&mut logw[..n], e, nn, cb, sb, lik, w, lam)
+    loglik_vm_add_columns(&mut logw[..n], &p.e[..n], &p.n[..n], &p.cb[..n], &p.sb[..n], lik, w, lam)
 }
 
-/// The portable (vectorised) form of [`loglik_vm_add`] on the columns.
-#[allow(clippy::too_many_arguments)]
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-pub fn loglik_vm_add_portable(
-    logw: &mut [f64],
-    e: &[f64],
-    nn: &[f64],
-    cb: &[f64],
-    sb: &[f64],
-    lik: &VonMisesMixture,
-    w: [f64; 4],
-    lam: f64,
-) -> f64 {
-    const L: usize = 8;
-    let n = logw.len().min(e.len()).min(nn.len()).min(cb.len()).min(sb.len());
-    let (e, nn, cb, sb) = (&e[..n], &nn[..n], &cb[..n], &sb[..n]);
-    let logw = &mut logw[..n];
-    let (kappa, log_peak, ln_eps) = lik.parts();
-    let outliers = ln_eps > f64::NEG_INFINITY;
-    let k = (kappa, log_peak, ln_eps, outliers);
-    const F: bool = has_fma!();
-    // Finite maxima only (NaN fails both comparisons), over L lanes so the loop vectorises.
-    let mut m = [f64::NEG_INFINITY; L];
-    let split = n - n % L;
-    let (lw, lr) = logw.split_at_mut(split);
-    let chunks = lw
-        .chunks_exact_mut(L)
-        .zip(e.chunks_exact(L))
-        .zip(nn.chunks_exact(L))
-        .zip(cb.chunks_exact(L))
-        .zip(sb.chunks_exact(L));
-    for ((((c, e), nn), cb), sb) in chunks {
-        for j in 0..L {
-            let v = mad::<F>(lam, vm_term::<F>(e[j], nn[j], cb[j], sb[j], k, w), c[j]);
-            c[j] = v;
-            m[j] = if v < f64::INFINITY && v > m[j] { v } else { m[j] };
+vectorised! {
+    /// [`loglik_vm_add`] on the columns.
+    #[allow(clippy::too_many_arguments)]
+    pub fn loglik_vm_add_columns(
+        logw: &mut [f64],
+        e: &[f64],
+        nn: &[f64],
+        cb: &[f64],
+        sb: &[f64],
+        lik: &VonMisesMixture,
+        w: [f64; 4],
+        lam: f64,
+    ) -> f64 {
+        const L: usize = 8;
+        let n = logw.len().min(e.len()).min(nn.len()).min(cb.len()).min(sb.len());
+        let (e, nn, cb, sb) = (&e[..n], &nn[..n], &cb[..n], &sb[..n]);
+        let logw = &mut logw[..n];
+        let (kappa, log_peak, ln_eps) = lik.parts();
+        let outliers = ln_eps > f64::NEG_INFINITY;
+        let k = (kappa, log_peak, ln_eps, outliers);
+        const F: bool = has_fma!();
+        // Finite maxima only (NaN fails both comparisons), over L lanes so the loop vectorises.
+        let mut m = [f64::NEG_INFINITY; L];
+        let split = n - n % L;
+        let (lw, lr) = logw.split_at_mut(split);
+        let chunks = lw
+            .chunks_exact_mut(L)
+            .zip(e.chunks_exact(L))
+            .zip(nn.chunks_exact(L))
+            .zip(cb.chunks_exact(L))
+            .zip(sb.chunks_exact(L));
+        for ((((c, e), nn), cb), sb) in chunks {
+            for j in 0..L {
+                let v = mad::<F>(lam, vm_term::<F>(e[j], nn[j], cb[j], sb[j], k, w), c[j]);
+                c[j] = v;
+                m[j] = if v < f64::INFINITY && v > m[j] { v } else { m[j] };
+            }
         }
+        for (j, l) in lr.iter_mut().enumerate() {
+            let i = split + j;
+            let v = mad::<F>(lam, vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w), *l);
+            *l = v;
+            m[0] = if v < f64::INFINITY && v > m[0] { v } else { m[0] };
+        }
+        m.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
     }
-    for (j, l) in lr.iter_mut().enumerate() {
-        let i = split + j;
-        let v = mad::<F>(lam, vm_term::<F>(e[i], nn[i], cb[i], sb[i], k, w), *l);
-        *l = v;
-        m[0] = if v < f64::INFINITY && v > m[0] { v } else { m[0] };
-    }
-    m.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
 }
 
 /// `λ`-free log-likelihood of one window (or history group) for a particle, by dot
@@ -152,42 +145,43 @@ pub fn moments(p: &Particles, w: &[f64]) -> ([f64; 3], [[f64; 3]; 3]) {
     (m, [[ee, en, eb], [en, nn, nb], [eb, nb, bb]])
 }
 
-/// `Σw`, `Σw·d` and `Σw·d·dᵀ` (six entries) of the offsets `d` from `r`, with eight
-/// partial sums each (vectorised).
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma", "aarch64+neon"))]
-fn weighted_moments(e: &[f64], n: &[f64], b: &[f64], w: &[f64], r: [f64; 3]) -> [f64; 10] {
-    const L: usize = 8;
-    let mut a = [[0.0f64; L]; 10];
-    let mut add = |ej: f64, nj: f64, bj: f64, wj: f64, j: usize| {
-        let (de, dn, db) = (ej - r[0], nj - r[1], bj - r[2]);
-        let (we, wn, wb) = (wj * de, wj * dn, wj * db);
-        a[0][j] += wj;
-        a[1][j] += we;
-        a[2][j] += wn;
-        a[3][j] += wb;
-        a[4][j] += we * de;
-        a[5][j] += we * dn;
-        a[6][j] += we * db;
-        a[7][j] += wn * dn;
-        a[8][j] += wn * db;
-        a[9][j] += wb * db;
-    };
-    let len = e.len().min(n.len()).min(b.len()).min(w.len());
-    let full = len - len % L;
-    for k in (0..full).step_by(L) {
-        let (ec, nc, bc, wc) = (&e[k..k + L], &n[k..k + L], &b[k..k + L], &w[k..k + L]);
-        for j in 0..L {
-            add(ec[j], nc[j], bc[j], wc[j], j);
+vectorised! {
+    /// `Σw`, `Σw·d` and `Σw·d·dᵀ` (six entries) of the offsets `d` from `r`, with eight
+    /// partial sums each (vectorised).
+    fn weighted_moments(e: &[f64], n: &[f64], b: &[f64], w: &[f64], r: [f64; 3]) -> [f64; 10] {
+        const L: usize = 8;
+        let mut a = [[0.0f64; L]; 10];
+        let mut add = |ej: f64, nj: f64, bj: f64, wj: f64, j: usize| {
+            let (de, dn, db) = (ej - r[0], nj - r[1], bj - r[2]);
+            let (we, wn, wb) = (wj * de, wj * dn, wj * db);
+            a[0][j] += wj;
+            a[1][j] += we;
+            a[2][j] += wn;
+            a[3][j] += wb;
+            a[4][j] += we * de;
+            a[5][j] += we * dn;
+            a[6][j] += we * db;
+            a[7][j] += wn * dn;
+            a[8][j] += wn * db;
+            a[9][j] += wb * db;
+        };
+        let len = e.len().min(n.len()).min(b.len()).min(w.len());
+        let full = len - len % L;
+        for k in (0..full).step_by(L) {
+            let (ec, nc, bc, wc) = (&e[k..k + L], &n[k..k + L], &b[k..k + L], &w[k..k + L]);
+            for j in 0..L {
+                add(ec[j], nc[j], bc[j], wc[j], j);
+            }
         }
+        for k in full..len {
+            add(e[k], n[k], b[k], w[k], 0);
+        }
+        let mut out = [0.0; 10];
+        for (o, v) in out.iter_mut().zip(&a) {
+            *o = v.iter().sum();
+        }
+        out
     }
-    for k in full..len {
-        add(e[k], n[k], b[k], w[k], 0);
-    }
-    let mut out = [0.0; 10];
-    for (o, v) in out.iter_mut().zip(&a) {
-        *o = v.iter().sum();
-    }
-    out
 }
 
 #[cfg(test)]
@@ -196,10 +190,11 @@ mod tests {
     use crate::localize::motion::FilterRng;
     use rand::{RngExt, SeedableRng};
 
-    /// The likelihood pass (AVX-512 where the processor has it) against the portable
-    /// loop, over particles near and far, on and off the bearing, and a NaN.
+    /// The fused pass (log-weights updated and their maximum found in one sweep) against
+    /// the plain pass and the scalar formula, over particles near and far, on and off the
+    /// bearing, and a NaN.
     #[test]
-    fn likelihood_pass_matches_the_portable_loop() {
+    fn fused_likelihood_pass_matches_the_plain_pass() {
         let mut rng = FilterRng::seed_from_u64(3);
         let n = 16 * 50 + 5;
         let mut p = Particles::default();
@@ -219,7 +214,14 @@ mod tests {
             let start: Vec<f64> = (0..n).map(|i| -(i as f64) * 0.01).collect();
             let (mut a, mut b) = (start.clone(), start.clone());
             let ma = loglik_vm_add(&mut a, &p, &lik, w, 0.7);
-            let mb = loglik_vm_add_portable(&mut b, &p.e, &p.n, &p.cb, &p.sb, &lik, w, 0.7);
+            let mut ll = vec![0.0; n];
+            loglik_vm(&mut ll, &p, &lik, w, 0.7);
+            b.iter_mut().zip(&ll).for_each(|(x, l)| *x += l);
+            let mb = b.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+            for i in (0..n).step_by(37).filter(|&i| i != 17) {
+                let want = start[i] + 0.7 * vm_ln(&lik, w[0], w[1], w[2], w[3], p.e[i], p.n[i], p.cb[i], p.sb[i]);
+                assert!((a[i] - want).abs() < 1e-6 * (1.0 + want.abs()), "σ {sigma_deg}°, {i}: {} {want}", a[i]);
+            }
             assert!(a[17].is_nan() && b[17].is_nan());
             for i in (0..n).filter(|&i| i != 17) {
                 assert!((a[i] - b[i]).abs() < 1e-6 * (1.0 + b[i].abs()), "σ {sigma_deg}°, {i}: {} {}", a[i], b[i]);
