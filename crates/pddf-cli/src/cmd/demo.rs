@@ -11,11 +11,12 @@
 //! the bearing the wave arrives from at every instant; the IQ of the switched array is
 //! generated from that and streamed through the same bearing pipeline as a file (with
 //! `--save-iq` it is written as SigMF too). The bearings CSV and the track CSV are then
-//! located with `pddf locate` itself, from the command lines printed in `commands.txt`:
-//! our default and the paper's preset, on a 200 m and a 2 km grid, as in Table I.
+//! located by `pddf locate`'s own run ([`execute`]) on library jobs, our default and the
+//! paper's preset, on a 200 m and a 2 km grid, as in Table I; `commands.txt` holds the
+//! command lines that do the same. The scenarios are the simulator's ([`paper`]).
 
 use super::bearings::{BearingsArgs, Method, PipelineArgs, run_source};
-use super::locate::{Located, execute, parse_args};
+use super::locate::{FormatArg, Located, Outputs, execute};
 use super::survey::{write_track, write_truth};
 use crate::outfile::write_with;
 use crate::plot;
@@ -23,9 +24,14 @@ use anyhow::{Context, Result};
 use clap::Args;
 use pddf::angle::{diff_deg, wrap_360};
 use pddf::bearing::{BearingRecord, Calibration, read_bearings};
+use pddf::gps::TrackOptions;
+use pddf::gps::pose::HeadingMode;
 use pddf::iq::{FileSource, IqSource, Recording, RecordingParams};
-use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
-use pddf::sim::{BearingSchedule, Impairments, RecordingGenerator, RecordingScenario};
+use pddf::localize::job::{LocateJob, Search};
+use pddf::localize::locate::{LocateConfig, Preset};
+use pddf::sim::RecordingGenerator;
+use pddf::sim::paper::{self, FieldSet, TableRow};
+use pddf::sim::survey::{Survey, simulate_survey};
 use std::path::{Path, PathBuf};
 
 /// Options of `pddf demo`.
@@ -46,113 +52,6 @@ pub struct DemoArgs {
     /// Added to every seed of the simulation and the filters (0: the documented run).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-}
-
-/// The chamber scenario.
-pub fn chamber_scenario(quick: bool) -> RecordingScenario {
-    let duration = if quick { 1.0 } else { 4.0 };
-    RecordingScenario {
-        sample_rate_hz: 2e6,
-        center_freq_hz: 2.4e9 - 150e3,
-        tag_freq_hz: 2.4e9,
-        antennas: 4,
-        dwell_samples: 1515,
-        radius_m: Some(0.03),
-        duration_s: duration,
-        snr_db_1khz: 30.0,
-        seed: 2020,
-        // Antenna 2 (at 180°) roughly facing the source, then the array turned ~180°.
-        bearing: BearingSchedule::Flip { start_deg: 175.0, by_deg: 180.0, at_s: duration / 2.0 },
-        impairments: Impairments::hackrf(),
-        ..Default::default()
-    }
-}
-
-/// One of the paper's outdoor data sets: the survey and the radio that hears it.
-pub struct FieldSet {
-    /// "1" or "2", as in the paper's Table I.
-    pub name: &'static str,
-    /// File prefix in the output folder.
-    pub key: &'static str,
-    /// What it is.
-    pub title: &'static str,
-    /// The platform, the tag and the physical bearing errors.
-    pub survey: SurveyScenario,
-    /// The receiver: a HackRF at 2 MS/s, four antennas on the paper's 0.44 m square.
-    pub radio: RecordingScenario,
-}
-
-/// The radio of both data sets: 150 MHz, 2 MS/s, 1515-sample dwells (330 Hz), HackRF
-/// impairments, 15 dB in 1 kHz (about 6° per bearing). Over minutes a warmed-up TCXO
-/// drifts slowly: 0.05 Hz/s here (the short-recording preset's 2 Hz/s would walk the
-/// carrier 300 Hz in a run).
-pub fn field_radio(seed: u64) -> RecordingScenario {
-    RecordingScenario {
-        sample_rate_hz: 2e6,
-        center_freq_hz: 150.0e6 - 150e3,
-        tag_freq_hz: 150.0e6,
-        antennas: 4,
-        dwell_samples: 1515,
-        snr_db_1khz: 15.0,
-        impairments: Impairments { drift_hz_per_s: 0.05, ..Impairments::hackrf() },
-        seed,
-        ..Default::default()
-    }
-}
-
-/// The two outdoor data sets (shorter with `quick`).
-pub fn field_sets(quick: bool, seed: u64) -> Vec<FieldSet> {
-    // Cart errors: the array flexes (a slow AR(1) error) and rattles on the path (a
-    // ripple), and it sits 1.5° off the heading the GPS/compass reports.
-    let cart = SurveyScenario {
-        speed_mps: 1.3,
-        corr_deg: 1.5,
-        corr_time_s: 3.0,
-        ripple_deg: 2.0,
-        ripple_hz: 0.8,
-        bias_deg: 1.5,
-        outlier_rate: 0.0,
-        white_deg: 0.0,
-        gps_noise_m: 1.0,
-        heading_noise_deg: 1.0,
-        ..Default::default()
-    };
-    let d1 = if quick { 60.0 } else { 150.0 };
-    let d2 = if quick { 60.0 } else { 150.0 };
-    vec![
-        FieldSet {
-            name: "1",
-            key: "ds1",
-            title: "data set 1: cart along a straight path, tag 90 m from the path, transmitter off for the middle third",
-            survey: SurveyScenario {
-                seed: 101 + seed,
-                duration_s: d1,
-                path: PathKind::Line,
-                // Long enough that the cart goes one way only.
-                path_size_m: 1.3 * d1 + 10.0,
-                tag_east_m: 20.0,
-                tag_north_m: 90.0,
-                off_intervals_s: vec![(d1 / 3.0, 2.0 * d1 / 3.0)],
-                ..cart.clone()
-            },
-            radio: field_radio(1001 + seed),
-        },
-        FieldSet {
-            name: "2",
-            key: "ds2",
-            title: "data set 2: cart circling the tag",
-            survey: SurveyScenario {
-                seed: 202 + seed,
-                duration_s: d2,
-                path: PathKind::Circle,
-                path_size_m: 30.0,
-                tag_east_m: 4.0,
-                tag_north_m: -3.0,
-                ..cart
-            },
-            radio: field_radio(2002 + seed),
-        },
-    ]
 }
 
 /// The two highest peaks of a 5° histogram at least 90° apart, degrees (bin centres).
@@ -199,24 +98,6 @@ fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv:
     Ok(read_bearings(csv, std::io::BufReader::new(f))?.0)
 }
 
-/// One row of Table I.
-struct Row {
-    data_set: &'static str,
-    key: &'static str,
-    grid: &'static str,
-    grid_m: f64,
-    tuned: bool,
-    paper_total_m: f64,
-}
-
-const TABLE_I: [Row; 5] = [
-    Row { data_set: "1", key: "ds1", grid: "200 m", grid_m: 200.0, tuned: false, paper_total_m: 22.37 },
-    Row { data_set: "1", key: "ds1", grid: "2 km", grid_m: 2000.0, tuned: false, paper_total_m: 22.38 },
-    Row { data_set: "2", key: "ds2", grid: "200 m", grid_m: 200.0, tuned: false, paper_total_m: 8.84 },
-    Row { data_set: "2", key: "ds2", grid: "2 km", grid_m: 2000.0, tuned: false, paper_total_m: 8.87 },
-    Row { data_set: "2 tuned", key: "ds2", grid: "200 m", grid_m: 200.0, tuned: true, paper_total_m: 4.57 },
-];
-
 /// A result of one localizer run.
 struct Outcome {
     data_set: &'static str,
@@ -229,49 +110,76 @@ struct Outcome {
     secs: f64,
 }
 
-/// The `pddf locate` arguments of one Table I row, as a user would type them.
-fn locate_argv(dir: &Path, row: &Row, paper: bool, particles: usize, center: &str, seed: u64) -> (String, Vec<String>) {
+/// One Table I row as a library job: the files it reads and writes, and the filter (our
+/// default or the paper's preset) with the row's grid; the `pddf locate` command line
+/// that does the same goes to `commands.txt`.
+fn row_job(dir: &Path, row: &TableRow, paper: bool, particles: usize, center: (f64, f64), seed: u64) -> RowJob {
     let filter = if paper { "paper" } else { "pddf" };
     let grid = if row.grid_m < 1000.0 { "200m" } else { "2km" };
     let tuned = if row.tuned { "-tuned" } else { "" };
     let stem = format!("{}-{grid}{tuned}-{filter}", row.key);
-    let p = |s: String| dir.join(s).display().to_string();
-    let mut argv = vec![
-        "--bearings".into(),
-        p(format!("{}-bearings.csv", row.key)),
-        "--track".into(),
-        p(format!("{}.track.csv", row.key)),
-        "--truth".into(),
-        p(format!("{}.truth.csv", row.key)),
-        "--grid-size".into(),
-        format!("{}", row.grid_m),
-        "--output".into(),
-        p(format!("{stem}-estimates.csv")),
-        "--map".into(),
-        p(format!("{stem}-map.png")),
-        "--particles".into(),
-        format!("{particles}"),
-        "--center".into(),
-        center.into(),
-        "--seed".into(),
-        format!("{}", 1 + seed),
-    ];
+    let p = |s: String| dir.join(s);
+    // What one tunes knowing the set-up: a rigid mount whose offset is known to a few
+    // degrees, twice the particles; for the paper's filter, its σ matched to the
+    // bearings' own scatter (about 6° here).
+    let particles = if row.tuned { particles * 2 } else { particles };
+    let base = LocateConfig::default();
+    let config = LocateConfig {
+        preset: if paper { Preset::Paper } else { Preset::Default },
+        particles,
+        seed: 1 + seed,
+        paper_sigma_deg: if row.tuned && paper { 6.0 } else { base.paper_sigma_deg },
+        heading_offset_sd_deg: if row.tuned && !paper { 3.0 } else { base.heading_offset_sd_deg },
+        ..base
+    };
+    let heading = if paper { HeadingMode::Cog } else { HeadingMode::Auto };
+    let job = LocateJob {
+        bearings: p(format!("{}-bearings.csv", row.key)),
+        track: p(format!("{}.track.csv", row.key)),
+        heading_file: None,
+        track_options: TrackOptions { heading, ..Default::default() },
+        tag_freq_hz: None,
+        time_offset: None,
+        search: Search { grid_size_m: Some(row.grid_m), center_latlon: Some(center) },
+        config,
+    };
+    let outs = Outputs {
+        estimates: Some(p(format!("{stem}-estimates.csv"))),
+        format: FormatArg::Csv,
+        geojson: None,
+        kml: None,
+        map: Some(p(format!("{stem}-map.png"))),
+        truth: Some(p(format!("{}.truth.csv", row.key))),
+    };
+    let show = |p: &Option<PathBuf>| p.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let mut cmd = format!(
+        "pddf locate --bearings {} --track {} --truth {} --grid-size {} --output {} --map {} --particles {particles} \
+         --center {:.7},{:.7} --seed {}",
+        job.bearings.display(),
+        job.track.display(),
+        show(&outs.truth),
+        row.grid_m,
+        show(&outs.estimates),
+        show(&outs.map),
+        center.0,
+        center.1,
+        1 + seed
+    );
     if paper {
-        argv.extend(["--preset".into(), "paper".into()]);
+        cmd.push_str(" --preset paper");
     }
     if row.tuned {
-        // What one tunes knowing the set-up: a rigid mount whose offset is known to a few
-        // degrees, twice the particles; for the paper's filter, its σ matched to the
-        // bearings' own scatter (about 6° here).
-        if paper {
-            argv.extend(["--paper-sigma".into(), "6".into()]);
-        } else {
-            argv.extend(["--heading-offset-sd".into(), "3".into()]);
-        }
-        let i = argv.iter().position(|a| a == "--particles").unwrap_or(0) + 1;
-        argv[i] = format!("{}", particles * 2);
+        cmd.push_str(if paper { " --paper-sigma 6" } else { " --heading-offset-sd 3" });
     }
-    (stem, argv)
+    RowJob { stem, job, outs, cmd }
+}
+
+/// A Table I row, ready to run.
+struct RowJob {
+    stem: String,
+    job: LocateJob,
+    outs: Outputs,
+    cmd: String,
 }
 
 /// Runs the demo.
@@ -283,17 +191,17 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut commands =
         String::from("# pddf demo: the localizer runs behind results.csv, as `pddf locate` command lines\n");
     let mut centers = std::collections::HashMap::new();
-    for set in field_sets(a.quick, a.seed) {
+    for set in paper::field_sets(a.quick, a.seed) {
         centers.insert(set.key, field_bearings(&a, &set)?);
     }
     let mut outcomes = Vec::new();
     for paper in [false, true] {
-        for row in &TABLE_I {
-            let (stem, argv) = locate_argv(&a.out, row, paper, particles, &centers[row.key], a.seed);
-            commands.push_str(&format!("pddf locate {}\n", argv.join(" ")));
-            let args = parse_args(argv)?;
-            eprintln!("pddf demo: locating {stem}");
-            let l: Located = execute(&args, true)?;
+        for row in &paper::TABLE_I {
+            let rj = row_job(&a.out, row, paper, particles, centers[row.key], a.seed);
+            commands.push_str(&rj.cmd);
+            commands.push('\n');
+            eprintln!("pddf demo: locating {}", rj.stem);
+            let l: Located = execute(&rj.job, &rj.outs, true)?;
             let e = l.result.last().context("the localizer gave no estimate")?;
             let (te, tn) = l.truth_en.context("no truth")?;
             let (dx, dy) = (e.east_m - te, e.north_m - tn);
@@ -374,7 +282,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
 /// The anechoic-chamber test: SigMF written, read back with both estimators, histogram.
 fn chamber(a: &DemoArgs) -> Result<()> {
-    let sc = chamber_scenario(a.quick);
+    let sc = paper::chamber_scenario(a.quick);
     eprintln!("pddf demo: anechoic chamber — 2.4 GHz source, 4 antennas on a 3 cm circle, array turned 180° halfway");
     let base = a.out.join("chamber");
     let meta = super::simulate::write_recording(&sc, &base, true)?;
@@ -436,8 +344,8 @@ fn chamber(a: &DemoArgs) -> Result<()> {
 }
 
 /// A data set: survey, IQ through the bearing pipeline, track and truth CSVs, plots.
-/// Returns the centre of the path ("lat,lon"), where the starting grids are laid.
-fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
+/// Returns the centre of the path (latitude, longitude), where the starting grids are laid.
+fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<(f64, f64)> {
     eprintln!("pddf demo: {}", set.title);
     let sv: Survey = simulate_survey(&set.survey);
     write_track(&sv, &a.out.join(format!("{}.track.csv", set.key)))?;
@@ -523,5 +431,7 @@ fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<String> {
         let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
         (lo + hi) / 2.0
     };
-    Ok(format!("{:.7},{:.7}", mid(&mut f.iter().map(|x| x.lat_deg)), mid(&mut f.iter().map(|x| x.lon_deg))))
+    // To the 7 decimals `commands.txt` shows, so its command lines give the same runs.
+    let round7 = |v: f64| format!("{v:.7}").parse::<f64>().unwrap_or(v);
+    Ok((round7(mid(&mut f.iter().map(|x| x.lat_deg))), round7(mid(&mut f.iter().map(|x| x.lon_deg)))))
 }

@@ -4,16 +4,15 @@
 //! file cut short or replaced is read again from the top, and a TCP source that drops is
 //! reconnected.
 
-use super::locate::{
-    FormatArg, LocateArgs, MethodArg, PresetArg, TimeOffset, check_locate_outputs, locate_config, println_final,
-    read_truth, shift_bearings, track_options,
-};
+use super::locate::{FormatArg, LocateArgs, MethodArg, PresetArg, check_locate_outputs, println_final};
 use crate::outfile::LineFile;
 use anyhow::{Context, Result, bail};
 use pddf::bearing::kraken::looks_like_kraken;
 use pddf::bearing::read_bearings_at;
 use pddf::gps::{PoseTrack, load_track};
+use pddf::localize::job::{TimeOffset, shift_bearings};
 use pddf::output::{ESTIMATES_HEADER, write_estimate, write_estimate_json};
+use pddf::sim::files::read_truth_position;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -78,9 +77,10 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
     if a.time_offset == Some(TimeOffset::Auto) {
         bail!("--follow takes --time-offset in seconds, not auto (estimate it once from a recorded run)");
     }
-    check_locate_outputs(a)?;
+    let job = super::locate::job(a)?;
+    check_locate_outputs(&job, &super::locate::outputs(a))?;
     let json = a.format == FormatArg::Jsonl;
-    let topts = track_options(a);
+    let topts = job.track_options.clone();
     // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
     let name = a.track().display().to_string();
     let nmea_feed = match name.strip_prefix("tcp://") {
@@ -153,7 +153,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
             // Even with no new rows, a grown track may now cover bearings already waiting.
             if tail.header.is_some() {
                 if online.is_none() {
-                    online = Some(pddf::localize::online::Online::new(&locate_config(a, &poses)?));
+                    online = Some(pddf::localize::online::Online::new(&job.search.apply(&job.config, &poses)?));
                 }
                 let Some(on) = online.as_mut() else { unreachable!() };
                 let made = on.push(&rows, &poses);
@@ -198,7 +198,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
             let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
             println_final(lat, lon, &e, &e.ellipse95());
             if let Some((te, tn)) =
-                a.truth.as_deref().map(read_truth).transpose()?.map(|(la, lo)| poses.frame.en(la, lo))
+                a.truth.as_deref().map(read_truth_position).transpose()?.map(|(la, lo)| poses.frame.en(la, lo))
             {
                 let (dx, dy) = (e.east_m - te, e.north_m - tn);
                 eprintln!("pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2})", dx.hypot(dy));

@@ -4,9 +4,9 @@ use super::floats;
 use crate::outfile::{AtomicFile, write_atomic};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use pddf::iq::{Datatype, IqData, parse_start_time};
+use pddf::iq::{Datatype, parse_start_time};
+use pddf::sim::files;
 use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What to simulate.
@@ -259,41 +259,22 @@ pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool)
     // Written under temporary names beside them, renamed when complete: a failed run
     // (a full disk, a signal) leaves no part of a recording, and any earlier one as it was.
     let mut w = AtomicFile::create(&data)?;
-    let mut buf = IqData::new(sc.datatype);
-    while g.remaining() > 0 {
-        let n = g.fill(&mut buf, 1 << 16);
-        let bytes: &[u8] = match &buf {
-            IqData::Ci8(v) => bytemuck::cast_slice(v),
-            IqData::Ci16(v) => bytemuck::cast_slice(v),
-            IqData::Cf32(v) => bytemuck::cast_slice(v),
-        };
-        w.write_all(bytes)?; // (its errors name the file)
-        pb.inc(n as u64);
-        if crate::interrupted() {
-            anyhow::bail!("stopped by a signal: no recording written");
-        }
-    }
+    // (Write errors name the file.)
+    let whole = files::write_recording_data(&mut g, &mut w, &mut |n| {
+        pb.set_position(n);
+        !crate::interrupted()
+    })?;
     pb.finish_and_clear();
-    let rec = sc.recording(data.clone());
-    let mut extra = serde_json::Map::new();
-    // A tabulated schedule (a survey) would bloat the metadata: its truth CSV holds it.
-    let mut described = sc.clone();
-    if let BearingSchedule::Table { deg, .. } = &mut described.bearing {
-        deg.clear();
+    if !whole {
+        anyhow::bail!("stopped by a signal: no recording written");
     }
-    extra.insert("pddf:scenario".into(), serde_json::to_value(&described)?);
-    // Truth: the bearing every millisecond (and at the end).
     let mut t = AtomicFile::create(&truth)?;
-    writeln!(t, "timestamp_us,bearing_deg")?;
-    let n_ms = (sc.duration_s * 1e3).floor() as u64;
-    for i in 0..=n_ms {
-        let ts = i as f64 * 1e-3;
-        writeln!(t, "{},{:.4}", sc.start_us + i as i64 * 1000, sc.bearing.bearing_at(ts))?;
-    }
+    files::write_recording_truth(sc, &mut t)?;
+    let meta_json = files::recording_metadata(sc, &data)?;
     // The data first, the metadata that points at it last.
     w.commit()?;
     t.commit()?;
-    write_atomic(&meta, rec.meta_json("pddf simulated recording", extra).as_bytes())?;
+    write_atomic(&meta, meta_json.as_bytes())?;
     Ok(meta)
 }
 

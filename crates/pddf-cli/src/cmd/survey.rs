@@ -4,8 +4,7 @@ use super::pair;
 use crate::outfile::write_with;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pddf::bearing::BEARINGS_HEADER;
-use pddf::gps::csv::TRACK_HEADER;
+use pddf::sim::files;
 use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
 use std::path::{Path, PathBuf};
 
@@ -205,34 +204,12 @@ fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64
 
 /// Writes a survey's track CSV.
 pub fn write_track(sv: &Survey, path: &Path) -> Result<()> {
-    write_with(path, &|w| {
-        writeln!(w, "{TRACK_HEADER}")?;
-        for f in &sv.track.fixes {
-            let h = sv.track.headings.iter().find(|h| h.timestamp_us == f.timestamp_us);
-            let h = h.map(|h| format!("{:.2}", h.heading_deg)).unwrap_or_default();
-            writeln!(w, "{},{:.8},{:.8},{:.1},{h}", f.timestamp_us, f.lat_deg, f.lon_deg, f.alt_m.unwrap_or(0.0))?;
-        }
-        Ok(())
-    })
+    write_with(path, &|w| pddf::gps::csv::write_track(w, &sv.track))
 }
 
 /// Writes a survey's truth CSV (the tag and platform at every GPS fix).
 pub fn write_truth(sv: &Survey, path: &Path) -> Result<()> {
-    write_with(path, &|w| {
-        writeln!(
-            w,
-            "timestamp_us,tag_lat_deg,tag_lon_deg,tag_east_m,tag_north_m,platform_east_m,platform_north_m,bearing_deg"
-        )?;
-        for t in &sv.truth {
-            let (lat, lon) = sv.frame.latlon(t.tag_east_m, t.tag_north_m);
-            writeln!(
-                w,
-                "{},{lat:.8},{lon:.8},{:.3},{:.3},{:.3},{:.3},{:.3}",
-                t.timestamp_us, t.tag_east_m, t.tag_north_m, t.platform_east_m, t.platform_north_m, t.bearing_deg
-            )?;
-        }
-        Ok(())
-    })
+    write_with(path, &|w| files::write_survey_truth(sv, w))
 }
 
 /// Writes the three CSVs of a survey: `PREFIX.track.csv`, `.bearings.csv`, `.truth.csv`.
@@ -240,20 +217,7 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
     let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
     let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
     write_track(sv, &paths[0])?;
-    write_with(&paths[1], &|w| {
-        writeln!(w, "{BEARINGS_HEADER}")?;
-        for b in &sv.bearings {
-            writeln!(
-                w,
-                "{},{:.3},{:.4},{:.3},",
-                b.timestamp_us,
-                b.bearing_deg,
-                b.confidence,
-                b.sigma_deg.unwrap_or(f64::NAN)
-            )?;
-        }
-        Ok(())
-    })?;
+    write_with(&paths[1], &|w| files::write_survey_bearings(sv, w))?;
     write_truth(sv, &paths[2])?;
     Ok(paths)
 }

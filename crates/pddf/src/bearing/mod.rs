@@ -67,6 +67,22 @@ impl<W: Write> BearingWriter<W> {
         Ok(())
     }
 
+    /// Writes one row read from a bearings file (its σ and SNR empty where unknown; a
+    /// non-finite row is skipped).
+    pub fn write_record(&mut self, b: &BearingRecord) -> std::io::Result<()> {
+        if !(b.bearing_deg.is_finite() && b.confidence.is_finite()) {
+            return Ok(());
+        }
+        let sigma = b.sigma_deg.filter(|s| s.is_finite()).map(|s| format!("{s:.3}")).unwrap_or_default();
+        write!(self.w, "{},{:.3},{:.4},{sigma},", b.timestamp_us, b.bearing_deg, b.confidence)?;
+        if self.tagged {
+            write!(self.w, ",{}", b.tag_hz.map(|f| format!("{f:.0}")).unwrap_or_default())?;
+        }
+        writeln!(self.w)?;
+        self.rows += 1;
+        Ok(())
+    }
+
     /// Flushes what was written.
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.w.flush()

@@ -14,6 +14,18 @@ pub const TRACK_HEADER: &str = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg";
 /// The heading CSV header (DESIGN.md).
 pub const HEADING_HEADER: &str = "timestamp_us,heading_deg";
 
+/// Writes `track` as a track CSV ([`TRACK_HEADER`]): each fix with the heading sample at
+/// the same instant, if any (else an empty heading).
+pub fn write_track(w: &mut dyn std::io::Write, track: &Track) -> std::io::Result<()> {
+    writeln!(w, "{TRACK_HEADER}")?;
+    for f in &track.fixes {
+        let h = track.headings.iter().find(|h| h.timestamp_us == f.timestamp_us);
+        let h = h.map(|h| format!("{:.2}", h.heading_deg)).unwrap_or_default();
+        writeln!(w, "{},{:.8},{:.8},{:.1},{h}", f.timestamp_us, f.lat_deg, f.lon_deg, f.alt_m.unwrap_or(0.0))?;
+    }
+    Ok(())
+}
+
 /// Reads a heading CSV (`timestamp_us,heading_deg`, degrees clockwise from true north:
 /// a compass, an IMU, an autopilot log), sorted by time; bad rows are skipped with their
 /// line, and a file with none usable is an error.

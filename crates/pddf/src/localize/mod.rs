@@ -34,6 +34,7 @@ pub mod clock;
 pub mod fastmath;
 pub mod filter;
 pub mod history;
+pub mod job;
 pub mod lenth;
 pub mod likelihood;
 pub mod linalg;

@@ -4,7 +4,9 @@
 //! HackRF shows. Seeded and reproducible: the same scenario and seed give the same bytes.
 
 pub mod eval;
+pub mod files;
 pub mod montecarlo;
+pub mod paper;
 pub mod recording;
 pub mod survey;
 

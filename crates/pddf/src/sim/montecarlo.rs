@@ -74,19 +74,8 @@ pub fn standard_cases() -> Vec<Case> {
         Case {
             name: "cart",
             description: "the demo's data set 2: circle of 30 m, ripple 2° at 0.8 Hz, 1.5° bias, GPS 1 m",
-            survey: SurveyScenario {
-                duration_s: 150.0,
-                path_size_m: 30.0,
-                speed_mps: 1.3,
-                tag_east_m: 4.0,
-                tag_north_m: -3.0,
-                white_deg: 6.0,
-                ripple_deg: 2.0,
-                ripple_hz: 0.8,
-                bias_deg: 1.5,
-                outlier_rate: 0.0,
-                ..base.clone()
-            },
+            // The IQ's noise at the demo's SNR (about 6° per bearing) as white error.
+            survey: SurveyScenario { white_deg: 6.0, ..super::paper::data_set_2(150.0, 1) },
             observable: true,
             grid_on_path_center: false,
         },

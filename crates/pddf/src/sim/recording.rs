@@ -503,6 +503,11 @@ impl RecordingGenerator {
         self.total
     }
 
+    /// The scenario it generates.
+    pub fn scenario(&self) -> &RecordingScenario {
+        &self.sc
+    }
+
     /// The array response `g_k` at `t_s` for antenna `k`.
     fn response(&self, k: usize, t_s: f64) -> Complex64 {
         let a = self.sc.bearing.bearing_at(t_s).to_radians();

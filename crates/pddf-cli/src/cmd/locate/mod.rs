@@ -1,0 +1,192 @@
+//! `pddf locate`: bearings + track → the tag's position with its 95 % ellipse.
+//!
+//! The options ([`args`]) become a library [`LocateJob`] and the files to write
+//! ([`Outputs`]); [`execute`] prepares the job, runs the localizer and writes the
+//! estimates as they come, then the map files ([`report`]).
+
+mod args;
+mod report;
+
+pub use args::{FormatArg, FrameArg, HeadingArg, LocateArgs, LossArg, MethodArg, MotionArg, PresetArg};
+pub(super) use report::{check_locate_outputs, println_final};
+
+use crate::outfile::AtomicFile;
+use anyhow::{Context, Result, bail};
+use pddf::gps::pose::HeadingMode;
+use pddf::gps::{PoseTrack, TrackOptions};
+use pddf::localize::batch::Loss;
+use pddf::localize::job::{LocateJob, Said, Search};
+use pddf::localize::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
+use pddf::output::{ESTIMATES_HEADER, write_estimate, write_estimate_json};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The files a run writes (besides messages), and the truth it is scored against.
+#[derive(Debug, Clone)]
+pub struct Outputs {
+    /// Estimates CSV or JSON lines (standard output when `None`).
+    pub estimates: Option<PathBuf>,
+    /// Their format.
+    pub format: FormatArg,
+    /// GeoJSON of the track, rays, estimate and ellipse.
+    pub geojson: Option<PathBuf>,
+    /// The same as KML.
+    pub kml: Option<PathBuf>,
+    /// A PNG map (and `MAP-error.png` with a truth).
+    pub map: Option<PathBuf>,
+    /// A truth CSV (from `pddf simulate survey`).
+    pub truth: Option<PathBuf>,
+}
+
+/// What a run of the localizer produced, for callers that go on with it (the demo).
+pub struct Located {
+    /// The localizer's result.
+    pub result: LocateResult,
+    /// The track's poses (and its local frame).
+    pub poses: PoseTrack,
+    /// The truth's last tag position in the local frame, with a truth.
+    pub truth_en: Option<(f64, f64)>,
+    /// Wall time of the estimation, s.
+    pub elapsed_s: f64,
+}
+
+/// The library configuration the options ask for (the search square is the job's).
+pub(super) fn locate_config(a: &LocateArgs) -> Result<LocateConfig> {
+    Ok(LocateConfig {
+        method: if a.method == MethodArg::Batch { Method::Batch } else { Method::Filter },
+        preset: if a.preset == PresetArg::Paper { Preset::Paper } else { Preset::Default },
+        particles: a.particles,
+        seed: a.seed,
+        motion: match a.motion {
+            MotionArg::Stationary => Motion::Stationary,
+            MotionArg::RandomWalk => Motion::RandomWalk(a.speed_scale),
+        },
+        wedge: a.wedge,
+        heading_offset: !a.no_heading_offset,
+        heading_offset_sd_deg: a.heading_offset_sd,
+        loss: match a.loss {
+            LossArg::Andrews => Loss::Andrews,
+            LossArg::Huber => Loss::Huber,
+            LossArg::Mle => bail!("--loss mle is Lenth's estimator for fixes from towers: give --stations"),
+        },
+        paper_sigma_deg: a.paper_sigma,
+        heading_ambiguity: a.heading_ambiguity,
+        windows: pddf::localize::WindowOptions { min_confidence: a.min_confidence, ..Default::default() },
+        ..LocateConfig::default()
+    })
+}
+
+/// The library job the options describe.
+pub(super) fn job(a: &LocateArgs) -> Result<LocateJob> {
+    let center_latlon = a.center.as_deref().map(|c| super::pair(c, "--center")).transpose()?;
+    Ok(LocateJob {
+        bearings: a.bearings.clone(),
+        track: a.track().to_path_buf(),
+        heading_file: match &a.heading {
+            Some(HeadingArg::Csv(p)) => Some(p.clone()),
+            _ => None,
+        },
+        track_options: track_options(a),
+        tag_freq_hz: a.tag_freq,
+        time_offset: a.time_offset,
+        search: Search { grid_size_m: a.grid_size, center_latlon },
+        config: locate_config(a)?,
+    })
+}
+
+/// How the track becomes poses: the gap limit and where the heading comes from (none for
+/// world azimuths; the course over ground for the paper preset, as the paper did).
+pub(super) fn track_options(a: &LocateArgs) -> TrackOptions {
+    let heading = match a.heading {
+        _ if a.bearing_frame == FrameArg::World => HeadingMode::North,
+        Some(HeadingArg::Auto) => HeadingMode::Auto,
+        Some(HeadingArg::File | HeadingArg::Csv(_)) => HeadingMode::File,
+        Some(HeadingArg::Cog) => HeadingMode::Cog,
+        None if a.preset == PresetArg::Paper => HeadingMode::Cog,
+        None => HeadingMode::Auto,
+    };
+    TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() }
+}
+
+/// The files the options name.
+pub(super) fn outputs(a: &LocateArgs) -> Outputs {
+    Outputs {
+        estimates: a.output.clone(),
+        format: a.format,
+        geojson: a.geojson.clone(),
+        kml: a.kml.clone(),
+        map: a.map.clone(),
+        truth: a.truth.clone(),
+    }
+}
+
+/// Runs `pddf locate`.
+pub fn run(a: LocateArgs) -> Result<()> {
+    if let Some(st) = &a.stations {
+        return super::stations::run(&a, st);
+    }
+    if a.follow {
+        return super::follow::follow(&a);
+    }
+    if a.track().to_string_lossy().starts_with("tcp://") {
+        bail!("a live NMEA track ({}) needs --follow", a.track().display());
+    }
+    let (job, outs) = (job(&a)?, outputs(&a));
+    let l = execute(&job, &outs, false)?;
+    report::report(&job.config, a.crlb, &l)
+}
+
+/// Reads the inputs, runs the localizer, writes the estimates and the map files; `quiet`
+/// leaves out the notes on the inputs (the progress bar stays).
+pub fn execute(job: &LocateJob, outs: &Outputs, quiet: bool) -> Result<Located> {
+    check_locate_outputs(job, outs)?;
+    // The truth first: a bad truth file is said before the whole filter has run.
+    let truth_ll = outs.truth.as_deref().map(pddf::sim::files::read_truth_position).transpose()?;
+    let p = job.prepare(&mut |s| match s {
+        Said::Warning(w) => eprintln!("pddf: warning: {w}"),
+        Said::Note(n) if !quiet => eprintln!("pddf: {n}"),
+        Said::Note(_) => {}
+    })?;
+    let pb = crate::progress::count_bar(0, "locating");
+    // Written beside the destination and renamed over it only when the run succeeds (or
+    // is stopped by a signal, with every estimate made so far): a failed run leaves an
+    // earlier estimates file as it was.
+    let mut out = AtomicFile::create(outs.estimates.as_deref().unwrap_or(Path::new("-")))?;
+    let json = outs.format == FormatArg::Jsonl;
+    if !json {
+        writeln!(out, "{ESTIMATES_HEADER}")?;
+    }
+    let mut werr: Option<std::io::Error> = None;
+    let t0 = std::time::Instant::now();
+    let frame = p.poses.frame;
+    let r = locate_until(
+        &p.bearings,
+        &p.poses,
+        &p.config,
+        &mut |e, i, n| {
+            if werr.is_none()
+                && let Err(x) = if json {
+                    write_estimate_json(&mut out, &frame, e).and_then(|_| out.flush())
+                } else {
+                    write_estimate(&mut out, &frame, e)
+                }
+            {
+                werr = Some(x);
+            }
+            if i == 1 {
+                pb.set_length(n as u64);
+            }
+            pb.set_position(i as u64);
+        },
+        &crate::interrupted,
+    )?;
+    pb.finish_and_clear();
+    if let Some(e) = werr {
+        return Err(e).context("writing estimates");
+    }
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    let truth_en = truth_ll.map(|(la, lo)| p.poses.frame.en(la, lo));
+    report::write_maps(job, outs, &r, &p.poses, truth_en)?;
+    out.commit()?;
+    Ok(Located { result: r, poses: p.poses, truth_en, elapsed_s })
+}

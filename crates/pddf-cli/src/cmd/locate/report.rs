@@ -1,0 +1,187 @@
+//! What `pddf locate` prints and the map files it writes, and the check of its outputs.
+
+use super::{Located, Outputs};
+use crate::outfile::{check_outputs, check_writable, write_atomic};
+use crate::plot;
+use anyhow::{Context, Result};
+use pddf::gps::PoseTrack;
+use pddf::localize::batch::{self, BatchConfig};
+use pddf::localize::job::LocateJob;
+use pddf::localize::locate::{LocateConfig, LocateResult, Method};
+use pddf::output::{MapData, ellipse_ring};
+use std::path::{Path, PathBuf};
+
+/// Every output of `pddf locate`: none may be an input or another output, and each must
+/// be writable, all checked before any work is done.
+pub fn check_locate_outputs(job: &LocateJob, a: &Outputs) -> Result<()> {
+    let mut inputs: Vec<(&Path, &str)> = vec![(&job.bearings, "bearings"), (&job.track, "track")];
+    if let Some(t) = &a.truth {
+        inputs.push((t, "truth"));
+    }
+    if let Some(h) = &job.heading_file {
+        inputs.push((h, "heading file"));
+    }
+    let error_png = a.map.as_ref().map(|p| map_error_path(p));
+    let mut outs: Vec<(&Path, &str)> = Vec::new();
+    for (p, what) in [(&a.estimates, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml"), (&a.map, "--map")] {
+        if let Some(p) = p {
+            outs.push((p, what));
+        }
+    }
+    if let (Some(e), Some(_)) = (&error_png, &a.truth) {
+        outs.push((e, "the error plot of --map"));
+    }
+    check_outputs(&inputs, &outs)?;
+    for (p, what) in &outs {
+        check_writable(p, what)?;
+    }
+    Ok(())
+}
+
+/// The error plot beside a map: `MAP-error.png`.
+fn map_error_path(map: &Path) -> PathBuf {
+    PathBuf::from(format!("{}-error.png", map.with_extension("").display()))
+}
+
+/// Prints what a run found: the notes, the windows, the noise model, the estimate, the
+/// speed, the error against a truth, and with `crlb` the Cramér–Rao bound.
+pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located) -> Result<()> {
+    let (r, poses, truth, elapsed) = (&l.result, &l.poses, l.truth_en, l.elapsed_s);
+    for n in &r.notes {
+        eprintln!("pddf: note: {n}");
+    }
+    let e = r.last().context("no estimate")?;
+    let el = e.ellipse95();
+    let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
+    eprintln!(
+        "pddf: {} bearings → {} windows ({} used, {} below confidence, {} without a pose, {} noise-only windows)",
+        r.stats.bearings,
+        r.windows.len(),
+        r.stats.used,
+        r.stats.low_confidence,
+        r.stats.no_pose,
+        r.stats.uniform_windows
+    );
+    eprintln!(
+        "pddf: noise model: floor {:.2}°, tempering λ = {:.3}, outliers {:.0} %",
+        r.noise.floor_rad.to_degrees(),
+        r.noise.temper,
+        r.noise.outlier * 100.0
+    );
+    println_final(lat, lon, e, &el);
+    if cfg.method == Method::Filter {
+        eprintln!(
+            "pddf: {} particle updates in {elapsed:.2} s ({:.1} M/s)",
+            r.updates,
+            r.updates as f64 / elapsed.max(1e-9) / 1e6
+        );
+    }
+    let (d_start, _) =
+        poses.fixes_en().next().map(|(_, x, y)| ((e.east_m - x).hypot(e.north_m - y), 0)).unwrap_or((0.0, 0));
+    if el.major_m > 0.25 * d_start.max(1.0) && el.major_m > 5.0 * el.minor_m {
+        eprintln!(
+            "pddf: note: the range to the tag is poorly observed from this path (ellipse {:.0} m long)",
+            el.major_m
+        );
+    }
+    if let Some((te, tn)) = truth {
+        let (dx, dy) = (e.east_m - te, e.north_m - tn);
+        let inside = pddf::localize::Ellipse::contains(&e.cov, 0.95, dx, dy);
+        eprintln!(
+            "pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2}); truth {} the 95 % ellipse",
+            dx.hypot(dy),
+            if inside { "inside" } else { "outside" }
+        );
+    }
+    if crlb {
+        let bcfg = BatchConfig {
+            heading_offset: cfg.heading_offset,
+            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+            ..Default::default()
+        };
+        let at = truth.map(|(x, y)| [x, y, 0.0]).unwrap_or([e.east_m, e.north_m, e.heading_offset_rad]);
+        match batch::crlb(&r.windows, &r.noise, &bcfg, at) {
+            Some(c) => eprintln!(
+                "pddf: Cramér–Rao bound at the {}: RMS position {:.2} m (σ east {:.2} m, north {:.2} m), heading offset {:.2}°",
+                if truth.is_some() { "truth" } else { "estimate" },
+                (c[0][0] + c[1][1]).sqrt(),
+                c[0][0].sqrt(),
+                c[1][1].sqrt(),
+                c[2][2].sqrt().to_degrees()
+            ),
+            None => eprintln!("pddf: Cramér–Rao bound: the geometry does not fix the position (singular information)"),
+        }
+    }
+    Ok(())
+}
+
+/// The final estimate, as one line.
+pub fn println_final(lat: f64, lon: f64, e: &pddf::localize::Estimate, el: &pddf::localize::Ellipse) {
+    eprintln!(
+        "pddf: tag at {lat:.7}, {lon:.7}; 95 % ellipse {:.2} m × {:.2} m (semi-axes), major axis {:.0}° from north; heading offset {:.2}° ± {:.2}°",
+        el.major_m,
+        el.minor_m,
+        el.orientation_deg,
+        e.heading_offset_rad.to_degrees(),
+        e.heading_offset_sd_rad.to_degrees()
+    );
+}
+
+/// The GeoJSON, KML and PNG map files of a run (and the error plot with a truth).
+pub fn write_maps(
+    job: &LocateJob,
+    a: &Outputs,
+    r: &LocateResult,
+    poses: &PoseTrack,
+    truth: Option<(f64, f64)>,
+) -> Result<()> {
+    let e = r.last().context("no estimate")?;
+    let path: Vec<(f64, f64)> = poses.fixes_en().map(|(_, x, y)| (x, y)).collect();
+    let stride = (r.windows.len() / 60).max(1);
+    let rays: Vec<(f64, f64, f64)> =
+        r.windows.iter().step_by(stride).map(|w| (w.east_m, w.north_m, w.z_rad + e.heading_offset_rad)).collect();
+    let ray_m = path.iter().map(|p| (p.0 - e.east_m).hypot(p.1 - e.north_m)).fold(10.0, f64::max) * 1.2;
+    let md = MapData { frame: &poses.frame, path: &path, rays: &rays, ray_m, estimate: e, truth };
+    if let Some(p) = &a.geojson {
+        write_atomic(p, serde_json::to_string_pretty(&md.geojson())?.as_bytes())?;
+    }
+    if let Some(p) = &a.kml {
+        write_atomic(p, md.kml().as_bytes())?;
+    }
+    if let Some(p) = &a.map {
+        let ring = ellipse_ring(e, &e.ellipse95(), 72);
+        let map = plot::Map {
+            title: format!("pddf locate: {}", job.bearings.file_name().and_then(|s| s.to_str()).unwrap_or("")),
+            path: &path,
+            rays: &rays,
+            cloud: &r.cloud,
+            estimate: (e.east_m, e.north_m),
+            ellipse: &ring,
+            truth,
+        };
+        plot::draw_map(p, &map)?;
+        if let Some((te, tn)) = truth {
+            let t0 = r.estimates[0].t_us;
+            let err: Vec<(f64, f64)> = r
+                .estimates
+                .iter()
+                .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.east_m - te).hypot(x.north_m - tn)))
+                .collect();
+            let sd: Vec<(f64, f64)> = r
+                .estimates
+                .iter()
+                .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.cov[0][0] + x.cov[1][1]).max(0.0).sqrt()))
+                .collect();
+            let ep = map_error_path(p);
+            plot::draw_lines(
+                &ep,
+                "error against truth",
+                "time, s",
+                "m",
+                &[("error", err), ("predicted RMS", sd)],
+                false,
+            )?;
+        }
+    }
+    Ok(())
+}
