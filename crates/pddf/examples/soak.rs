@@ -34,12 +34,8 @@ fn main() {
         Box::new(src),
         FakeHackRfConfig { drop_rate: 0.005, max_skip: 6060, seed: 3, ..Default::default() },
     );
-    let mut rec = sc.recording("soak".into());
     let cfg = SwitchLockConfig { transfer_samples: Some(1 << 16), ..Default::default() };
-    let mut lock = SwitchLock::new(Box::new(fake), &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
-    lock.lock().unwrap();
-    rec.array.switch_offset_samples = 0;
-    rec.start_us = lock.clock_start_us();
+    let (mut lock, rec) = SwitchLock::locked(Box::new(fake), &sc.recording("soak".into()), cfg).unwrap();
     let mut est = CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap();
     let mut chunk = IqChunk::new(pddf::iq::Datatype::Ci8, lock.clock());
     let mut out = Vec::new();

@@ -31,12 +31,8 @@ fn ninety_seconds_of_live_stream_in_bounded_memory() {
         Box::new(RecordingGenerator::new(&sc).unwrap()),
         FakeHackRfConfig { drop_rate: 0.01, max_skip: 6060, seed: 5, ..Default::default() },
     );
-    let mut rec = sc.recording("soak".into());
     let cfg = SwitchLockConfig { transfer_samples: Some(1 << 16), ..Default::default() };
-    let mut lock = SwitchLock::new(Box::new(fake), &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
-    lock.lock().unwrap();
-    rec.array.switch_offset_samples = 0;
-    rec.start_us = lock.clock_start_us();
+    let (mut lock, rec) = SwitchLock::locked(Box::new(fake), &sc.recording("soak".into()), cfg).unwrap();
     let mut est = CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap();
     let mut chunk = IqChunk::new(pddf::iq::Datatype::Ci8, lock.clock());
     let (mut out, mut rows) = (Vec::new(), Vec::new());

@@ -83,11 +83,8 @@ fn run(
     let mut src: Box<dyn IqSource> = Box::new(src);
     let mut events = Vec::new();
     if blind {
-        let mut lock = SwitchLock::new(src, &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
-        lock.lock().unwrap();
-        rec.array.switch_offset_samples = 0;
-        rec.start_us = lock.clock_start_us();
-        src = Box::new(lock);
+        let (lock, locked) = SwitchLock::locked(src, &rec, cfg).unwrap();
+        (src, rec) = (Box::new(lock), locked);
     }
     let mut est = CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap();
     let mut rows = Vec::new();

@@ -5,8 +5,8 @@ use crate::outfile::LineFile;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
-use pddf::channelize::{CarrierConfig, CarrierTracker, SwitchLock, SwitchLockConfig};
-use pddf::doa::{BearingEstimator, CoherentConfig, CoherentEstimator, DopplerConfig, DopplerEstimator};
+use pddf::channelize::{FrontEnd, front_end};
+use pddf::doa::BearingEstimator;
 use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};
 use std::io::Write;
 use std::path::PathBuf;
@@ -104,21 +104,12 @@ pub fn estimator(
     integration: Option<f64>,
     guard: Option<u64>,
 ) -> Result<Box<dyn BearingEstimator>> {
-    Ok(match method {
-        Method::Coherent => {
-            let cfg = CoherentConfig {
-                rate_hz: rate,
-                integration_s: integration,
-                guard_samples: guard,
-                ..Default::default()
-            };
-            Box::new(CoherentEstimator::new(rec, &cfg)?)
-        }
-        Method::Doppler => {
-            let cfg = DopplerConfig { rate_hz: rate, integration_s: integration, ..Default::default() };
-            Box::new(DopplerEstimator::new(rec, &cfg)?)
-        }
-    })
+    let method = match method {
+        Method::Coherent => pddf::doa::Method::Coherent,
+        Method::Doppler => pddf::doa::Method::Doppler,
+    };
+    let opts = pddf::doa::EstimatorOptions { rate_hz: rate, integration_s: integration, guard_samples: guard };
+    Ok(pddf::doa::estimator(rec, method, &opts)?)
 }
 
 /// Runs the command.
@@ -193,28 +184,12 @@ pub fn run_locked(
     blind: bool,
     transfer_samples: Option<u64>,
 ) -> Result<()> {
-    let src: Box<dyn IqSource> = if a.pipe.track_carrier {
-        if a.rec.tag_freq.len() > 1 {
-            anyhow::bail!("--track-carrier follows one tag's carrier; give one --tag-freq");
-        }
-        let cfg = CarrierConfig::default();
-        eprintln!("pddf: following the tag's carrier within ±{:.0} Hz of {:.0} Hz", cfg.search_hz, rec.tag_freq_hz);
-        Box::new(CarrierTracker::new(src, rec.sample_rate_hz, rec.tag_offset_hz(), cfg))
-    } else {
-        src
-    };
-    if !blind {
-        let mut src = src;
-        return run_source(a, cal, rec, &mut *src);
+    if a.pipe.track_carrier && a.rec.tag_freq.len() > 1 {
+        anyhow::bail!("--track-carrier follows one tag's carrier; give one --tag-freq");
     }
-    let cfg = SwitchLockConfig { transfer_samples, ..Default::default() };
-    let mut lock = SwitchLock::new(src, &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
-    eprintln!("pddf: no switch offset known (metadata, --switch-offset or a calibration): finding it from the signal");
-    lock.lock()?;
-    let mut rec = rec.clone();
-    rec.array.switch_offset_samples = 0;
-    rec.start_us = lock.clock_start_us();
-    run_source(a, cal, &rec, &mut lock)
+    let fe = FrontEnd { track_carrier: a.pipe.track_carrier, blind, transfer_samples };
+    let (mut src, rec) = front_end(src, rec, &fe, &mut |m| eprintln!("pddf: {m}"))?;
+    run_source(a, cal, &rec, &mut *src)
 }
 
 /// Waits for the first bytes on standard input and stamps the stream from the host's UTC

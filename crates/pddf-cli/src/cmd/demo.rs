@@ -54,25 +54,6 @@ pub struct DemoArgs {
     pub seed: u64,
 }
 
-/// The two highest peaks of a 5° histogram at least 90° apart, degrees (bin centres).
-pub fn two_peaks(bearings: &[f64]) -> (f64, f64) {
-    let h = histogram_5deg(bearings);
-    let first = (0..72).max_by_key(|&i| h[i]).unwrap_or(0);
-    let second = (0..72)
-        .filter(|&i| diff_deg(i as f64 * 5.0, first as f64 * 5.0).abs() >= 90.0)
-        .max_by_key(|&i| h[i])
-        .unwrap_or(0);
-    (first as f64 * 5.0 + 2.5, second as f64 * 5.0 + 2.5)
-}
-
-fn histogram_5deg(bearings: &[f64]) -> [usize; 72] {
-    let mut h = [0usize; 72];
-    for &b in bearings {
-        h[(wrap_360(b) / 5.0) as usize % 72] += 1;
-    }
-    h
-}
-
 /// Runs `pddf bearings`' own pipeline (`run_source`) on a source into `csv`, then reads
 /// the rows back for the demo's statistics and plots.
 fn bearings_to_csv(rec: &Recording, src: &mut dyn IqSource, method: Method, csv: &Path) -> Result<Vec<BearingRecord>> {
@@ -308,12 +289,10 @@ fn chamber(a: &DemoArgs) -> Result<()> {
             .filter(|(t, _)| (t - flip).abs() > 0.05)
             .map(|(t, deg)| diff_deg(deg, sc.bearing.bearing_at(t)))
             .collect();
-        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
-        let mut abs: Vec<f64> = errs.iter().map(|e| e.abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let med = abs.get(abs.len() / 2).copied().unwrap_or(f64::NAN);
+        let st = pddf::sim::eval::ErrorStats::of_errors(errs);
+        let (rms, med) = (st.rms_deg, st.median_abs_deg);
         let b: Vec<f64> = all.iter().map(|b| b.bearing_deg).collect();
-        let (p1, p2) = two_peaks(&b);
+        let (p1, p2) = paper::two_peaks(&b);
         let sep = diff_deg(p1, p2).abs();
         println!("{name:<9} {:>8} {p1:>7.1}° {p2:>7.1}° {sep:>9.1}° {rms:>9.2}° {med:>9.2}°", all.len());
         rows.push(format!("{name},{},{p1:.1},{p2:.1},{sep:.1},{rms:.3},{med:.3}", all.len()));
@@ -329,7 +308,7 @@ fn chamber(a: &DemoArgs) -> Result<()> {
     let series: Vec<(&str, Vec<(f64, f64)>)> = hist
         .iter()
         .map(|(name, b)| {
-            let h = histogram_5deg(b);
+            let h = paper::histogram_5deg(b);
             (*name, (0..72).map(|i| (i as f64 * 5.0, h[i] as f64)).collect())
         })
         .collect();
@@ -407,17 +386,8 @@ fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<(f64, f64)> {
         &[("confidence ≥ 0.5", conf), ("confidence < 0.5", low), ("truth", truth.clone())],
         true,
     )?;
-    let mut last = i64::MIN;
-    let one_hz: Vec<(f64, f64)> = all
-        .iter()
-        .filter(|b| {
-            let s = b.timestamp_us.div_euclid(1_000_000);
-            let first = s != last;
-            last = s;
-            first
-        })
-        .map(|b| (secs(b), b.bearing_deg))
-        .collect();
+    let one_hz: Vec<(f64, f64)> =
+        pddf::bearing::first_each_second(&all, |_| true).map(|b| (secs(b), b.bearing_deg)).collect();
     plot::draw_lines(
         &a.out.join(format!("{}-bearings-1hz.png", set.key)),
         &format!("data set {}: bearing down-sampled to 1 Hz, as the paper fused it", set.name),

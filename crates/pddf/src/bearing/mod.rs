@@ -183,6 +183,23 @@ pub fn run_bearings_multi(
     Ok(sum)
 }
 
+/// The first bearing of each UTC second that `keep` accepts: the paper's 1 Hz
+/// down-sampling (a second with no accepted bearing gives none).
+pub fn first_each_second<'a>(
+    bearings: &'a [BearingRecord],
+    mut keep: impl FnMut(&BearingRecord) -> bool + 'a,
+) -> impl Iterator<Item = &'a BearingRecord> + 'a {
+    let mut last = i64::MIN;
+    bearings.iter().filter(move |b| {
+        let s = b.timestamp_us.div_euclid(1_000_000);
+        if s == last || !keep(b) {
+            return false;
+        }
+        last = s;
+        true
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -223,6 +223,22 @@ impl SwitchLock {
         Ok(self.events.first().cloned())
     }
 
+    /// The stage over `inner` for recording `rec`, locked ([`Self::lock`]), and the
+    /// recording as the estimators behind it must see it: the switch offset 0 (the stage
+    /// makes dwells start at its output's sample 0) and the start time the lock's.
+    pub fn locked(
+        inner: Box<dyn IqSource>,
+        rec: &crate::iq::Recording,
+        cfg: SwitchLockConfig,
+    ) -> Result<(SwitchLock, crate::iq::Recording)> {
+        let mut lock = SwitchLock::new(inner, &rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), cfg);
+        lock.lock()?;
+        let mut rec = rec.clone();
+        rec.array.switch_offset_samples = 0;
+        rec.start_us = lock.clock_start_us();
+        Ok((lock, rec))
+    }
+
     /// The UNIX µs the estimators' clock must start at: the input's start less the shift
     /// made up at the start of the stream (so each output sample's time is its true one).
     pub fn clock_start_us(&self) -> i64 {

@@ -47,3 +47,46 @@ pub trait BearingEstimator {
     /// Notes about the configuration worth telling the user (e.g. DC removal off).
     fn notes(&self) -> Vec<String>;
 }
+
+/// The estimators by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// [`CoherentEstimator`] (the default).
+    Coherent,
+    /// [`DopplerEstimator`], the paper's chain.
+    Doppler,
+}
+
+/// What either estimator is asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorOptions {
+    /// Bearings per second.
+    pub rate_hz: f64,
+    /// Integration per bearing, s (default: one bearing's interval).
+    pub integration_s: Option<f64>,
+    /// Samples left out after each switch (coherent only; default from the sample rate).
+    pub guard_samples: Option<u64>,
+}
+
+/// The estimator `method` for recording `rec`.
+pub fn estimator(
+    rec: &crate::iq::Recording,
+    method: Method,
+    o: &EstimatorOptions,
+) -> crate::Result<Box<dyn BearingEstimator>> {
+    Ok(match method {
+        Method::Coherent => {
+            let cfg = CoherentConfig {
+                rate_hz: o.rate_hz,
+                integration_s: o.integration_s,
+                guard_samples: o.guard_samples,
+                ..Default::default()
+            };
+            Box::new(CoherentEstimator::new(rec, &cfg)?)
+        }
+        Method::Doppler => {
+            let cfg = DopplerConfig { rate_hz: o.rate_hz, integration_s: o.integration_s, ..Default::default() };
+            Box::new(DopplerEstimator::new(rec, &cfg)?)
+        }
+    })
+}

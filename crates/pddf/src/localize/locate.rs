@@ -151,26 +151,20 @@ impl LocateResult {
 
 /// The paper's 1 Hz down-sampling: the first bearing of every whole second, as it is.
 pub fn paper_windows(bearings: &[BearingRecord], poses: &PoseTrack, sigma_rad: f64) -> Vec<Window> {
-    let mut out = Vec::new();
-    let mut last_sec = i64::MIN;
-    for b in bearings {
-        let sec = b.timestamp_us.div_euclid(1_000_000);
-        if sec == last_sec {
-            continue;
-        }
-        let Some(p) = poses.pose_at(b.timestamp_us) else { continue };
-        last_sec = sec;
-        out.push(Window {
-            t_us: b.timestamp_us,
-            east_m: p.east_m,
-            north_m: p.north_m,
-            z_rad: crate::angle::wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
-            sigma_rad,
-            n: 1,
-            confidence: b.confidence,
-        });
-    }
-    out
+    crate::bearing::first_each_second(bearings, |b| poses.pose_at(b.timestamp_us).is_some())
+        .filter_map(|b| {
+            let p = poses.pose_at(b.timestamp_us)?;
+            Some(Window {
+                t_us: b.timestamp_us,
+                east_m: p.east_m,
+                north_m: p.north_m,
+                z_rad: crate::angle::wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
+                sigma_rad,
+                n: 1,
+                confidence: b.confidence,
+            })
+        })
+        .collect()
 }
 
 /// Runs the localizer; `on_step` sees every estimate as it is made (progress, live output).

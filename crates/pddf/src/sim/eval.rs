@@ -51,17 +51,29 @@ pub struct ErrorStats {
 
 /// Error statistics of `(estimate, truth)` pairs.
 pub fn error_stats<'a>(pairs: impl IntoIterator<Item = &'a (BearingEstimate, f64)>) -> ErrorStats {
-    let mut e: Vec<f64> = pairs.into_iter().map(|(b, t)| diff_deg(b.bearing_deg, *t)).collect();
-    let n = e.len();
-    if n == 0 {
-        return ErrorStats { n, rms_deg: f64::NAN, median_abs_deg: f64::NAN, mean_deg: f64::NAN, within_10: f64::NAN };
+    ErrorStats::of_errors(pairs.into_iter().map(|(b, t)| diff_deg(b.bearing_deg, *t)).collect())
+}
+
+impl ErrorStats {
+    /// The statistics of signed errors `e`, degrees (wrapped already).
+    pub fn of_errors(mut e: Vec<f64>) -> ErrorStats {
+        let n = e.len();
+        if n == 0 {
+            return ErrorStats {
+                n,
+                rms_deg: f64::NAN,
+                median_abs_deg: f64::NAN,
+                mean_deg: f64::NAN,
+                within_10: f64::NAN,
+            };
+        }
+        let rms = (e.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
+        let mean = e.iter().sum::<f64>() / n as f64;
+        let within = e.iter().filter(|x| x.abs() <= 10.0).count() as f64 / n as f64;
+        e.iter_mut().for_each(|x| *x = x.abs());
+        e.sort_by(f64::total_cmp);
+        ErrorStats { n, rms_deg: rms, median_abs_deg: e[n / 2], mean_deg: mean, within_10: within }
     }
-    let rms = (e.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
-    let mean = e.iter().sum::<f64>() / n as f64;
-    let within = e.iter().filter(|x| x.abs() <= 10.0).count() as f64 / n as f64;
-    e.iter_mut().for_each(|x| *x = x.abs());
-    e.sort_by(f64::total_cmp);
-    ErrorStats { n, rms_deg: rms, median_abs_deg: e[n / 2], mean_deg: mean, within_10: within }
 }
 
 /// Measured error of the bearings whose confidence falls in one band.

@@ -11,6 +11,7 @@
 
 use super::survey::{PathKind, SurveyScenario};
 use super::{BearingSchedule, Impairments, RecordingScenario};
+use crate::angle::{diff_deg, wrap_360};
 
 /// The chamber scenario.
 pub fn chamber_scenario(quick: bool) -> RecordingScenario {
@@ -157,3 +158,23 @@ pub const TABLE_I: [TableRow; 5] = [
     TableRow { data_set: "2", key: "ds2", grid: "2 km", grid_m: 2000.0, tuned: false, paper_total_m: 8.87 },
     TableRow { data_set: "2 tuned", key: "ds2", grid: "200 m", grid_m: 200.0, tuned: true, paper_total_m: 4.57 },
 ];
+
+/// The two highest peaks of a 5° histogram at least 90° apart, degrees (bin centres).
+pub fn two_peaks(bearings: &[f64]) -> (f64, f64) {
+    let h = histogram_5deg(bearings);
+    let first = (0..72).max_by_key(|&i| h[i]).unwrap_or(0);
+    let second = (0..72)
+        .filter(|&i| diff_deg(i as f64 * 5.0, first as f64 * 5.0).abs() >= 90.0)
+        .max_by_key(|&i| h[i])
+        .unwrap_or(0);
+    (first as f64 * 5.0 + 2.5, second as f64 * 5.0 + 2.5)
+}
+
+/// Counts of bearings in 72 bins of 5° from 0°.
+pub fn histogram_5deg(bearings: &[f64]) -> [usize; 72] {
+    let mut h = [0usize; 72];
+    for &b in bearings {
+        h[(wrap_360(b) / 5.0) as usize % 72] += 1;
+    }
+    h
+}
