@@ -15,9 +15,21 @@
 //!    filter's resample–move moves the cloud; clock finds a clock offset) → output
 //! ```
 //!
+//! Where to look first:
+//! - a bearing is computed in [`doa`] (`coherent::CoherentEstimator::process`, the
+//!   default; `doppler` is the paper's chain), from the per-dwell sums of
+//!   [`channelize::dwell`]; a source's front end (blind switch lock, carrier tracking) is
+//!   [`channelize::front_end`];
+//! - a bearing is weighed in [`localize::observe`] (pooled into windows, each row's
+//!   weight) and [`localize::weights`] (each particle's likelihood);
+//! - the cloud moves in [`localize::motion`] (in time) and [`localize::mh`] (towards the
+//!   posterior); [`localize::job`] is a whole run from files.
+//!
 //! `sim` produces every input from a described scenario so each stage can be tested
-//! against truth. Radians inside, degrees at the edges; every angle wrap lives in
-//! [`angle`].
+//! against truth ([`sim::paper`] holds the paper's experiments, [`sim::files`] writes
+//! them as files). [`simd`] is the one SIMD layer: the targets the hot loops are built
+//! for and the intrinsics kernels. Radians inside, degrees at the edges; every angle
+//! wrap lives in [`angle`].
 
 #![warn(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
 

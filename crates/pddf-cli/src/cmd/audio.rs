@@ -1,11 +1,10 @@
 //! `pddf bearings FILE.wav`: a classic Doppler DF unit's stereo audio → bearings CSV.
 
 use super::bearings::{AudioChannelArg, BearingsArgs, check_pipeline_outputs};
-use crate::outfile::LineFile;
-use anyhow::{Context, Result, bail};
+use super::rows::RowSinks;
+use anyhow::{Result, bail};
 use pddf::audio::{AudioChannel, ToneConfig, WavSource, run_audio};
-use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions};
-use std::io::Write;
+use pddf::bearing::Calibration;
 
 /// Runs the command on a WAV.
 pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
@@ -51,57 +50,24 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
             String::new()
         }
     );
-    let mut w = BearingWriter::new(LineFile::create(a.pipe.output.as_deref())?).context("writing the CSV header")?;
-    let mut pulse_out = match &a.pipe.pulses {
-        Some(p) => {
-            let mut f = LineFile::create(Some(p))?;
-            writeln!(f, "{PULSES_HEADER}")?;
-            Some(f)
-        }
-        None => None,
-    };
-    let mut kn5r = a.pipe.kn5r.as_deref().map(|p| LineFile::create(Some(p))).transpose()?;
-    let mut detector = PulseDetector::new(PulseOptions::default());
-    let mut found = Vec::new();
+    let sinks = std::cell::RefCell::new(RowSinks::open(&a.pipe, &[])?);
     let pb = crate::progress::count_bar(src.frames, "bearings");
-    let w = std::cell::RefCell::new(&mut w);
     let summary = run_audio(
         &mut src,
         &cfg,
         start_us,
         cal,
-        &mut |b, level| {
-            if let (Some(f), Some(line)) = (kn5r.as_mut(), pddf::bearing::kn5r::c_sentence(b, Some(level))) {
-                writeln!(f, "{line}")?;
-            }
-            detector.process(b, &mut found);
-            if let Some(f) = pulse_out.as_mut() {
-                for p in found.drain(..) {
-                    writeln!(f, "{}", p.csv_row())?;
-                }
-            }
-            w.borrow_mut().write(b)
-        },
+        &mut |b, level| sinks.borrow_mut().row(b, 0, Some(level)),
         &mut |s, _| {
             if crate::interrupted() {
                 return Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"));
             }
             pb.set_position(s.position());
-            w.borrow_mut().flush()
+            sinks.borrow_mut().flush()
         },
     );
     pb.finish_and_clear();
-    w.borrow_mut().flush()?;
-    if let Some(f) = kn5r.as_mut() {
-        f.flush()?;
-    }
-    detector.finish(&mut found);
-    if let Some(f) = pulse_out.as_mut() {
-        for p in found.drain(..) {
-            writeln!(f, "{}", p.csv_row())?;
-        }
-        f.flush()?;
-    }
+    sinks.into_inner().finish()?;
     let summary = match summary {
         Err(_) if crate::interrupted() => return Ok(()),
         s => s?,

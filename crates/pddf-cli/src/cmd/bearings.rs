@@ -1,14 +1,13 @@
 //! `pddf bearings`: recording or stream → bearings CSV.
 
 use super::RecordingArgs;
-use crate::outfile::LineFile;
+use super::rows::RowSinks;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pddf::bearing::{BearingWriter, Calibration, PULSES_HEADER, PulseDetector, PulseOptions, run_bearings_multi};
+use pddf::bearing::{Calibration, run_bearings_multi};
 use pddf::channelize::{FrontEnd, front_end};
 use pddf::doa::BearingEstimator;
 use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Which estimator.
@@ -251,56 +250,16 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
-    // Outputs are opened only now, once every input and option has been read and checked,
-    // so a run refused above leaves an earlier file as it was. They are streams, written in
-    // place (a live run is read while it grows), whole lines only, flushed every chunk.
-    let out = LineFile::create(a.pipe.output.as_deref())?;
-    let tagged = tags.len() > 1;
-    let mut w = if tagged { BearingWriter::with_tag_column(out) } else { BearingWriter::new(out) }
-        .context("writing the CSV header")?;
-    let mut pulse_out = match &a.pipe.pulses {
-        Some(p) => {
-            let mut f = LineFile::create(Some(p))?;
-            writeln!(f, "{PULSES_HEADER}")?;
-            Some(f)
-        }
-        None => None,
-    };
-    if tagged && a.pipe.kn5r.is_some() {
-        anyhow::bail!("--kn5r carries one tag's bearings; give one --tag-freq");
-    }
-    let mut kn5r = a.pipe.kn5r.as_deref().map(|p| LineFile::create(Some(p))).transpose()?;
-    let mut detectors = vec![PulseDetector::new(PulseOptions::default()); tags.len()];
-    let mut found = Vec::new();
-    let mut n_pulses = 0usize;
+    let sinks = std::cell::RefCell::new(RowSinks::open(&a.pipe, &tags)?);
     let (_, total) = src.progress();
     let pb = crate::progress::bytes_bar(total, "bearings");
-    let w = std::cell::RefCell::new(&mut w);
-    let pulse_out = std::cell::RefCell::new(&mut pulse_out);
-    let mut write_pulses = |found: &mut Vec<pddf::bearing::PulseRecord>| -> std::io::Result<()> {
-        if let Some(f) = pulse_out.borrow_mut().as_mut() {
-            for p in found.iter() {
-                writeln!(f, "{}", p.csv_row())?;
-            }
-        }
-        n_pulses += found.len();
-        found.clear();
-        Ok(())
-    };
     let mut refs: Vec<&mut dyn pddf::doa::BearingEstimator> =
         ests.iter_mut().map(|e| &mut **e as &mut dyn pddf::doa::BearingEstimator).collect();
     let summary = run_bearings_multi(
         src,
         &mut refs,
         cal,
-        &mut |b, k| {
-            detectors[k].process(b, &mut found);
-            write_pulses(&mut found)?;
-            if let (Some(f), Some(line)) = (kn5r.as_mut(), pddf::bearing::kn5r::c_sentence(b, None)) {
-                writeln!(f, "{line}")?;
-            }
-            w.borrow_mut().write_tag(b, tags[k])
-        },
+        &mut |b, k| sinks.borrow_mut().row(b, k, None),
         &mut |s: &mut dyn IqSource, _| {
             if crate::interrupted() {
                 return Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"));
@@ -312,31 +271,19 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
                 pb.suspend(|| eprintln!("pddf: {msg}"));
             }
             pb.set_position(s.progress().0);
-            if let Some(f) = pulse_out.borrow_mut().as_mut() {
-                f.flush()?;
-            }
-            w.borrow_mut().flush()
+            sinks.borrow_mut().flush()
         },
     );
     pb.finish_and_clear();
     // Whatever happened, keep the pulse still open and everything already written.
-    for d in detectors.iter_mut() {
-        d.finish(&mut found);
-    }
-    write_pulses(&mut found)?;
-    if let Some(f) = pulse_out.borrow_mut().as_mut() {
-        f.flush()?;
-    }
-    w.borrow_mut().flush()?;
-    if let Some(f) = kn5r.as_mut() {
-        f.flush()?;
-    }
+    let mut sinks = sinks.into_inner();
+    sinks.finish()?;
     let summary = match summary {
         Err(_) if crate::interrupted() => return Ok(()),
         s => s?,
     };
     if let Some(p) = &a.pipe.pulses {
-        eprintln!("pddf: {n_pulses} tag pulses written to {}", p.display());
+        eprintln!("pddf: {} tag pulses written to {}", sinks.n_pulses, p.display());
     }
     let secs = summary.samples as f64 / rec.sample_rate_hz;
     eprintln!(

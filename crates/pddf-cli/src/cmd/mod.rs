@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod follow;
 pub mod live;
 pub mod locate;
+pub mod rows;
 pub mod simulate;
 pub mod stations;
 pub mod survey;
