@@ -10,6 +10,7 @@ pub mod kn5r;
 pub mod kraken;
 pub mod pulses;
 pub mod reader;
+pub mod tail;
 
 pub use calibration::Calibration;
 pub use pulses::{PULSES_HEADER, PulseDetector, PulseOptions, PulseRecord};

@@ -12,6 +12,7 @@
 
 pub mod csv;
 pub mod gpx;
+pub mod live;
 pub mod nmea;
 pub mod pose;
 
