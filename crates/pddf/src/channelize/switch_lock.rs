@@ -291,6 +291,15 @@ impl SwitchLock {
     /// one is decided (a drop late in a window shows only in the next), then handed on;
     /// at a slip both are flagged, behind the samples made up for those lost.
     fn decide(&mut self, last: bool) {
+        let (insert, flag) = self.judge();
+        self.started = true;
+        self.release(insert, flag, last);
+    }
+
+    /// The window's verdict: the phase it shows (both halves, against the lock), the lock
+    /// or slip it makes (an event), and the samples to make up and whether its output is
+    /// flagged.
+    fn judge(&mut self) -> (u64, bool) {
         let mut p = phase_from_steps(&self.steps, self.rotations);
         let at = self.window.first().map_or(0, |c| c.first_sample);
         let mut seen = self.rotations >= 2 && p.contrast >= self.cfg.min_contrast;
@@ -336,23 +345,8 @@ impl SwitchLock {
             // A slip needs the old phase to have faded: its steps at most half the new ones'
             // (noise moving the peak between two near-equal positions is not a drop).
             (Some(o), true) if split || moved(&self.steps, p.offset_samples, o) => {
-                let delta = (p.offset_samples + n - o) % n;
-                // With drops of whole transfers, the smallest number of them (up to 64)
-                // that moves the phase by δ is the drop: made up whole, times and
-                // antennas stay true.
-                // Within 12 samples: a window that holds the drop mixes both phases and
-                // moves the peak a few samples off either (6 seen at 25 dB).
-                let near = |a: u64| {
-                    let d = (a + n - delta) % n;
-                    d.min(n - d) <= 12
-                };
-                let j = self
-                    .cfg
-                    .transfer_samples
-                    .filter(|&t| t > 0)
-                    .and_then(|t| (1..=64u64).find(|j| near((j * t) % n)).map(|j| j * t));
-                let resolved = j.is_some();
-                insert = j.unwrap_or(delta);
+                let (j, resolved) = self.resolve_drop(o, p.offset_samples);
+                insert = j;
                 flag = true;
                 // A resolved drop says exactly where the phase went.
                 self.locked = Some(if resolved { (o + insert) % n } else { p.offset_samples });
@@ -366,7 +360,32 @@ impl SwitchLock {
             }
             _ => {}
         }
-        self.started = true;
+        (insert, flag)
+    }
+
+    /// The samples lost between phase `o` and phase `to`, and whether that is exact: with
+    /// drops of whole transfers, the smallest number of them (up to 64) that moves the
+    /// phase by δ is the drop (made up whole, times and antennas stay true); within 12
+    /// samples, as a window that holds the drop mixes both phases and moves the peak a few
+    /// samples off either (6 seen at 25 dB). Otherwise δ itself, known modulo a dwell.
+    fn resolve_drop(&self, o: u64, to: u64) -> (u64, bool) {
+        let n = self.array.dwell_samples.max(1);
+        let delta = (to + n - o) % n;
+        let near = |a: u64| {
+            let d = (a + n - delta) % n;
+            d.min(n - d) <= 12
+        };
+        let j = self
+            .cfg
+            .transfer_samples
+            .filter(|&t| t > 0)
+            .and_then(|t| (1..=64u64).find(|j| near((j * t) % n)).map(|j| j * t));
+        (j.unwrap_or(delta), j.is_some())
+    }
+
+    /// Sends on the held window, the samples made up (flagged zeros), and holds this
+    /// window (flagged when `flag`, else its flagged ranges moved by the shift so far).
+    fn release(&mut self, insert: u64, flag: bool, last: bool) {
         if flag && self.locked.is_some() {
             // A slip: the held window may hold the drop too.
             for c in self.held.iter_mut() {

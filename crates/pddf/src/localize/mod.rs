@@ -46,6 +46,7 @@ pub mod normals;
 pub mod observe;
 pub mod online;
 pub mod resample;
+pub mod sandwich;
 pub mod stations;
 pub mod weights;
 

@@ -1,0 +1,168 @@
+//! The sandwich (batch-means) estimate of how much wider the batch fit's sampling
+//! covariance is than its model's own: what [`super::batch::learn_noise`] turns into the
+//! tempering λ.
+
+#![allow(clippy::needless_range_loop)] // index loops read like the maths here
+
+use super::batch::Loss;
+use super::linalg::inv3;
+use super::observe::Window;
+
+/// How much wider the position's sampling covariance is than the model's own `H⁻¹`, from
+/// a sandwich (batch-means) estimate of the M-estimator the fit is: scores
+/// `sᵢ = gᵢ·ψ(uᵢ)/σᵢ` (`uᵢ` the scaled residual, ψ the loss's influence) are summed over
+/// time blocks of 0 (each window alone), 1, 2, 4 … s, `M = Σ_blocks (Σ s)(Σ s)ᵀ`
+/// (averaged over four block phases, times `b/(b−3)` for the three fitted parameters),
+/// `V = Hψ⁻¹ M Hψ⁻¹` with `Hψ = Σ ψ′(uᵢ) gᵢgᵢᵀ/σᵢ²` (windows the loss clips count for
+/// nothing in the curvature), and the inflation is `tr V_EN / tr H⁻¹_EN`
+/// for the longest power-of-two block that leaves at least ten blocks, computed on the
+/// residuals prewhitened by their AR(1) fit and scaled back by `1/(1−ρ)²` (Andrews &
+/// Monahan 1992). Returns the inflation (clamped to `[1, n/3]`) and the blocks' degrees
+/// of freedom. Slow errors (array flex, GPS wander, heading lag) that a window's own
+/// scatter cannot see show up in the block sums; an oscillating ripple, which averages
+/// out, does not.
+pub fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> (f64, f64) {
+    let n = windows.len();
+    let Some(sc) = Scores::at(windows, r, floor, th, loss) else { return (1.0, n as f64) };
+    // Prewhitening (Andrews & Monahan 1992): an AR(1) fit to the residual series takes
+    // out the slow part, the batch means see what is left, and 1/(1−ρ)² puts it back.
+    let u = &sc.u;
+    let mean = u.iter().sum::<f64>() / n as f64;
+    let var = u.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+    let rho = if var > 0.0 {
+        ((1..n).map(|i| (u[i] - mean) * (u[i - 1] - mean)).sum::<f64>() / (n as f64 * var)).clamp(0.0, 0.95)
+    } else {
+        0.0
+    };
+    let white: Vec<f64> = (0..n).map(|i| if i == 0 { u[0] } else { u[i] - rho * u[i - 1] }).collect();
+    let span_s = (windows[n - 1].t_us - windows[0].t_us) as f64 * 1e-6;
+    // Blocks as long as leave at least ten (each window alone when even 1 s does not).
+    let mut block_s = 0.0f64;
+    while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
+        block_s = (block_s * 2.0).max(1.0);
+    }
+    let scale = |(v, nb): (f64, f64)| (v / sc.base / (1.0 - rho).powi(2), nb);
+    let (f, nb) = scale(batch_means(windows, &sc, &white, block_s));
+    // Batch means fall short of the long-run variance by about τ/b for a part correlated
+    // over τ (array flex: a few seconds, against blocks of ten or so in a short run);
+    // halving the block doubles the shortfall, so `2·V(b) − V(b/2)` (the lugsail form,
+    // Vats & Flegal 2022) removes it. Only ever a correction upwards: where there is
+    // no slow part the two agree, and the noisier extrapolation is not taken.
+    let f = if block_s >= 2.0 { f.max(2.0 * f - scale(batch_means(windows, &sc, &white, block_s / 2.0)).0) } else { f };
+    let nb = (nb - 3.0).max(1.0);
+    let f = f.max(arma_factor(u, mean, var));
+    (f.clamp(1.0, (n as f64 / 3.0).max(1.0)), nb)
+}
+
+/// Each window's score direction `gᵢ/σᵢ` and influence `ψ(uᵢ)` at the fit, with the
+/// inverses of the model's curvature `H` and the loss's `Hψ` (a weak prior on the offset
+/// keeps both invertible where the geometry cannot tell it); `None` when either is
+/// singular or `tr H⁻¹_EN` is not positive.
+struct Scores {
+    gs: Vec<[f64; 3]>,
+    u: Vec<f64>,
+    hpi: [[f64; 3]; 3],
+    base: f64,
+}
+
+impl Scores {
+    fn at(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> Option<Scores> {
+        let n = windows.len();
+        let mut h = [[0.0; 3]; 3];
+        let mut hp = [[0.0; 3]; 3];
+        let mut gs = Vec::with_capacity(n);
+        let mut u = Vec::with_capacity(n);
+        for (w, &ri) in windows.iter().zip(r) {
+            let (de, dn) = (th[0] - w.east_m, th[1] - w.north_m);
+            let d2 = (de * de + dn * dn).max(1e-6);
+            let s = w.sigma_rad.hypot(floor).max(1e-9);
+            let g = [-dn / d2 / s, de / d2 / s, 1.0 / s];
+            let dpsi = loss.dpsi(ri / s);
+            for a in 0..3 {
+                for b in 0..3 {
+                    h[a][b] += g[a] * g[b];
+                    hp[a][b] += dpsi * g[a] * g[b];
+                }
+            }
+            gs.push(g);
+            u.push(loss.psi(ri / s));
+        }
+        h[2][2] += 1.0 / 10f64.to_radians().powi(2);
+        hp[2][2] += 1.0 / 10f64.to_radians().powi(2);
+        let hi = inv3(&h)?;
+        let hpi = inv3(&hp)?;
+        let base = hi[0][0] + hi[1][1];
+        if base.is_nan() || base <= 0.0 {
+            return None;
+        }
+        Some(Scores { gs, u, hpi, base })
+    }
+}
+
+/// `tr V_EN` (before dividing by `tr H⁻¹_EN` and the prewhitening's factor) from batch
+/// means of the whitened scores over blocks of `block_s` (four phases; each window alone
+/// when 0), and the blocks' count.
+fn batch_means(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64) -> (f64, f64) {
+    let t0 = windows[0].t_us;
+    let phases = if block_s > 0.0 { 4 } else { 1 };
+    let mut m = [[0.0; 3]; 3];
+    let mut blocks = 0usize;
+    for ph in 0..phases {
+        let shift = block_s * ph as f64 / phases as f64;
+        let mut cur = [0.0; 3];
+        let mut cur_id = i64::MIN;
+        let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+            for a in 0..3 {
+                for b in 0..3 {
+                    m[a][b] += cur[a] * cur[b];
+                }
+            }
+            *cur = [0.0; 3];
+        };
+        for (i, w) in windows.iter().enumerate() {
+            let id =
+                if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64 } else { i as i64 };
+            if id != cur_id && cur_id != i64::MIN {
+                flush(&mut cur, &mut m);
+                blocks += 1;
+            }
+            cur_id = id;
+            for a in 0..3 {
+                cur[a] += sc.gs[i][a] * white[i];
+            }
+        }
+        flush(&mut cur, &mut m);
+        blocks += 1;
+    }
+    let nb = blocks as f64 / phases as f64;
+    // At the fit the scores sum to zero: three parameters use up three blocks.
+    let dof = nb / (nb - 3.0).max(1.0);
+    let hpi = &sc.hpi;
+    let mut tr = 0.0;
+    for a in 0..2 {
+        tr += (0..3).map(|k| (0..3).map(|l| hpi[a][k] * m[k][l] * hpi[l][a]).sum::<f64>()).sum::<f64>();
+    }
+    (dof * tr / phases as f64, nb)
+}
+
+/// A white floor plus one slow AR(1) part, `ρ(k) = a·φᵏ` for k ≥ 1 (an ARMA(1,1)), has a
+/// lag-1 correlation well below its persistence, which the prewhitening then
+/// under-corrects; its own long-run factor `1 + 2aφ/(1−φ)` is a second opinion.
+fn arma_factor(u: &[f64], mean: f64, var: f64) -> f64 {
+    let n = u.len();
+    let acf = |k: usize| {
+        if var > 0.0 && n > k + 2 {
+            (k..n).map(|i| (u[i] - mean) * (u[i - k] - mean)).sum::<f64>() / (n as f64 * var)
+        } else {
+            0.0
+        }
+    };
+    let (r1, r2) = (acf(1), acf(2));
+    if r1 > 0.05 && r2 > 0.0 {
+        let phi = (r2 / r1).clamp(0.0, 0.98);
+        let a = if phi > 0.0 { (r1 / phi).clamp(0.0, 1.0) } else { 0.0 };
+        1.0 + 2.0 * a * phi / (1.0 - phi)
+    } else {
+        1.0
+    }
+}
