@@ -176,6 +176,14 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
     if let Some(s) = &a.start {
         sc.start_us = parse_start_time(s)?;
     }
+    sc.bearing = bearing_schedule(a, &sc);
+    signal_options(a, &mut sc)?;
+    sc.validate()?;
+    Ok(sc)
+}
+
+/// The bearing schedule the options ask for, from the scenario's own.
+fn bearing_schedule(a: &RecordingArgs, sc: &RecordingScenario) -> BearingSchedule {
     let start = a.bearing.unwrap_or(match &sc.bearing {
         BearingSchedule::Fixed { deg } => *deg,
         BearingSchedule::Steps { start_deg, .. }
@@ -183,25 +191,24 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
         | BearingSchedule::Flip { start_deg, .. } => *start_deg,
         BearingSchedule::Table { .. } => sc.bearing.bearing_at(0.0),
     });
-    match a.schedule {
-        Some(Schedule::Fixed) => sc.bearing = BearingSchedule::Fixed { deg: start },
-        Some(Schedule::Steps) => {
-            sc.bearing = BearingSchedule::Steps { start_deg: start, step_deg: a.step_deg, interval_s: a.step_interval }
+    match (a.schedule, &sc.bearing) {
+        (Some(Schedule::Fixed), _) => BearingSchedule::Fixed { deg: start },
+        (Some(Schedule::Steps), _) => {
+            BearingSchedule::Steps { start_deg: start, step_deg: a.step_deg, interval_s: a.step_interval }
         }
-        Some(Schedule::Sweep) => sc.bearing = BearingSchedule::Sweep { start_deg: start, rate_deg_s: a.sweep_rate },
-        Some(Schedule::Flip) => {
-            sc.bearing = BearingSchedule::Flip {
-                start_deg: start,
-                by_deg: a.flip_by,
-                at_s: a.flip_at.unwrap_or(sc.duration_s / 2.0),
-            }
-        }
-        None => {
-            if let (Some(b), BearingSchedule::Fixed { .. }) = (a.bearing, &sc.bearing) {
-                sc.bearing = BearingSchedule::Fixed { deg: b };
-            }
-        }
+        (Some(Schedule::Sweep), _) => BearingSchedule::Sweep { start_deg: start, rate_deg_s: a.sweep_rate },
+        (Some(Schedule::Flip), _) => BearingSchedule::Flip {
+            start_deg: start,
+            by_deg: a.flip_by,
+            at_s: a.flip_at.unwrap_or(sc.duration_s / 2.0),
+        },
+        (None, BearingSchedule::Fixed { .. }) if a.bearing.is_some() => BearingSchedule::Fixed { deg: start },
+        (None, b) => b.clone(),
     }
+}
+
+/// The impairments, multipath, a second tag, pulses and off intervals the options ask for.
+fn signal_options(a: &RecordingArgs, sc: &mut RecordingScenario) -> Result<()> {
     match a.impairments {
         Some(ImpairmentPreset::Hackrf) => sc.impairments = Impairments::hackrf(),
         Some(ImpairmentPreset::None) => sc.impairments = Impairments::default(),
@@ -236,8 +243,7 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
         let v = floats(o, "--off", 2..=2)?;
         sc.off_intervals_s.push([v[0], v[1]]);
     }
-    sc.validate()?;
-    Ok(sc)
+    Ok(())
 }
 
 /// Writes the recording of `sc` to `base` (.sigmf-meta, .sigmf-data, .truth.csv).

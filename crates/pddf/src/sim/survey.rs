@@ -406,21 +406,8 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
         if gps_due {
             next_gps += gps_dt;
-            let (fe, fn_) = (pe + s.gps_noise_m * g.sample(&mut rng), pn + s.gps_noise_m * g.sample(&mut rng));
-            let (lat, lon) = frame.latlon(fe, fn_);
-            track.fixes.push(Fix { timestamp_us: t_us, lat_deg: lat, lon_deg: lon, alt_m: Some(0.0) });
-            if s.write_heading {
-                let h = wrap_360(heading.to_degrees() + s.heading_noise_deg * g.sample(&mut rng));
-                track.headings.push(HeadingSample { timestamp_us: t_us, heading_deg: h });
-            }
-            truth.push(SurveyTruth {
-                timestamp_us: t_us,
-                tag_east_m: te,
-                tag_north_m: tn,
-                platform_east_m: pe,
-                platform_north_m: pn,
-                bearing_deg: wrap_360(rel + s.bias_deg),
-            });
+            let at = Truth { t_us, tag: (te, tn), platform: (pe, pn), heading, rel };
+            record_fix(s, &frame, &at, &mut rng, &mut track, &mut truth);
         }
         corr = rho * corr + (1.0 - rho * rho).sqrt() * s.corr_deg * g.sample(&mut rng);
         if mp_left <= 0.0 && s.multipath_rate_hz > 0.0 && rng.random::<f64>() < s.multipath_rate_hz * dt {
@@ -432,32 +419,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         let mp = if mp_left > 0.0 { mp_sign * s.multipath_deg } else { 0.0 };
         let ripple = s.ripple_deg * (TAU * s.ripple_hz * t + ripple_phase).sin();
         schedule.push(wrap_360(rel + corr + ripple + mp));
-        let row = if off {
-            BearingRecord {
-                timestamp_us: t_us,
-                bearing_deg: rng.random_range(0.0..360.0),
-                confidence: 0.15 * rng.random::<f64>(),
-                sigma_deg: Some(100.0),
-                tag_hz: None,
-            }
-        } else if rng.random::<f64>() < s.outlier_rate {
-            BearingRecord {
-                timestamp_us: t_us,
-                bearing_deg: rng.random_range(0.0..360.0),
-                confidence: confidence_from_sigma(s.white_deg),
-                sigma_deg: Some(s.white_deg),
-                tag_hz: None,
-            }
-        } else {
-            let sigma = if mp_left > 0.0 { s.white_deg * 1.5 } else { s.white_deg };
-            BearingRecord {
-                timestamp_us: t_us,
-                bearing_deg: wrap_360(rel + s.white_deg * g.sample(&mut rng) + corr + ripple + mp),
-                confidence: confidence_from_sigma(sigma),
-                sigma_deg: Some(sigma),
-                tag_hz: None,
-            }
-        };
+        let row = bearing_row(s, t_us, rel, [corr, ripple, mp], off, mp_left > 0.0, &mut rng);
         mp_left -= dt;
         bearings.push(row);
     }
@@ -468,6 +430,88 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
     }
     let pulse_first_s = s.pulse.map_or(0.0, |(p, _)| (1.0 - pulse_phase) * p % p);
     Survey { frame, track, bearings, truth, schedule, pulse_first_s }
+}
+
+/// Where everything is at one instant of a survey.
+struct Truth {
+    t_us: i64,
+    /// The tag, east/north m.
+    tag: (f64, f64),
+    /// The platform, east/north m.
+    platform: (f64, f64),
+    /// The platform's heading, radians.
+    heading: f64,
+    /// The bearing in the array's frame (bias applied), degrees.
+    rel: f64,
+}
+
+/// A GPS fix (and heading sample) with its noise, and the truth at it.
+fn record_fix(
+    s: &SurveyScenario,
+    frame: &LocalFrame,
+    at: &Truth,
+    rng: &mut Xoshiro256PlusPlus,
+    track: &mut Track,
+    truth: &mut Vec<SurveyTruth>,
+) {
+    let g = Normal::new(0.0, 1.0).unwrap();
+    let (pe, pn) = at.platform;
+    let (fe, fn_) = (pe + s.gps_noise_m * g.sample(rng), pn + s.gps_noise_m * g.sample(rng));
+    let (lat, lon) = frame.latlon(fe, fn_);
+    track.fixes.push(Fix { timestamp_us: at.t_us, lat_deg: lat, lon_deg: lon, alt_m: Some(0.0) });
+    if s.write_heading {
+        let h = wrap_360(at.heading.to_degrees() + s.heading_noise_deg * g.sample(rng));
+        track.headings.push(HeadingSample { timestamp_us: at.t_us, heading_deg: h });
+    }
+    truth.push(SurveyTruth {
+        timestamp_us: at.t_us,
+        tag_east_m: at.tag.0,
+        tag_north_m: at.tag.1,
+        platform_east_m: pe,
+        platform_north_m: pn,
+        bearing_deg: wrap_360(at.rel + s.bias_deg),
+    });
+}
+
+/// One bearing row: noise while the transmitter is off, an outlier at `outlier_rate`,
+/// else the arrival bearing `rel` with white error (half as much again during multipath)
+/// and the slow errors (correlated, ripple, multipath), summed in that order.
+fn bearing_row(
+    s: &SurveyScenario,
+    t_us: i64,
+    rel: f64,
+    slow: [f64; 3],
+    off: bool,
+    multipath: bool,
+    rng: &mut Xoshiro256PlusPlus,
+) -> BearingRecord {
+    let g = Normal::new(0.0, 1.0).unwrap();
+    if off {
+        BearingRecord {
+            timestamp_us: t_us,
+            bearing_deg: rng.random_range(0.0..360.0),
+            confidence: 0.15 * rng.random::<f64>(),
+            sigma_deg: Some(100.0),
+            tag_hz: None,
+        }
+    } else if rng.random::<f64>() < s.outlier_rate {
+        BearingRecord {
+            timestamp_us: t_us,
+            bearing_deg: rng.random_range(0.0..360.0),
+            confidence: confidence_from_sigma(s.white_deg),
+            sigma_deg: Some(s.white_deg),
+            tag_hz: None,
+        }
+    } else {
+        let sigma = if multipath { s.white_deg * 1.5 } else { s.white_deg };
+        BearingRecord {
+            timestamp_us: t_us,
+            bearing_deg: wrap_360(rel + s.white_deg * g.sample(rng) + slow[0] + slow[1] + slow[2]),
+            confidence: confidence_from_sigma(sigma),
+            sigma_deg: Some(sigma),
+            tag_hz: None,
+        }
+    }
 }
 
 #[cfg(test)]

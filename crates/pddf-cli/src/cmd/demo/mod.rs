@@ -189,13 +189,24 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
         Ok(())
     })?;
+    print_table(&outcomes, a.quick);
+    eprintln!(
+        "pddf demo: done in {:.0} s; results in {} (results.csv, commands.txt, *.png)",
+        t_start.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Table I as the demo measured it, and how often pddf's ellipse held the truth.
+fn print_table(outcomes: &[Outcome], quick: bool) {
     println!();
     println!("Table I, simulated (x = east, y = north; errors of the final estimate against the true tag)");
     println!(
         "{:<8} {:<6} {:<13} {:>9} {:>9} {:>9} {:>9} {:>8} {:>7}",
         "data set", "grid", "filter", "x error", "y error", "total", "paper", "ellipse", "time"
     );
-    for o in &outcomes {
+    for o in outcomes {
         println!(
             "{:<8} {:<6} {:<13} {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} m {:>8} {:>5.1} s",
             o.data_set,
@@ -216,7 +227,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     if held * 10 < ours * 7 {
         eprintln!(
             "pddf demo: warning: only {held} of {ours} of pddf's ellipses hold the truth{}",
-            if a.quick {
+            if quick {
                 ": --quick surveys last 60 s (data set 2 is less than one lap of its circle, data set 1 a short \
                  baseline), too short for the learned noise model to be trusted; the full demo's ellipses hold \
                  (see README), and `pddf evaluate` measures coverage over many seeds"
@@ -225,10 +236,4 @@ pub fn run(a: DemoArgs) -> Result<()> {
             }
         );
     }
-    eprintln!(
-        "pddf demo: done in {:.0} s; results in {} (results.csv, commands.txt, *.png)",
-        t_start.elapsed().as_secs_f64(),
-        a.out.display()
-    );
-    Ok(())
 }
