@@ -5,8 +5,10 @@
 
 pub mod eval;
 pub mod files;
+pub mod generator;
 pub mod montecarlo;
 pub mod paper;
+pub mod path;
 pub mod recording;
 pub mod survey;
 
