@@ -148,7 +148,7 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     let file = if stdin && a.rec.start.is_none() {
         // A live pipe: the host's UTC clock when the first samples arrive, less what was
         // already waiting in the pipe.
-        let (reader, rec2) = stdin_on_host_clock(&rec)?;
+        let (reader, rec2) = pddf::iq::reader::stamp_on_arrival(std::io::stdin(), &rec)?;
         eprintln!(
             "pddf: standard input: no --start, so bearings are stamped from this host's UTC clock; first sample at {}",
             pddf::iq::format_time_us(rec2.start_us)
@@ -189,27 +189,6 @@ pub fn run_locked(
     let fe = FrontEnd { track_carrier: a.pipe.track_carrier, blind, transfer_samples };
     let (mut src, rec) = front_end(src, rec, &fe, &mut |m| eprintln!("pddf: {m}"))?;
     run_source(a, cal, &rec, &mut *src)
-}
-
-/// Waits for the first bytes on standard input and stamps the stream from the host's UTC
-/// clock at that moment, less the samples that were already waiting; returns a reader that
-/// gives those bytes, then the rest of standard input.
-fn stdin_on_host_clock(rec: &Recording) -> Result<(Box<dyn std::io::Read + Send>, Recording)> {
-    use std::io::Read;
-    let mut first = vec![0u8; 1 << 16];
-    let n = loop {
-        match std::io::stdin().read(&mut first) {
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted && !crate::interrupted() => continue,
-            r => break r.context("reading standard input")?,
-        }
-    };
-    let now_us =
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0);
-    first.truncate(n);
-    let waiting_s = (n / rec.datatype.bytes_per_sample()) as f64 / rec.sample_rate_hz;
-    let start_us = now_us - (waiting_s * 1e6).round() as i64;
-    let reader = std::io::Cursor::new(first).chain(std::io::stdin());
-    Ok((Box::new(reader), Recording { start_us, ..rec.clone() }))
 }
 
 /// Refuses a bearings or pulses file that would overwrite an input or each other.

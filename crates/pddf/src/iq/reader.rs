@@ -208,6 +208,30 @@ impl IqSource for FileSource {
     }
 }
 
+/// A live pipe with no start time: waits for the first bytes of `r` and stamps the stream
+/// from this host's UTC clock at that moment, less the samples that were already waiting;
+/// returns a reader that gives those bytes, then the rest of `r`, and `rec` with that start.
+pub fn stamp_on_arrival(
+    mut r: impl std::io::Read + Send + 'static,
+    rec: &super::Recording,
+) -> crate::Result<(Box<dyn std::io::Read + Send>, super::Recording)> {
+    use std::io::Read;
+    let mut first = vec![0u8; 1 << 16];
+    let n = loop {
+        match r.read(&mut first) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            x => break x.map_err(|e| crate::Error::io(&rec.data_path, e))?,
+        }
+    };
+    let now_us =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0);
+    first.truncate(n);
+    let waiting_s = (n / rec.datatype.bytes_per_sample()) as f64 / rec.sample_rate_hz;
+    let start_us = now_us - (waiting_s * 1e6).round() as i64;
+    let reader = std::io::Cursor::new(first).chain(r);
+    Ok((Box::new(reader), super::Recording { start_us, ..rec.clone() }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,24 +1,11 @@
-//! `pddf simulate`: make inputs with known truth.
+//! The options of `pddf simulate recording`, and the scenario they describe.
 
-use super::floats;
-use crate::outfile::{AtomicFile, write_atomic};
+use crate::cmd::floats;
 use anyhow::{Context, Result};
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, ValueEnum};
 use pddf::iq::{Datatype, parse_start_time};
-use pddf::sim::files;
-use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};
-use std::path::{Path, PathBuf};
-
-/// What to simulate.
-#[derive(Subcommand, Debug)]
-pub enum SimulateCommand {
-    /// A SigMF recording of a switched array receiving a tag, plus a truth CSV.
-    Recording(Box<RecordingArgs>),
-    /// A moving platform and a tag: track CSV, bearings CSV and truth CSV.
-    Survey(Box<SurveyArgs>),
-}
-
-pub use super::survey::SurveyArgs;
+use pddf::sim::{BearingSchedule, Impairments, Multipath, Pulse, RecordingScenario};
+use std::path::PathBuf;
 
 /// Bearing schedules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -52,13 +39,13 @@ pub struct RecordingArgs {
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Sample rate, Hz or with a unit (2M) [default: 2M].
-    #[arg(long, value_parser = super::sample_rate)]
+    #[arg(long, value_parser = crate::cmd::sample_rate)]
     pub sample_rate: Option<f64>,
     /// Centre frequency, Hz or with a unit (150M) [default: 150M].
-    #[arg(long, value_parser = super::radio_freq)]
+    #[arg(long, value_parser = crate::cmd::radio_freq)]
     pub center_freq: Option<f64>,
     /// Tag frequency, Hz or with a unit (150.1M) [default: 100 kHz above the centre].
-    #[arg(long, value_parser = super::radio_freq)]
+    #[arg(long, value_parser = crate::cmd::radio_freq)]
     pub tag_freq: Option<f64>,
     /// Antennas (3–16) [default: 4].
     #[arg(long)]
@@ -224,7 +211,7 @@ fn signal_options(a: &RecordingArgs, sc: &mut RecordingScenario) -> Result<()> {
         if !(2..=3).contains(&parts.len()) {
             anyhow::bail!("--second-tag {t}: expected FREQ,BEARING_DEG[,SNR_DB]");
         }
-        let f = super::radio_freq(parts[0]).map_err(|e| anyhow::anyhow!("--second-tag: {e}"))?;
+        let f = crate::cmd::radio_freq(parts[0]).map_err(|e| anyhow::anyhow!("--second-tag: {e}"))?;
         let rest = floats(&parts[1..].join(","), "--second-tag", 1..=2)?;
         if (f - sc.center_freq_hz).abs() >= sc.sample_rate_hz / 2.0 {
             anyhow::bail!("--second-tag: {f} Hz lies outside the captured band");
@@ -236,7 +223,7 @@ fn signal_options(a: &RecordingArgs, sc: &mut RecordingScenario) -> Result<()> {
         });
     }
     if let Some(p) = &a.pulse {
-        let (width_s, period_s, first) = super::pulse_arg(p)?;
+        let (width_s, period_s, first) = crate::cmd::pulse_arg(p)?;
         sc.pulse = Some(Pulse { width_s, period_s, first_s: first.unwrap_or(0.1) });
     }
     for o in &a.off {
@@ -244,62 +231,4 @@ fn signal_options(a: &RecordingArgs, sc: &mut RecordingScenario) -> Result<()> {
         sc.off_intervals_s.push([v[0], v[1]]);
     }
     Ok(())
-}
-
-/// Writes the recording of `sc` to `base` (.sigmf-meta, .sigmf-data, .truth.csv).
-pub fn write_recording(sc: &RecordingScenario, base: &Path, show_progress: bool) -> Result<PathBuf> {
-    if let Some(dir) = base.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
-    }
-    let b = base.to_string_lossy();
-    let (meta, data, truth) = (
-        PathBuf::from(format!("{b}.sigmf-meta")),
-        PathBuf::from(format!("{b}.sigmf-data")),
-        PathBuf::from(format!("{b}.truth.csv")),
-    );
-    let mut g = RecordingGenerator::new(sc)?;
-    let pb = crate::progress::count_bar(g.total(), "simulating");
-    if !show_progress {
-        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    // Written under temporary names beside them, renamed when complete: a failed run
-    // (a full disk, a signal) leaves no part of a recording, and any earlier one as it was.
-    let mut w = AtomicFile::create(&data)?;
-    // (Write errors name the file.)
-    let whole = files::write_recording_data(&mut g, &mut w, &mut |n| {
-        pb.set_position(n);
-        !crate::interrupted()
-    })?;
-    pb.finish_and_clear();
-    if !whole {
-        anyhow::bail!("stopped by a signal: no recording written");
-    }
-    let mut t = AtomicFile::create(&truth)?;
-    files::write_recording_truth(sc, &mut t)?;
-    let meta_json = files::recording_metadata(sc, &data)?;
-    // The data first, the metadata that points at it last.
-    w.commit()?;
-    t.commit()?;
-    write_atomic(&meta, meta_json.as_bytes())?;
-    Ok(meta)
-}
-
-/// Runs the command.
-pub fn run(c: SimulateCommand) -> Result<()> {
-    match c {
-        SimulateCommand::Recording(a) => {
-            let sc = scenario(&a)?;
-            let meta = write_recording(&sc, &a.out, true)?;
-            eprintln!(
-                "pddf: wrote {} ({} samples, {} antennas, {:.1} Hz rotation, SNR {:.1} dB in 1 kHz)",
-                meta.display(),
-                sc.total_samples(),
-                sc.antennas,
-                sc.array().rotation_hz(sc.sample_rate_hz),
-                sc.snr_db_1khz
-            );
-            Ok(())
-        }
-        SimulateCommand::Survey(a) => super::survey::run(*a),
-    }
 }
