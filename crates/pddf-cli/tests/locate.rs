@@ -505,6 +505,35 @@ fn towers_give_a_series_of_fixes() {
         let sd: f64 = rows[1][5].parse().unwrap();
         assert!(sd > 2.0 * rows[0][5].parse::<f64>().unwrap(), "{loss}: {text}");
     }
+    // The series as GeoJSON and KML: the towers, fixes 1 and 2 with ellipses, fix 3
+    // without a position, the path through the two fixes.
+    let (gj, kml) = (dir.path().join("fixes.geojson"), dir.path().join("fixes.kml"));
+    let o = pddf()
+        .args(["locate", "--stations"])
+        .arg(&st)
+        .arg("--bearings")
+        .arg(&bp)
+        .arg("--geojson")
+        .arg(&gj)
+        .arg("--kml")
+        .arg(&kml)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let g: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&gj).unwrap()).unwrap();
+    let feats = g["features"].as_array().unwrap();
+    let named = |n: &str| feats.iter().filter(|f| f["properties"]["name"] == n).collect::<Vec<_>>();
+    assert_eq!(named("station").len(), 3);
+    let fixes = named("fix");
+    assert_eq!(fixes.len(), 3);
+    assert!(fixes[2]["geometry"].is_null() && fixes[2]["properties"]["status"] == "one_station");
+    let c = &fixes[0]["geometry"]["coordinates"];
+    let (e, n) = ((c[0].as_f64().unwrap() - 5.0) * m_lon, (c[1].as_f64().unwrap() - 52.0) * m_lat);
+    assert!((e - 500.0).hypot(n - 400.0) < 15.0, "fix 1 at ({e}, {n})");
+    assert_eq!(named("ellipse95").len(), 2);
+    assert_eq!(named("path")[0]["geometry"]["coordinates"].as_array().unwrap().len(), 2);
+    let k = std::fs::read_to_string(&kml).unwrap();
+    assert!(k.contains("<name>fix 3</name>") && k.contains("no fix: one_station"), "{k}");
     // --loss mle needs towers.
     let o =
         pddf().args(["locate", "--bearings"]).arg(&bp).args(["--track", "x.csv", "--loss", "mle"]).output().unwrap();

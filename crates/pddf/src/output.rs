@@ -6,6 +6,8 @@ use crate::localize::{Ellipse, Estimate};
 use serde_json::json;
 use std::io::Write;
 
+pub mod fixes;
+
 /// The estimates CSV header.
 pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";
 
@@ -63,8 +65,13 @@ pub fn write_estimate_json(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) 
     writeln!(w, "{v}")
 }
 
-/// Points of an ellipse polygon (east, north), closed.
+/// Points of an ellipse polygon (east, north) around an estimate, closed.
 pub fn ellipse_ring(e: &Estimate, el: &Ellipse, points: usize) -> Vec<(f64, f64)> {
+    ellipse_ring_at((e.east_m, e.north_m), el, points)
+}
+
+/// Points of an ellipse polygon (east, north) around `center`, closed.
+pub fn ellipse_ring_at(center: (f64, f64), el: &Ellipse, points: usize) -> Vec<(f64, f64)> {
     let th = el.orientation_deg.to_radians();
     let (ue, un) = (th.sin(), th.cos());
     let (ve, vn) = (th.cos(), -th.sin());
@@ -72,7 +79,7 @@ pub fn ellipse_ring(e: &Estimate, el: &Ellipse, points: usize) -> Vec<(f64, f64)
         .map(|k| {
             let a = k as f64 / points as f64 * std::f64::consts::TAU;
             let (x, y) = (el.major_m * a.cos(), el.minor_m * a.sin());
-            (e.east_m + x * ue + y * ve, e.north_m + x * un + y * vn)
+            (center.0 + x * ue + y * ve, center.1 + x * un + y * vn)
         })
         .collect()
 }

@@ -2,18 +2,27 @@
 //! Lenth's estimators (the library's `localize::stations` and `localize::lenth`).
 
 use super::locate::{LocateArgs, LossArg};
-use crate::outfile::{AtomicFile, check_outputs};
+use crate::outfile::{AtomicFile, check_outputs, write_atomic};
 use anyhow::{Context, Result};
 use pddf::localize::lenth::LenthLoss;
 use pddf::localize::stations::{UtmZone, fix_series, parse_station_bearings, parse_stations};
 use pddf::output::ESTIMATES_HEADER;
+use pddf::output::fixes::FixMap;
 use std::io::Write;
 use std::path::Path;
 
 /// Runs the command.
 pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
-    let outs: Vec<(&Path, &str)> = a.output.iter().map(|o| (o.as_path(), "--output")).collect();
+    let mut outs: Vec<(&Path, &str)> = Vec::new();
+    for (p, what) in [(&a.output, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml")] {
+        if let Some(p) = p {
+            outs.push((p, what));
+        }
+    }
     check_outputs(&[(stations, "stations"), (&a.bearings, "bearings")], &outs)?;
+    if a.map.is_some() {
+        anyhow::bail!("--map draws a track's run; with --stations give --geojson or --kml");
+    }
     let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
     let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
     let st = parse_stations(stations, &read(stations)?, utm)?;
@@ -50,6 +59,13 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
             }
             Err(why) => writeln!(out, "{},,,,,,,,,{},{},{why}", r.t_us, r.fix, r.n_bearings)?,
         }
+    }
+    let map = FixMap { frame: &frame, stations: &st, rows: &rows };
+    if let Some(p) = &a.geojson {
+        write_atomic(p, serde_json::to_string_pretty(&map.geojson())?.as_bytes())?;
+    }
+    if let Some(p) = &a.kml {
+        write_atomic(p, map.kml().as_bytes())?;
     }
     out.commit()?;
     eprintln!(

@@ -11,5 +11,6 @@ pub mod paper;
 pub mod path;
 pub mod recording;
 pub mod survey;
+pub mod towers;
 
 pub use recording::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};

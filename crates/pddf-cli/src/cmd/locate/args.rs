@@ -204,10 +204,12 @@ pub struct LocateArgs {
     /// Truth CSV (from `pddf simulate survey`): prints the error, adds an error plot.
     #[arg(long)]
     pub truth: Option<PathBuf>,
-    /// GeoJSON output.
+    /// GeoJSON output: the track, rays, estimate and ellipse; with --stations, the
+    /// stations, every fix with its ellipse (and those without one, with the reason), and
+    /// the animal's path through the fixes.
     #[arg(long)]
     pub geojson: Option<PathBuf>,
-    /// KML output.
+    /// KML output (as --geojson).
     #[arg(long)]
     pub kml: Option<PathBuf>,
     /// PNG map (with --truth also FILE-error.png).
