@@ -5,6 +5,7 @@ use super::locate::{LocateArgs, LossArg};
 use crate::outfile::{AtomicFile, check_outputs, write_atomic};
 use anyhow::{Context, Result};
 use pddf::localize::lenth::LenthLoss;
+use pddf::localize::series::{SeriesConfig, series_fit};
 use pddf::localize::stations::{UtmZone, fix_series, parse_station_bearings, parse_stations};
 use pddf::output::ESTIMATES_HEADER;
 use pddf::output::fixes::FixMap;
@@ -31,11 +32,22 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
         eprintln!("pddf: warning: {w}");
     }
     let loss = match a.loss {
-        LossArg::Mle => LenthLoss::Mle,
-        LossArg::Huber => LenthLoss::Huber(1.5),
-        LossArg::Andrews => LenthLoss::Andrews(1.5),
+        LossArg::Mle => Some(LenthLoss::Mle),
+        LossArg::Huber => Some(LenthLoss::Huber(1.5)),
+        LossArg::Andrews => Some(LenthLoss::Andrews(1.5)),
+        LossArg::Pddf => None,
     };
-    let (frame, rows) = fix_series(&st, &bearings, a.fix_window, loss)?;
+    let (frame, rows) = match loss {
+        Some(l) => fix_series(&st, &bearings, a.fix_window, l)?,
+        None => {
+            let (frame, fit) = series_fit(&st, &bearings, a.fix_window, &SeriesConfig::default())?;
+            for (s, b) in st.iter().zip(&fit.biases_deg) {
+                eprintln!("pddf: station {}: compass bias {b:+.2}°", s.name);
+            }
+            eprintln!("pddf: bearing noise of the network: {:.2}° (1-σ)", fit.sigma_deg[0]);
+            (frame, fit.rows)
+        }
+    };
     let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
     writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status")?;
     let mut ok = 0;
@@ -74,9 +86,10 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
         bearings.len(),
         rows.len(),
         match loss {
-            LenthLoss::Mle => "maximum likelihood",
-            LenthLoss::Huber(_) => "Huber (1.5)",
-            LenthLoss::Andrews(_) => "Andrews (1.5)",
+            Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
+            Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
+            Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
+            None => "pddf's series fit",
         },
         st[0].name
     );

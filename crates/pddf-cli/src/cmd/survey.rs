@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::sim::files;
 use pddf::sim::survey::{PathKind, Survey, SurveyScenario, simulate_survey};
+use pddf::sim::towers::{TowerScenario, simulate_towers};
 use std::path::{Path, PathBuf};
 
 /// Platform paths.
@@ -90,6 +91,17 @@ pub struct SurveyArgs {
     /// Seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// A tower network instead of a moving platform: N towers on a circle of 800 m
+    /// around the animal's range, a fix every 15 min (--fixes of them), the animal
+    /// wandering 60 m between fixes; --white is each bearing's noise (the towers get
+    /// 1–1.5× of it), --bias the spread of the towers' compass biases, --outliers the share
+    /// of gross errors. Writes PREFIX.stations.csv, PREFIX.bearings.csv (with a `fix`
+    /// column) and PREFIX.truth.csv, for `pddf locate --stations`.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(2..=64))]
+    pub towers: Option<u64>,
+    /// With --towers: the fixes.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub fixes: u64,
 }
 
 /// Builds the scenario from the file and options.
@@ -224,10 +236,13 @@ pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
 
 /// Runs `pddf simulate survey`.
 pub fn run(a: SurveyArgs) -> Result<()> {
-    let s = scenario(&a)?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))?;
     }
+    if let Some(n) = a.towers {
+        return towers(&a, n as usize);
+    }
+    let s = scenario(&a)?;
     let sv = simulate_survey(&s);
     let paths = write_survey(&sv, &a.out)?;
     eprintln!(
@@ -235,6 +250,41 @@ pub fn run(a: SurveyArgs) -> Result<()> {
         paths[0].display(),
         paths[1].display(),
         sv.bearings.len(),
+        paths[2].display()
+    );
+    Ok(())
+}
+
+/// `pddf simulate survey --towers N`: a tower network's three files.
+fn towers(a: &SurveyArgs, n: usize) -> Result<()> {
+    let d = TowerScenario::default();
+    let check = |v: Option<f64>, what: &str, hi: f64| -> Result<Option<f64>> {
+        match v {
+            Some(x) if !(0.0..=hi).contains(&x) => anyhow::bail!("{what} {x}: must be within 0–{hi}"),
+            v => Ok(v),
+        }
+    };
+    let sc = TowerScenario {
+        towers: n,
+        fixes: a.fixes as usize,
+        seed: a.seed.unwrap_or(d.seed),
+        noise_deg: check(a.white, "--white", 90.0)?.unwrap_or(d.noise_deg),
+        bias_sd_deg: check(a.bias, "--bias", 90.0)?.unwrap_or(d.bias_sd_deg),
+        gross_rate: check(a.outliers, "--outliers", 1.0)?.unwrap_or(d.gross_rate),
+        ..d
+    };
+    let sv = simulate_towers(&sc);
+    let name = |ext: &str| PathBuf::from(format!("{}.{ext}", a.out.display()));
+    let paths = [name("stations.csv"), name("bearings.csv"), name("truth.csv")];
+    write_with(&paths[0], &|w| pddf::sim::towers::write_stations(&sv, w))?;
+    write_with(&paths[1], &|w| pddf::sim::towers::write_bearings(&sv, w))?;
+    write_with(&paths[2], &|w| pddf::sim::towers::write_truth(&sv, w))?;
+    eprintln!(
+        "wrote {}, {} ({} bearings in {} fixes) and {}",
+        paths[0].display(),
+        paths[1].display(),
+        sv.bearings.len(),
+        sc.fixes,
         paths[2].display()
     );
     Ok(())

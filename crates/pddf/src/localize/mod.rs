@@ -47,6 +47,7 @@ pub mod observe;
 pub mod online;
 pub mod resample;
 pub mod sandwich;
+pub mod series;
 pub mod stations;
 pub mod weights;
 

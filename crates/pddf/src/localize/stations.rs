@@ -200,28 +200,36 @@ pub fn parse_station_bearings(path: &Path, text: &str) -> Result<(Vec<StationBea
     Ok((out, warnings))
 }
 
-/// The fixes of a series: bearings grouped by their `fix` column, or else by time (a
-/// group holds the bearings within `window_s` of its first), each located by `loss`.
-/// A group gets no fix, with the reason, when it has bearings from fewer than two
-/// stations, its lines are parallel, the iteration does not settle, or the crossing lies
-/// behind a station (a bearing pointing away from it). Bearings from unknown stations are
-/// an error naming the station.
-pub fn fix_series(
+/// One group of bearings: the bearings of one fix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FixGroup {
+    /// The fix's name (the `fix` column, or its number in time order).
+    pub fix: String,
+    /// Time of its bearings' middle, UNIX µs.
+    pub t_us: i64,
+    /// `(station index, east m, north m, world azimuth °)` of each bearing.
+    pub obs: Vec<(usize, f64, f64, f64)>,
+    /// Distinct stations among them.
+    pub n_stations: usize,
+}
+
+/// The bearings in groups, one per fix, in time order: by their `fix` column, or else by
+/// time (a group holds the bearings within `window_s` of its first), in the frame of the
+/// first station. Bearings from unknown stations are an error naming the station.
+pub fn fix_groups(
     stations: &[Station],
     bearings: &[StationBearing],
     window_s: f64,
-    loss: LenthLoss,
-) -> Result<(LocalFrame, Vec<FixRow>)> {
+) -> Result<(LocalFrame, Vec<FixGroup>)> {
     let s0 = &stations[0];
     let frame = LocalFrame::new(LatLon { lat_deg: s0.lat_deg, lon_deg: s0.lon_deg, alt_m: 0.0 });
-    let place = |name: &str| stations.iter().find(|s| s.name == name);
-    if let Some(b) = bearings.iter().find(|b| place(&b.station).is_none()) {
+    let index = |name: &str| stations.iter().position(|s| s.name == name);
+    if let Some(b) = bearings.iter().find(|b| index(&b.station).is_none()) {
         return Err(Error::config(format!(
             "bearings name station '{}', which the stations file does not have",
             b.station
         )));
     }
-    // Groups, in time order.
     let mut groups: Vec<(String, Vec<&StationBearing>)> = Vec::new();
     if bearings.iter().any(|b| b.fix.is_some()) {
         for b in bearings {
@@ -240,41 +248,63 @@ pub fn fix_series(
             }
         }
     }
-    let rows = groups
+    let out = groups
         .into_iter()
         .map(|(fix, g)| {
-            let obs: Vec<(f64, f64, f64)> = g
+            let obs: Vec<(usize, f64, f64, f64)> = g
                 .iter()
                 .filter_map(|b| {
-                    let s = place(&b.station)?;
+                    let k = index(&b.station)?;
+                    let s = &stations[k];
                     let (e, n) = frame.en(s.lat_deg, s.lon_deg);
-                    Some((e, n, (b.bearing_deg + s.heading_deg.unwrap_or(0.0)).rem_euclid(360.0)))
+                    Some((k, e, n, (b.bearing_deg + s.heading_deg.unwrap_or(0.0)).rem_euclid(360.0)))
                 })
                 .collect();
-            let mut names: Vec<&str> = g.iter().map(|b| b.station.as_str()).collect();
-            names.sort_unstable();
-            names.dedup();
+            let mut ks: Vec<usize> = obs.iter().map(|o| o.0).collect();
+            ks.sort_unstable();
+            ks.dedup();
             let t_us = (g[0].timestamp_us + g[g.len() - 1].timestamp_us) / 2;
-            let result = if names.len() < 2 {
+            FixGroup { fix, t_us, obs, n_stations: ks.len() }
+        })
+        .collect();
+    Ok((frame, out))
+}
+
+/// Whether every bearing points towards `(x, y)` (not away from it).
+pub fn in_front(obs: &[(usize, f64, f64, f64)], x: f64, y: f64) -> bool {
+    obs.iter().all(|&(_, sx, sy, b)| {
+        let a = b.to_radians();
+        (x - sx) * a.sin() + (y - sy) * a.cos() > 0.0
+    })
+}
+
+/// The fixes of a series ([`fix_groups`]), each located by Lenth's `loss`. A group gets
+/// no fix, with the reason, when it has bearings from fewer than two stations, its lines
+/// are parallel, the iteration does not settle, or the crossing lies behind a station (a
+/// bearing pointing away from it).
+pub fn fix_series(
+    stations: &[Station],
+    bearings: &[StationBearing],
+    window_s: f64,
+    loss: LenthLoss,
+) -> Result<(LocalFrame, Vec<FixRow>)> {
+    let (frame, groups) = fix_groups(stations, bearings, window_s)?;
+    let rows = groups
+        .into_iter()
+        .map(|g| {
+            let obs: Vec<(f64, f64, f64)> = g.obs.iter().map(|&(_, x, y, b)| (x, y, b)).collect();
+            let result = if g.n_stations < 2 {
                 Err("one_station")
             } else {
                 match lenth_fix(&obs, loss) {
                     Err(NoFix::TooFew) => Err("one_station"),
                     Err(NoFix::Parallel) => Err("parallel"),
                     Err(NoFix::NoConvergence) => Err("no_convergence"),
-                    Ok(f)
-                        if obs.iter().any(|&(x, y, b)| {
-                            // Each bearing must point towards the fix, not away from it.
-                            let a = b.to_radians();
-                            (f.x - x) * a.sin() + (f.y - y) * a.cos() <= 0.0
-                        }) =>
-                    {
-                        Err("behind")
-                    }
+                    Ok(f) if !in_front(&g.obs, f.x, f.y) => Err("behind"),
                     Ok(f) => Ok(f),
                 }
             };
-            FixRow { fix, t_us, n_bearings: g.len(), result }
+            FixRow { fix: g.fix, t_us: g.t_us, n_bearings: g.obs.len(), result }
         })
         .collect();
     Ok((frame, rows))

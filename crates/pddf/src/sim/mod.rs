@@ -11,6 +11,7 @@ pub mod paper;
 pub mod path;
 pub mod recording;
 pub mod survey;
+pub mod tower_eval;
 pub mod towers;
 
 pub use recording::{BearingSchedule, Impairments, Multipath, Pulse, RecordingGenerator, RecordingScenario};

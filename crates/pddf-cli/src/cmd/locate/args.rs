@@ -100,7 +100,8 @@ pub struct LocateArgs {
     pub track: Option<PathBuf>,
     /// Fixed stations (towers): `station,lat_deg,lon_deg[,alt_m][,heading_deg]`. The
     /// bearings then carry a `station` column (and may carry `fix`); one fix per group,
-    /// by Lenth's estimators (--loss), instead of the particle filter over a track.
+    /// by Lenth's estimators or pddf's series fit (--loss), instead of the particle
+    /// filter over a track.
     #[arg(long)]
     pub stations: Option<PathBuf>,
     /// With --stations given as `easting_m,northing_m`: their UTM zone and hemisphere,
@@ -193,7 +194,8 @@ pub struct LocateArgs {
     /// The paper preset's Gaussian bearing σ, degrees (its "variance can be adjusted").
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.01, 180.0))]
     pub paper_sigma: f64,
-    /// Batch loss.
+    /// Batch loss; with --stations, the fix estimator: Lenth's mle, huber or andrews, or
+    /// pddf (the whole series at once: a compass bias per tower, one noise level).
     #[arg(long, value_enum, default_value_t = LossArg::Huber)]
     pub loss: LossArg,
     /// Print the Cramér–Rao bound: the smallest position error any unbiased estimator
@@ -229,4 +231,7 @@ pub enum LossArg {
     Huber,
     /// Andrews' sine.
     Andrews,
+    /// With --stations: pddf's own fit of the whole series (a compass bias per tower and
+    /// one noise level for the network, learned from every fix; Huber on each fix).
+    Pddf,
 }

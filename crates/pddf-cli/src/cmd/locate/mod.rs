@@ -67,7 +67,9 @@ pub(super) fn locate_config(a: &LocateArgs) -> Result<LocateConfig> {
         loss: match a.loss {
             LossArg::Andrews => Loss::Andrews,
             LossArg::Huber => Loss::Huber,
-            LossArg::Mle => bail!("--loss mle is Lenth's estimator for fixes from towers: give --stations"),
+            LossArg::Mle | LossArg::Pddf => {
+                bail!("--loss mle and --loss pddf are estimators for fixes from towers: give --stations")
+            }
         },
         paper_sigma_deg: a.paper_sigma,
         heading_ambiguity: a.heading_ambiguity,

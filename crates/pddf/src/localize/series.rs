@@ -1,0 +1,442 @@
+//! pddf's own estimator for a series of fixes from fixed stations: what a tower network
+//! knows that one fix alone does not.
+//!
+//! Lenth's estimators fit each fix alone, its noise level `κ` from its own few bearings
+//! (one degree of freedom from three towers), and take every tower's compass as true.
+//! Over a series, each tower's compass error is one constant (`b_s`), and the noise level
+//! is one for the whole network (`σ`); both are learned from all the fixes together:
+//!
+//! - each fix is the robust (Huber, `c` = 1.5) maximum of the likelihood of its bearings
+//!   corrected by their towers' biases, the residuals `rᵢ = θᵢ − b_s − az(X, Y)` scaled
+//!   by the network's `σ` (Gauss–Newton on the angles, from Lenth's Huber crossing);
+//! - each bias is the Huber-weighted mean of its tower's residuals over the series,
+//!   shrunk towards 0 by a prior of 1-σ `bias_prior_deg` (a common rotation of every
+//!   tower is weakly seen by the geometry);
+//! - `σ` is the median absolute residual (×1.4826) over the series, each residual
+//!   standardised by its leverage (`r/√(1 − h)`: the share of a bearing its fix's
+//!   position absorbs; a fix of two bearings says nothing of the noise);
+//! - alternated until the biases settle (20 rounds at most).
+//!
+//! A fix's covariance is `σ²(Σ wᵢ gᵢgᵢᵀ)⁻¹`, `gᵢ` the gradient of the azimuth. A gross
+//! error, which Lenth's per-fix `κ` absorbs, stands out against the network's `σ`, and is
+//! weighed down.
+
+use super::lenth::{LenthLoss, NoFix, lenth_fix};
+use super::stations::{FixGroup, FixRow, Station, StationBearing, fix_groups, in_front};
+use crate::angle::wrap_pi;
+use crate::error::Result;
+use crate::geo::LocalFrame;
+
+/// Settings of [`series_fit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesConfig {
+    /// Huber's tuning constant on `r/σ`.
+    pub huber_c: f64,
+    /// 1-σ of the prior on each tower's bias, degrees.
+    pub bias_prior_deg: f64,
+    /// Rounds of the alternation at most.
+    pub rounds: usize,
+}
+
+impl Default for SeriesConfig {
+    fn default() -> Self {
+        SeriesConfig { huber_c: 1.5, bias_prior_deg: 3.0, rounds: 60 }
+    }
+}
+
+/// What the series taught, and its fixes.
+#[derive(Debug, Clone)]
+pub struct SeriesFit {
+    /// Each station's compass bias, degrees (in the stations' order).
+    pub biases_deg: Vec<f64>,
+    /// Each station's bearing noise (1-σ), degrees.
+    pub sigma_deg: Vec<f64>,
+    /// One row per fix, as [`super::stations::fix_series`] gives them.
+    pub rows: Vec<FixRow>,
+}
+
+/// Fits the series (see the module docs); groups as [`fix_groups`].
+pub fn series_fit(
+    stations: &[Station],
+    bearings: &[StationBearing],
+    window_s: f64,
+    cfg: &SeriesConfig,
+) -> Result<(LocalFrame, SeriesFit)> {
+    let (frame, groups) = fix_groups(stations, bearings, window_s)?;
+    let s = stations.len();
+    let mut bias = vec![0.0f64; s];
+    let mut sigma = vec![5f64.to_radians(); s];
+    // Starting points: Lenth's Huber crossing of each group.
+    let mut at: Vec<Option<(f64, f64)>> = groups.iter().map(start).collect();
+    let mut joint = None;
+    for _ in 0..cfg.rounds {
+        let Some(j) = Joint::at(&groups, &at, &bias, &sigma, cfg) else { break };
+        // One Gauss–Newton step of every position and bias together (the positions
+        // eliminated: an S × S system for the biases, then each fix's 2 × 2).
+        let db = j.bias_step(&bias, cfg);
+        let mut moved = db.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        for (k, b) in bias.iter_mut().enumerate() {
+            *b += db[k];
+        }
+        for (f, a) in at.iter_mut().enumerate() {
+            if let (Some(p), Some(blk)) = (a.as_mut(), &j.blocks[f]) {
+                let d = blk.position_step(&db);
+                p.0 += d[0];
+                p.1 += d[1];
+                moved = moved.max(d[0].hypot(d[1]) / (1.0 + p.0.hypot(p.1)));
+            }
+        }
+        sigma = j.sigma.clone();
+        joint = Some(j);
+        if moved < 1e-7 {
+            break;
+        }
+    }
+    // The covariances at the end: each fix's own, and what the biases' uncertainty adds.
+    let final_joint = Joint::at(&groups, &at, &bias, &sigma, cfg).or(joint);
+    let m_inv = final_joint.as_ref().and_then(|j| invert(&j.reduced(cfg)));
+    let mean_sigma = sigma.iter().sum::<f64>() / s.max(1) as f64;
+    let rows = groups
+        .iter()
+        .enumerate()
+        .map(|(f, g)| {
+            let blk = final_joint.as_ref().and_then(|j| j.blocks[f].as_ref());
+            let result = match (g.n_stations < 2, at[f], blk) {
+                (true, _, _) => Err("one_station"),
+                (false, None, _) => Err(start_reason(g)),
+                (false, Some(_), None) => Err("parallel"),
+                // Behind: the bearings the fit believes (within 3σ) point away from it; a
+                // gross error pointing anywhere does not discard the fix.
+                (false, Some(p), Some(_)) if !in_front(&believed(g, p, &bias, &sigma), p.0, p.1) => Err("behind"),
+                (false, Some(p), Some(b)) => Ok(super::lenth::LenthFix {
+                    x: p.0,
+                    y: p.1,
+                    kappa: 1.0 / (mean_sigma * mean_sigma),
+                    cov: b.covariance(m_inv.as_ref()),
+                    iterations: 0,
+                }),
+            };
+            FixRow { fix: g.fix.clone(), t_us: g.t_us, n_bearings: g.obs.len(), result }
+        })
+        .collect();
+    let biases_deg = bias.iter().map(|b| b.to_degrees()).collect();
+    let sigma_deg = sigma.iter().map(|v| v.to_degrees()).collect();
+    Ok((frame, SeriesFit { biases_deg, sigma_deg, rows }))
+}
+
+/// One fix's part of the joint normal equations: `A = Σ w g gᵀ`, `C = Σ w g e_sᵀ`,
+/// `u = Σ w g r`.
+struct Block {
+    a_inv: [[f64; 2]; 2],
+    c: Vec<[f64; 2]>,
+    u: [f64; 2],
+    /// Whether the fix takes part in learning the biases.
+    informs: bool,
+}
+
+impl Block {
+    /// `A⁻¹(u − C δb)`.
+    fn position_step(&self, db: &[f64]) -> [f64; 2] {
+        let mut r = self.u;
+        for (k, c) in self.c.iter().enumerate() {
+            r[0] -= c[0] * db[k];
+            r[1] -= c[1] * db[k];
+        }
+        mul2(&self.a_inv, r)
+    }
+
+    /// `A⁻¹ + A⁻¹ C M⁻¹ Cᵀ A⁻¹`: the fix's marginal covariance, the biases' uncertainty
+    /// included (`M⁻¹` the reduced system's inverse; the weights hold each 1/σ²).
+    fn covariance(&self, m_inv: Option<&Vec<Vec<f64>>>) -> [[f64; 2]; 2] {
+        let mut cov = self.a_inv;
+        if let Some(mi) = m_inv {
+            // K = A⁻¹ C (2 × S).
+            let k: Vec<[f64; 2]> = self.c.iter().map(|c| mul2(&self.a_inv, *c)).collect();
+            for a in 0..2 {
+                for b in 0..2 {
+                    let mut v = 0.0;
+                    for (i, ki) in k.iter().enumerate() {
+                        for (j, kj) in k.iter().enumerate() {
+                            v += ki[a] * mi[i][j] * kj[b];
+                        }
+                    }
+                    cov[a][b] += v;
+                }
+            }
+        }
+        cov
+    }
+}
+
+/// The joint normal equations at the current positions and biases, with the Huber
+/// weights and the network's σ re-estimated there.
+struct Joint {
+    blocks: Vec<Option<Block>>,
+    /// `Σ w e_s e_sᵀ` (diagonal) and `Σ w e_s r`, per station.
+    b_diag: Vec<f64>,
+    v: Vec<f64>,
+    sigma: Vec<f64>,
+    /// The prior's precision on each bias, radians⁻².
+    lam: f64,
+}
+
+impl Joint {
+    fn at(
+        groups: &[FixGroup],
+        at: &[Option<(f64, f64)>],
+        bias: &[f64],
+        sigma: &[f64],
+        cfg: &SeriesConfig,
+    ) -> Option<Joint> {
+        let s = bias.len();
+        let (mut b_diag, mut v) = (vec![0.0; s], vec![0.0; s]);
+        let mut blocks = Vec::with_capacity(groups.len());
+        let mut abs_r: Vec<Vec<f64>> = vec![Vec::new(); s];
+        let mut located = 0usize;
+        for (g, p) in groups.iter().zip(at) {
+            let Some(p) = p.filter(|_| g.n_stations >= 2) else {
+                blocks.push(None);
+                continue;
+            };
+            let (mut a, mut c, mut u) = ([[0.0f64; 2]; 2], vec![[0.0f64; 2]; s], [0.0f64; 2]);
+            let mut rows = Vec::with_capacity(g.obs.len());
+            for o in &g.obs {
+                let (de, dn) = (p.0 - o.1, p.1 - o.2);
+                let d2 = (de * de + dn * dn).max(1e-6);
+                let gr = [dn / d2, -de / d2];
+                let r = wrap_pi(o.3.to_radians() - bias[o.0] - de.atan2(dn));
+                // Huber's weight; with bearings to spare (four or more) a bearing far
+                // beyond the network's σ (6σ) is dropped: against a known noise level a
+                // gross error stands out, where Lenth's per-fix κ would absorb it.
+                let t = (r / sigma[o.0]).abs();
+                let spare = g.obs.len() >= 4;
+                let hw = if t <= cfg.huber_c {
+                    1.0
+                } else if spare && t > 6.0 {
+                    0.0
+                } else {
+                    cfg.huber_c / t
+                };
+                let w = hw / (sigma[o.0] * sigma[o.0]);
+                rows.push((o.0, r, w, gr));
+                for i in 0..2 {
+                    u[i] += w * gr[i] * r;
+                    c[o.0][i] += w * gr[i];
+                    for j in 0..2 {
+                        a[i][j] += w * gr[i] * gr[j];
+                    }
+                }
+            }
+            match inv2(&a) {
+                Some(a_inv) => {
+                    located += 1;
+                    // A fix with a bearing beyond 3σ (a gross error, likely) still moves
+                    // with the biases but does not teach them: its wrong bearing would
+                    // spread into every tower's residuals.
+                    let informs = rows.iter().all(|&(k, r, _, _)| (r / sigma[k]).abs() <= 3.0);
+                    for &(k, r, w, gr) in &rows {
+                        if informs {
+                            b_diag[k] += w;
+                            v[k] += w * r;
+                        }
+                        // Standardised by the bearing's leverage `h = w gᵀA⁻¹g` (the share
+                        // of it the fix's position absorbs); a bearing the position follows
+                        // entirely (a fix of two) says nothing of the noise.
+                        let ag = mul2(&a_inv, gr);
+                        let h = w * (gr[0] * ag[0] + gr[1] * ag[1]);
+                        if h < 0.95 {
+                            abs_r[k].push(r.abs() / (1.0 - h).sqrt());
+                        }
+                    }
+                    blocks.push(Some(Block { a_inv, c, u, informs }));
+                }
+                None => blocks.push(None),
+            }
+        }
+        let mut all: Vec<f64> = abs_r.iter().flatten().copied().collect();
+        if all.is_empty() || located == 0 {
+            return None;
+        }
+        all.sort_by(f64::total_cmp);
+        let pooled = (1.4826 * all[all.len() / 2]).max(1e-4);
+        // One σ for the network: a σ per tower, learned from three or four bearings a
+        // fix, runs away (the fixes follow the tower taken as quiet, which then looks
+        // quieter still).
+        let sigma = vec![pooled; s];
+        let lam = 1.0 / cfg.bias_prior_deg.to_radians().powi(2);
+        Some(Joint { blocks, b_diag, v, sigma, lam })
+    }
+
+    /// The reduced system for the biases: `M = B + Λ − Σ Cᵀ A⁻¹ C`.
+    fn reduced(&self, _cfg: &SeriesConfig) -> Vec<Vec<f64>> {
+        let s = self.b_diag.len();
+        let mut m = vec![vec![0.0; s]; s];
+        for k in 0..s {
+            m[k][k] = self.b_diag[k] + self.lam;
+        }
+        for blk in self.blocks.iter().flatten().filter(|b| b.informs) {
+            let k: Vec<[f64; 2]> = blk.c.iter().map(|c| mul2(&blk.a_inv, *c)).collect();
+            for i in 0..s {
+                for j in 0..s {
+                    m[i][j] -= blk.c[i][0] * k[j][0] + blk.c[i][1] * k[j][1];
+                }
+            }
+        }
+        m
+    }
+
+    /// `δb = M⁻¹(v − Λb − Σ Cᵀ A⁻¹ u)` (zeros when `M` is singular).
+    fn bias_step(&self, bias: &[f64], cfg: &SeriesConfig) -> Vec<f64> {
+        let s = bias.len();
+        let mut rhs: Vec<f64> = (0..s).map(|k| self.v[k] - self.lam * bias[k]).collect();
+        for blk in self.blocks.iter().flatten().filter(|b| b.informs) {
+            let au = mul2(&blk.a_inv, blk.u);
+            for (k, c) in blk.c.iter().enumerate() {
+                rhs[k] -= c[0] * au[0] + c[1] * au[1];
+            }
+        }
+        match invert(&self.reduced(cfg)) {
+            Some(mi) => (0..s).map(|i| (0..s).map(|j| mi[i][j] * rhs[j]).sum()).collect(),
+            None => vec![0.0; s],
+        }
+    }
+}
+
+fn mul2(a: &[[f64; 2]; 2], x: [f64; 2]) -> [f64; 2] {
+    [a[0][0] * x[0] + a[0][1] * x[1], a[1][0] * x[0] + a[1][1] * x[1]]
+}
+
+fn inv2(a: &[[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let scale = (a[0][0] * a[1][1]).abs().max(1e-300);
+    (det.is_finite() && det > 1e-12 * scale).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
+}
+
+/// The inverse of a small symmetric positive-definite matrix (Gauss–Jordan with partial
+/// pivoting), or `None` when it is singular.
+fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    let mut a: Vec<Vec<f64>> = m.to_vec();
+    let mut inv: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| (i == j) as u8 as f64).collect()).collect();
+    for col in 0..n {
+        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[piv][col].abs() <= 1e-300 || a[piv][col].is_nan() {
+            return None;
+        }
+        a.swap(col, piv);
+        inv.swap(col, piv);
+        let d = a[col][col];
+        for j in 0..n {
+            a[col][j] /= d;
+            inv[col][j] /= d;
+        }
+        for i in 0..n {
+            if i != col {
+                let f = a[i][col];
+                for j in 0..n {
+                    a[i][j] -= f * a[col][j];
+                    inv[i][j] -= f * inv[col][j];
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// The bearings of `g` within 3σ of the fix at `p` (its biases applied).
+fn believed(g: &FixGroup, p: (f64, f64), bias: &[f64], sigma: &[f64]) -> Vec<(usize, f64, f64, f64)> {
+    g.obs
+        .iter()
+        .copied()
+        .filter(|o| {
+            let r = wrap_pi(o.3.to_radians() - bias[o.0] - (p.0 - o.1).atan2(p.1 - o.2));
+            (r / sigma[o.0]).abs() <= 3.0
+        })
+        .collect()
+}
+
+/// Lenth's Huber crossing of a group (or his MLE's, where Huber's does not settle).
+fn start(g: &FixGroup) -> Option<(f64, f64)> {
+    if g.n_stations < 2 {
+        return None;
+    }
+    let obs: Vec<(f64, f64, f64)> = g.obs.iter().map(|&(_, x, y, b)| (x, y, b)).collect();
+    // Huber's κ iteration may not settle with a gross error among few bearings: then the
+    // plain crossing.
+    lenth_fix(&obs, LenthLoss::Huber(1.5))
+        .or_else(|_| lenth_fix(&obs, LenthLoss::Mle))
+        .ok()
+        .map(|f| (f.x, f.y))
+        .or_else(|| crossing(&obs))
+}
+
+/// The least-squares crossing of the bearing lines (`sin φ·X − cos φ·Y = sin φ·x − cos φ·y`,
+/// `φ = 90° − θ`), unweighted: where Lenth's iterations do not settle.
+fn crossing(obs: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
+    let (mut a, mut v) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+    for &(x, y, b) in obs {
+        let (s, c) = (90.0 - b).to_radians().sin_cos();
+        let z = s * x - c * y;
+        let row = [s, -c];
+        for i in 0..2 {
+            v[i] += row[i] * z;
+            for j in 0..2 {
+                a[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let p = mul2(&inv2(&a)?, v);
+    (p[0].is_finite() && p[1].is_finite()).then_some((p[0], p[1]))
+}
+
+/// Why a group has no starting point.
+fn start_reason(g: &FixGroup) -> &'static str {
+    let obs: Vec<(f64, f64, f64)> = g.obs.iter().map(|&(_, x, y, b)| (x, y, b)).collect();
+    match lenth_fix(&obs, LenthLoss::Mle) {
+        Err(NoFix::TooFew) => "one_station",
+        Err(NoFix::Parallel) => "parallel",
+        _ => "no_convergence",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::towers::{TowerScenario, simulate_towers};
+
+    /// A simulated network of four towers: the spread of the biases and the noise are
+    /// learned, and the fixes are closer to the truth than Lenth's MLE puts them.
+    #[test]
+    fn learns_the_towers_biases_and_the_noise() {
+        let sc = TowerScenario { towers: 4, fixes: 150, bias_sd_deg: 3.0, ..Default::default() };
+        let sv = simulate_towers(&sc);
+        let (frame, fit) = series_fit(&sv.stations, &sv.bearings, 60.0, &SeriesConfig::default()).unwrap();
+        let mean_true = sv.biases_deg.iter().sum::<f64>() / 4.0;
+        let mean_fit = fit.biases_deg.iter().sum::<f64>() / 4.0;
+        // Biases are seen up to what the fixes' positions absorb: their spread, not each.
+        let spread = |v: &[f64], m: f64| (v.iter().map(|b| (b - m).powi(2)).sum::<f64>() / 4.0).sqrt();
+        let (sf, st) = (spread(&fit.biases_deg, mean_fit), spread(&sv.biases_deg, mean_true));
+        assert!((sf - st).abs() < 0.5 * st, "{:?} against {:?}", fit.biases_deg, sv.biases_deg);
+        // Towers' noise is 3°…4.5°: one σ for all of them lies within.
+        // Towers' noise is 3°…4.5°: one σ for all of them lies within.
+        assert!(fit.sigma_deg.iter().all(|s| *s > 2.7 && *s < 4.8), "{:?}", fit.sigma_deg);
+        let (o0e, o0n) = frame.en(sc.origin_lat_deg, sc.origin_lon_deg);
+        let mut errs: Vec<f64> = fit
+            .rows
+            .iter()
+            .zip(&sv.truth)
+            .filter_map(|(r, t)| r.result.ok().map(|f| (f.x - o0e - t.east_m).hypot(f.y - o0n - t.north_m)))
+            .collect();
+        errs.sort_by(f64::total_cmp);
+        let (_, lenth) =
+            crate::localize::stations::fix_series(&sv.stations, &sv.bearings, 60.0, LenthLoss::Mle).unwrap();
+        let mut le: Vec<f64> = lenth
+            .iter()
+            .zip(&sv.truth)
+            .filter_map(|(r, t)| r.result.ok().map(|f| (f.x - o0e - t.east_m).hypot(f.y - o0n - t.north_m)))
+            .collect();
+        le.sort_by(f64::total_cmp);
+        let (m, ml) = (errs[errs.len() / 2], le[le.len() / 2]);
+        assert!(errs.len() > 140 && m < ml, "{} fixes, median {m} m against Lenth's {ml} m", errs.len());
+    }
+}
