@@ -539,3 +539,63 @@ fn towers_give_a_series_of_fixes() {
         pddf().args(["locate", "--bearings"]).arg(&bp).args(["--track", "x.csv", "--loss", "mle"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
 }
+
+/// A simulated tower network through the CLI: `simulate survey --towers 4` writes the
+/// stations, bearings and truth; `locate --stations --loss pddf` gives one row per fix,
+/// close to the truth, with ellipses that mostly hold it. Checked on the files and the
+/// exit codes only.
+#[test]
+fn a_simulated_tower_network_located_by_the_series_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = dir.path().join("net");
+    let o = pddf()
+        .args(["simulate", "survey", "--towers", "4", "--fixes", "60", "--seed", "77", "--out"])
+        .arg(&prefix)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = |ext: &str| dir.path().join(format!("net.{ext}"));
+    let out = dir.path().join("fixes.csv");
+    let o = pddf()
+        .args(["locate", "--stations"])
+        .arg(file("stations.csv"))
+        .arg("--bearings")
+        .arg(file("bearings.csv"))
+        .args(["--loss", "pddf", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth = std::fs::read_to_string(file("truth.csv")).unwrap();
+    let truth: Vec<(f64, f64)> = truth
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[2].parse().unwrap(), f[3].parse().unwrap())
+        })
+        .collect();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() <= 60 && rows.len() >= 55, "{text}");
+    let m_lat = 111_320.0;
+    let m_lon = m_lat * 45f64.to_radians().cos();
+    let (mut errs, mut inside) = (Vec::new(), 0);
+    for r in rows.iter().filter(|r| r[11] == "ok") {
+        let fix: usize = r[9].parse().unwrap();
+        let (lat, lon): (f64, f64) = (r[1].parse().unwrap(), r[2].parse().unwrap());
+        let (tl, tn) = truth[fix - 1];
+        let (de, dn) = ((lon - tn) * m_lon, (lat - tl) * m_lat);
+        let (se, sn, c): (f64, f64, f64) = (r[5].parse().unwrap(), r[6].parse().unwrap(), r[7].parse().unwrap());
+        let det = se * se * sn * sn - c * c;
+        let m2 = (sn * sn * de * de - 2.0 * c * de * dn + se * se * dn * dn) / det;
+        inside += (m2 <= 5.991) as usize;
+        errs.push(de.hypot(dn));
+    }
+    errs.sort_by(f64::total_cmp);
+    assert!(errs.len() >= 50 && errs[errs.len() / 2] < 80.0, "{errs:?}");
+    assert!(inside as f64 >= 0.8 * errs.len() as f64, "{inside} of {}", errs.len());
+    // A tower count outside 2–64 is a usage error.
+    let o = pddf().args(["simulate", "survey", "--towers", "1", "--out"]).arg(&prefix).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
