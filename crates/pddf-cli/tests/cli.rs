@@ -607,3 +607,14 @@ fn live_on_a_fake_hackrf_locks_blind_and_survives_drops() {
         assert_eq!(bad, 0, "seed {seed}: {bad} of {} confident rows more than 10° off", good.len());
     }
 }
+
+/// `pddf evaluate --towers`: a row per tower case and method, on its standard output.
+#[test]
+fn evaluate_towers_prints_every_case_and_method() {
+    let o = pddf().args(["evaluate", "--towers", "--runs", "2", "--first-seed", "9"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for m in ["mle", "andrews", "pddf"] {
+        assert_eq!(text.lines().filter(|l| l.split_whitespace().any(|w| w == m)).count(), 6, "{text}");
+    }
+}

@@ -42,10 +42,24 @@ pub struct EvaluateArgs {
     /// Write every run to this CSV.
     #[arg(long)]
     pub output: Option<PathBuf>,
+    /// Evaluate the tower estimators instead, on simulated networks (--runs networks of
+    /// 100 fixes from --first-seed): Lenth's MLE and Andrews, and pddf's series fit.
+    #[arg(long)]
+    pub towers: bool,
 }
 
 /// Runs `pddf evaluate`.
 pub fn run(a: EvaluateArgs) -> Result<()> {
+    if a.towers {
+        if a.runs == 0 {
+            bail!("--runs must be at least 1");
+        }
+        print!("{}", pddf::sim::tower_eval::tower_table(a.first_seed..a.first_seed + a.runs)?);
+        println!(
+            "coverage = fixes whose 95 % ellipse holds the animal; the last two over the fixes every method located"
+        );
+        return Ok(());
+    }
     let all = standard_cases();
     let chosen: Vec<_> = match &a.cases {
         None => all,

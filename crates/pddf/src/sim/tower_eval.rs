@@ -52,6 +52,46 @@ pub struct TowerSummary {
     pub common_p90_m: f64,
 }
 
+/// The tower cases `pddf evaluate --towers` and the probe example run: three and four
+/// towers, each with 10 % gross errors, five towers without compass biases, and three
+/// with half the bearings missing.
+pub fn standard_tower_cases() -> Vec<(&'static str, TowerScenario)> {
+    vec![
+        ("3 towers", TowerScenario::default()),
+        ("4 towers", TowerScenario { towers: 4, ..Default::default() }),
+        ("3 towers, 10 % gross", TowerScenario { gross_rate: 0.1, ..Default::default() }),
+        ("4 towers, 10 % gross", TowerScenario { towers: 4, gross_rate: 0.1, ..Default::default() }),
+        ("5 towers, no bias", TowerScenario { towers: 5, bias_sd_deg: 0.0, ..Default::default() }),
+        ("3 towers, half missing", TowerScenario { missing_rate: 0.5, ..Default::default() }),
+    ]
+}
+
+/// The methods, in table order.
+pub const TOWER_METHODS: [TowerMethod; 3] = [TowerMethod::LenthMle, TowerMethod::LenthAndrews, TowerMethod::Series];
+
+/// The table of [`evaluate_towers`] over the standard cases, one line per case and method.
+pub fn tower_table(seeds: std::ops::Range<u64>) -> crate::Result<String> {
+    let mut out = String::from(
+        "case                   method   fixes  none  median      p90  coverage  fixes all locate: median / p90\n",
+    );
+    for (name, sc) in standard_tower_cases() {
+        for s in evaluate_towers(&sc, seeds.clone(), &TOWER_METHODS)? {
+            out.push_str(&format!(
+                "{name:22} {:7} {:5} {:5} {:6.1} m {:6.1} m {:7.1} %  {:6.1} / {:6.1} m\n",
+                s.method.name(),
+                s.fixes,
+                s.no_fix,
+                s.median_m,
+                s.p90_m,
+                100.0 * s.coverage,
+                s.common_median_m,
+                s.common_p90_m
+            ));
+        }
+    }
+    Ok(out)
+}
+
 /// Runs `methods` on the networks of `sc` with seeds `seeds`.
 pub fn evaluate_towers(
     sc: &TowerScenario,
