@@ -48,5 +48,6 @@ pub mod localize;
 pub mod output;
 pub mod sim;
 pub mod simd;
+pub mod stage;
 
 pub use error::{Error, Result};

@@ -1,5 +1,6 @@
-//! One test for the streaming stages' contract: a stage fed its input in any chunking
-//! gives the same output as when fed it whole (the same rows, at the same samples and
+//! One test for the streaming stages' contract ([`pddf::stage::Stage`]): a stage fed its
+//! input in any chunking gives the same output as when fed it whole, and a stage reset
+//! midway through a stream runs on as a new one (the same rows, at the same samples and
 //! times; values equal to rounding, since a dot product split at a chunk's edge adds in
 //! another order). Each stage is run on the same input cut
 //! at random points (seeded), in pieces from one sample to many thousands, and compared
@@ -15,6 +16,7 @@ use pddf::doa::{
 use pddf::dsp::FreqXlatingFirDecimator;
 use pddf::iq::{IqChunk, IqData, IqSource, StreamClock};
 use pddf::sim::{BearingSchedule, Pulse, RecordingGenerator, RecordingScenario};
+use pddf::stage::Stage;
 use rand::{RngExt, SeedableRng};
 
 /// Cut points of `len` items: the whole, pieces of one, and random pieces (seeded).
@@ -110,6 +112,47 @@ fn same_under_any_chunking<T: Close + std::fmt::Debug>(name: &str, len: usize, s
     }
 }
 
+/// The stage contract on one [`Stage`]: the same output under any chunking (`cut` gives
+/// the input in pieces of the sizes asked), and after a `reset` midway through a stream,
+/// the output of a new stage.
+fn check_stage<S, O>(name: &str, len: usize, fresh: impl Fn() -> S, cut: impl Fn(&[usize]) -> Vec<O>)
+where
+    S: Stage,
+    O: std::borrow::Borrow<S::Input>,
+    S::Output: Close + std::fmt::Debug,
+{
+    let run = |s: &mut S, cuts: &[usize]| {
+        let mut out = Vec::new();
+        for p in &cut(cuts) {
+            s.process(p.borrow(), &mut out);
+        }
+        s.finish(&mut out);
+        out
+    };
+    same_under_any_chunking(name, len, |cuts| run(&mut fresh(), cuts));
+    let whole = run(&mut fresh(), &[len]);
+    let mut s = fresh();
+    let mut scratch = Vec::new();
+    s.process(cut(&[len / 2 + len / 7, len - len / 2 - len / 7])[0].borrow(), &mut scratch);
+    s.reset();
+    let again = run(&mut s, &[len]);
+    assert_eq!(again.len(), whole.len(), "{name}: after reset, {} outputs against {}", again.len(), whole.len());
+    for (i, (a, b)) in again.iter().zip(&whole).enumerate() {
+        assert!(a.close(b), "{name}: after reset, output {i} differs: {a:?} against {b:?}");
+    }
+}
+
+/// `v` cut into pieces of `cuts` items.
+fn slices<'a, T>(v: &'a [T], cuts: &[usize]) -> Vec<&'a [T]> {
+    let mut i = 0;
+    cuts.iter()
+        .map(|&k| {
+            i += k;
+            &v[i - k..i]
+        })
+        .collect()
+}
+
 /// A recording's samples in memory.
 fn samples(sc: &RecordingScenario) -> IqChunk {
     let mut g = RecordingGenerator::new(sc).unwrap();
@@ -160,41 +203,29 @@ fn every_streaming_stage_is_blind_to_chunking() {
         let cfg = DopplerConfig { threaded: false, ..Default::default() };
         estimate(&mut DopplerEstimator::new(&rec, &cfg).unwrap(), cuts)
     });
-    // The channelizers.
-    same_under_any_chunking("dwell integrator", n, |cuts| {
-        let mut d = DwellIntegrator::new(&rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), 2).unwrap();
-        let mut out = Vec::new();
-        for c in pieces(&x, cuts) {
-            d.process(&c, &mut out);
-        }
-        out
-    });
-    same_under_any_chunking("FIR decimator", n, |cuts| {
-        let h: Vec<f32> = (0..64).map(|j| 1.0 - (j as f32 - 31.5).abs() / 32.0).collect();
-        let mut d = FreqXlatingFirDecimator::new(&h, 16, rec.tag_offset_hz() / rec.sample_rate_hz)
-            .unwrap()
-            .with_dc_removal(256);
-        let mut out = Vec::new();
-        for c in pieces(&x, cuts) {
-            d.process(&c, &mut out);
-        }
-        out
-    });
+    // The channelizers and the pulse detector, through the one stage contract.
+    check_stage(
+        "dwell integrator",
+        n,
+        || DwellIntegrator::new(&rec.array, rec.sample_rate_hz, rec.tag_offset_hz(), 2).unwrap(),
+        |cuts| pieces(&x, cuts),
+    );
+    let h: Vec<f32> = (0..64).map(|j| 1.0 - (j as f32 - 31.5).abs() / 32.0).collect();
+    check_stage(
+        "FIR decimator",
+        n,
+        || FreqXlatingFirDecimator::new(&h, 16, rec.tag_offset_hz() / rec.sample_rate_hz).unwrap().with_dc_removal(256),
+        |cuts| pieces(&x, cuts),
+    );
     // The pulse detector, on the coherent rows in any grouping.
     let rows: Vec<BearingEstimate> =
         estimate(&mut CoherentEstimator::new(&rec, &CoherentConfig::default()).unwrap(), &[n]);
-    same_under_any_chunking("pulse detector", rows.len(), |cuts| {
-        let mut p = PulseDetector::new(PulseOptions::default());
-        let (mut out, mut i) = (Vec::new(), 0);
-        for &k in cuts {
-            for b in &rows[i..i + k] {
-                p.process(b, &mut out);
-            }
-            i += k;
-        }
-        p.finish(&mut out);
-        out
-    });
+    check_stage(
+        "pulse detector",
+        rows.len(),
+        || PulseDetector::new(PulseOptions::default()),
+        |cuts| slices(&rows, cuts),
+    );
 }
 
 #[test]
@@ -205,15 +236,7 @@ fn the_doppler_audio_stages_are_blind_to_chunking() {
     let n = 48_000;
     let north: Vec<f32> = (0..n).map(|i| if (i as f64 % p) < 1.0 { 0.8 } else { -0.1 }).collect();
     let audio: Vec<f32> = (0..n).map(|i| (0.2 * (std::f64::consts::TAU * i as f64 / p - 1.0).cos()) as f32).collect();
-    same_under_any_chunking("north detector", n, |cuts| {
-        let mut d = NorthDetector::new(fs);
-        let (mut ticks, mut i) = (Vec::new(), 0);
-        for &k in cuts {
-            d.process(&north[i..i + k], &mut ticks);
-            i += k;
-        }
-        ticks
-    });
+    check_stage("north detector", n, || NorthDetector::new(fs), |cuts| slices(&north, cuts));
     same_under_any_chunking("tone estimator", n, |cuts| {
         let mut d = NorthDetector::new(fs);
         let mut t = ToneEstimator::new(ToneConfig::default(), StreamClock { start_us: 0, sample_rate_hz: fs });

@@ -54,6 +54,12 @@ impl NorthDetector {
         }
     }
 
+    /// Forgets the stream (its levels, the pulses and period seen), keeping the rate's
+    /// constants; the next sample is the stream's sample 0.
+    pub fn reset(&mut self) {
+        *self = NorthDetector { decay: self.decay, settle: self.settle, ..NorthDetector::new(1.0) };
+    }
+
     /// The current period estimate, samples (`None` before two pulses).
     pub fn period_samples(&self) -> Option<f64> {
         self.period

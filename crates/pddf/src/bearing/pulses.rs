@@ -103,6 +103,11 @@ impl PulseDetector {
         PulseDetector { opts, ..Default::default() }
     }
 
+    /// Forgets the pulses seen (their spacing, the pulse open), keeping the options.
+    pub fn reset(&mut self) {
+        *self = PulseDetector::new(self.opts);
+    }
+
     /// Takes one row; appends a pulse to `out` when one has just ended.
     pub fn process(&mut self, b: &BearingEstimate, out: &mut Vec<PulseRecord>) {
         if let Some(prev) = self.last_row_us {
