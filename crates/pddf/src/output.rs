@@ -65,6 +65,23 @@ pub fn write_estimate_json(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) 
     writeln!(w, "{v}")
 }
 
+/// KML `<coordinates>` text of local points (east, north) in `frame`.
+pub fn kml_coords(frame: &LocalFrame, pts: &mut dyn Iterator<Item = (f64, f64)>) -> String {
+    pts.map(|(e, n)| {
+        let (lat, lon) = frame.latlon(e, n);
+        format!("{lon:.8},{lat:.8},0")
+    })
+    .collect::<Vec<_>>()
+    .join(" ")
+}
+
+/// The start of a KML document named `name` (close it with `</Document></kml>`).
+pub fn kml_header(name: &str) -> String {
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\"><Document><name>{name}</name>\n"
+    )
+}
+
 /// Points of an ellipse polygon (east, north) around an estimate, closed.
 pub fn ellipse_ring(e: &Estimate, el: &Ellipse, points: usize) -> Vec<(f64, f64)> {
     ellipse_ring_at((e.east_m, e.north_m), el, points)
@@ -144,18 +161,9 @@ impl MapData<'_> {
 
     /// A KML document with the same content.
     pub fn kml(&self) -> String {
-        let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| {
-            pts.map(|(e, n)| {
-                let [lon, lat] = self.ll(e, n);
-                format!("{lon:.8},{lat:.8},0")
-            })
-            .collect::<Vec<_>>()
-            .join(" ")
-        };
+        let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| kml_coords(self.frame, pts);
         let el = self.estimate.ellipse95();
-        let mut s = String::from(
-            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\"><Document><name>pddf</name>\n",
-        );
+        let mut s = kml_header("pddf");
         s += &format!(
             "<Placemark><name>track</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
             coords(&mut self.path.iter().copied())

@@ -3,7 +3,7 @@
 //! none (with the reason, and no position), and the animal's path through the fixes in
 //! time order. Names from the input are escaped (KML) or quoted (JSON), never markup.
 
-use super::ellipse_ring_at;
+use super::{ellipse_ring_at, kml_coords, kml_header};
 use crate::geo::LocalFrame;
 use crate::localize::Ellipse;
 use crate::localize::stations::{FixRow, Station};
@@ -78,17 +78,8 @@ impl FixMap<'_> {
     /// The same as KML: stations, fixes (a fix without one is a placemark with no
     /// geometry, its reason in the description), ellipses and the path.
     pub fn kml(&self) -> String {
-        let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| {
-            pts.map(|(e, n)| {
-                let [lon, lat] = self.lonlat(e, n);
-                format!("{lon:.8},{lat:.8},0")
-            })
-            .collect::<Vec<_>>()
-            .join(" ")
-        };
-        let mut s = String::from(
-            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\"><Document><name>pddf fixes</name>\n",
-        );
+        let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| kml_coords(self.frame, pts);
+        let mut s = kml_header("pddf fixes");
         for st in self.stations {
             s += &format!(
                 "<Placemark><name>{}</name><Point><coordinates>{:.8},{:.8},0</coordinates></Point></Placemark>\n",
