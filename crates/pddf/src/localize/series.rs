@@ -69,11 +69,13 @@ pub fn series_fit(
     // Starting points: Lenth's Huber crossing of each group.
     let mut at: Vec<Option<(f64, f64)>> = groups.iter().map(start).collect();
     let mut joint = None;
+    let mut rounds = 0u32;
     for _ in 0..cfg.rounds {
+        rounds += 1;
         let Some(j) = Joint::at(&groups, &at, &bias, &sigma, cfg) else { break };
         // One Gauss–Newton step of every position and bias together (the positions
         // eliminated: an S × S system for the biases, then each fix's 2 × 2).
-        let db = j.bias_step(&bias, cfg);
+        let db = j.bias_step(&bias);
         let mut moved = db.iter().fold(0.0f64, |m, d| m.max(d.abs()));
         for (k, b) in bias.iter_mut().enumerate() {
             *b += db[k];
@@ -94,7 +96,7 @@ pub fn series_fit(
     }
     // The covariances at the end: each fix's own, and what the biases' uncertainty adds.
     let final_joint = Joint::at(&groups, &at, &bias, &sigma, cfg).or(joint);
-    let m_inv = final_joint.as_ref().and_then(|j| invert(&j.reduced(cfg)));
+    let m_inv = final_joint.as_ref().and_then(|j| invert(&j.reduced()));
     let mean_sigma = sigma.iter().sum::<f64>() / s.max(1) as f64;
     let rows = groups
         .iter()
@@ -113,7 +115,7 @@ pub fn series_fit(
                     y: p.1,
                     kappa: 1.0 / (mean_sigma * mean_sigma),
                     cov: b.covariance(m_inv.as_ref()),
-                    iterations: 0,
+                    iterations: rounds,
                 }),
             };
             FixRow { fix: g.fix.clone(), t_us: g.t_us, n_bearings: g.obs.len(), result }
@@ -268,7 +270,7 @@ impl Joint {
     }
 
     /// The reduced system for the biases: `M = B + Λ − Σ Cᵀ A⁻¹ C`.
-    fn reduced(&self, _cfg: &SeriesConfig) -> Vec<Vec<f64>> {
+    fn reduced(&self) -> Vec<Vec<f64>> {
         let s = self.b_diag.len();
         let mut m = vec![vec![0.0; s]; s];
         for k in 0..s {
@@ -286,7 +288,7 @@ impl Joint {
     }
 
     /// `δb = M⁻¹(v − Λb − Σ Cᵀ A⁻¹ u)` (zeros when `M` is singular).
-    fn bias_step(&self, bias: &[f64], cfg: &SeriesConfig) -> Vec<f64> {
+    fn bias_step(&self, bias: &[f64]) -> Vec<f64> {
         let s = bias.len();
         let mut rhs: Vec<f64> = (0..s).map(|k| self.v[k] - self.lam * bias[k]).collect();
         for blk in self.blocks.iter().flatten().filter(|b| b.informs) {
@@ -295,7 +297,7 @@ impl Joint {
                 rhs[k] -= c[0] * au[0] + c[1] * au[1];
             }
         }
-        match invert(&self.reduced(cfg)) {
+        match invert(&self.reduced()) {
             Some(mi) => (0..s).map(|i| (0..s).map(|j| mi[i][j] * rhs[j]).sum()).collect(),
             None => vec![0.0; s],
         }
