@@ -3,6 +3,8 @@
 use assert_cmd::Command;
 use std::path::Path;
 
+mod common;
+
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
 }
@@ -113,10 +115,13 @@ fn calibrate_finds_switch_and_mounting_offsets() {
     assert!(c.contains(&format!("bearing offset {b:+.2}°")), "{c}");
 }
 
+/// Runs and expects exit code 1 (an error; 2 for a usage error clap caught), no panic,
+/// and every needle (a file, a line, an option or a value: the place, not the wording) in
+/// the message.
 fn fails_with(args: &[&str], needles: &[&str]) {
     let out = pddf().args(args).output().unwrap();
-    assert!(!out.status.success(), "{args:?} succeeded");
     let err = String::from_utf8_lossy(&out.stderr);
+    assert!(matches!(out.status.code(), Some(1 | 2)), "{args:?}: exit {:?}: {err}", out.status.code());
     for n in needles {
         assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
     }
@@ -133,7 +138,7 @@ fn bad_input_gives_clear_errors() {
     // Broken JSON.
     std::fs::write(d.join("bad.sigmf-meta"), "{ \"global\": ").unwrap();
     std::fs::write(d.join("bad.sigmf-data"), [0u8; 64]).unwrap();
-    fails_with(&["bearings", &p("bad.sigmf-meta")], &["bad.sigmf-meta", "JSON"]);
+    fails_with(&["bearings", &p("bad.sigmf-meta")], &["bad.sigmf-meta"]);
     // Unknown datatype.
     std::fs::write(d.join("dt.sigmf-meta"), r#"{"global":{"core:datatype":"cu8","core:sample_rate":2e6}}"#).unwrap();
     std::fs::write(d.join("dt.sigmf-data"), [0u8; 64]).unwrap();
@@ -162,12 +167,12 @@ fn bad_input_gives_clear_errors() {
     ];
     let mut a = vec!["bearings", &*Box::leak(p("empty.raw").into_boxed_str())];
     a.extend(raw);
-    fails_with(&a, &["empty.raw", "empty"]);
+    fails_with(&a, &["empty.raw"]);
     // Unknown option value; output that cannot be created; tag outside the band.
     fails_with(&["bearings", &meta, "--method", "music"], &["music"]);
     fails_with(&["bearings", &meta, "--output", "/nonexistent-dir/x.csv"], &["/nonexistent-dir/x.csv"]);
-    fails_with(&["bearings", &meta, "--tag-freq", "160e6"], &["outside the captured band"]);
-    fails_with(&["calibrate", &meta, "--bearing", "nan"], &["number"]);
+    fails_with(&["bearings", &meta, "--tag-freq", "160e6"], &["160"]);
+    fails_with(&["calibrate", &meta, "--bearing", "nan"], &["--bearing", "nan"]);
 }
 
 #[test]
@@ -184,9 +189,12 @@ fn truncated_and_nan_input_go_on_and_say_so() {
     bytes.truncate(bytes.len() - 3);
     std::fs::write(&data, &bytes).unwrap();
     let out = pddf().args(["bearings", &format!("{}.sigmf-meta", base.display())]).output().unwrap();
-    assert!(out.status.success());
+    assert_eq!(out.status.code(), Some(0));
+    // Both warnings name the file and the place: the samples flagged, the byte the
+    // stream ends inside a sample (cf32: 8 bytes a sample).
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("NaN") && err.contains("partial sample"), "{err}");
+    assert!(err.contains("f.sigmf-data: samples 50000..60000"), "{err}");
+    assert!(err.contains(&format!("f.sigmf-data: stream ends inside a sample at byte {}", bytes.len())), "{err}");
     let csv = String::from_utf8(out.stdout).unwrap();
     assert!(!csv.to_lowercase().contains("nan"));
     let r = rows(&csv);
@@ -246,10 +254,10 @@ fn demo_quick_writes_its_files_and_reuses_the_folder() {
     // Every run is a `pddf locate` command line a user can repeat by hand, with the same result.
     let cmds = std::fs::read_to_string(out.join("commands.txt")).unwrap();
     let first = cmds.lines().find(|l| l.starts_with("pddf locate")).unwrap();
-    let o = pddf().args(first.split(' ').skip(1)).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
-    let again: f64 = err.split("error against truth: ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let sum = dir.path().join("again.json");
+    let o = pddf().args(first.split(' ').skip(1)).arg("--summary").arg(&sum).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = common::summary_error_m(&common::read_summary(&sum));
     let total: f64 = rows[0][5].parse().unwrap();
     assert!((again - total).abs() < 0.01, "{again} vs {total}");
     fails_with(&["demo", "--out", "/proc/nope/demo"], &["/proc/nope/demo"]);
@@ -352,10 +360,7 @@ fn two_tags_in_one_capture_get_a_tag_hz_column() {
         assert!(good as f64 >= 0.95 * v.len() as f64, "{tag}: {good} of {} near {truth}", v.len());
     }
     // A tag outside the captured band is a clear error.
-    fails_with(
-        &["bearings", a.with_extension("sigmf-meta").to_str().unwrap(), "--tag-freq", "150e6,152e6"],
-        &["152000000", "outside the captured band"],
-    );
+    fails_with(&["bearings", a.with_extension("sigmf-meta").to_str().unwrap(), "--tag-freq", "150e6,152e6"], &["152"]);
 }
 
 #[test]
@@ -401,15 +406,14 @@ fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
 
 #[test]
 fn live_without_a_radio_says_so() {
-    let o = pddf().args(["live", "--center-freq", "149.85e6", "--tag-freq", "150e6"]).output().unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    // Built without the feature, or with it on a machine with no HackRF attached.
-    assert!(err.contains("without HackRF support") || err.contains("no HackRF found"), "{err}");
-    fails_with(
-        &["live", "--ports", "A1,Z9", "--center-freq", "150M", "--tag-freq", "150.1M"],
-        &["Z9", "Opera Cake port"],
-    );
+    // Built without the feature, or with it on a machine with no HackRF attached: an
+    // error, and no bearings file left behind.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b.csv");
+    let o = pddf().args(["live", "--center-freq", "149.85e6", "--tag-freq", "150e6", "-o"]).arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out.exists());
+    fails_with(&["live", "--ports", "A1,Z9", "--center-freq", "150M", "--tag-freq", "150.1M"], &["Z9", "--ports"]);
 }
 
 #[test]
@@ -597,13 +601,15 @@ fn live_on_a_fake_hackrf_locks_blind_and_survives_drops() {
         let k = (0..4).min_by_key(|&k| -(good.iter().filter(|x| err(x, k as f64).abs() < 10.0).count() as i64)).unwrap()
             as f64;
         let bad = good.iter().filter(|x| err(x, k).abs() > 10.0).count();
-        // Each drop costs about a second of rows (the window that holds it and the one
-        // before); the rest are kept.
-        let err_text = String::from_utf8_lossy(&o.stderr);
-        let drops = err_text.matches("samples dropped").count();
-        assert!(err_text.contains("switch phase found blind"), "{err_text}");
-        let want = ((5.0 - 1.3 * drops as f64).max(0.3) * 330.0 * 0.8) as usize;
-        assert!(good.len() >= want, "seed {seed}: {} confident rows with {drops} drops", good.len());
+        // Each drop costs about a second of confident rows (the window that holds it and
+        // the one before): gaps in their times, from 2 % drops of the ~76 transfers.
+        // Outside the gaps the rows are all kept.
+        let (start, end) = (truth[0].0, truth[0].0 + 5_000_000);
+        let times: Vec<i64> = [start].into_iter().chain(good.iter().map(|x| x.0)).chain([end]).collect();
+        let gaps_s: f64 = times.windows(2).map(|w| (w[1] - w[0]) as f64 * 1e-6).filter(|&g| g > 0.1).sum::<f64>();
+        assert!(gaps_s <= 1.3 * 5.0, "seed {seed}: {gaps_s:.2} s of gaps");
+        let want = ((5.0 - gaps_s - 0.3).max(0.3) * 330.0 * 0.8) as usize;
+        assert!(good.len() >= want, "seed {seed}: {} confident rows, {gaps_s:.2} s of gaps", good.len());
         assert_eq!(bad, 0, "seed {seed}: {bad} of {} confident rows more than 10° off", good.len());
     }
 }

@@ -4,7 +4,8 @@ use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::nmea_from_track_csv;
+use common::{final_error_m, nmea_from_track_csv, read_summary, summary_error_m};
+use serde_json::Value;
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
@@ -20,11 +21,21 @@ fn f(base: &Path, ext: &str) -> PathBuf {
     PathBuf::from(format!("{}.{ext}", base.display()))
 }
 
-/// Runs `pddf locate` on a survey's bearings and track with the truth; returns stderr.
-fn locate_on(b: &Path, extra: &[&str]) -> String {
-    let out = pddf()
+/// A fresh path for a run summary in `dir`.
+fn summary_path(dir: &Path) -> PathBuf {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    dir.join(format!("summary-{}.json", N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)))
+}
+
+/// Runs `pddf locate` on a survey's bearings and track with the truth; returns its run
+/// summary.
+fn locate_on(b: &Path, extra: &[&str]) -> Value {
+    let sum = summary_path(b.parent().unwrap());
+    pddf()
         .arg("locate")
         .args(extra)
+        .arg("--summary")
+        .arg(&sum)
         .arg("--bearings")
         .arg(f(b, "bearings.csv"))
         .arg("--track")
@@ -33,14 +44,17 @@ fn locate_on(b: &Path, extra: &[&str]) -> String {
         .arg(f(b, "truth.csv"))
         .assert()
         .success();
-    String::from_utf8_lossy(&out.get_output().stderr).to_string()
+    read_summary(&sum)
 }
 
 /// Runs `pddf locate --particles 20000` on these files with the truth, expects success;
-/// returns stderr.
-fn locate_files(bearings: &Path, track: &Path, truth: &Path, extra: &[&str]) -> String {
+/// returns the run summary and the messages (for the warnings that name files and lines).
+fn locate_files(bearings: &Path, track: &Path, truth: &Path, extra: &[&str]) -> (Value, String) {
+    let sum = summary_path(bearings.parent().unwrap());
     let out = pddf()
-        .args(["locate", "--particles", "20000", "--bearings"])
+        .args(["locate", "--particles", "20000", "--summary"])
+        .arg(&sum)
+        .arg("--bearings")
         .arg(bearings)
         .arg("--track")
         .arg(track)
@@ -50,13 +64,12 @@ fn locate_files(bearings: &Path, track: &Path, truth: &Path, extra: &[&str]) -> 
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(out.status.success(), "{err}");
-    err
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    (read_summary(&sum), err)
 }
 
-fn error_m(stderr: &str) -> f64 {
-    let l = stderr.lines().find(|l| l.contains("error against truth")).unwrap_or_else(|| panic!("{stderr}"));
-    l.split("truth: ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap()
+fn error_m(s: &Value) -> f64 {
+    summary_error_m(s)
 }
 
 #[test]
@@ -65,8 +78,11 @@ fn locate_filter_batch_and_paper_on_a_circle() {
     let b = survey(dir.path(), "c", &["--duration", "90", "--seed", "4", "--bias", "3"]);
     let est = dir.path().join("est.csv");
     let map = dir.path().join("map.png");
-    let out = pddf()
-        .args(["locate", "--particles", "20000", "--crlb", "--bearings"])
+    let sum = dir.path().join("run.json");
+    pddf()
+        .args(["locate", "--particles", "20000", "--crlb", "--summary"])
+        .arg(&sum)
+        .arg("--bearings")
         .arg(f(&b, "bearings.csv"))
         .arg("--track")
         .arg(f(&b, "track.csv"))
@@ -82,11 +98,19 @@ fn locate_filter_batch_and_paper_on_a_circle() {
         .arg(dir.path().join("m.kml"))
         .assert()
         .success();
-    let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    let ours = error_m(&err);
-    assert!(ours < 3.0, "{err}");
-    assert!(err.contains("95 % ellipse") && err.contains("Cramér–Rao"), "{err}");
+    let s = read_summary(&sum);
+    let ours = error_m(&s);
+    assert!(ours < 3.0, "{s}");
+    // The summary's estimate is the estimates file's last row; the bound is at the truth.
+    let e = &s["estimate"];
+    assert!(e["ellipse95_major_m"].as_f64().unwrap() >= e["ellipse95_minor_m"].as_f64().unwrap());
+    assert_eq!(s["crlb"]["at_truth"], true, "{s}");
+    let crlb = s["crlb"]["rms_position_m"].as_f64().unwrap();
+    assert!(crlb > 0.0 && ours < 3.0 * crlb, "{s}");
     let csv = std::fs::read_to_string(&est).unwrap();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    assert_eq!(last[0], e["timestamp_us"].to_string());
+    assert!((last[3].parse::<f64>().unwrap() - e["east_m"].as_f64().unwrap()).abs() < 1e-3);
     assert!(csv.starts_with("timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess\n"));
     assert!(csv.lines().count() > 100 && !csv.contains("NaN"));
     assert!(std::fs::metadata(&map).unwrap().len() > 10_000);
@@ -104,8 +128,8 @@ fn signal_off_and_outliers_do_not_drag_the_estimate() {
     let dir = tempfile::tempdir().unwrap();
     let b = survey(dir.path(), "o", &["--duration", "180", "--off", "60,120", "--outliers", "0.1", "--seed", "9"]);
     let e = dir.path().join("e.csv");
-    let err = locate_on(&b, &["--particles", "20000", "-o", e.to_str().unwrap()]);
-    assert!(error_m(&err) < 3.0 && err.contains("truth inside"), "{err}");
+    let s = locate_on(&b, &["--particles", "20000", "-o", e.to_str().unwrap()]);
+    assert!(error_m(&s) < 3.0 && s["truth"]["inside_ellipse95"] == true, "{s}");
 }
 
 #[test]
@@ -145,7 +169,8 @@ fn real_walk_track_and_bad_inputs() {
     let out = pddf().args(["locate", "--bearings"]).arg(&bearings).arg("--track").arg(&walk).assert().failure();
     let err = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     // Bearings from another year than the track: said with both spans.
-    assert!(err.contains("do not overlap in time") && !err.contains("panicked"), "{err}");
+    assert_eq!(out.get_output().status.code(), Some(1));
+    assert!(!err.contains("panicked"), "{err}");
     assert!(err.contains("2025-12-06T05:46") && err.contains("2017-07-29T14:46:35"), "{err}");
 }
 
@@ -232,8 +257,8 @@ fn follow_fuses_rows_as_they_are_appended() {
     // Estimates appeared while the files grew, not only at the end.
     let total = std::fs::read_to_string(&out).unwrap().lines().count();
     assert!(seen.windows(2).all(|w| w[1] > w[0]) && seen[0] > 0, "{seen:?}, {total} at the end; {err}");
-    let e = error_m(&err);
-    assert!(e < 3.0, "{err}");
+    let e = final_error_m(&out, &f(&b, "truth.csv"));
+    assert!(e < 3.0, "{e} m; {err}");
 }
 
 #[test]
@@ -269,8 +294,9 @@ fn follow_reads_a_live_nmea_source_over_tcp() {
         .unwrap();
     server.join().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(error_m(&err) < 3.0, "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let e = final_error_m(&dir.path().join("tcp-est.csv"), &f(&b, "truth.csv"));
+    assert!(e < 3.0, "{e} m; {err}");
     // Nothing listening: a clear error naming the address.
     let o = pddf()
         .args(["locate", "--follow", "--bearings"])
@@ -278,7 +304,7 @@ fn follow_reads_a_live_nmea_source_over_tcp() {
         .args(["--track", "tcp://127.0.0.1:1"])
         .output()
         .unwrap();
-    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("tcp://127.0.0.1:1"));
 }
 
@@ -297,9 +323,10 @@ fn a_tag_beside_the_middle_of_a_real_walk_is_found_with_defaults() {
         .arg(&base)
         .assert()
         .success();
-    let err = locate_files(&f(&base, "bearings.csv"), &walk, &f(&base, "truth.csv"), &[]);
-    assert!(err.contains("987 of 988 fixes moving"), "{err}");
-    assert!(error_m(&err) < 10.0 && err.contains("truth inside"), "{err}");
+    let (s, _) = locate_files(&f(&base, "bearings.csv"), &walk, &f(&base, "truth.csv"), &[]);
+    assert_eq!((&s["inputs"]["moving_fixes"], &s["inputs"]["track_fixes"]), (&987.into(), &988.into()), "{s}");
+    assert_eq!(s["inputs"]["heading_source"], "course_over_ground");
+    assert!(error_m(&s) < 10.0 && s["truth"]["inside_ellipse95"] == true, "{s}");
 }
 
 /// Bearings from another tool: 1 Hz, no confidence and no σ, as world azimuths. The
@@ -330,12 +357,12 @@ fn bare_world_azimuths_at_one_hertz_locate_like_our_own() {
     std::fs::write(&pr, rel).unwrap();
     std::fs::write(&pw, world).unwrap();
     let run = |p: &Path, extra: &[&str]| locate_files(p, &f(&b, "track.csv"), &f(&b, "truth.csv"), extra);
-    let (er, ew) = (run(&pr, &[]), run(&pw, &["--bearing-frame", "world"]));
-    assert!(ew.contains("world azimuths"), "{ew}");
+    let ((er, _), (ew, _)) = (run(&pr, &[]), run(&pw, &["--bearing-frame", "world"]));
+    assert_eq!((&er["inputs"]["heading_source"], &ew["inputs"]["heading_source"]), (&"file".into(), &"world".into()));
     let (a, b) = (error_m(&er), error_m(&ew));
     assert!(a < 3.0 && b < 3.0, "relative {a} m, world {b} m\n{er}\n{ew}");
     // The learned floor stands in for the missing σ: near the 4° the bearings really have.
-    let floor: f64 = ew.split("floor ").nth(1).unwrap().split('°').next().unwrap().parse().unwrap();
+    let floor = ew["noise"]["floor_deg"].as_f64().unwrap();
     assert!((2.5..6.0).contains(&floor), "{ew}");
 }
 
@@ -358,11 +385,11 @@ fn a_clock_offset_is_estimated_from_the_data() {
     }
     let p = dir.path().join("late.csv");
     std::fs::write(&p, late).unwrap();
-    let err = locate_files(&p, &f(&b, "track.csv"), &f(&b, "truth.csv"), &["--time-offset", "auto"]);
-    let l = err.lines().find(|l| l.contains("time offset (estimated)")).unwrap_or_else(|| panic!("{err}"));
-    let v: f64 = l.split(": ").nth(2).unwrap().split(' ').next().unwrap().parse().unwrap();
-    assert!((v - 4.2).abs() < 0.3, "{l}");
-    assert!(error_m(&err) < 2.0, "{err}");
+    let (s, _) = locate_files(&p, &f(&b, "track.csv"), &f(&b, "truth.csv"), &["--time-offset", "auto"]);
+    let v = s["inputs"]["time_offset_s"].as_f64().unwrap();
+    let sd = s["inputs"]["time_offset_sd_s"].as_f64().unwrap();
+    assert!((v - 4.2).abs() < 0.3 && sd > 0.0 && sd < 0.3, "{s}");
+    assert!(error_m(&s) < 2.0, "{s}");
 }
 
 /// A heading from a compass file (`--heading FILE`, DESIGN.md's heading CSV) on a track
@@ -386,9 +413,12 @@ fn a_heading_file_stands_in_for_the_tracks_heading() {
     std::fs::write(&pt, bare).unwrap();
     std::fs::write(&ph, heads).unwrap();
     let run = |t: &Path, extra: &[&str]| locate_files(&f(&b, "bearings.csv"), t, &f(&b, "truth.csv"), extra);
-    let with_file = run(&pt, &["--heading", ph.to_str().unwrap()]);
-    assert!(with_file.contains("heading from heading file") && with_file.contains("compass.csv:"), "{with_file}");
-    let own = run(&f(&b, "track.csv"), &[]);
+    let (with_file, said) = run(&pt, &["--heading", ph.to_str().unwrap()]);
+    // The garbage line is a warning naming the file and line.
+    let garbage_line = std::fs::read_to_string(&ph).unwrap().lines().count();
+    assert!(said.contains(&format!("compass.csv:{garbage_line}")), "{said}");
+    assert_eq!(with_file["inputs"]["heading_source"], "file");
+    let (own, _) = run(&f(&b, "track.csv"), &[]);
     assert!((error_m(&with_file) - error_m(&own)).abs() < 0.05, "{with_file}\n{own}");
     // The heading file is an input: never an output.
     let out = pddf()
@@ -399,7 +429,12 @@ fn a_heading_file_stands_in_for_the_tracks_heading() {
         .args(["--heading", ph.to_str().unwrap(), "-o", ph.to_str().unwrap()])
         .output()
         .unwrap();
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("same file"));
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("compass.csv"));
+    assert!(
+        std::fs::read_to_string(&ph).unwrap().starts_with("timestamp_us,heading_deg\n"),
+        "the input was overwritten"
+    );
 }
 
 /// A bearings file of two tags (a `tag_hz` column) is refused without `--tag-freq` (exit

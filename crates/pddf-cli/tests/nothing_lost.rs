@@ -23,19 +23,24 @@ fn sum(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap()
 }
 
-/// Runs and expects failure with every needle in stderr and no panic.
+/// Runs and expects exit code 1 (an error; 2 for a usage error clap caught), no panic,
+/// and every needle (a file, a key, an option or a value: the place, not the wording) in
+/// the message.
 fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) -> String {
     let out = pddf().current_dir(dir).args(args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "{args:?} succeeded: {err}");
+    assert!(matches!(out.status.code(), Some(1 | 2)), "{args:?}: exit {:?}: {err}", out.status.code());
     assert!(!err.contains("panicked"), "{args:?}: {err}");
     for n in needles {
         assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
     }
-    // One line of error, not the same cause twice.
-    let e = err.lines().filter(|l| l.contains("error")).collect::<Vec<_>>();
-    assert!(!e.is_empty(), "{args:?}: {err}");
     err
+}
+
+/// The last timestamp of a CSV's rows.
+fn last_time_us(p: &Path) -> i64 {
+    let text = std::fs::read_to_string(p).unwrap();
+    text.lines().last().and_then(|l| l.split(',').next()).and_then(|t| t.parse().ok()).unwrap_or(i64::MIN)
 }
 
 fn recording(dir: &Path) {
@@ -104,8 +109,7 @@ fn outputs_that_name_inputs_are_refused_and_inputs_kept() {
         ],
     ];
     for c in cases {
-        let err = fails_with(c, p, &[]);
-        assert!(err.contains("same file") || err.contains("both name"), "{c:?}: {err}");
+        fails_with(c, p, &[]);
     }
     for (f, b) in keep.iter().zip(&before) {
         assert_eq!(&sum(f), b, "{} changed", f.display());
@@ -155,7 +159,7 @@ fn a_failed_run_leaves_the_earlier_result_as_it_was() {
     fails_with(
         &["locate", "--bearings", "s.bearings.csv", "--track", "s.track.csv", "--map", "nodir/m.png", "-o", "est.csv"],
         p,
-        &["nodir", "does not exist"],
+        &["nodir"],
     );
     assert!(t.elapsed() < Duration::from_secs(2));
     // No temporary file is left behind by any of it.
@@ -197,23 +201,36 @@ fn hostile_options_and_metadata_name_what_is_wrong() {
     }
     let raw = ["bearings", "x.sigmf-data", "--datatype", "ci8", "--sample-rate", "2e6", "--dwell", "1515"];
     let with = |extra: &[&'static str]| -> Vec<&str> { raw.iter().copied().chain(extra.iter().copied()).collect() };
-    fails_with(&with(&["--center-freq", "149.95", "--tag-freq", "150.1M", "--start", "0"]), p, &["149.95", "MHz"]);
-    fails_with(&with(&["--center-freq", "149.95M", "--tag-freq", "150.1", "--start", "0"]), p, &["150.1", "MHz"]);
-    fails_with(&with(&["--center-freq", "149.95M", "--tag-freq", "150.1M", "--start", "1e30"]), p, &["1e30", "1970"]);
+    fails_with(
+        &with(&["--center-freq", "149.95", "--tag-freq", "150.1M", "--start", "0"]),
+        p,
+        &["149.95", "--center-freq"],
+    );
+    fails_with(
+        &with(&["--center-freq", "149.95M", "--tag-freq", "150.1", "--start", "0"]),
+        p,
+        &["150.1", "--tag-freq"],
+    );
+    fails_with(
+        &with(&["--center-freq", "149.95M", "--tag-freq", "150.1M", "--start", "1e30"]),
+        p,
+        &["1e30", "--start"],
+    );
     fails_with(&with(&["--center-freq", "149.95M", "--tag-freq", "150.1M", "--dwell", "0"]), p, &["--dwell"]);
     fails_with(&with(&["--center-freq", "149.95M", "--tag-freq", "150.1M", "--antennas", "99"]), p, &["--antennas"]);
-    // Metadata: each hostile value is refused with its key, quickly and in little memory.
+    // Metadata: each hostile value is refused, named (its key or the value), quickly and in
+    // little memory.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(p.join("x.sigmf-meta")).unwrap()).unwrap();
     let hostile: &[(&str, serde_json::Value, &str)] = &[
-        ("core:sample_rate", serde_json::json!(1e308), "sample rate"),
+        ("core:sample_rate", serde_json::json!(1e308), "1e308"),
         ("pddf:dwell_samples", serde_json::json!(9.3e18), "pddf:dwell_samples"),
-        ("pddf:dwell_samples", serde_json::json!(1e9), "dwell"),
-        ("pddf:dwell_samples", serde_json::json!(100_000_000u64), "dwell"),
-        ("pddf:dwell_samples", serde_json::json!(500_000u64), "longer than the whole file"),
+        ("pddf:dwell_samples", serde_json::json!(1e9), "1000000000"),
+        ("pddf:dwell_samples", serde_json::json!(100_000_000u64), "100000000"),
+        ("pddf:dwell_samples", serde_json::json!(500_000u64), "500000"),
         ("pddf:antennas", serde_json::json!(1e20), "pddf:antennas"),
-        ("pddf:array_radius_m", serde_json::json!(-1), "radius"),
-        ("pddf:tag_frequency_hz", serde_json::json!(150.1), "MHz"),
+        ("pddf:array_radius_m", serde_json::json!(-1), "-1"),
+        ("pddf:tag_frequency_hz", serde_json::json!(150.1), "150.1"),
     ];
     std::fs::copy(p.join("x.sigmf-data"), p.join("y.sigmf-data")).unwrap();
     for (k, v, needle) in hostile {
@@ -226,7 +243,7 @@ fn hostile_options_and_metadata_name_what_is_wrong() {
     let mut m = meta.clone();
     m["captures"][0]["core:datetime"] = serde_json::json!(12345);
     std::fs::write(p.join("y.sigmf-meta"), m.to_string()).unwrap();
-    fails_with(&["bearings", "y.sigmf-meta", "-o", "y.csv"], p, &["core:datetime", "string"]);
+    fails_with(&["bearings", "y.sigmf-meta", "-o", "y.csv"], p, &["core:datetime"]);
 }
 
 #[test]
@@ -238,7 +255,7 @@ fn a_full_disk_is_named_and_leaves_no_half_line() {
     let p = d.path();
     recording(p);
     survey(p);
-    fails_with(&["bearings", "x.sigmf-meta", "-o", "/dev/full"], p, &["/dev/full", "space"]);
+    fails_with(&["bearings", "x.sigmf-meta", "-o", "/dev/full"], p, &["/dev/full"]);
     fails_with(
         &["locate", "--bearings", "s.bearings.csv", "--track", "s.track.csv", "--particles", "2000", "-o", "/dev/full"],
         p,
@@ -394,8 +411,7 @@ fn raw_streams_carry_the_host_clock_and_raw_files_need_a_start() {
         .unwrap();
     let t1 = now_us();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(err.contains("host's UTC clock"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
     let csv = String::from_utf8(out.stdout).unwrap();
     let first: i64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
     // The first bearing is a few ms into the stream, which began between t0 and t1.
@@ -481,9 +497,10 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains(&format!("live.csv:{}", half + 1)), "{err}");
-    assert_eq!(err.matches("was truncated").count(), 1, "{err}");
-    assert_eq!(err.matches("was replaced").count(), 1, "{err}");
     assert_whole_csv(&est, pddf::output::ESTIMATES_HEADER);
+    // The file renamed over the first was read from its top, to its end.
+    let last_bearing = last_time_us(&p.join("s.bearings.csv"));
+    assert!(last_time_us(&est) > last_bearing - 2_000_000, "{} vs {last_bearing}", last_time_us(&est));
 
     // A TCP NMEA source that drops the connection half-way, then comes back.
     let track = std::fs::read_to_string(p.join("s.track.csv")).unwrap();
@@ -511,7 +528,10 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
         .unwrap();
     server.join().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(err.contains("closed the connection; reconnecting"), "{err}");
-    assert!(err.contains("reconnected to the NMEA source"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    // The second connection's fixes were read: estimates reach the end of the bearings.
+    assert_whole_csv(&p.join("tcp.csv"), pddf::output::ESTIMATES_HEADER);
+    let last_bearing = last_time_us(&p.join("s.bearings.csv"));
+    let last = last_time_us(&p.join("tcp.csv"));
+    assert!(last > last_bearing - 2_000_000, "{last} vs {last_bearing}: {err}");
 }

@@ -7,6 +7,7 @@ use serde_json::json;
 use std::io::Write;
 
 pub mod fixes;
+pub mod summary;
 
 /// The estimates CSV header.
 pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";

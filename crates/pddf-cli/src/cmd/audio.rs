@@ -2,7 +2,7 @@
 
 use super::bearings::{AudioChannelArg, BearingsArgs, check_pipeline_outputs};
 use super::rows::RowSinks;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use pddf::audio::{AudioChannel, ToneConfig, WavSource, run_audio};
 use pddf::bearing::Calibration;
 
@@ -27,7 +27,7 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
             a.recording.display()
         );
     };
-    let start_us = pddf::iq::parse_start_time(start)?;
+    let start_us = pddf::iq::parse_start_time(start).context("--start")?;
     let channel = match a.audio_channel {
         AudioChannelArg::Left => AudioChannel::Left,
         AudioChannelArg::Right => AudioChannel::Right,

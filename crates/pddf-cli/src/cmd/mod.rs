@@ -56,12 +56,13 @@ pub struct RecordingArgs {
 impl RecordingArgs {
     /// The overrides as library parameters.
     pub fn params(&self) -> anyhow::Result<RecordingParams> {
+        use anyhow::Context;
         Ok(RecordingParams {
             datatype: self.datatype.as_deref().map(Datatype::parse).transpose()?,
             sample_rate_hz: self.sample_rate,
             center_freq_hz: self.center_freq,
             tag_freq_hz: self.tag_freq.first().copied(),
-            start_us: self.start.as_deref().map(parse_start_time).transpose()?,
+            start_us: self.start.as_deref().map(parse_start_time).transpose().context("--start")?,
             antennas: self.antennas,
             dwell_samples: self.dwell,
             radius_m: self.radius,

@@ -1,4 +1,5 @@
 //! Helpers shared by the CLI's integration tests.
+#![allow(dead_code)] // each test file uses some of these
 
 /// RMC + HDT sentences (with checksums) for a track CSV's rows.
 pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
@@ -38,4 +39,37 @@ pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
         }
     }
     out
+}
+
+/// The run summary `pddf locate --summary` wrote (docs/reference.md, "Run summary").
+pub fn read_summary(p: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The summary's error against the truth, m.
+pub fn summary_error_m(s: &serde_json::Value) -> f64 {
+    s["truth"]["error_m"].as_f64().unwrap_or_else(|| panic!("no truth error in {s}"))
+}
+
+/// Distance, m, from the last estimate of an estimates file (CSV or JSON lines) to the
+/// last tag position of a truth CSV: computed here, on a local flat-earth approximation
+/// (mm-exact at these distances), not by pddf.
+pub fn final_error_m(estimates: &std::path::Path, truth: &std::path::Path) -> f64 {
+    let est = std::fs::read_to_string(estimates).unwrap();
+    let last = est.lines().rfind(|l| !l.trim().is_empty()).unwrap();
+    let (lat, lon): (f64, f64) = if last.starts_with('{') {
+        let v: serde_json::Value = serde_json::from_str(last).unwrap();
+        (v["lat_deg"].as_f64().unwrap(), v["lon_deg"].as_f64().unwrap())
+    } else {
+        let f: Vec<&str> = last.split(',').collect();
+        (f[1].parse().unwrap(), f[2].parse().unwrap())
+    };
+    let truth = std::fs::read_to_string(truth).unwrap();
+    let t: Vec<&str> = truth.lines().rfind(|l| !l.trim().is_empty()).unwrap().split(',').collect();
+    let (tlat, tlon): (f64, f64) = (t[1].parse().unwrap(), t[2].parse().unwrap());
+    let r = 6_371_008.8;
+    let dn = (lat - tlat).to_radians() * r;
+    let de = (lon - tlon).to_radians() * r * tlat.to_radians().cos();
+    de.hypot(dn)
 }

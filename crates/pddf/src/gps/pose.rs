@@ -75,6 +75,17 @@ pub struct Pose {
     pub heading_rad: f64,
 }
 
+/// Where a pose track's heading comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeadingUse {
+    /// None: the bearings are world azimuths.
+    World,
+    /// The track's heading column or a heading file.
+    File,
+    /// The course over ground, from this many fixes moving fast enough.
+    CourseOverGround { moving_fixes: usize },
+}
+
 /// A track in the local frame, ready to interpolate.
 #[derive(Debug, Clone)]
 pub struct PoseTrack {
@@ -93,6 +104,8 @@ pub struct PoseTrack {
     slow: Vec<bool>,
     /// Where the heading comes from, said in words.
     pub heading_note: String,
+    /// Where the heading comes from.
+    pub heading_use: HeadingUse,
     /// The latest time whose pose later fixes cannot change, UNIX µs.
     settled_us: i64,
 }
@@ -118,8 +131,10 @@ impl PoseTrack {
             HeadingMode::Auto => !track.headings.is_empty(),
             HeadingMode::Cog | HeadingMode::North => false,
         };
+        let mut heading_use = HeadingUse::File;
         let (hd_t_us, raw, note, hd_gap, slow) = if opts.heading == HeadingMode::North {
             let note = "bearings are world azimuths: no heading used".to_string();
+            heading_use = HeadingUse::World;
             (t_us.clone(), vec![0.0; t_us.len()], note, i64::MAX, Vec::new())
         } else if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
@@ -138,6 +153,7 @@ impl PoseTrack {
                     ),
                 ));
             }
+            heading_use = HeadingUse::CourseOverGround { moving_fixes: moving };
             let why = if track.headings.is_empty() { "no heading in the file" } else { "asked for" };
             let note = format!(
                 "heading from the course over ground ({why}; {moving} of {} fixes moving faster than {} m/s{})",
@@ -161,6 +177,7 @@ impl PoseTrack {
             max_gap_us,
             slow,
             heading_note: note,
+            heading_use,
             settled_us,
         })
     }

@@ -99,6 +99,9 @@ pub struct Prepared {
     pub poses: PoseTrack,
     /// The configuration, search square set.
     pub config: LocateConfig,
+    /// Seconds added to the bearings' times (none without --time-offset), and with `auto`
+    /// the estimate's 1-σ.
+    pub time_offset: Option<(f64, Option<f64>)>,
 }
 
 impl LocateJob {
@@ -118,8 +121,12 @@ impl LocateJob {
         warn_all(say, &warns);
         let mut bearings = select_tag(bearings, self.tag_freq_hz, &self.bearings)?;
         let config = self.search.apply(&self.config, &poses)?;
+        let mut time_offset = None;
         match self.time_offset {
-            Some(TimeOffset::Seconds(dt)) => shift_bearings(&mut bearings, dt),
+            Some(TimeOffset::Seconds(dt)) => {
+                shift_bearings(&mut bearings, dt);
+                time_offset = Some((dt, None));
+            }
             Some(TimeOffset::Auto) => {
                 let bcfg = BatchConfig {
                     center_en: config.grid_center_en.unwrap_or((0.0, 0.0)),
@@ -132,13 +139,14 @@ impl LocateJob {
                     c.offset_s, c.sd_s
                 )));
                 shift_bearings(&mut bearings, c.offset_s);
+                time_offset = Some((c.offset_s, Some(c.sd_s)));
             }
             None => {}
         }
         if let Some(w) = self.check_overlap(&bearings, &track)? {
             say(Said::Warning(w));
         }
-        Ok(Prepared { bearings, track, poses, config })
+        Ok(Prepared { bearings, track, poses, config, time_offset })
     }
 
     /// Bearings and a track that do not overlap in time are refused, with both spans (the

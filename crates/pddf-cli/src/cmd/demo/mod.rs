@@ -103,6 +103,7 @@ fn row_job(dir: &Path, row: &TableRow, paper: bool, particles: usize, center: (f
         kml: None,
         map: Some(p(format!("{stem}-map.png"))),
         truth: Some(p(format!("{}.truth.csv", row.key))),
+        summary: None,
     };
     let show = |p: &Option<PathBuf>| p.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     let mut cmd = format!(

@@ -211,6 +211,11 @@ pub struct LocateArgs {
     /// the animal's path through the fixes.
     #[arg(long)]
     pub geojson: Option<PathBuf>,
+    /// Run summary, JSON (docs/reference.md, "Run summary"): the final estimate and ellipse, how
+    /// the bearings were used, the noise model, the notes, the error against --truth and
+    /// the --crlb bound; for scripts.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
     /// KML output (as --geojson).
     #[arg(long)]
     pub kml: Option<PathBuf>,

@@ -36,6 +36,8 @@ pub struct Outputs {
     pub map: Option<PathBuf>,
     /// A truth CSV (from `pddf simulate survey`).
     pub truth: Option<PathBuf>,
+    /// The run summary, JSON (docs/reference.md, "Run summary").
+    pub summary: Option<PathBuf>,
 }
 
 /// What a run of the localizer produced, for callers that go on with it (the demo).
@@ -48,6 +50,8 @@ pub struct Located {
     pub truth_en: Option<(f64, f64)>,
     /// Wall time of the estimation, s.
     pub elapsed_s: f64,
+    /// What the inputs gave (for the run summary).
+    pub inputs: pddf::output::summary::InputSummary,
 }
 
 /// The library configuration the options ask for (the search square is the job's).
@@ -119,6 +123,7 @@ pub(super) fn outputs(a: &LocateArgs) -> Outputs {
         kml: a.kml.clone(),
         map: a.map.clone(),
         truth: a.truth.clone(),
+        summary: a.summary.clone(),
     }
 }
 
@@ -135,7 +140,7 @@ pub fn run(a: LocateArgs) -> Result<()> {
     }
     let (job, outs) = (job(&a)?, outputs(&a));
     let l = execute(&job, &outs, false)?;
-    report::report(&job.config, a.crlb, &l)
+    report::report(&job.config, a.crlb, &l, outs.summary.as_deref())
 }
 
 /// Reads the inputs, runs the localizer, writes the estimates and the map files; `quiet`
@@ -190,5 +195,6 @@ pub fn execute(job: &LocateJob, outs: &Outputs, quiet: bool) -> Result<Located> 
     let truth_en = truth_ll.map(|(la, lo)| p.poses.frame.en(la, lo));
     report::write_maps(job, outs, &r, &p.poses, truth_en)?;
     out.commit()?;
-    Ok(Located { result: r, poses: p.poses, truth_en, elapsed_s })
+    let inputs = pddf::output::summary::InputSummary::of(&p);
+    Ok(Located { result: r, poses: p.poses, truth_en, elapsed_s, inputs })
 }

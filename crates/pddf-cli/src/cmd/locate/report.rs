@@ -8,6 +8,7 @@ use pddf::gps::PoseTrack;
 use pddf::localize::batch::{self, BatchConfig};
 use pddf::localize::job::LocateJob;
 use pddf::localize::locate::{LocateConfig, LocateResult, Method};
+use pddf::output::summary::{CrlbSummary, RunSummary, TruthError};
 use pddf::output::{MapData, ellipse_ring};
 use std::path::{Path, PathBuf};
 
@@ -23,7 +24,13 @@ pub fn check_locate_outputs(job: &LocateJob, a: &Outputs) -> Result<()> {
     }
     let error_png = a.map.as_ref().map(|p| map_error_path(p));
     let mut outs: Vec<(&Path, &str)> = Vec::new();
-    for (p, what) in [(&a.estimates, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml"), (&a.map, "--map")] {
+    for (p, what) in [
+        (&a.estimates, "--output"),
+        (&a.geojson, "--geojson"),
+        (&a.kml, "--kml"),
+        (&a.map, "--map"),
+        (&a.summary, "--summary"),
+    ] {
         if let Some(p) = p {
             outs.push((p, what));
         }
@@ -44,31 +51,39 @@ fn map_error_path(map: &Path) -> PathBuf {
 }
 
 /// Prints what a run found: the notes, the windows, the noise model, the estimate, the
-/// speed, the error against a truth, and with `crlb` the Cramér–Rao bound.
-pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located) -> Result<()> {
+/// speed, the error against a truth, and with `crlb` the Cramér–Rao bound; writes the
+/// same as JSON to `summary` (docs/reference.md, "Run summary") when given.
+pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located, summary: Option<&Path>) -> Result<()> {
     let (r, poses, truth, elapsed) = (&l.result, &l.poses, l.truth_en, l.elapsed_s);
-    for n in &r.notes {
+    let mut s = RunSummary::of(l.inputs.clone(), r, &poses.frame, cfg.method == Method::Batch, elapsed)
+        .context("no estimate")?;
+    let e = r.last().context("no estimate")?;
+    s.truth = truth.map(|t| TruthError::of(e, t));
+    if crlb {
+        let bcfg = BatchConfig {
+            heading_offset: cfg.heading_offset,
+            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+            ..Default::default()
+        };
+        let at = truth.map(|(x, y)| [x, y, 0.0]).unwrap_or([e.east_m, e.north_m, e.heading_offset_rad]);
+        s.crlb = Some(batch::crlb(&r.windows, &r.noise, &bcfg, at).map(|c| CrlbSummary::of(&c, truth.is_some())));
+    }
+    for n in &s.notes {
         eprintln!("pddf: note: {n}");
     }
-    let e = r.last().context("no estimate")?;
-    let el = e.ellipse95();
-    let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
+    let b = &s.bearings;
     eprintln!(
         "pddf: {} bearings → {} windows ({} used, {} below confidence, {} without a pose, {} noise-only windows)",
-        r.stats.bearings,
-        r.windows.len(),
-        r.stats.used,
-        r.stats.low_confidence,
-        r.stats.no_pose,
-        r.stats.uniform_windows
+        b.read, b.windows, b.used, b.low_confidence, b.no_pose, b.noise_only_windows
     );
     eprintln!(
         "pddf: noise model: floor {:.2}°, tempering λ = {:.3}, outliers {:.0} %",
-        r.noise.floor_rad.to_degrees(),
-        r.noise.temper,
-        r.noise.outlier * 100.0
+        s.noise.floor_deg,
+        s.noise.temper,
+        s.noise.outlier_share * 100.0
     );
-    println_final(lat, lon, e, &el);
+    let el = e.ellipse95();
+    println_final(s.estimate.lat_deg, s.estimate.lon_deg, e, &el);
     if cfg.method == Method::Filter {
         eprintln!(
             "pddf: {} particle updates in {elapsed:.2} s ({:.1} M/s)",
@@ -84,33 +99,31 @@ pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located) -> Result<()> {
             el.major_m
         );
     }
-    if let Some((te, tn)) = truth {
-        let (dx, dy) = (e.east_m - te, e.north_m - tn);
-        let inside = pddf::localize::Ellipse::contains(&e.cov, 0.95, dx, dy);
+    if let Some(t) = &s.truth {
         eprintln!(
-            "pddf: error against truth: {:.2} m (east {dx:+.2}, north {dy:+.2}); truth {} the 95 % ellipse",
-            dx.hypot(dy),
-            if inside { "inside" } else { "outside" }
+            "pddf: error against truth: {:.2} m (east {:+.2}, north {:+.2}); truth {} the 95 % ellipse",
+            t.error_m,
+            t.error_east_m,
+            t.error_north_m,
+            if t.inside_ellipse95 { "inside" } else { "outside" }
         );
     }
-    if crlb {
-        let bcfg = BatchConfig {
-            heading_offset: cfg.heading_offset,
-            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-            ..Default::default()
-        };
-        let at = truth.map(|(x, y)| [x, y, 0.0]).unwrap_or([e.east_m, e.north_m, e.heading_offset_rad]);
-        match batch::crlb(&r.windows, &r.noise, &bcfg, at) {
-            Some(c) => eprintln!(
-                "pddf: Cramér–Rao bound at the {}: RMS position {:.2} m (σ east {:.2} m, north {:.2} m), heading offset {:.2}°",
-                if truth.is_some() { "truth" } else { "estimate" },
-                (c[0][0] + c[1][1]).sqrt(),
-                c[0][0].sqrt(),
-                c[1][1].sqrt(),
-                c[2][2].sqrt().to_degrees()
-            ),
-            None => eprintln!("pddf: Cramér–Rao bound: the geometry does not fix the position (singular information)"),
+    match s.crlb {
+        Some(Some(c)) => eprintln!(
+            "pddf: Cramér–Rao bound at the {}: RMS position {:.2} m (σ east {:.2} m, north {:.2} m), heading offset {:.2}°",
+            if c.at_truth { "truth" } else { "estimate" },
+            c.rms_position_m,
+            c.sd_east_m,
+            c.sd_north_m,
+            c.sd_heading_offset_deg
+        ),
+        Some(None) => {
+            eprintln!("pddf: Cramér–Rao bound: the geometry does not fix the position (singular information)")
         }
+        None => {}
+    }
+    if let Some(p) = summary {
+        write_atomic(p, format!("{}\n", serde_json::to_string_pretty(&s)?).as_bytes())?;
     }
     Ok(())
 }

@@ -161,7 +161,7 @@ pub fn scenario(a: &RecordingArgs) -> Result<RecordingScenario> {
         sc.datatype = Datatype::parse(d)?;
     }
     if let Some(s) = &a.start {
-        sc.start_us = parse_start_time(s)?;
+        sc.start_us = parse_start_time(s).context("--start")?;
     }
     sc.bearing = bearing_schedule(a, &sc);
     signal_options(a, &mut sc)?;
