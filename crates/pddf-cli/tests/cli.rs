@@ -4,6 +4,7 @@ use assert_cmd::Command;
 use std::path::Path;
 
 mod common;
+use common::{fails_with, rows};
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
@@ -15,17 +16,6 @@ fn simulate(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
     c.args(["simulate", "recording", "--out"]).arg(&base).args(["--duration", "0.5", "--snr", "30"]).args(extra);
     c.assert().success();
     base
-}
-
-fn rows(csv: &str) -> Vec<(i64, f64, f64)> {
-    let mut lines = csv.lines();
-    assert!(lines.next().unwrap().starts_with("timestamp_us,bearing_deg,confidence"));
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[0].parse().unwrap(), f[1].parse().unwrap(), f[2].parse().unwrap())
-        })
-        .collect()
 }
 
 #[test]
@@ -113,19 +103,6 @@ fn calibrate_finds_switch_and_mounting_offsets() {
     let b: f64 = c.lines().find_map(|l| l.strip_prefix("bearing_offset_deg = ")).unwrap().parse().unwrap();
     assert!((b - 20.0).abs() < 0.2, "{c}");
     assert!(c.contains(&format!("bearing offset {b:+.2}°")), "{c}");
-}
-
-/// Runs and expects exit code 1 (an error; 2 for a usage error clap caught), no panic,
-/// and every needle (a file, a line, an option or a value: the place, not the wording) in
-/// the message.
-fn fails_with(args: &[&str], needles: &[&str]) {
-    let out = pddf().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(matches!(out.status.code(), Some(1 | 2)), "{args:?}: exit {:?}: {err}", out.status.code());
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
-    }
-    assert!(!err.contains("panicked"), "{err}");
 }
 
 #[test]
@@ -364,59 +341,6 @@ fn two_tags_in_one_capture_get_a_tag_hz_column() {
 }
 
 #[test]
-fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
-    use std::io::Write as _;
-    let dir = tempfile::tempdir().unwrap();
-    let base = simulate(dir.path(), "live", &["--bearing", "100", "--tag-freq", "149950000"]);
-    let data = std::fs::read(format!("{}.sigmf-data", base.display())).unwrap();
-    let out = dir.path().join("live.csv");
-    let bin = assert_cmd::cargo::cargo_bin("pddf");
-    let mut child = std::process::Command::new(bin)
-        .args(["bearings", "-", "--datatype", "cs8", "--sample-rate", "2e6", "--center-freq", "150e6"])
-        // The switch offset given: found blind, the last second would wait for more
-        // samples to be checked against (docs/reference.md, "The switch phase found blind").
-        .args(["--tag-freq", "149.95e6", "--dwell", "1515", "--switch-offset", "0", "--start", "1765702800", "-o"])
-        .arg(&out)
-        .stdin(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Half a second of samples, then the stream stalls (stdin stays open).
-    let mut stdin = child.stdin.take().unwrap();
-    stdin.write_all(&data).unwrap();
-    stdin.flush().unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let _ = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status();
-    let t0 = std::time::Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(t0.elapsed().as_secs() < 10, "still running 10 s after Ctrl-C");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    };
-    drop(stdin);
-    assert_eq!(status.code(), Some(130));
-    let csv = std::fs::read_to_string(&out).unwrap();
-    let r = rows(&csv);
-    // 0.5 s at 330 rows/s, less the few still waiting for look-ahead.
-    assert!(r.len() >= 120, "{} rows kept", r.len());
-    assert!(r.iter().filter(|x| x.2 > 0.5).all(|x| pddf::angle::diff_deg(x.1, 100.0).abs() < 10.0));
-}
-
-#[test]
-fn live_without_a_radio_says_so() {
-    // Built without the feature, or with it on a machine with no HackRF attached: an
-    // error, and no bearings file left behind.
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("b.csv");
-    let o = pddf().args(["live", "--center-freq", "149.85e6", "--tag-freq", "150e6", "-o"]).arg(&out).output().unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(!out.exists());
-    fails_with(&["live", "--ports", "A1,Z9", "--center-freq", "150M", "--tag-freq", "150.1M"], &["Z9", "--ports"]);
-}
-
-#[test]
 fn survey_along_a_real_track_places_the_tag_and_keeps_the_track_clock() {
     let dir = tempfile::tempdir().unwrap();
     let track = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/zeus9-ijsselmeer-2018.nmea");
@@ -556,71 +480,4 @@ fn doppler_audio_gives_the_bearings_csv() {
     let o = Command::cargo_bin("pddf").unwrap().arg("bearings").arg(&mono).args(["--start", "0"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mono.wav"));
-}
-
-/// `pddf live` end to end without hardware: a fake HackRF from a recording, its switch
-/// phase hidden (a random start) and 2 % of its transfers lost. The switch phase is
-/// found blind, every drop is made up, and no confident row is more than 10° from the
-/// truth (the blind ambiguity, a multiple of 90°, fixed once for the run), on several
-/// seeds.
-#[test]
-fn live_on_a_fake_hackrf_locks_blind_and_survives_drops() {
-    let dir = tempfile::tempdir().unwrap();
-    let base = dir.path().join("lv");
-    pddf()
-        .args(["simulate", "recording", "--out"])
-        .arg(&base)
-        .args(["--duration", "5", "--snr", "25", "--schedule", "sweep", "--sweep-rate", "10"])
-        .args(["--switch-offset", "1234", "--impairments", "hackrf"])
-        .assert()
-        .success();
-    let truth = std::fs::read_to_string(format!("{}.truth.csv", base.display())).unwrap();
-    let truth: Vec<(i64, f64)> = truth
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[0].parse().unwrap(), f[1].parse().unwrap())
-        })
-        .collect();
-    let at = |t: i64| truth[truth.partition_point(|x| x.0 < t).min(truth.len() - 1)].1;
-    for seed in ["1", "2", "3"] {
-        let out = dir.path().join(format!("live{seed}.csv"));
-        let o = pddf()
-            .arg("live")
-            .arg("--fake")
-            .arg(format!("{}.sigmf-meta", base.display()))
-            .args(["--fake-drops", "0.02", "--fake-seed", seed, "-o"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let r = rows(&std::fs::read_to_string(&out).unwrap());
-        let good: Vec<&(i64, f64, f64)> = r.iter().filter(|x| x.2 >= 0.5).collect();
-        let err = |x: &(i64, f64, f64), k: f64| pddf::angle::diff_deg(x.1, at(x.0) + 90.0 * k);
-        let k = (0..4).min_by_key(|&k| -(good.iter().filter(|x| err(x, k as f64).abs() < 10.0).count() as i64)).unwrap()
-            as f64;
-        let bad = good.iter().filter(|x| err(x, k).abs() > 10.0).count();
-        // Each drop costs about a second of confident rows (the window that holds it and
-        // the one before): gaps in their times, from 2 % drops of the ~76 transfers.
-        // Outside the gaps the rows are all kept.
-        let (start, end) = (truth[0].0, truth[0].0 + 5_000_000);
-        let times: Vec<i64> = [start].into_iter().chain(good.iter().map(|x| x.0)).chain([end]).collect();
-        let gaps_s: f64 = times.windows(2).map(|w| (w[1] - w[0]) as f64 * 1e-6).filter(|&g| g > 0.1).sum::<f64>();
-        assert!(gaps_s <= 1.3 * 5.0, "seed {seed}: {gaps_s:.2} s of gaps");
-        let want = ((5.0 - gaps_s - 0.3).max(0.3) * 330.0 * 0.8) as usize;
-        assert!(good.len() >= want, "seed {seed}: {} confident rows, {gaps_s:.2} s of gaps", good.len());
-        assert_eq!(bad, 0, "seed {seed}: {bad} of {} confident rows more than 10° off", good.len());
-    }
-}
-
-/// `pddf evaluate --towers`: a row per tower case and method, on its standard output.
-#[test]
-fn evaluate_towers_prints_every_case_and_method() {
-    let o = pddf().args(["evaluate", "--towers", "--runs", "2", "--first-seed", "9"]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = String::from_utf8_lossy(&o.stdout);
-    for m in ["mle", "andrews", "pddf"] {
-        assert_eq!(text.lines().filter(|l| l.split_whitespace().any(|w| w == m)).count(), 6, "{text}");
-    }
 }

@@ -9,7 +9,12 @@ use std::process::Stdio;
 use std::time::Duration;
 
 mod common;
-use common::nmea_from_track_csv;
+use common::{assert_whole_csv, fails_with_in};
+
+/// [`fails_with_in`] `dir`.
+fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) -> String {
+    fails_with_in(Some(dir), args, needles)
+}
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
@@ -21,26 +26,6 @@ fn bin() -> PathBuf {
 
 fn sum(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap()
-}
-
-/// Runs and expects exit code 1 (an error; 2 for a usage error clap caught), no panic,
-/// and every needle (a file, a key, an option or a value: the place, not the wording) in
-/// the message.
-fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) -> String {
-    let out = pddf().current_dir(dir).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(matches!(out.status.code(), Some(1 | 2)), "{args:?}: exit {:?}: {err}", out.status.code());
-    assert!(!err.contains("panicked"), "{args:?}: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
-    }
-    err
-}
-
-/// The last timestamp of a CSV's rows.
-fn last_time_us(p: &Path) -> i64 {
-    let text = std::fs::read_to_string(p).unwrap();
-    text.lines().last().and_then(|l| l.split(',').next()).and_then(|t| t.parse().ok()).unwrap_or(i64::MIN)
 }
 
 fn recording(dir: &Path) {
@@ -278,25 +263,6 @@ fn a_full_disk_is_named_and_leaves_no_half_line() {
     );
 }
 
-/// Every line of a CSV whole: the header's number of fields, each field a number.
-fn assert_whole_csv(path: &Path, header: &str) {
-    let Ok(text) = std::fs::read_to_string(path) else { return };
-    if text.is_empty() {
-        return;
-    }
-    assert!(text.ends_with('\n'), "{}: last line cut: {:?}", path.display(), text.lines().last());
-    let mut lines = text.lines();
-    assert_eq!(lines.next().unwrap(), header, "{}", path.display());
-    let n = header.split(',').count();
-    for l in lines {
-        let f: Vec<&str> = l.split(',').collect();
-        assert_eq!(f.len(), n, "{}: {l}", path.display());
-        for x in f {
-            assert!(x.is_empty() || x.parse::<f64>().is_ok_and(f64::is_finite), "{}: {l}", path.display());
-        }
-    }
-}
-
 fn kill(child: &mut std::process::Child, sig: i32) {
     // SAFETY-free: send the signal with the `kill` command.
     std::process::Command::new("kill").arg(format!("-{sig}")).arg(child.id().to_string()).status().unwrap();
@@ -445,93 +411,4 @@ fn raw_streams_carry_the_host_clock_and_raw_files_need_a_start() {
     let csv = String::from_utf8(out.stdout).unwrap();
     let first: i64 = csv.lines().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
     assert!((first - 1_797_238_800_000_000).abs() < 100_000, "{first}");
-}
-
-/// Waits until `cond` holds (at most `secs`).
-fn wait_for(secs: f64, cond: impl Fn() -> bool) -> bool {
-    let t = std::time::Instant::now();
-    while t.elapsed().as_secs_f64() < secs {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    cond()
-}
-
-#[test]
-fn follow_survives_truncation_replacement_and_a_dropped_source() {
-    use std::io::Write;
-    let d = tempfile::tempdir().unwrap();
-    let p = d.path();
-    survey(p);
-    let bearings = std::fs::read_to_string(p.join("s.bearings.csv")).unwrap();
-    let lines: Vec<&str> = bearings.lines().collect();
-    let live = p.join("live.csv");
-    let half = lines.len() / 2;
-    std::fs::write(&live, lines[..half].join("\n") + "\n").unwrap();
-    let est = p.join("est.csv");
-    let child = std::process::Command::new(bin())
-        .current_dir(p)
-        .args(["locate", "--follow", "--follow-timeout", "2", "--particles", "5000", "--bearings", "live.csv"])
-        .args(["--track", "s.track.csv", "-o"])
-        .arg(&est)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let rows = || std::fs::read_to_string(&est).map(|s| s.lines().count()).unwrap_or(0);
-    assert!(wait_for(10.0, || rows() > 1));
-    // A garbage line: the warning gives its line in the file.
-    let mut f = std::fs::OpenOptions::new().append(true).open(&live).unwrap();
-    writeln!(f, "garbage").unwrap();
-    drop(f);
-    std::thread::sleep(Duration::from_millis(600));
-    // Truncated and written again from the top (a logger restarted in place).
-    std::fs::write(&live, lines[..10].join("\n") + "\n").unwrap();
-    std::thread::sleep(Duration::from_millis(600));
-    // Replaced by a new file (renamed over it).
-    let tmp = p.join("new.csv");
-    std::fs::write(&tmp, [&[lines[0]][..], &lines[half..]].concat().join("\n") + "\n").unwrap();
-    std::fs::rename(&tmp, &live).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    assert!(err.contains(&format!("live.csv:{}", half + 1)), "{err}");
-    assert_whole_csv(&est, pddf::output::ESTIMATES_HEADER);
-    // The file renamed over the first was read from its top, to its end.
-    let last_bearing = last_time_us(&p.join("s.bearings.csv"));
-    assert!(last_time_us(&est) > last_bearing - 2_000_000, "{} vs {last_bearing}", last_time_us(&est));
-
-    // A TCP NMEA source that drops the connection half-way, then comes back.
-    let track = std::fs::read_to_string(p.join("s.track.csv")).unwrap();
-    let sentences = nmea_from_track_csv(&track);
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let server = std::thread::spawn(move || {
-        let n = sentences.len() / 2;
-        for part in [&sentences[..n], &sentences[n..]] {
-            let (mut s, _) = listener.accept().unwrap();
-            for l in part {
-                let _ = s.write_all(l.as_bytes());
-            }
-            std::thread::sleep(Duration::from_millis(300));
-            // dropped here: the source closes
-        }
-    });
-    let out = pddf()
-        .current_dir(p)
-        .args(["locate", "--follow", "--follow-timeout", "3", "--particles", "5000", "--bearings", "s.bearings.csv"])
-        .arg("--track")
-        .arg(format!("tcp://127.0.0.1:{port}"))
-        .args(["-o", "tcp.csv"])
-        .output()
-        .unwrap();
-    server.join().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{err}");
-    // The second connection's fixes were read: estimates reach the end of the bearings.
-    assert_whole_csv(&p.join("tcp.csv"), pddf::output::ESTIMATES_HEADER);
-    let last_bearing = last_time_us(&p.join("s.bearings.csv"));
-    let last = last_time_us(&p.join("tcp.csv"));
-    assert!(last > last_bearing - 2_000_000, "{last} vs {last_bearing}: {err}");
 }

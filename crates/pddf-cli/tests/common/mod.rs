@@ -1,6 +1,8 @@
 //! Helpers shared by the CLI's integration tests.
 #![allow(dead_code)] // each test file uses some of these
 
+use std::path::Path;
+
 /// RMC + HDT sentences (with checksums) for a track CSV's rows.
 pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
     let ck = |body: &str| format!("${body}*{:02X}\r\n", body.bytes().fold(0u8, |a, b| a ^ b));
@@ -42,7 +44,7 @@ pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
 }
 
 /// The run summary `pddf locate --summary` wrote (docs/reference.md, "Run summary").
-pub fn read_summary(p: &std::path::Path) -> serde_json::Value {
+pub fn read_summary(p: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -55,7 +57,7 @@ pub fn summary_error_m(s: &serde_json::Value) -> f64 {
 /// Distance, m, from the last estimate of an estimates file (CSV or JSON lines) to the
 /// last tag position of a truth CSV: computed here, on a local flat-earth approximation
 /// (mm-exact at these distances), not by pddf.
-pub fn final_error_m(estimates: &std::path::Path, truth: &std::path::Path) -> f64 {
+pub fn final_error_m(estimates: &Path, truth: &Path) -> f64 {
     let est = std::fs::read_to_string(estimates).unwrap();
     let last = est.lines().rfind(|l| !l.trim().is_empty()).unwrap();
     let (lat, lon): (f64, f64) = if last.starts_with('{') {
@@ -72,4 +74,75 @@ pub fn final_error_m(estimates: &std::path::Path, truth: &std::path::Path) -> f6
     let dn = (lat - tlat).to_radians() * r;
     let de = (lon - tlon).to_radians() * r * tlat.to_radians().cos();
     de.hypot(dn)
+}
+
+pub fn rows(csv: &str) -> Vec<(i64, f64, f64)> {
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().starts_with("timestamp_us,bearing_deg,confidence"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[1].parse().unwrap(), f[2].parse().unwrap())
+        })
+        .collect()
+}
+
+/// Runs `pddf` in `dir` (the current folder when `None`) and expects exit code 1 (an
+/// error; 2 for a usage error clap caught), no panic, and every needle (a file, a line, a
+/// key, an option or a value: the place, not the wording) in the message; returns it.
+pub fn fails_with_in(dir: Option<&Path>, args: &[&str], needles: &[&str]) -> String {
+    let mut cmd = assert_cmd::Command::cargo_bin("pddf").unwrap();
+    if let Some(d) = dir {
+        cmd.current_dir(d);
+    }
+    let out = cmd.args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(matches!(out.status.code(), Some(1 | 2)), "{args:?}: exit {:?}: {err}", out.status.code());
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
+    }
+    err
+}
+
+/// [`fails_with_in`] the current folder.
+pub fn fails_with(args: &[&str], needles: &[&str]) -> String {
+    fails_with_in(None, args, needles)
+}
+
+/// Every line of a CSV whole: the header's number of fields, each field a number.
+pub fn assert_whole_csv(path: &Path, header: &str) {
+    let Ok(text) = std::fs::read_to_string(path) else { return };
+    if text.is_empty() {
+        return;
+    }
+    assert!(text.ends_with('\n'), "{}: last line cut: {:?}", path.display(), text.lines().last());
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), header, "{}", path.display());
+    let n = header.split(',').count();
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f.len(), n, "{}: {l}", path.display());
+        for x in f {
+            assert!(x.is_empty() || x.parse::<f64>().is_ok_and(f64::is_finite), "{}: {l}", path.display());
+        }
+    }
+}
+
+/// Waits until `cond` holds (at most `secs`).
+pub fn wait_for(secs: f64, cond: impl Fn() -> bool) -> bool {
+    let t = std::time::Instant::now();
+    while t.elapsed().as_secs_f64() < secs {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    cond()
+}
+
+/// The last timestamp of a CSV's rows.
+pub fn last_time_us(p: &Path) -> i64 {
+    let text = std::fs::read_to_string(p).unwrap();
+    text.lines().last().and_then(|l| l.split(',').next()).and_then(|t| t.parse().ok()).unwrap_or(i64::MIN)
 }
