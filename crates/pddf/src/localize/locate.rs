@@ -10,6 +10,7 @@
 //! sets the track options), no heading offset, no confidence, multinomial resampling at
 //! 50 % ESS.
 
+use super::ambiguity::{resolve_rotation, rotate};
 use super::batch::{self, BatchConfig, BatchFit, Loss};
 use super::checks::{check_estimate, disagreement};
 use super::filter::{FilterConfig, ParticleFilter};
@@ -251,46 +252,6 @@ pub fn locate_until(
     Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
 }
 
-/// Which rotation by `k·360°/M` (M = `cfg.heading_ambiguity`) of every bearing the data
-/// fit best: the batch fit's robust cost under each (the noise model learned for each, as
-/// the run would), the lowest taken. Returns `k` and a note saying what was found and by
-/// how much it stood out.
-fn resolve_rotation(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (u32, String) {
-    let m = cfg.heading_ambiguity;
-    let costs: Vec<f64> = (0..m)
-        .map(|k| {
-            let mut w = windows.to_vec();
-            rotate(&mut w, k, m);
-            let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
-            let first = batch::fit(&w, &base, bcfg);
-            let noise = first.map_or(base, |f| {
-                batch::learn_noise(&w, [f.east_m, f.north_m, f.heading_offset_rad], &base, bcfg.loss)
-            });
-            // The cost without the tempering (which the learned noise scales), per window.
-            batch::fit(&w, &noise, bcfg).map_or(f64::INFINITY, |f| f.cost / noise.temper.max(1e-9))
-        })
-        .collect();
-    let k = (0..m as usize).min_by(|&a, &b| costs[a].total_cmp(&costs[b])).unwrap_or(0);
-    let mut sorted = costs.clone();
-    sorted.sort_by(f64::total_cmp);
-    let note = format!(
-        "bearings ambiguous by multiples of {:.0}°: {:+.0}° fits best (robust cost {:.1}, next {:.1}); applied",
-        360.0 / m as f64,
-        k as f64 * 360.0 / m as f64,
-        sorted[0],
-        sorted.get(1).copied().unwrap_or(f64::NAN)
-    );
-    (k as u32, note)
-}
-
-/// Rotates every window's azimuth by `k·360°/m`.
-fn rotate(windows: &mut [Window], k: u32, m: u32) {
-    let d = std::f64::consts::TAU * k as f64 / m.max(1) as f64;
-    for w in windows.iter_mut() {
-        w.z_rad = crate::angle::wrap_pi(w.z_rad + d);
-    }
-}
-
 /// The observation windows of a run: the paper's 1 Hz down-sampling for its preset,
 /// pooled windows otherwise; an error when fewer than two are usable.
 fn observe(bearings: &[BearingRecord], poses: &PoseTrack, cfg: &LocateConfig) -> Result<(Vec<Window>, WindowStats)> {
@@ -529,31 +490,5 @@ mod tests {
         let ep = rp.last().unwrap();
         let errp = (ep.east_m - te).hypot(ep.north_m - tn);
         assert!(err < errp, "ours {err} m, paper {errp} m");
-    }
-
-    /// Bearings turned by 90° (a blind lock that took the wrong dwell for antenna 0) are
-    /// turned back when the localizer is told they are ambiguous by 90°, and locate as
-    /// the true ones do.
-    #[test]
-    fn an_ambiguous_rotation_is_resolved_from_the_data() {
-        for (seed, k) in [(3u64, 1.0), (4, 2.0), (5, 3.0)] {
-            let s = SurveyScenario { duration_s: 120.0, seed, ..Default::default() };
-            let sv = simulate_survey(&s);
-            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
-            let (lat, lon) = sv.frame.latlon(s.tag_east_m, s.tag_north_m);
-            let (te, tn) = poses.frame.en(lat, lon);
-            let turned: Vec<BearingRecord> = sv
-                .bearings
-                .iter()
-                .map(|b| BearingRecord { bearing_deg: (b.bearing_deg + 90.0 * k).rem_euclid(360.0), ..*b })
-                .collect();
-            let cfg = LocateConfig { particles: 20_000, seed, heading_ambiguity: 4, ..Default::default() };
-            let r = locate(&turned, &poses, &cfg, &mut |_, _, _| {}).unwrap();
-            let e = r.last().unwrap();
-            let err = (e.east_m - te).hypot(e.north_m - tn);
-            let want = format!("{:+.0}° fits best", (360.0 - 90.0 * k) % 360.0);
-            assert!(r.notes.iter().any(|n| n.contains(&want)), "seed {seed}: {:?}", r.notes);
-            assert!(err < 3.0, "seed {seed}: {err:.2} m");
-        }
     }
 }

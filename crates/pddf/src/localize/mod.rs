@@ -20,7 +20,7 @@
 //! become the filter's configuration, [`locate::filter_setup`]); [`online`] runs the
 //! same filter on inputs that are still growing; [`checks`] gives the default search
 //! square and the checks an estimate must pass; [`clock`] finds a clock offset between
-//! bearings and track; [`lenth`] is Lenth's classic triangulation (MLE, Huber, Andrews)
+//! bearings and track; [`ambiguity`] turns bearings known only up to 360°/M back; [`lenth`] is Lenth's classic triangulation (MLE, Huber, Andrews)
 //! for fixes from fixed towers; [`linalg`] is the small linear algebra the batch fit and the MH
 //! kernel share. The noise model — a floor σ added to every window's own σ, a tempering
 //! λ for correlated errors, an outlier share — is learned from the residuals of the
@@ -28,6 +28,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the maths here
 
+pub mod ambiguity;
 pub mod batch;
 pub mod checks;
 pub mod clock;
