@@ -27,6 +27,9 @@ pub enum Error {
     /// A parameter that is missing or out of range.
     #[error("{0}")]
     Config(String),
+    /// A radio that cannot be found, opened or configured.
+    #[error("{0}")]
+    Device(String),
 }
 
 impl Error {

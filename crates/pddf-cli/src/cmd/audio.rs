@@ -1,7 +1,8 @@
 //! `pddf bearings FILE.wav`: a classic Doppler DF unit's stereo audio → bearings CSV.
 
-use super::bearings::{AudioChannelArg, BearingsArgs, check_pipeline_outputs};
+use super::bearings::{AudioChannelArg, BearingsArgs};
 use super::rows::RowSinks;
+use super::rows::check_pipeline_outputs;
 use anyhow::{Context, Result, bail};
 use pddf::audio::{AudioChannel, ToneConfig, WavSource, run_audio};
 use pddf::bearing::Calibration;

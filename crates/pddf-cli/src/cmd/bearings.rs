@@ -129,21 +129,16 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     if let Some(c) = &a.pipe.calibration {
         inputs.push((c, "calibration"));
     }
-    check_pipeline_outputs(&a.pipe, &inputs)?;
+    super::rows::check_pipeline_outputs(&a.pipe, &inputs)?;
     let stdin = a.recording == std::path::Path::new("-");
-    if a.rec.start.is_none() && !stdin {
-        let dated = match &meta {
-            Some(m) => pddf::iq::RecordingParams::from_sigmf_meta(m)?.start_us.is_some(),
-            None => false,
-        };
-        if !dated {
-            anyhow::bail!(
-                "{}: the recording's start time cannot be known ({}): give --start (ISO 8601 UTC such as \
-                 2026-12-14T09:00:00Z, or UNIX seconds), or the bearings will never line up with a GPS track",
-                a.recording.display(),
-                if meta.is_some() { "no captures[0].core:datetime" } else { "a raw file holds none" }
-            );
-        }
+    let stored = meta.as_deref().map(pddf::iq::RecordingParams::from_sigmf_meta).transpose()?;
+    if a.rec.start.is_none() && !stdin && stored.as_ref().is_none_or(|p| p.start_us.is_none()) {
+        anyhow::bail!(
+            "{}: the recording's start time cannot be known ({}): give --start (ISO 8601 UTC such as \
+             2026-12-14T09:00:00Z, or UNIX seconds), or the bearings will never line up with a GPS track",
+            a.recording.display(),
+            if meta.is_some() { "no captures[0].core:datetime" } else { "a raw file holds none" }
+        );
     }
     let file = if stdin && a.rec.start.is_none() {
         // A live pipe: the host's UTC clock when the first samples arrive, less what was
@@ -164,10 +159,7 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     let src = ReadAhead::new(Box::new(file.with_chunk_samples(a.chunk)), 4);
     let known = a.rec.switch_offset.is_some()
         || cal.switch_offset_samples.is_some()
-        || match &meta {
-            Some(m) => pddf::iq::RecordingParams::from_sigmf_meta(m)?.switch_offset_samples.is_some(),
-            None => false,
-        };
+        || stored.as_ref().is_some_and(|p| p.switch_offset_samples.is_some());
     run_locked(&a, &cal, &rec, Box::new(src), !known, None)
 }
 
@@ -189,21 +181,6 @@ pub fn run_locked(
     let fe = FrontEnd { track_carrier: a.pipe.track_carrier, blind, transfer_samples };
     let (mut src, rec) = front_end(src, rec, &fe, &mut |m| eprintln!("pddf: {m}"))?;
     run_source(a, cal, &rec, &mut *src)
-}
-
-/// Refuses a bearings or pulses file that would overwrite an input or each other.
-pub fn check_pipeline_outputs(pipe: &PipelineArgs, inputs: &[(&std::path::Path, &str)]) -> Result<()> {
-    let mut outs: Vec<(&std::path::Path, &str)> = Vec::new();
-    if let Some(o) = &pipe.output {
-        outs.push((o, "--output"));
-    }
-    if let Some(p) = &pipe.pulses {
-        outs.push((p, "--pulses"));
-    }
-    if let Some(p) = &pipe.kn5r {
-        outs.push((p, "--kn5r"));
-    }
-    crate::outfile::check_outputs(inputs, &outs)
 }
 
 /// The bearing pipeline on any source (a file, standard input, a live radio): one

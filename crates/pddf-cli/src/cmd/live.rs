@@ -107,7 +107,7 @@ pub fn run(a: LiveArgs) -> Result<()> {
     // The calibration is the one input: never an output.
     let inputs: Vec<(&std::path::Path, &str)> =
         b.pipe.calibration.iter().map(|c| (c.as_path(), "calibration")).collect();
-    super::bearings::check_pipeline_outputs(&b.pipe, &inputs)?;
+    super::rows::check_pipeline_outputs(&b.pipe, &inputs)?;
     device::run(&a, &b, &ports)
 }
 
@@ -130,7 +130,7 @@ fn run_fake(a: &LiveArgs, path: &std::path::Path) -> Result<()> {
     if let Some(c) = &a.pipe.calibration {
         inputs.push((c, "calibration"));
     }
-    super::bearings::check_pipeline_outputs(&b.pipe, &inputs)?;
+    super::rows::check_pipeline_outputs(&b.pipe, &inputs)?;
     let transfer = 1usize << 16;
     let file = pddf::iq::FileSource::open(&rec)?.with_chunk_samples(transfer);
     let cfg = FakeHackRfConfig {
@@ -170,103 +170,35 @@ mod device {
 mod device {
     use super::*;
     use crate::cmd::bearings::run_locked;
-    use anyhow::Context;
     use pddf::bearing::Calibration;
-    use pddf::iq::{IqChunk, IqData, IqSource, Recording, StreamClock};
-    use waverave_hackrf::{OperacakeDwell, OperacakeMode, Receive};
-
-    /// The HackRF's receive stream as an `IqSource` (blocking on each transfer).
-    struct HackRfSource {
-        rx: Receive,
-        clock: StreamClock,
-        next: u64,
-        warnings: Vec<String>,
-    }
-
-    impl IqSource for HackRfSource {
-        fn clock(&self) -> StreamClock {
-            self.clock
-        }
-
-        fn read_chunk(&mut self, chunk: &mut IqChunk) -> pddf::Result<bool> {
-            chunk.clock = self.clock;
-            chunk.flagged.clear();
-            chunk.first_sample = self.next;
-            let buf = match pollster::block_on(self.rx.next_complete()) {
-                Ok(b) => b,
-                Err(e) => {
-                    // Unplugged or failed: end the stream; every row so far is kept.
-                    self.warnings.push(format!("HackRF stream ended: {e}"));
-                    return Ok(false);
-                }
-            };
-            self.rx.submit();
-            let bytes = buf.bytes();
-            let IqData::Ci8(v) = &mut chunk.data else {
-                chunk.data = IqData::new(pddf::iq::Datatype::Ci8);
-                return self.read_chunk(chunk);
-            };
-            v.clear();
-            v.extend(bytes.iter().map(|&x| x as i8));
-            self.next += (bytes.len() / 2) as u64;
-            Ok(true)
-        }
-
-        fn take_warnings(&mut self) -> Vec<String> {
-            std::mem::take(&mut self.warnings)
-        }
-
-        fn progress(&self) -> (u64, Option<u64>) {
-            (self.next * 2, None)
-        }
-    }
+    use pddf::iq::hackrf::{HackRfConfig, HackRfSource, TRANSFER_BYTES};
+    use pddf::iq::{IqSource, Recording};
 
     pub fn run(a: &LiveArgs, b: &BearingsArgs, ports: &[u8]) -> Result<()> {
         let cal = match &b.pipe.calibration {
             Some(p) => Calibration::load(p)?,
             None => Calibration::default(),
         };
-        let rf = waverave_hackrf::open_hackrf().map_err(|e| {
-            anyhow::anyhow!("no HackRF found ({e}); is it plugged in, and may this user open its USB device?")
-        })?;
-        let fs = b.rec.sample_rate.unwrap_or(2e6);
-        let dwell = b.rec.dwell.unwrap_or(1515);
-        let fc = b.rec.center_freq.unwrap_or_default();
-        pollster::block_on(async {
-            rf.set_sample_rate(fs).await?;
-            rf.set_freq(fc.round() as u64).await?;
-            rf.set_amp_enable(a.amp).await?;
-            rf.set_lna_gain(a.lna).await?;
-            rf.set_vga_gain(a.vga).await?;
-            let boards = rf.operacake_boards().await?;
-            let Some(&addr) = boards.first() else {
-                return Err(waverave_hackrf::Error::InvalidParameter("no Opera Cake found on the HackRF"));
-            };
-            let times: Vec<OperacakeDwell> =
-                ports.iter().map(|&port| OperacakeDwell { dwell: dwell as u32, port }).collect();
-            rf.operacake_config_time(&times).await?;
-            rf.operacake_set_mode(addr, OperacakeMode::Time).await?;
-            Ok(())
-        })
-        .context("configuring the HackRF and its Opera Cake")?;
-        let start_us = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_micros() as i64)
-            .unwrap_or(0);
+        let cfg = HackRfConfig {
+            sample_rate_hz: b.rec.sample_rate.unwrap_or(2e6),
+            center_freq_hz: b.rec.center_freq.unwrap_or_default(),
+            amp: a.amp,
+            lna_db: a.lna,
+            vga_db: a.vga,
+            dwell_samples: b.rec.dwell.unwrap_or(1515) as u32,
+            ports: ports.to_vec(),
+        };
+        let src = HackRfSource::open(&cfg)?;
         let mut over = b.rec.params()?;
-        over.start_us = Some(start_us);
+        over.start_us = Some(src.clock().start_us);
         let rec: Recording = over.resolve(PathBuf::from("(HackRF)"), "pddf live")?;
-        let mut rx =
-            pollster::block_on(rf.start_rx(1 << 17)).map_err(|e| anyhow::anyhow!("starting to receive: {e:?}"))?;
-        for _ in 0..4 {
-            rx.submit();
-        }
-        eprintln!("pddf live: receiving at {fc:.0} Hz, {fs:.0} S/s, ports {}; Ctrl-C ends", a.ports);
-        let src =
-            HackRfSource { rx, clock: StreamClock { start_us, sample_rate_hz: fs }, next: 0, warnings: Vec::new() };
+        eprintln!(
+            "pddf live: receiving at {:.0} Hz, {:.0} S/s, ports {}; Ctrl-C ends",
+            cfg.center_freq_hz, cfg.sample_rate_hz, a.ports
+        );
         // Without a calibration or --switch-offset the switch phase is found from the
-        // signal and kept through dropped transfers (1 << 17 bytes: 65536 samples each).
+        // signal and kept through dropped transfers (whole ones: ci8, two bytes a sample).
         let blind = b.rec.switch_offset.is_none() && cal.switch_offset_samples.is_none();
-        run_locked(b, &cal, &rec, Box::new(src), blind, Some(1 << 16))
+        run_locked(b, &cal, &rec, Box::new(src), blind, Some(TRANSFER_BYTES as u64 / 2))
     }
 }

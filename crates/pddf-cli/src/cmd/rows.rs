@@ -91,3 +91,18 @@ impl RowSinks {
         Ok(())
     }
 }
+
+/// Refuses a bearings or pulses file that would overwrite an input or each other.
+pub fn check_pipeline_outputs(pipe: &super::bearings::PipelineArgs, inputs: &[(&std::path::Path, &str)]) -> Result<()> {
+    let mut outs: Vec<(&std::path::Path, &str)> = Vec::new();
+    if let Some(o) = &pipe.output {
+        outs.push((o, "--output"));
+    }
+    if let Some(p) = &pipe.pulses {
+        outs.push((p, "--pulses"));
+    }
+    if let Some(p) = &pipe.kn5r {
+        outs.push((p, "--kn5r"));
+    }
+    crate::outfile::check_outputs(inputs, &outs)
+}

@@ -154,15 +154,7 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     }
     if let Some(t) = &a.tag_at {
         let (lat, lon) = pair(t, "--tag-at")?;
-        if lat.abs() > 90.0 || lon.abs() > 180.0 {
-            anyhow::bail!("--tag-at {t}: latitude must be within ±90° and longitude within ±180°");
-        }
-        let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon {
-            lat_deg: s.origin_lat_deg,
-            lon_deg: s.origin_lon_deg,
-            alt_m: 0.0,
-        });
-        (s.tag_east_m, s.tag_north_m) = frame.en(lat, lon);
+        s.place_tag_at(lat, lon).context("--tag-at")?;
     }
     if let Some(o) = &a.off {
         s.off_intervals_s = vec![pair(o, "--off")?];
@@ -178,39 +170,14 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     Ok(s)
 }
 
-/// Makes the survey follow a real track file: origin at its first fix, its start time, its
-/// span as the duration (or `duration_s`, if shorter), positions as they are (no GPS
-/// noise added: the file's own noise is in them), and the heading `pddf locate` will read
-/// from the same file (its heading sentences or column, else the course over ground) at
-/// each fix, interpolated between them; the written track has no heading column.
+/// Makes the survey follow a real track file (`sim::path::follow_track`), its warnings
+/// said.
 fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64>) -> Result<()> {
     let track = pddf::gps::load_track(path)?;
     for w in track.warnings.lines() {
         eprintln!("pddf: warning: {w}");
     }
-    let f0 = track.fixes[0];
-    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: f0.lat_deg, lon_deg: f0.lon_deg, alt_m: 0.0 });
-    s.origin_lat_deg = f0.lat_deg;
-    s.origin_lon_deg = f0.lon_deg;
-    s.start_us = f0.timestamp_us;
-    let poses = pddf::gps::PoseTrack::new(&track, &pddf::gps::TrackOptions::default(), &path.display().to_string())?;
-    s.timed_path = track
-        .fixes
-        .iter()
-        .map(|f| {
-            let (e, n) = frame.en(f.lat_deg, f.lon_deg);
-            let h = poses.pose_at(f.timestamp_us).map_or(f64::NAN, |p| p.heading_rad);
-            [(f.timestamp_us - f0.timestamp_us) as f64 * 1e-6, e, n, h]
-        })
-        .collect();
-    let span = s.timed_path.last().map_or(0.0, |p| p[0]);
-    if s.timed_path.len() < 2 || span <= 0.0 {
-        anyhow::bail!("{}: the track needs at least two fixes at different times", path.display());
-    }
-    s.duration_s = duration_s.map_or(span, |d| d.min(span));
-    s.gps_noise_m = 0.0;
-    s.heading_noise_deg = 0.0;
-    s.write_heading = false;
+    pddf::sim::path::follow_track(s, &track, &path.display().to_string(), duration_s)?;
     Ok(())
 }
 

@@ -7,6 +7,8 @@
 //! factor to full scale 1.0.
 
 pub mod fake;
+#[cfg(feature = "hackrf")]
+pub mod hackrf;
 pub mod readahead;
 pub mod reader;
 pub mod sigmf;

@@ -2,6 +2,9 @@
 //! heading a distance along it, and the position on a timed (real) track.
 
 use super::survey::{PathKind, SurveyScenario};
+use crate::error::{Error, Result};
+use crate::geo::{LatLon, LocalFrame};
+use crate::gps::{PoseTrack, Track, TrackOptions};
 use std::f64::consts::TAU;
 
 /// Position and heading (radians, the direction of travel) at time `t` on a timed path;
@@ -85,4 +88,38 @@ pub(super) fn along(pts: &[(f64, f64)], cum: &[f64], d: f64) -> (f64, f64, f64) 
     let u = if seg > 0.0 { (d - cum[i - 1]) / seg } else { 0.0 };
     let (a, b) = (pts[i - 1], pts[i]);
     (a.0 + u * (b.0 - a.0), a.1 + u * (b.1 - a.1), (b.0 - a.0).atan2(b.1 - a.1))
+}
+
+/// Makes the survey `s` follow a real track (`name` names it in errors): origin at its
+/// first fix, its start time, its span as the duration (or `duration_s`, if shorter),
+/// positions as they are (no GPS noise added: the file's own noise is in them), and the
+/// heading `pddf locate` will read from the same file (its heading sentences or column,
+/// else the course over ground) at each fix, interpolated between them; the written track
+/// has no heading column.
+pub fn follow_track(s: &mut SurveyScenario, track: &Track, name: &str, duration_s: Option<f64>) -> Result<()> {
+    let f0 = *track.fixes.first().ok_or_else(|| Error::format(name, "track has no fix"))?;
+    let frame = LocalFrame::new(LatLon { lat_deg: f0.lat_deg, lon_deg: f0.lon_deg, alt_m: 0.0 });
+    let poses = PoseTrack::new(track, &TrackOptions::default(), name)?;
+    let timed: Vec<[f64; 4]> = track
+        .fixes
+        .iter()
+        .map(|f| {
+            let (e, n) = frame.en(f.lat_deg, f.lon_deg);
+            let h = poses.pose_at(f.timestamp_us).map_or(f64::NAN, |p| p.heading_rad);
+            [(f.timestamp_us - f0.timestamp_us) as f64 * 1e-6, e, n, h]
+        })
+        .collect();
+    let span = timed.last().map_or(0.0, |p| p[0]);
+    if timed.len() < 2 || span <= 0.0 {
+        return Err(Error::format(name, "the track needs at least two fixes at different times"));
+    }
+    s.origin_lat_deg = f0.lat_deg;
+    s.origin_lon_deg = f0.lon_deg;
+    s.start_us = f0.timestamp_us;
+    s.timed_path = timed;
+    s.duration_s = duration_s.map_or(span, |d| d.min(span));
+    s.gps_noise_m = 0.0;
+    s.heading_noise_deg = 0.0;
+    s.write_heading = false;
+    Ok(())
 }

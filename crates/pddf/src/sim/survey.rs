@@ -118,6 +118,18 @@ pub struct SurveyScenario {
 }
 
 impl SurveyScenario {
+    /// Places the tag at `lat_deg, lon_deg` (WGS84), in the scenario's local frame.
+    pub fn place_tag_at(&mut self, lat_deg: f64, lon_deg: f64) -> crate::Result<()> {
+        if !(lat_deg.abs() <= 90.0 && lon_deg.abs() <= 180.0) {
+            return Err(crate::Error::config(format!(
+                "tag at {lat_deg},{lon_deg}: latitude must be within ±90° and longitude within ±180°"
+            )));
+        }
+        let frame = LocalFrame::new(LatLon { lat_deg: self.origin_lat_deg, lon_deg: self.origin_lon_deg, alt_m: 0.0 });
+        (self.tag_east_m, self.tag_north_m) = frame.en(lat_deg, lon_deg);
+        Ok(())
+    }
+
     /// Checks every number: finite and in its physical range, and a survey that fits in
     /// memory (at most 5·10⁷ bearings). An error names the field, the value and the range.
     pub fn validate(&self) -> crate::Result<()> {
