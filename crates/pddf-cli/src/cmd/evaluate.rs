@@ -60,37 +60,11 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let all = standard_cases();
-    let chosen: Vec<_> = match &a.cases {
-        None => all,
-        Some(list) => {
-            let mut v = Vec::new();
-            for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-                match all.iter().find(|c| c.name == name) {
-                    Some(c) => v.push(c.clone()),
-                    None => bail!(
-                        "unknown case {name:?}; the cases are {}",
-                        all.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
-                    ),
-                }
-            }
-            v
-        }
-    };
+    let chosen = chosen_cases(a.cases.as_deref())?;
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let base = LocateConfig { particles: a.particles, ..LocateConfig::default() };
-    let mut methods: Vec<(&str, LocateConfig)> = Vec::new();
-    if matches!(a.method, EvalMethod::Filter | EvalMethod::Both) {
-        methods.push(("filter", base.clone()));
-    }
-    if matches!(a.method, EvalMethod::Batch | EvalMethod::Both) {
-        methods.push(("batch", LocateConfig { method: Method::Batch, ..base.clone() }));
-    }
-    if a.paper {
-        methods.push(("paper", LocateConfig { preset: Preset::Paper, ..base.clone() }));
-    }
+    let methods = methods(&a);
     let mut rows = String::from("case,method,seed,error_m,crlb_m,inside,major_m\n");
     let mut sums: Vec<(&str, Summary, bool)> = Vec::new();
     let total = chosen.len() as u64 * methods.len() as u64 * a.runs;
@@ -111,11 +85,50 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     if let Some(p) = &a.output {
         write_with(p, &|w| w.write_all(rows.as_bytes()))?;
     }
+    print_table(&sums);
+    Ok(())
+}
+
+/// The standard cases named in `list` (comma-separated), or all of them.
+fn chosen_cases(list: Option<&str>) -> Result<Vec<pddf::sim::montecarlo::Case>> {
+    let all = standard_cases();
+    let Some(list) = list else { return Ok(all) };
+    let mut v = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        match all.iter().find(|c| c.name == name) {
+            Some(c) => v.push(c.clone()),
+            None => bail!(
+                "unknown case {name:?}; the cases are {}",
+                all.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
+            ),
+        }
+    }
+    Ok(v)
+}
+
+/// The estimators the options ask for, by name.
+fn methods(a: &EvaluateArgs) -> Vec<(&'static str, LocateConfig)> {
+    let base = LocateConfig { particles: a.particles, ..LocateConfig::default() };
+    let mut methods: Vec<(&str, LocateConfig)> = Vec::new();
+    if matches!(a.method, EvalMethod::Filter | EvalMethod::Both) {
+        methods.push(("filter", base.clone()));
+    }
+    if matches!(a.method, EvalMethod::Batch | EvalMethod::Both) {
+        methods.push(("batch", LocateConfig { method: Method::Batch, ..base.clone() }));
+    }
+    if a.paper {
+        methods.push(("paper", LocateConfig { preset: Preset::Paper, ..base }));
+    }
+    methods
+}
+
+/// The summary table, one row per case and method.
+fn print_table(sums: &[(&str, Summary, bool)]) {
     println!(
         "{:<8} {:<7} {:>5} {:>9} {:>9} {:>9} {:>9} {:>7} {:>9} {:>10}",
         "case", "method", "runs", "median", "p90", "rms", "CRLB", "ratio", "coverage", "ellipse a"
     );
-    for (m, s, observable) in &sums {
+    for (m, s, observable) in sums {
         println!(
             "{:<8} {:<7} {:>5} {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} {:>8.0} % {:>8.1} m{}",
             s.name,
@@ -134,5 +147,4 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     println!(
         "ratio = RMS error / RMS Cramér–Rao bound at the truth; coverage = runs whose 95 % ellipse holds the truth"
     );
-    Ok(())
 }

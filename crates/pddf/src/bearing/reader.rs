@@ -57,25 +57,7 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             }),
         )
     });
-    let header = loop {
-        match lines.next() {
-            None => {
-                return Err(Error::format(
-                    path,
-                    "empty file: expected a header naming timestamp_us and bearing_deg (and optionally confidence, sigma_deg)",
-                ));
-            }
-            Some((_, Err(e))) => return Err(Error::io(path, e)),
-            Some((i, Ok(Err(())))) => {
-                return Err(Error::format(
-                    path,
-                    format!("line {}: the header is not text (not UTF-8)", i + 1 + line_offset),
-                ));
-            }
-            Some((_, Ok(Ok(l)))) if l.trim().is_empty() || l.starts_with('#') => continue,
-            Some((_, Ok(Ok(l)))) => break l,
-        }
-    };
+    let header = read_header(path, &mut lines, line_offset)?;
     if super::kraken::looks_like_kraken(&header) {
         return Ok(read_kraken(path, header, lines, line_offset, warnings));
     }
@@ -126,6 +108,33 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
     }
     sort_rows(path, &mut out, &mut warnings);
     Ok((out, warnings))
+}
+
+/// The first line that is not blank or a comment: the header.
+fn read_header(
+    path: &Path,
+    lines: &mut impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, ()>>)>,
+    line_offset: usize,
+) -> Result<String> {
+    loop {
+        match lines.next() {
+            None => {
+                return Err(Error::format(
+                    path,
+                    "empty file: expected a header naming timestamp_us and bearing_deg (and optionally confidence, sigma_deg)",
+                ));
+            }
+            Some((_, Err(e))) => return Err(Error::io(path, e)),
+            Some((i, Ok(Err(())))) => {
+                return Err(Error::format(
+                    path,
+                    format!("line {}: the header is not text (not UTF-8)", i + 1 + line_offset),
+                ));
+            }
+            Some((_, Ok(Ok(l)))) if l.trim().is_empty() || l.starts_with('#') => continue,
+            Some((_, Ok(Ok(l)))) => return Ok(l),
+        }
+    }
 }
 
 /// Sorts rows into time order (stably), saying so when they were not.

@@ -104,29 +104,13 @@ impl State {
                     self.set_date(d, t);
                 }
                 let valid = r.status_of_fix != nmea::sentences::rmc::RmcStatusOfFix::Invalid;
-                match (r.lat, r.lon) {
-                    (Some(lat), Some(lon)) if valid && !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
-                    (Some(lat), Some(lon)) if valid => self.fix(t, lat, lon, None),
-                    _ => {
-                        self.void_fixes += 1;
-                        self.timed(t);
-                    }
-                }
+                self.position(path, lineno, t, valid.then_some((r.lat, r.lon)), None);
             }
             Ok(ParseResult::GGA(g)) => {
                 let Some(t) = g.fix_time.map(tod_us) else { return };
                 let valid = !matches!(g.fix_type, None | Some(FixType::Invalid));
-                match (g.latitude, g.longitude) {
-                    (Some(lat), Some(lon)) if valid && !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
-                    (Some(lat), Some(lon)) if valid => {
-                        let alt = g.altitude.map(|a| a as f64 + g.geoid_separation.unwrap_or(0.0) as f64);
-                        self.fix(t, lat, lon, alt)
-                    }
-                    _ => {
-                        self.void_fixes += 1;
-                        self.timed(t);
-                    }
-                }
+                let alt = g.altitude.map(|a| a as f64 + g.geoid_separation.unwrap_or(0.0) as f64);
+                self.position(path, lineno, t, valid.then_some((g.latitude, g.longitude)), alt);
             }
             Ok(ParseResult::ZDA(z)) => {
                 if let Some(t) = z.utc_time.map(tod_us) {
@@ -146,6 +130,26 @@ impl State {
                 .track
                 .warnings
                 .push(format!("{name}:{lineno}: fields of {:?} unreadable; skipped", framed.message_id)),
+        }
+    }
+
+    /// A position sentence at time of day `t` µs: a fix where it is valid (`Some`) and has
+    /// both coordinates in range; else a void fix that still tells the time.
+    fn position(
+        &mut self,
+        path: &Path,
+        lineno: usize,
+        t: i64,
+        latlon: Option<(Option<f64>, Option<f64>)>,
+        alt: Option<f64>,
+    ) {
+        match latlon {
+            Some((Some(lat), Some(lon))) if !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
+            Some((Some(lat), Some(lon))) => self.fix(t, lat, lon, alt),
+            _ => {
+                self.void_fixes += 1;
+                self.timed(t);
+            }
         }
     }
 

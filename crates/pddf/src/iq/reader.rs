@@ -167,21 +167,7 @@ impl IqSource for FileSource {
                 if cfg!(target_endian = "big") {
                     v.iter_mut().for_each(|x| *x = f32::from_bits(u32::from_le(x.to_bits())));
                 }
-                // Replace non-finite values, flag their sample ranges.
-                let first = self.next_sample;
-                let mut bad = 0u64;
-                for (i, pair) in v.chunks_exact_mut(2).enumerate() {
-                    if !(pair[0].is_finite() && pair[1].is_finite()) {
-                        pair[0] = 0.0;
-                        pair[1] = 0.0;
-                        bad += 1;
-                        let s = first + i as u64;
-                        match chunk.flagged.last_mut() {
-                            Some(r) if r.1 == s => r.1 = s + 1,
-                            _ => chunk.flagged.push((s, s + 1)),
-                        }
-                    }
-                }
+                let bad = flag_nonfinite(v, self.next_sample, &mut chunk.flagged);
                 if bad > 0 {
                     self.nonfinite_total += bad;
                     for (a, b) in &chunk.flagged {
@@ -230,6 +216,26 @@ pub fn stamp_on_arrival(
     let start_us = now_us - (waiting_s * 1e6).round() as i64;
     let reader = std::io::Cursor::new(first).chain(r);
     Ok((Box::new(reader), super::Recording { start_us, ..rec.clone() }))
+}
+
+/// Replaces the non-finite values of interleaved `v` (whose first sample is stream sample
+/// `first`) by zeros and appends the sample ranges `[start, end)` that held them to
+/// `flagged`; returns how many samples were bad.
+fn flag_nonfinite(v: &mut [f32], first: u64, flagged: &mut Vec<(u64, u64)>) -> u64 {
+    let mut bad = 0u64;
+    for (i, pair) in v.chunks_exact_mut(2).enumerate() {
+        if !(pair[0].is_finite() && pair[1].is_finite()) {
+            pair[0] = 0.0;
+            pair[1] = 0.0;
+            bad += 1;
+            let s = first + i as u64;
+            match flagged.last_mut() {
+                Some(r) if r.1 == s => r.1 = s + 1,
+                _ => flagged.push((s, s + 1)),
+            }
+        }
+    }
+    bad
 }
 
 #[cfg(test)]

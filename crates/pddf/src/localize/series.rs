@@ -210,15 +210,7 @@ impl Joint {
                 // Huber's weight; with bearings to spare (four or more) a bearing far
                 // beyond the network's σ (6σ) is dropped: against a known noise level a
                 // gross error stands out, where Lenth's per-fix κ would absorb it.
-                let t = (r / sigma[o.0]).abs();
-                let spare = g.obs.len() >= 4;
-                let hw = if t <= cfg.huber_c {
-                    1.0
-                } else if spare && t > 6.0 {
-                    0.0
-                } else {
-                    cfg.huber_c / t
-                };
+                let hw = huber_or_drop((r / sigma[o.0]).abs(), cfg.huber_c, g.obs.len() >= 4);
                 let w = hw / (sigma[o.0] * sigma[o.0]);
                 rows.push((o.0, r, w, gr));
                 for i in 0..2 {
@@ -398,6 +390,18 @@ fn start_reason(g: &FixGroup) -> &'static str {
         Err(NoFix::TooFew) => "one_station",
         Err(NoFix::Parallel) => "parallel",
         _ => "no_convergence",
+    }
+}
+
+/// Huber's weight of a standardised residual `t` (tuning `c`), or 0 for a gross error
+/// (beyond 6σ) when the fix has bearings to spare (`spare`).
+fn huber_or_drop(t: f64, c: f64, spare: bool) -> f64 {
+    if t <= c {
+        1.0
+    } else if spare && t > 6.0 {
+        0.0
+    } else {
+        c / t
     }
 }
 

@@ -121,6 +121,46 @@ impl RecordingGenerator {
         g
     }
 
+    /// The phase noise at sample `b0` (a block's first) and its increment per sample:
+    /// one Wiener increment per block, from its own RNG stream, spread linearly over the
+    /// block (so any chunking gives the same samples).
+    fn phase_noise_at(&mut self, b0: u64) -> (f64, f64) {
+        let bi = b0 / BLOCK;
+        if bi != self.pn_block {
+            if self.pn_block != u64::MAX {
+                self.pn_start += self.pn_inc;
+            }
+            self.pn_inc =
+                if self.pn_step > 0.0 { self.pn_rng.sample::<f64, _>(StandardNormal) * self.pn_step } else { 0.0 };
+            self.pn_block = bi;
+        }
+        let step_pn = self.pn_inc / BLOCK as f64;
+        (self.pn_start + step_pn * (b0 - bi * BLOCK) as f64, step_pn)
+    }
+
+    /// The switch moves to dwell `d`: the new antenna's response (at the dwell's middle),
+    /// the transient from the old one, the second tag's phase on the new antenna.
+    fn switch_to(&mut self, d: u64) {
+        let fs = self.sc.sample_rate_hz;
+        let k = self.array.antenna_of_dwell(d);
+        let tc = (self.array.dwell_start(d) as f64 + self.array.dwell_samples as f64 / 2.0) / fs;
+        self.g_prev = self.g_now;
+        self.g_now = self.response(k, tc.max(0.0));
+        if self.cur_dwell == u64::MAX {
+            self.g_prev = self.g_now;
+        }
+        // The transient from the switch's first sample on: the old antenna's response
+        // decays as e^{−(m+1)/τ} (none at all for an ideal switch, whose first sample is
+        // the new antenna's).
+        self.trans = (self.g_prev - self.g_now) * self.trans_decay;
+        self.cur_dwell = d;
+        if let (Some(t), Some(sec)) = (self.sc.second_tag, self.second.as_mut()) {
+            let kappa2 = self.array.kappa(t.freq_hz);
+            let b = self.array.antenna_angle(k);
+            sec.1 = Complex64::from_polar(1.0, kappa2 * (t.bearing_deg.to_radians() - b).cos());
+        }
+    }
+
     /// Appends up to `n` samples to `out` (replacing its content); returns how many.
     pub fn fill(&mut self, out: &mut IqData, n: usize) -> usize {
         let n = (n as u64).min(self.remaining()) as usize;
@@ -138,19 +178,7 @@ impl RecordingGenerator {
             let b1 = ((b0 / BLOCK + 1) * BLOCK).min(end);
             // Exact phase at the block start, increments within (phase noise spread over it).
             let t0 = b0 as f64 / fs;
-            // Phase noise: one Wiener increment per block, from its own RNG stream, spread
-            // linearly over the block (so any chunking gives the same samples).
-            let bi = b0 / BLOCK;
-            if bi != self.pn_block {
-                if self.pn_block != u64::MAX {
-                    self.pn_start += self.pn_inc;
-                }
-                self.pn_inc =
-                    if self.pn_step > 0.0 { self.pn_rng.sample::<f64, _>(StandardNormal) * self.pn_step } else { 0.0 };
-                self.pn_block = bi;
-            }
-            let step_pn = self.pn_inc / BLOCK as f64;
-            let pn = self.pn_start + step_pn * (b0 - bi * BLOCK) as f64;
+            let (pn, step_pn) = self.phase_noise_at(b0);
             let theta0 = TAU * (f_off * t0 + 0.5 * drift * t0 * t0).rem_euclid(1.0) + self.phi0 + pn;
             let w = TAU * (f_off + drift * t0) / fs + step_pn;
             let mut ph = Complex64::from_polar(1.0, theta0);
@@ -161,23 +189,7 @@ impl RecordingGenerator {
             for s in b0..b1 {
                 let d = self.array.dwell_of(s);
                 if d != self.cur_dwell {
-                    let k = self.array.antenna_of_dwell(d);
-                    let tc = (self.array.dwell_start(d) as f64 + self.array.dwell_samples as f64 / 2.0) / fs;
-                    self.g_prev = self.g_now;
-                    self.g_now = self.response(k, tc.max(0.0));
-                    if self.cur_dwell == u64::MAX {
-                        self.g_prev = self.g_now;
-                    }
-                    // The transient from the switch's first sample on: the old antenna's
-                    // response decays as e^{−(m+1)/τ} (none at all for an ideal switch,
-                    // whose first sample is the new antenna's).
-                    self.trans = (self.g_prev - self.g_now) * self.trans_decay;
-                    self.cur_dwell = d;
-                    if let (Some(t), Some(sec)) = (self.sc.second_tag, self.second.as_mut()) {
-                        let kappa2 = self.array.kappa(t.freq_hz);
-                        let b = self.array.antenna_angle(k);
-                        sec.1 = Complex64::from_polar(1.0, kappa2 * (t.bearing_deg.to_radians() - b).cos());
-                    }
+                    self.switch_to(d);
                 }
                 let t = s as f64 / fs;
                 let on = self.sc.tag_on(t);
@@ -191,26 +203,30 @@ impl RecordingGenerator {
                 let nr: f64 = self.rng.sample(StandardNormal);
                 let ni: f64 = self.rng.sample(StandardNormal);
                 let x = (sig + Complex64::new(nr, ni) * self.noise_scale) * gain;
-                let y = self.mu * x + self.nu * x.conj() + self.dc;
-                match out {
-                    IqData::Ci8(v) => {
-                        v.push((y.re * 128.0).round().clamp(-128.0, 127.0) as i8);
-                        v.push((y.im * 128.0).round().clamp(-128.0, 127.0) as i8);
-                    }
-                    IqData::Ci16(v) => {
-                        v.push((y.re * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
-                        v.push((y.im * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
-                    }
-                    IqData::Cf32(v) => {
-                        v.push(y.re as f32);
-                        v.push(y.im as f32);
-                    }
-                }
+                push_sample(out, self.mu * x + self.nu * x.conj() + self.dc);
                 ph *= rot;
             }
             self.next = b1;
         }
         n
+    }
+}
+
+/// Appends one sample to `out`, quantised (with clipping) for the integer datatypes.
+fn push_sample(out: &mut IqData, y: Complex64) {
+    match out {
+        IqData::Ci8(v) => {
+            v.push((y.re * 128.0).round().clamp(-128.0, 127.0) as i8);
+            v.push((y.im * 128.0).round().clamp(-128.0, 127.0) as i8);
+        }
+        IqData::Ci16(v) => {
+            v.push((y.re * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
+            v.push((y.im * 32768.0).round().clamp(-32768.0, 32767.0) as i16);
+        }
+        IqData::Cf32(v) => {
+            v.push(y.re as f32);
+            v.push(y.im as f32);
+        }
     }
 }
 

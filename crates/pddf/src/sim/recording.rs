@@ -170,6 +170,45 @@ impl Default for Impairments {
 }
 
 impl Impairments {
+    /// Checks every number: finite, a fill in (0, 1], a transient ≥ 0, at most 10 000
+    /// gain steps of ±60 dB, a multipath of relative amplitude 0–10.
+    pub fn validate(&self) -> Result<()> {
+        let im = self;
+        let nums = [
+            im.fill_rms,
+            im.dc_offset[0],
+            im.dc_offset[1],
+            im.iq_gain_db,
+            im.iq_phase_deg,
+            im.transient_samples,
+            im.carrier_offset_hz,
+            im.drift_hz_per_s,
+            im.phase_noise_deg_per_sqrt_s,
+        ];
+        if nums.iter().any(|v| !v.is_finite())
+            || !(im.fill_rms > 0.0 && im.fill_rms <= 1.0)
+            || im.transient_samples < 0.0
+        {
+            return Err(Error::config("impairments must be finite, with a fill in (0, 1] and a transient ≥ 0"));
+        }
+        if im.gain_steps.len() > 10_000
+            || im.gain_steps.iter().any(|g| !(g[0].is_finite() && g[1].is_finite() && g[1].abs() <= 60.0))
+        {
+            return Err(Error::config(
+                "gain steps must be at most 10,000 finite [time s, step dB] pairs, each within ±60 dB",
+            ));
+        }
+        if let Some(m) = &im.multipath
+            && !(m.rel_amp.is_finite()
+                && (0.0..=10.0).contains(&m.rel_amp)
+                && m.offset_deg.is_finite()
+                && m.phase_deg.is_finite())
+        {
+            return Err(Error::config("multipath: REL_AMP must be 0 to 10 and the angles finite degrees"));
+        }
+        Ok(())
+    }
+
     /// A HackRF One as found in the field: DC spike, 0.3 dB / 1.5° IQ imbalance, a short
     /// switching transient, 35 Hz carrier offset drifting 2 Hz/s, some phase noise.
     pub fn hackrf() -> Impairments {
@@ -356,39 +395,7 @@ impl RecordingScenario {
                 return Err(Error::config("the bearing schedule must be finite numbers (bearing, rates, times)"));
             }
         }
-        let im = &self.impairments;
-        let nums = [
-            im.fill_rms,
-            im.dc_offset[0],
-            im.dc_offset[1],
-            im.iq_gain_db,
-            im.iq_phase_deg,
-            im.transient_samples,
-            im.carrier_offset_hz,
-            im.drift_hz_per_s,
-            im.phase_noise_deg_per_sqrt_s,
-        ];
-        if nums.iter().any(|v| !v.is_finite())
-            || !(im.fill_rms > 0.0 && im.fill_rms <= 1.0)
-            || im.transient_samples < 0.0
-        {
-            return Err(Error::config("impairments must be finite, with a fill in (0, 1] and a transient ≥ 0"));
-        }
-        if im.gain_steps.len() > 10_000
-            || im.gain_steps.iter().any(|g| !(g[0].is_finite() && g[1].is_finite() && g[1].abs() <= 60.0))
-        {
-            return Err(Error::config(
-                "gain steps must be at most 10,000 finite [time s, step dB] pairs, each within ±60 dB",
-            ));
-        }
-        if let Some(m) = &im.multipath
-            && !(m.rel_amp.is_finite()
-                && (0.0..=10.0).contains(&m.rel_amp)
-                && m.offset_deg.is_finite()
-                && m.phase_deg.is_finite())
-        {
-            return Err(Error::config("multipath: REL_AMP must be 0 to 10 and the angles finite degrees"));
-        }
+        self.impairments.validate()?;
         if let Some(t) = &self.second_tag
             && !(t.bearing_deg.is_finite()
                 && (-200.0..=200.0).contains(&t.snr_db_1khz)
