@@ -5,12 +5,19 @@
 //! input was cut into chunks (`tests/chunking.rs` checks every stage, and that `reset`
 //! forgets everything).
 //!
+//! Configuration and state are apart in each: what `new` is given (and the tables built
+//! from it) never changes; what the stream teaches is one state value that `reset`
+//! replaces whole (`DwellState`, `FirState`), or the stage is rebuilt from its
+//! configuration (the pulse and north detectors), so a reset cannot forget to forget.
+//!
 //! The stages: [`crate::channelize::DwellIntegrator`] and
 //! [`crate::dsp::FreqXlatingFirDecimator`] (IQ → per-dwell sums, or the decimated
 //! channel), [`crate::bearing::PulseDetector`] (bearings → pulses) and
 //! [`crate::audio::NorthDetector`] (the sync channel → north pulses). The estimators
 //! keep their own [`crate::doa::BearingEstimator`] trait (process and finish; a reset
 //! is a new estimator, as they hold large tables and, for the doppler chain, a thread).
+//! The online localizer ([`crate::localize::online::Online`]) has the same three steps
+//! over bearing rows, given the track: `tests/chunking.rs` runs it through the same check.
 
 /// A streaming stage (see the module docs).
 pub trait Stage {

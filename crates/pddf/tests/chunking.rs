@@ -4,8 +4,9 @@
 //! times; values equal to rounding, since a dot product split at a chunk's edge adds in
 //! another order). Each stage is run on the same input cut
 //! at random points (seeded), in pieces from one sample to many thousands, and compared
-//! with the whole. (The online localizer's own test, with rows and the track arriving in
-//! any order, is in `localize::online`.)
+//! with the whole. The online localizer goes through the same check on a whole track;
+//! its own test, with the track also arriving in pieces and rows out of order, is in
+//! `localize::online`.
 
 use pddf::audio::{NorthDetector, ToneConfig, ToneEstimator};
 use pddf::bearing::{PulseDetector, PulseOptions};
@@ -89,6 +90,33 @@ impl Close for pddf::bearing::PulseRecord {
             && self.bearings == o.bearings
             && near(self.bearing_deg, o.bearing_deg)
             && near(self.sigma_deg, o.sigma_deg)
+    }
+}
+
+impl Close for pddf::localize::Estimate {
+    fn close(&self, o: &Self) -> bool {
+        // The filter is seeded and its windows do not depend on the chunking: exact.
+        self == o
+    }
+}
+
+/// The online localizer as a [`Stage`] over bearing rows, on a track already whole.
+struct OnlineOnTrack<'a> {
+    online: pddf::localize::online::Online,
+    poses: &'a pddf::gps::PoseTrack,
+}
+
+impl Stage for OnlineOnTrack<'_> {
+    type Input = [pddf::bearing::BearingRecord];
+    type Output = pddf::localize::Estimate;
+    fn process(&mut self, input: &Self::Input, out: &mut Vec<Self::Output>) {
+        out.extend(self.online.push(input, self.poses));
+    }
+    fn finish(&mut self, out: &mut Vec<Self::Output>) {
+        out.extend(self.online.finish(self.poses));
+    }
+    fn reset(&mut self) {
+        self.online.reset();
     }
 }
 
@@ -249,4 +277,21 @@ fn the_doppler_audio_stages_are_blind_to_chunking() {
         }
         out
     });
+}
+
+#[test]
+fn the_online_localizer_is_blind_to_chunking() {
+    use pddf::gps::{PoseTrack, TrackOptions};
+    use pddf::localize::locate::LocateConfig;
+    use pddf::localize::online::Online;
+    let s = pddf::sim::survey::SurveyScenario { duration_s: 30.0, seed: 5, ..Default::default() };
+    let sv = pddf::sim::survey::simulate_survey(&s);
+    let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+    let cfg = LocateConfig { particles: 1000, seed: 5, ..Default::default() };
+    check_stage(
+        "online localizer",
+        sv.bearings.len(),
+        || OnlineOnTrack { online: Online::new(&cfg), poses: &poses },
+        |cuts| slices(&sv.bearings, cuts),
+    );
 }

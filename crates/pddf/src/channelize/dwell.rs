@@ -57,15 +57,24 @@ pub struct DwellIntegrator {
     /// `Σ T` over each half (for the DC correction).
     table_sum: [Complex64; 2],
     dc_enabled: bool,
+    dc_len: u64,
+    /// The mixer's phasor at each dwell (a memo of a pure function of the sample index,
+    /// so not state a stream teaches).
+    phasor: PhasorStepper,
+    /// What the stream has taught it so far: forgotten by [`DwellIntegrator::reset`].
+    st: DwellState,
+}
+
+/// A [`DwellIntegrator`]'s state: the DC estimate and the dwell in progress.
+#[derive(Debug, Clone, Default)]
+struct DwellState {
     dc: Complex64,
     dc_count: u64,
-    dc_len: u64,
-    // Partial dwell in progress.
+    /// The dwell in progress, its two halves' sums, and whether a flagged sample fell in it.
     cur: u64,
     acc: [Dot; 2],
     acc_flag: bool,
     started: bool,
-    phasor: PhasorStepper,
 }
 
 impl DwellIntegrator {
@@ -99,14 +108,9 @@ impl DwellIntegrator {
             tim,
             table_sum: [s1, s2],
             dc_enabled,
-            dc: Complex64::new(0.0, 0.0),
-            dc_count: 0,
             dc_len,
-            cur: 0,
-            acc: [Dot::default(); 2],
-            acc_flag: false,
-            started: false,
             phasor: PhasorStepper::new(freq, n as i64),
+            st: DwellState::default(),
         })
     }
 
@@ -123,11 +127,7 @@ impl DwellIntegrator {
 
     /// Forgets all history.
     pub fn reset(&mut self) {
-        self.started = false;
-        self.acc = [Dot::default(); 2];
-        self.acc_flag = false;
-        self.dc = Complex64::new(0.0, 0.0);
-        self.dc_count = 0;
+        self.st = DwellState::default();
     }
 
     /// Processes a chunk, appending every dwell it completes to `out`.
@@ -150,16 +150,16 @@ impl DwellIntegrator {
     ) {
         let n_dw = self.array.dwell_samples;
         let end = first + (x.len() / 2) as u64;
-        if !self.started {
+        if !self.st.started {
             // Begin at the first dwell that starts at or after this chunk's first sample.
             let d0 = self.array.dwell_of(first);
-            self.cur = if self.array.dwell_start(d0) >= first as i64 { d0 } else { d0 + 1 };
-            self.acc = [Dot::default(); 2];
-            self.acc_flag = false;
-            self.started = true;
+            self.st.cur = if self.array.dwell_start(d0) >= first as i64 { d0 } else { d0 + 1 };
+            self.st.acc = [Dot::default(); 2];
+            self.st.acc_flag = false;
+            self.st.started = true;
         }
         loop {
-            let nd = self.array.dwell_start(self.cur);
+            let nd = self.array.dwell_start(self.st.cur);
             let seg = [
                 (nd + self.guard as i64, nd + (self.guard + self.half1) as i64),
                 (nd + (self.guard + self.half1) as i64, nd + n_dw as i64),
@@ -173,7 +173,7 @@ impl DwellIntegrator {
                     let ta = 2 * (lo - nd) as usize;
                     let tb = 2 * (hi - nd) as usize;
                     let d = T::cdot(&x[xa..xb], &self.tre[ta..tb], &self.tim[ta..tb]);
-                    let acc = &mut self.acc[h];
+                    let acc = &mut self.st.acc[h];
                     acc.re += d.re;
                     acc.im += d.im;
                     acc.sum_i += d.sum_i;
@@ -182,13 +182,13 @@ impl DwellIntegrator {
             }
             let (ua, ub) = (seg[0].0, seg[1].1);
             if flagged.iter().any(|&(fa, fb)| (fa as i64) < ub.min(end as i64) && (fb as i64) > ua.max(first as i64)) {
-                self.acc_flag = true;
+                self.st.acc_flag = true;
             }
             if ub as u64 > end {
                 break; // the dwell goes on in the next chunk
             }
             out.push(self.finish(nd, scale));
-            self.cur += 1;
+            self.st.cur += 1;
         }
     }
 
@@ -197,34 +197,34 @@ impl DwellIntegrator {
         let n1 = self.half1;
         let n2 = self.array.dwell_samples - self.guard - self.half1;
         let raw = Complex64::new(
-            (self.acc[0].sum_i + self.acc[1].sum_i) as f64 * s,
-            (self.acc[0].sum_q + self.acc[1].sum_q) as f64 * s,
+            (self.st.acc[0].sum_i + self.st.acc[1].sum_i) as f64 * s,
+            (self.st.acc[0].sum_q + self.st.acc[1].sum_q) as f64 * s,
         ) / (n1 + n2) as f64;
-        if self.dc_enabled && !self.acc_flag {
+        if self.dc_enabled && !self.st.acc_flag {
             // Running mean, then an exponential average over ~50 ms of dwells.
-            self.dc_count += 1;
-            let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
-            self.dc += (raw - self.dc) * w;
+            self.st.dc_count += 1;
+            let w = 1.0 / self.st.dc_count.min(self.dc_len) as f64;
+            self.st.dc += (raw - self.st.dc) * w;
         }
         let p = self.phasor.at(nd);
-        let mut h = [0usize, 1].map(|i| Complex64::new(self.acc[i].re as f64, self.acc[i].im as f64) * s);
+        let mut h = [0usize, 1].map(|i| Complex64::new(self.st.acc[i].re as f64, self.st.acc[i].im as f64) * s);
         if self.dc_enabled {
             for (hi, ts) in h.iter_mut().zip(self.table_sum) {
-                *hi -= self.dc * ts;
+                *hi -= self.st.dc * ts;
             }
         }
         let d = DwellSum {
-            dwell: self.cur,
-            antenna: self.array.antenna_of_dwell(self.cur),
+            dwell: self.st.cur,
+            antenna: self.array.antenna_of_dwell(self.st.cur),
             center: nd as f64 + (self.guard + self.array.dwell_samples - 1) as f64 / 2.0,
             h1: h[0] * p,
             h2: h[1] * p,
             n1: n1 as u32,
             n2: n2 as u32,
-            flagged: self.acc_flag,
+            flagged: self.st.acc_flag,
         };
-        self.acc = [Dot::default(); 2];
-        self.acc_flag = false;
+        self.st.acc = [Dot::default(); 2];
+        self.st.acc_flag = false;
         d
     }
 }

@@ -76,27 +76,45 @@ pub struct FreqXlatingFirDecimator {
     h2: Option<Vec<f32>>,
     /// Padded table length, floats.
     padded: usize,
-    /// Stream index of the next output's window start.
-    next_start: u64,
-    /// f32 copy of samples `[hist_first, …)` not yet fully used.
-    hist: Vec<f32>,
-    hist_first: u64,
+    /// Working buffers, reused between calls (no content carries over).
     scratch: Vec<f32>,
     /// Kernel outputs of the batched windows (reused).
     dots: Vec<Dot>,
     rdots: Vec<(f32, f32)>,
     phasors: Vec<Complex64>,
-    produced: u64,
-    start0: u64,
     /// `Σ_j h[j]e^{−j2πfj}`: what a DC offset contributes to every output.
     table_sum: Complex64,
     /// Outputs averaged into the DC estimate (0 = no DC removal).
     dc_len: u64,
-    dc: Complex64,
-    dc_count: u64,
+    /// The mixer's phasor at each output (a memo of a pure function of the index).
     phasor: PhasorStepper,
+    /// What the stream has taught it so far: forgotten by [`FreqXlatingFirDecimator::reset`].
+    st: FirState,
     /// The batch kernels, chosen when the decimator is built.
     simd: Level,
+}
+
+/// A [`FreqXlatingFirDecimator`]'s state: where the stream is, the samples kept for the
+/// next windows, the DC estimate.
+#[derive(Debug, Clone, Default)]
+struct FirState {
+    /// Stream index of the next output's window start.
+    next_start: u64,
+    /// f32 copy of samples `[hist_first, …)` not yet fully used.
+    hist: Vec<f32>,
+    hist_first: u64,
+    /// Outputs produced, and the stream index of the first output's window start.
+    produced: u64,
+    start0: u64,
+    dc: Complex64,
+    dc_count: u64,
+}
+
+impl FirState {
+    /// A stream whose first output's window starts at `start`.
+    fn at(start: u64) -> FirState {
+        FirState { next_start: start, hist_first: start, start0: start, ..Default::default() }
+    }
 }
 
 impl FreqXlatingFirDecimator {
@@ -127,19 +145,13 @@ impl FreqXlatingFirDecimator {
             tim,
             h2,
             padded,
-            next_start: 0,
-            hist: Vec::new(),
-            hist_first: 0,
             scratch: Vec::new(),
             dots: Vec::new(),
             rdots: Vec::new(),
             phasors: Vec::new(),
-            produced: 0,
-            start0: 0,
             table_sum,
             dc_len: 0,
-            dc: Complex64::new(0.0, 0.0),
-            dc_count: 0,
+            st: FirState::at(0),
             phasor: PhasorStepper::new(freq, decim as i64),
             simd: Level::detect(),
         })
@@ -165,25 +177,22 @@ impl FreqXlatingFirDecimator {
 
     /// Stream position (input samples, fractional) that output `m` stands for.
     pub fn center_of(&self, m: u64) -> f64 {
-        self.start0 as f64 + (m * self.decim as u64) as f64 + (self.taps_len as f64 - 1.0) / 2.0
+        self.st.start0 as f64 + (m * self.decim as u64) as f64 + (self.taps_len as f64 - 1.0) / 2.0
     }
 
     /// Outputs produced so far.
     pub fn produced(&self) -> u64 {
-        self.produced
+        self.st.produced
     }
 
     /// Forgets everything the stream taught it — the history and the DC estimate — so
     /// that it runs on as a new decimator would; the next output's window starts at
     /// `start`.
     pub fn reset(&mut self, start: u64) {
-        self.next_start = start;
-        self.start0 = start;
-        self.hist.clear();
-        self.hist_first = start;
-        self.produced = 0;
-        self.dc = Complex64::new(0.0, 0.0);
-        self.dc_count = 0;
+        // The history's storage is kept (its content is not).
+        let mut hist = std::mem::take(&mut self.st.hist);
+        hist.clear();
+        self.st = FirState { hist, ..FirState::at(start) };
     }
 
     /// Finishes the output whose window starts at `next_start`, from its dot product
@@ -191,18 +200,18 @@ impl FreqXlatingFirDecimator {
     /// mixer phasor, and the step to the next window.
     #[inline]
     fn emit(&mut self, mut acc: Complex64, mean: Complex64, out: &mut Vec<Complex32>) {
-        let s = self.next_start;
+        let s = self.st.next_start;
         if self.dc_len > 0 {
-            self.dc_count += 1;
-            let w = 1.0 / self.dc_count.min(self.dc_len) as f64;
-            self.dc += (mean / self.taps_len as f64 - self.dc) * w;
-            acc -= self.dc * self.table_sum;
+            self.st.dc_count += 1;
+            let w = 1.0 / self.st.dc_count.min(self.dc_len) as f64;
+            self.st.dc += (mean / self.taps_len as f64 - self.st.dc) * w;
+            acc -= self.st.dc * self.table_sum;
         }
         let p = self.phasor.at(s as i64);
         let y = acc * p;
         out.push(Complex32::new(y.re as f32, y.im as f32));
-        self.produced += 1;
-        self.next_start += self.decim as u64;
+        self.st.produced += 1;
+        self.st.next_start += self.decim as u64;
     }
 
     /// One window's dot product and plain sum (unscaled): the real-tap kernel when nothing
@@ -221,7 +230,7 @@ impl FreqXlatingFirDecimator {
     /// stream index `first`; the window may begin in the history).
     fn single<T: Sample>(&mut self, first: u64, x: &[T], scale: f32, out: &mut Vec<Complex32>) {
         let l = self.taps_len as u64;
-        let s = self.next_start;
+        let s = self.st.next_start;
         // The dot product at full scale.
         let (acc, mean) = if s >= first {
             let a = 2 * (s - first) as usize;
@@ -237,8 +246,8 @@ impl FreqXlatingFirDecimator {
         } else {
             // The window straddles the chunk boundary: assemble it in f32.
             self.scratch.clear();
-            let h0 = 2 * (s - self.hist_first) as usize;
-            self.scratch.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
+            let h0 = 2 * (s - self.st.hist_first) as usize;
+            self.scratch.extend_from_slice(&self.st.hist[h0.min(self.st.hist.len())..]);
             let need = 2 * (s + l - first) as usize;
             self.scratch.extend(x[..need].iter().map(|v| v.to_f32() * scale));
             self.dot(&self.scratch)
@@ -252,15 +261,15 @@ impl FreqXlatingFirDecimator {
         let count = dots.len();
         let mut ph = std::mem::take(&mut self.phasors);
         ph.resize(count, Complex64::new(0.0, 0.0));
-        self.phasor.fill(self.next_start as i64, &mut ph);
+        self.phasor.fill(self.st.next_start as i64, &mut ph);
         let scale = scale as f64;
         out.extend(dots.zip(&ph).map(|((re, im), p)| {
             let y = Complex64::new(re as f64, im as f64) * (p * scale);
             Complex32::new(y.re as f32, y.im as f32)
         }));
         self.phasors = ph;
-        self.next_start += (count * self.decim) as u64;
-        self.produced += count as u64;
+        self.st.next_start += (count * self.decim) as u64;
+        self.st.produced += count as u64;
     }
 
     /// Processes a chunk of the stream, appending outputs to `out`.
@@ -279,16 +288,16 @@ impl FreqXlatingFirDecimator {
         let len = (x.len() / 2) as u64;
         let end = first + len;
         let l = self.taps_len as u64;
-        if self.hist.is_empty() {
-            self.hist_first = first;
+        if self.st.hist.is_empty() {
+            self.st.hist_first = first;
         }
         // Windows that straddle the previous chunk, one by one; then every window inside
         // the chunk with room for the padded table after it, in one kernel call.
-        while self.next_start < first && self.next_start + l <= end {
+        while self.st.next_start < first && self.st.next_start + l <= end {
             self.single(first, x, scale, out);
         }
-        if self.next_start >= first {
-            let a0 = 2 * (self.next_start - first) as usize;
+        if self.st.next_start >= first {
+            let a0 = 2 * (self.st.next_start - first) as usize;
             if a0 + self.padded <= x.len() {
                 let step = 2 * self.decim;
                 let count = (x.len() - a0 - self.padded) / step + 1;
@@ -317,27 +326,27 @@ impl FreqXlatingFirDecimator {
             }
         }
         // The rest (the chunk's last windows) one by one.
-        while self.next_start + l <= end {
+        while self.st.next_start + l <= end {
             self.single(first, x, scale, out);
         }
         // Keep what the next window needs, as f32 at full scale.
-        let keep_from = self.next_start.max(self.hist_first);
+        let keep_from = self.st.next_start.max(self.st.hist_first);
         let mut new_hist = std::mem::take(&mut self.scratch);
         new_hist.clear();
         if keep_from < end {
             if keep_from < first {
-                let h0 = 2 * (keep_from - self.hist_first) as usize;
-                new_hist.extend_from_slice(&self.hist[h0.min(self.hist.len())..]);
+                let h0 = 2 * (keep_from - self.st.hist_first) as usize;
+                new_hist.extend_from_slice(&self.st.hist[h0.min(self.st.hist.len())..]);
                 new_hist.extend(x.iter().map(|v| v.to_f32() * scale));
             } else {
                 let a = 2 * (keep_from - first) as usize;
                 new_hist.extend(x[a..].iter().map(|v| v.to_f32() * scale));
             }
-            self.hist_first = keep_from;
+            self.st.hist_first = keep_from;
         } else {
-            self.hist_first = end;
+            self.st.hist_first = end;
         }
-        self.scratch = std::mem::replace(&mut self.hist, new_hist);
+        self.scratch = std::mem::replace(&mut self.st.hist, new_hist);
     }
 }
 

@@ -33,6 +33,13 @@ impl Online {
         Online { cfg: cfg.clone(), pf: None, pending: Vec::new() }
     }
 
+    /// Forgets every bearing and the filter, keeping the configuration: runs on as a new
+    /// online localizer would.
+    pub fn reset(&mut self) {
+        self.pf = None;
+        self.pending.clear();
+    }
+
     /// Takes newly arrived bearings (any order), and steps the filter on every window that
     /// is complete and whose poses are final; returns the estimates made, in time order.
     pub fn push(&mut self, bearings: &[BearingRecord], poses: &PoseTrack) -> Vec<Estimate> {
