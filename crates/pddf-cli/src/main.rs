@@ -29,6 +29,8 @@ enum Command {
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Bearings from a HackRF One + Opera Cake as it records (needs `--features hackrf`).
     Live(Box<cmd::live::LiveArgs>),
+    /// The live field station in a browser: compass, strip chart, map; KrakenSDR, GeoJSON and CoT feeds.
+    Serve(Box<cmd::serve::ServeArgs>),
     /// Monte-Carlo evaluation of the localizer: error, ratio to the Cramér–Rao bound, coverage.
     Evaluate(cmd::evaluate::EvaluateArgs),
     /// The main job with no input: the paper's experiments, simulated end to end.
@@ -90,6 +92,7 @@ fn main() {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Live(a) => cmd::live::run(*a),
+        Command::Serve(a) => cmd::serve::run(*a),
     };
     // Exit codes: 0 done; 1 an error (one line naming the file and place, or the option);
     // 2 a usage error (from clap); 128 + N after signal N, once everything made is written.

@@ -3,7 +3,7 @@
 //! binary under test; the demo runs with `--quick`. Left out, and only these: commands
 //! that need radio hardware (`hackrf_transfer`, `hackrf_operacake`, `live` but for
 //! `live --fake`), live runs
-//! that wait for a radio (`--follow`, a trailing `&`), and the set-up, test, install and
+//! that wait for a radio or Ctrl-C (`--follow`, `serve`, a trailing `&`), and the set-up, test, install and
 //! benchmark commands themselves (`cargo test`, `cargo install`, `cargo bench`, `bash
 //! scripts/…`), which CI runs or which download peers.
 
@@ -39,7 +39,8 @@ fn skipped(cmd: &str) -> bool {
     let setup = ["cargo test", "cargo install", "cargo bench", "bash scripts/"];
     // `live --fake` needs no radio: it runs.
     let hardware = hw.iter().any(|s| cmd.contains(s)) && !cmd.contains("--fake");
-    hardware || setup.iter().any(|s| cmd.contains(s)) || cmd.contains("--follow") || cmd.trim_end().ends_with('&')
+    let live = cmd.contains("--follow") || cmd.contains(" serve ") || cmd.trim_end().ends_with('&');
+    hardware || setup.iter().any(|s| cmd.contains(s)) || live
 }
 
 #[test]

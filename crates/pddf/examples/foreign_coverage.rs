@@ -103,6 +103,7 @@ fn generate(seed: u64) -> Instance {
                 confidence: 0.9,
                 sigma_deg: None,
                 tag_hz: None,
+                snr_db: None,
             });
             t += dt;
         }

@@ -6,6 +6,7 @@ use crate::localize::{Ellipse, Estimate};
 use serde_json::json;
 use std::io::Write;
 
+pub mod feeds;
 pub mod fixes;
 pub mod summary;
 

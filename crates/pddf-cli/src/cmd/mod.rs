@@ -9,6 +9,7 @@ pub mod follow;
 pub mod live;
 pub mod locate;
 pub mod rows;
+pub mod serve;
 pub mod simulate;
 pub mod stations;
 pub mod survey;

@@ -101,6 +101,7 @@ impl KrakenRow {
             confidence: confidence_from_db(self.confidence_db),
             sigma_deg: None,
             tag_hz: Some(self.freq_hz),
+            snr_db: None,
         }
     }
 }

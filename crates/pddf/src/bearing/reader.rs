@@ -32,6 +32,8 @@ pub struct BearingRecord {
     /// The tag's frequency, Hz, when the file holds several (its `tag_hz` column, or a
     /// KrakenSDR row's channel).
     pub tag_hz: Option<f64>,
+    /// SNR in 1 kHz, dB, when the file has it (`snr_db_1khz`).
+    pub snr_db: Option<f64>,
 }
 
 /// Reads a bearings CSV from `r`; `path` names it in messages.
@@ -72,7 +74,7 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             ),
         ));
     };
-    let (ic, is, itag) = (find("confidence"), find("sigma_deg"), find("tag_hz"));
+    let (ic, is, itag, isnr) = (find("confidence"), find("sigma_deg"), find("tag_hz"), find("snr_db_1khz"));
     let mut out = Vec::new();
     for (i, line) in lines {
         let lineno = i + 1 + line_offset;
@@ -104,7 +106,8 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
             continue;
         }
         let tag_hz = itag.and_then(|k| get(k).parse::<f64>().ok()).filter(|f| f.is_finite() && *f > 0.0);
-        out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma, tag_hz });
+        let snr_db = isnr.and_then(|k| get(k).parse::<f64>().ok()).filter(|v| v.is_finite());
+        out.push(BearingRecord { timestamp_us: t, bearing_deg: b, confidence: c, sigma_deg: sigma, tag_hz, snr_db });
     }
     sort_rows(path, &mut out, &mut warnings);
     Ok((out, warnings))

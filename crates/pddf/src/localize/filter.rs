@@ -145,6 +145,13 @@ impl ParticleFilter {
         (&self.p, &self.w)
     }
 
+    /// About `max` particles of the cloud (east, north), every k-th with a weight.
+    pub fn thinned_cloud(&self, max: usize) -> Vec<(f64, f64)> {
+        let (p, wts) = self.cloud();
+        let stride = (p.len() / max.max(1)).max(1);
+        (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect()
+    }
+
     /// Resamplings so far.
     pub fn resamples(&self) -> u64 {
         self.resamples

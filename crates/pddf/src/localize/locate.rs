@@ -234,9 +234,7 @@ pub fn locate_until(
     let (fcfg, motion) = filter_setup(cfg, prior);
     let mut pf = ParticleFilter::new(fcfg, noise, motion);
     let (estimates, stopped) = run_filter(&mut pf, &windows, on_step, stop, &mut notes);
-    let (p, wts) = pf.cloud();
-    let stride = (p.len() / 3000).max(1);
-    let cloud = (0..p.len()).step_by(stride).filter(|&i| wts[i] > 0.0).map(|i| (p.e[i], p.n[i])).collect();
+    let cloud = pf.thinned_cloud(3000);
     let Some(last) = estimates.last() else {
         return Err(Error::config("stopped before the first window: no estimate"));
     };

@@ -302,6 +302,7 @@ mod tests {
                 confidence: 0.9,
                 sigma_deg: Some(5.0),
                 tag_hz: None,
+                snr_db: None,
             });
         }
         let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());
@@ -327,6 +328,7 @@ mod tests {
                 confidence: 0.6,
                 sigma_deg: None,
                 tag_hz: None,
+                snr_db: None,
             })
             .collect();
         let (w, st) = build_windows(&bs, &pt, &WindowOptions::default());

@@ -33,6 +33,12 @@ impl Online {
         Online { cfg: cfg.clone(), pf: None, pending: Vec::new() }
     }
 
+    /// About `max` particles of the cloud now (east, north, m), for a map; empty before
+    /// the first window.
+    pub fn cloud(&self, max: usize) -> Vec<(f64, f64)> {
+        self.pf.as_ref().map(|pf| pf.thinned_cloud(max)).unwrap_or_default()
+    }
+
     /// Forgets every bearing and the filter, keeping the configuration: runs on as a new
     /// online localizer would.
     pub fn reset(&mut self) {

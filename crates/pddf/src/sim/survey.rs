@@ -425,6 +425,7 @@ fn bearing_row(
             confidence: 0.15 * rng.random::<f64>(),
             sigma_deg: Some(100.0),
             tag_hz: None,
+            snr_db: None,
         }
     } else if rng.random::<f64>() < s.outlier_rate {
         BearingRecord {
@@ -433,6 +434,7 @@ fn bearing_row(
             confidence: confidence_from_sigma(s.white_deg),
             sigma_deg: Some(s.white_deg),
             tag_hz: None,
+            snr_db: None,
         }
     } else {
         let sigma = if multipath { s.white_deg * 1.5 } else { s.white_deg };
@@ -442,6 +444,7 @@ fn bearing_row(
             confidence: confidence_from_sigma(sigma),
             sigma_deg: Some(sigma),
             tag_hz: None,
+            snr_db: None,
         }
     }
 }

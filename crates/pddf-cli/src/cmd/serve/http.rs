@@ -1,0 +1,199 @@
+//! The web server of `pddf serve`: the page (inside the binary), its event stream, the
+//! feeds, and map tiles from a local folder. Only these paths are served; nothing else
+//! on the disk is reachable (a tile path is four numbers, checked, under `--tiles`).
+//!
+//! | path | what |
+//! | --- | --- |
+//! | `/` | the page |
+//! | `/events` | server-sent events: `snapshot` (everything), then `update` every 100 ms |
+//! | `/state.json` | the snapshot, once |
+//! | `/doa.xml`, `/doa.json` | the KrakenSDR-compatible station feed (`output::feeds`) |
+//! | `/estimate.geojson` | the estimate, its 95 % ellipse and the recent rays |
+//! | `/tiles/Z/X/Y.png` | a tile of `--tiles DIR` (XYZ layout), where given |
+
+use super::hub::Hub;
+use pddf::output::feeds::{doa_json, doa_xml};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use tiny_http::{Header, Request, Response, Server};
+
+/// The page, with its script and style inline: it needs nothing from outside.
+const PAGE: &str = include_str!("page.html");
+
+/// At most this many event streams at once (each holds a thread).
+const MAX_STREAMS: usize = 64;
+
+/// What the server needs.
+pub struct Site {
+    pub hub: Arc<Hub>,
+    pub tiles: Option<PathBuf>,
+    pub stop: Arc<AtomicBool>,
+    streams: AtomicUsize,
+}
+
+impl Site {
+    pub fn new(hub: Arc<Hub>, tiles: Option<PathBuf>, stop: Arc<AtomicBool>) -> Arc<Site> {
+        Arc::new(Site { hub, tiles, stop, streams: AtomicUsize::new(0) })
+    }
+}
+
+fn header(k: &str, v: &str) -> Header {
+    Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("a valid header")
+}
+
+/// Headers on everything: no caching of live data, and a policy that lets the page load
+/// nothing from outside this server.
+fn common(r: Response<std::io::Cursor<Vec<u8>>>, ctype: &str) -> Response<std::io::Cursor<Vec<u8>>> {
+    r.with_header(header("Content-Type", ctype))
+        .with_header(header("Cache-Control", "no-store"))
+        .with_header(header("X-Content-Type-Options", "nosniff"))
+        .with_header(header(
+            "Content-Security-Policy",
+            "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data:",
+        ))
+}
+
+/// Serves until `site.stop` is set.
+pub fn serve(server: Server, site: Arc<Site>) {
+    while !site.stop.load(Ordering::Relaxed) {
+        let req = match server.recv_timeout(std::time::Duration::from_millis(200)) {
+            Ok(Some(r)) => r,
+            Ok(None) => continue,
+            Err(_) => break,
+        };
+        let url = req.url().split('?').next().unwrap_or("/").to_string();
+        if url == "/events" {
+            if site.streams.load(Ordering::Relaxed) >= MAX_STREAMS {
+                let _ = req.respond(Response::from_string("too many streams").with_status_code(503));
+                continue;
+            }
+            let s = site.clone();
+            site.streams.fetch_add(1, Ordering::Relaxed);
+            std::thread::spawn(move || {
+                stream(req, &s);
+                s.streams.fetch_sub(1, Ordering::Relaxed);
+            });
+            continue;
+        }
+        let _ = respond(req, &url, &site);
+    }
+}
+
+/// One request that is not the event stream.
+fn respond(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
+    if req.method() != &tiny_http::Method::Get && req.method() != &tiny_http::Method::Head {
+        return req.respond(Response::from_string("only GET").with_status_code(405));
+    }
+    let ok = |body: String, ctype: &str| common(Response::from_string(body), ctype);
+    let hub = &site.hub;
+    let resp = match url {
+        "/" | "/index.html" => ok(PAGE.to_string(), "text/html; charset=utf-8"),
+        "/state.json" => ok(hub.snapshot_json(), "application/json"),
+        "/doa.xml" => match hub.live().station_report() {
+            Some(r) => ok(doa_xml(&r), "application/xml"),
+            None => ok("no bearing yet".into(), "text/plain").with_status_code(503),
+        },
+        "/doa.json" => match hub.live().station_report() {
+            Some(r) => ok(doa_json(&r).to_string(), "application/json"),
+            None => ok("{}".into(), "application/json").with_status_code(503),
+        },
+        "/estimate.geojson" => ok(estimate_geojson(hub).to_string(), "application/geo+json"),
+        u if u.starts_with("/tiles/") => return tile(req, u, site),
+        _ => ok("not found".into(), "text/plain").with_status_code(404),
+    };
+    req.respond(resp)
+}
+
+/// A tile from `--tiles DIR/Z/X/Y.png`; the path is parsed as numbers, never joined as
+/// given.
+fn tile(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
+    let nums: Vec<u32> = url
+        .trim_start_matches("/tiles/")
+        .trim_end_matches(".png")
+        .split('/')
+        .map(|p| p.parse::<u32>())
+        .collect::<Result<_, _>>()
+        .unwrap_or_default();
+    let file = match (&site.tiles, nums.as_slice()) {
+        (Some(dir), [z, x, y]) if *z <= 24 && url.ends_with(".png") => {
+            Some(dir.join(z.to_string()).join(x.to_string()).join(format!("{y}.png")))
+        }
+        _ => None,
+    };
+    match file.and_then(|f| std::fs::read(f).ok()) {
+        Some(bytes) => req.respond(common(Response::from_data(bytes), "image/png")),
+        None => req.respond(Response::from_string("no tile").with_status_code(404)),
+    }
+}
+
+/// The estimate, its ellipse and the recent rays, for QGIS.
+fn estimate_geojson(hub: &Hub) -> serde_json::Value {
+    use serde_json::json;
+    let l = hub.live();
+    let mut features = Vec::new();
+    if let Some(e) = &l.estimate {
+        features.push(json!({
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": [e.lon, e.lat]},
+            "properties": {"kind": "estimate", "tag": l.tag, "time_us": e.t_us, "ellipse95_major_m": e.major_m,
+                "ellipse95_minor_m": e.minor_m, "ellipse95_orientation_deg": e.orientation_deg},
+        }));
+        if l.ellipse.len() > 3 {
+            features.push(json!({
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [l.ellipse]},
+                "properties": {"kind": "ellipse95", "tag": l.tag},
+            }));
+        }
+    }
+    let ray_m = l.estimate.as_ref().map_or(1000.0, |e| (3.0 * e.major_m).max(500.0));
+    for b in l.recent.iter().rev().filter(|b| b.confidence >= 0.5 && b.lat.is_some() && b.world_deg.is_some()).take(30)
+    {
+        if let (Some(lat), Some(lon), Some(w)) = (b.lat, b.lon, b.world_deg) {
+            let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: lat, lon_deg: lon, alt_m: 0.0 });
+            let (la2, lo2) = frame.latlon(ray_m * w.to_radians().sin(), ray_m * w.to_radians().cos());
+            features.push(json!({
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": [[lon, lat], [lo2, la2]]},
+                "properties": {"kind": "ray", "station": l.station, "time_us": b.t_us, "azimuth_deg": w,
+                    "confidence": b.confidence},
+            }));
+        }
+    }
+    json!({"type": "FeatureCollection", "features": features})
+}
+
+/// The event stream: headers, then every event the hub queues for this client, flushed
+/// at once; a comment every 10 s keeps proxies from closing it. Ends when the client
+/// goes or the server stops.
+fn stream(req: Request, site: &Site) {
+    let rx = site.hub.subscribe();
+    let mut w = req.into_writer();
+    let head = "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n\
+                Connection: close\r\nX-Accel-Buffering: no\r\n\r\nretry: 1000\n\n";
+    if w.write_all(head.as_bytes()).and_then(|_| w.flush()).is_err() {
+        return;
+    }
+    let mut idle = std::time::Instant::now();
+    while !site.stop.load(Ordering::Relaxed) {
+        match rx.recv_timeout(std::time::Duration::from_millis(250)) {
+            Ok(m) => {
+                if w.write_all(m.as_bytes()).and_then(|_| w.flush()).is_err() {
+                    return;
+                }
+                idle = std::time::Instant::now();
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                if idle.elapsed().as_secs() >= 10 {
+                    if w.write_all(b": keep-alive\n\n").and_then(|_| w.flush()).is_err() {
+                        return;
+                    }
+                    idle = std::time::Instant::now();
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
+        }
+    }
+}

@@ -1,0 +1,404 @@
+//! The live state the page and the feeds are drawn from, and the clients it is pushed to.
+//!
+//! The pipeline only records into the [`Hub`] (one short lock per row: a push onto a
+//! bounded ring). A broadcaster thread wakes every [`TICK`], turns what came in since the
+//! last tick into one server-sent event (bearings thinned to at most [`MAX_PER_TICK`], the
+//! latest estimate and cloud, the status) and offers it to every client's bounded queue.
+//! A client whose queue is full (slow, or stalled) loses that event, counted, and is sent
+//! a whole snapshot once it has room again; nothing waits for it. So the pipeline's cost
+//! does not grow with the clients, and a stalled one holds up nothing.
+
+use pddf::output::feeds::StationReport;
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// How often the clients are sent what is new.
+pub const TICK: Duration = Duration::from_millis(100);
+/// At most this many bearings per tick go to the page (the most recent and the most
+/// confident are kept).
+pub const MAX_PER_TICK: usize = 40;
+/// Bearings kept for a page that connects (its trail and strip chart).
+const RECENT: usize = 1500;
+/// Track points kept (thinned by two when full).
+const TRACK_MAX: usize = 4000;
+/// Events a client may have waiting before it loses some.
+const QUEUE: usize = 64;
+
+/// Unix time now, µs.
+pub fn now_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
+}
+
+/// One bearing as the page draws it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BearingEvent {
+    /// The bearing's own time, UNIX µs.
+    pub t_us: i64,
+    /// When the row entered the pipeline, UNIX µs (the host's clock; for latency).
+    pub recv_us: i64,
+    /// Relative to the vehicle, degrees clockwise from its forward axis.
+    pub rel_deg: f64,
+    /// World azimuth, degrees clockwise from true north (`None` without a pose).
+    pub world_deg: Option<f64>,
+    pub confidence: f64,
+    pub snr_db: Option<f64>,
+    /// The platform at the bearing, WGS84 degrees.
+    pub lat: Option<f64>,
+    pub lon: Option<f64>,
+}
+
+/// The platform's latest pose.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PoseEvent {
+    pub t_us: i64,
+    pub lat: f64,
+    pub lon: f64,
+    pub heading_deg: f64,
+}
+
+/// The localizer's latest estimate.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EstimateEvent {
+    pub t_us: i64,
+    pub lat: f64,
+    pub lon: f64,
+    pub sd_east_m: f64,
+    pub sd_north_m: f64,
+    pub major_m: f64,
+    pub minor_m: f64,
+    pub orientation_deg: f64,
+}
+
+/// Counters and descriptions for the status panel.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Status {
+    pub source: String,
+    pub rows_in: u64,
+    /// Rows without a pose (outside the track, or in a GPS gap).
+    pub rows_without_pose: u64,
+    /// Rows whose time was before the last one's.
+    pub rows_late: u64,
+    /// Input rate over the last seconds, rows/s.
+    pub rate_hz: f64,
+    pub noise_model: String,
+    pub clients: usize,
+    /// Events not delivered to slow clients (they got a snapshot instead).
+    pub events_dropped: u64,
+    /// Whether the input has ended.
+    pub ended: bool,
+}
+
+/// What the hub holds.
+#[derive(Debug, Default)]
+pub struct Live {
+    pub tag: String,
+    pub station: String,
+    pub freq_hz: f64,
+    /// Whether the server has map tiles (`--tiles`).
+    pub tiles: bool,
+    pub recent: VecDeque<BearingEvent>,
+    /// Bearings since the last tick.
+    pending: Vec<BearingEvent>,
+    pub track: Vec<[f64; 2]>,
+    pub pose: Option<PoseEvent>,
+    pub estimate: Option<EstimateEvent>,
+    pub ellipse: Vec<[f64; 2]>,
+    pub cloud: Vec<[f64; 2]>,
+    pub status: Status,
+    last_t_us: i64,
+    rate_window: VecDeque<Instant>,
+    changed: bool,
+    /// When the last update went out (one goes at least every second: the status moves).
+    last_sent: Option<Instant>,
+}
+
+impl Live {
+    /// The latest bearing as a KrakenSDR station report (`None` before one with a pose).
+    pub fn station_report(&self) -> Option<StationReport> {
+        let b = self.recent.iter().rev().find(|b| b.lat.is_some())?;
+        let heading = match b.world_deg {
+            Some(w) => w - b.rel_deg,
+            None => 0.0,
+        };
+        Some(StationReport {
+            station: self.station.clone(),
+            t_us: b.t_us,
+            freq_hz: self.freq_hz,
+            lat_deg: b.lat.unwrap_or(0.0),
+            lon_deg: b.lon.unwrap_or(0.0),
+            heading_deg: pddf::angle::wrap_360(heading),
+            bearing_deg: b.rel_deg,
+            confidence: b.confidence,
+            snr_db: b.snr_db.unwrap_or(0.0),
+        })
+    }
+}
+
+/// One client's queue.
+struct Client {
+    tx: SyncSender<Arc<String>>,
+    /// It lost an event: send it a whole snapshot next.
+    stale: bool,
+}
+
+/// The live state and its clients.
+pub struct Hub {
+    live: Mutex<Live>,
+    clients: Mutex<Vec<Client>>,
+}
+
+impl Hub {
+    /// A hub for `tag` (its name, shown on the page) heard by `station` at `freq_hz`.
+    pub fn new(tag: &str, station: &str, freq_hz: f64, source: &str) -> Arc<Hub> {
+        let live = Live {
+            tag: tag.into(),
+            station: station.into(),
+            freq_hz,
+            status: Status { source: source.into(), ..Default::default() },
+            ..Default::default()
+        };
+        Arc::new(Hub { live: Mutex::new(live), clients: Mutex::new(Vec::new()) })
+    }
+
+    /// The state, locked (a poisoned lock is taken as it is: the state is plain data).
+    pub fn live(&self) -> MutexGuard<'_, Live> {
+        self.live.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Records one bearing (the pipeline's per-row cost: this lock and a ring push).
+    pub fn bearing(&self, b: BearingEvent) {
+        let mut l = self.live();
+        l.status.rows_in += 1;
+        if b.lat.is_none() {
+            l.status.rows_without_pose += 1;
+        }
+        if b.t_us < l.last_t_us {
+            l.status.rows_late += 1;
+        }
+        l.last_t_us = l.last_t_us.max(b.t_us);
+        let now = Instant::now();
+        l.rate_window.push_back(now);
+        while l.rate_window.front().is_some_and(|t| now.duration_since(*t) > Duration::from_secs(2)) {
+            l.rate_window.pop_front();
+        }
+        if l.recent.len() == RECENT {
+            l.recent.pop_front();
+        }
+        l.recent.push_back(b);
+        if l.pending.len() < 4 * RECENT {
+            l.pending.push(b);
+        }
+        l.changed = true;
+    }
+
+    /// Records the platform's pose.
+    pub fn pose(&self, p: PoseEvent) {
+        let mut l = self.live();
+        let moved = l.track.last().is_none_or(|q| (q[0] - p.lon).abs() + (q[1] - p.lat).abs() > 1e-7);
+        if moved {
+            if l.track.len() >= TRACK_MAX {
+                l.track = l.track.iter().step_by(2).copied().collect();
+            }
+            l.track.push([p.lon, p.lat]);
+        }
+        l.pose = Some(p);
+        l.changed = true;
+    }
+
+    /// Records an estimate, its ellipse ring and a thinned cloud (all [lon, lat]).
+    pub fn estimate(&self, e: EstimateEvent, ellipse: Vec<[f64; 2]>, cloud: Vec<[f64; 2]>, noise: String) {
+        let mut l = self.live();
+        l.estimate = Some(e);
+        l.ellipse = ellipse;
+        l.cloud = cloud;
+        l.status.noise_model = noise;
+        l.changed = true;
+    }
+
+    /// The input has ended.
+    pub fn ended(&self) {
+        let mut l = self.live();
+        l.status.ended = true;
+        l.changed = true;
+    }
+
+    /// A new client: its queue, first a whole snapshot.
+    pub fn subscribe(&self) -> Receiver<Arc<String>> {
+        let (tx, rx) = sync_channel(QUEUE);
+        let snap = Arc::new(sse("snapshot", &self.snapshot_json()));
+        let _ = tx.try_send(snap);
+        let mut c = self.clients.lock().unwrap_or_else(|p| p.into_inner());
+        c.push(Client { tx, stale: false });
+        rx
+    }
+
+    /// Clients connected.
+    pub fn clients(&self) -> usize {
+        self.clients.lock().unwrap_or_else(|p| p.into_inner()).len()
+    }
+
+    /// Everything a page needs to draw from scratch, as JSON.
+    pub fn snapshot_json(&self) -> String {
+        let l = self.live();
+        let recent: Vec<&BearingEvent> = l.recent.iter().collect();
+        serde_json::json!({
+            "tag": l.tag,
+            "station": l.station,
+            "freq_hz": l.freq_hz,
+            "tiles": l.tiles,
+            "bearings": recent,
+            "track": l.track,
+            "pose": l.pose,
+            "estimate": l.estimate,
+            "ellipse": l.ellipse,
+            "cloud": l.cloud,
+            "status": l.status,
+        })
+        .to_string()
+    }
+
+    /// One tick: what is new since the last, to every client (a snapshot to those that
+    /// lost an event), or the status alone after a second without news. Returns whether
+    /// anything was sent.
+    pub fn tick(&self) -> bool {
+        let update = {
+            let mut l = self.live();
+            let quiet = l.last_sent.is_some_and(|t| t.elapsed() < Duration::from_secs(1));
+            if !l.changed && quiet {
+                return false;
+            }
+            l.changed = false;
+            l.last_sent = Some(Instant::now());
+            let n = l.rate_window.len();
+            let span = match (l.rate_window.front(), l.rate_window.back()) {
+                (Some(a), Some(b)) if n > 1 => b.duration_since(*a).as_secs_f64(),
+                _ => 0.0,
+            };
+            l.status.rate_hz = if span > 0.0 { (n - 1) as f64 / span } else { 0.0 };
+            l.status.clients = self.clients();
+            let pending = thin(std::mem::take(&mut l.pending), MAX_PER_TICK);
+            serde_json::json!({
+                "bearings": pending,
+                "pose": l.pose,
+                "estimate": l.estimate,
+                "ellipse": l.ellipse,
+                "cloud": l.cloud,
+                "status": l.status,
+            })
+            .to_string()
+        };
+        let msg = Arc::new(sse("update", &update));
+        let mut snapshot: Option<Arc<String>> = None;
+        let mut dropped = 0u64;
+        {
+            let mut clients = self.clients.lock().unwrap_or_else(|p| p.into_inner());
+            clients.retain_mut(|c| {
+                let m = if c.stale {
+                    snapshot.get_or_insert_with(|| Arc::new(sse("snapshot", &self.snapshot_json()))).clone()
+                } else {
+                    msg.clone()
+                };
+                match c.tx.try_send(m) {
+                    Ok(()) => {
+                        c.stale = false;
+                        true
+                    }
+                    Err(TrySendError::Full(_)) => {
+                        c.stale = true;
+                        dropped += 1;
+                        true
+                    }
+                    Err(TrySendError::Disconnected(_)) => false,
+                }
+            });
+        }
+        if dropped > 0 {
+            self.live().status.events_dropped += dropped;
+        }
+        true
+    }
+}
+
+/// At most `max` of `v`: every bearing when few, else the most confident, in time order.
+fn thin(mut v: Vec<BearingEvent>, max: usize) -> Vec<BearingEvent> {
+    if v.len() <= max {
+        return v;
+    }
+    // Keep the newest always (the compass shows it), and the most confident of the rest.
+    let newest = v.pop();
+    v.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    v.truncate(max - 1);
+    v.sort_by_key(|b| b.t_us);
+    v.extend(newest);
+    v
+}
+
+/// One server-sent event.
+fn sse(event: &str, data: &str) -> String {
+    format!("event: {event}\ndata: {data}\n\n")
+}
+
+/// Runs [`Hub::tick`] every [`TICK`] until `stop` says so.
+pub fn broadcast(hub: Arc<Hub>, stop: Arc<std::sync::atomic::AtomicBool>) {
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(TICK);
+        hub.tick();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn b(t: i64, c: f64) -> BearingEvent {
+        BearingEvent {
+            t_us: t,
+            recv_us: t,
+            rel_deg: 10.0,
+            world_deg: Some(40.0),
+            confidence: c,
+            snr_db: None,
+            lat: Some(52.0),
+            lon: Some(5.0),
+        }
+    }
+
+    #[test]
+    fn thinning_keeps_the_newest_and_the_most_confident_in_order() {
+        let v: Vec<BearingEvent> = (0..100).map(|i| b(i, (i % 10) as f64 / 10.0)).collect();
+        let t = thin(v, 10);
+        assert_eq!(t.len(), 10);
+        assert_eq!(t.last().unwrap().t_us, 99);
+        assert!(t.windows(2).all(|w| w[0].t_us < w[1].t_us));
+        assert!(t[..9].iter().all(|x| x.confidence >= 0.9 - 1e-12));
+    }
+
+    /// A client that never reads loses events but never blocks the hub; one that reads
+    /// gets every tick.
+    #[test]
+    fn a_stalled_client_holds_up_nothing() {
+        let hub = Hub::new("fox", "cart", 150e6, "test");
+        let stalled = hub.subscribe();
+        let live = hub.subscribe();
+        let mut got = 0;
+        let t0 = Instant::now();
+        for i in 0..(QUEUE as i64 * 3) {
+            hub.bearing(b(i, 0.9));
+            assert!(hub.tick());
+            while live.try_recv().is_ok() {
+                got += 1;
+            }
+        }
+        assert!(t0.elapsed() < Duration::from_secs(2));
+        // The reader had the snapshot and every update.
+        assert_eq!(got, 1 + QUEUE * 3);
+        assert!(hub.live().status.events_dropped > 0);
+        drop(stalled);
+        hub.bearing(b(1000, 0.9));
+        hub.tick();
+        assert_eq!(hub.clients(), 1, "the closed client is let go");
+    }
+}

@@ -1,0 +1,321 @@
+//! `pddf serve`: the live field station in a browser. The same process reads the
+//! bearings (a recorded run replayed at its own pace, or a file another pddf appends to),
+//! fuses them with the track in the online localizer, and serves a page that shows the
+//! compass, the strip chart and the map, with feeds for other tools (`http`): KrakenSDR's
+//! `/doa.xml`, GeoJSON for QGIS, and Cursor-on-Target over UDP where asked.
+//!
+//! Data flow: source rows → [`hub::Hub`] (each row recorded; thinned for the browser
+//! every 100 ms by the broadcaster) and → the online localizer → estimates and the cloud
+//! into the hub. The server binds to 127.0.0.1 unless `--listen` says otherwise.
+
+mod http;
+mod hub;
+
+use crate::cmd::locate::FrameArg;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use hub::{BearingEvent, EstimateEvent, Hub, PoseEvent, now_us};
+use pddf::bearing::BearingRecord;
+use pddf::gps::pose::HeadingMode;
+use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::localize::Estimate;
+use pddf::localize::job::Search;
+use pddf::localize::locate::LocateConfig;
+use pddf::localize::online::Online;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Options of `pddf serve`.
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// A recorded bearings CSV, replayed at its own pace (times --speed).
+    #[arg(long, conflicts_with = "bearings", required_unless_present = "bearings")]
+    pub replay: Option<PathBuf>,
+    /// A bearings CSV another program appends to (`pddf live -o FILE`, `pddf bearings -
+    /// -o FILE`), followed as it grows.
+    #[arg(long)]
+    pub bearings: Option<PathBuf>,
+    /// The track: CSV, GPX or NMEA, or with --bearings a live NMEA source tcp://HOST:PORT.
+    #[arg(long)]
+    pub track: PathBuf,
+    /// Replay speed: 10 plays ten seconds of the run each second; 0 as fast as it goes.
+    #[arg(long, default_value_t = 1.0, value_parser = super::finite_in(0.0, 1e6))]
+    pub speed: f64,
+    /// Address to serve on (loopback unless told otherwise; port 0 picks a free one).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Map tiles from a local folder in the XYZ layout (DIR/Z/X/Y.png), no network.
+    #[arg(long)]
+    pub tiles: Option<PathBuf>,
+    /// Send Cursor-on-Target events (bearing lines, the estimate) over UDP to HOST:PORT.
+    #[arg(long)]
+    pub cot: Option<String>,
+    /// The tag's name on the page and in the feeds.
+    #[arg(long, default_value = "tag")]
+    pub name: String,
+    /// This station's name (the feeds' STATION_ID, the rays' label).
+    #[arg(long, default_value = "pddf")]
+    pub station: String,
+    /// The tag's frequency (in a bearings file of several tags, the one to show), e.g.
+    /// 150.1M.
+    #[arg(long, value_parser = crate::cmd::radio_freq)]
+    pub tag_freq: Option<f64>,
+    /// What the bearings are measured from.
+    #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
+    pub bearing_frame: FrameArg,
+    /// Particles of the online localizer.
+    #[arg(long, default_value_t = 20_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=2_000_000), |v| v as usize))]
+    pub particles: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Seconds to go on serving once the input has ended (default: until Ctrl-C).
+    #[arg(long, value_parser = super::finite_in(0.0, 1e7))]
+    pub linger: Option<f64>,
+}
+
+/// Runs `pddf serve`.
+pub fn run(a: ServeArgs) -> Result<()> {
+    let server = tiny_http::Server::http(&a.listen).map_err(|e| anyhow::anyhow!("--listen {}: {e}", a.listen))?;
+    let addr = server.server_addr().to_ip().context("--listen: not an IP address")?;
+    let source = match (&a.replay, &a.bearings) {
+        (Some(p), _) => format!("replay of {} at {}×", p.display(), a.speed),
+        (_, Some(p)) => format!("following {}", p.display()),
+        _ => unreachable!("clap requires one"),
+    };
+    let hub = Hub::new(&a.name, &a.station, a.tag_freq.unwrap_or(0.0), &source);
+    hub.live().tiles = a.tiles.is_some();
+    let stop = Arc::new(AtomicBool::new(false));
+    let site = http::Site::new(hub.clone(), a.tiles.clone(), stop.clone());
+    let web = std::thread::spawn(move || http::serve(server, site));
+    let (h2, s2) = (hub.clone(), stop.clone());
+    let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
+    eprintln!("pddf serve: http://{addr}/ ({source}; Ctrl-C ends)");
+    let cot = a.cot.as_deref().map(Cot::new).transpose()?;
+    let mut p = Pipeline { a: &a, hub: hub.clone(), cot, online: None, last_cot: 0, last_cot_bearing: 0 };
+    let result = match &a.replay {
+        Some(path) => p.replay(path),
+        None => p.follow(a.bearings.as_deref().unwrap_or(std::path::Path::new("-"))),
+    };
+    hub.ended();
+    if result.is_ok() {
+        eprintln!("pddf serve: the input has ended; still serving");
+        let t = Instant::now();
+        while !crate::interrupted() && a.linger.is_none_or(|l| t.elapsed().as_secs_f64() < l) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let _ = ticker.join();
+    let _ = web.join();
+    result
+}
+
+/// Cursor-on-Target over UDP.
+struct Cot {
+    sock: std::net::UdpSocket,
+    to: String,
+}
+
+impl Cot {
+    fn new(to: &str) -> Result<Cot> {
+        use std::net::ToSocketAddrs;
+        to.to_socket_addrs().with_context(|| format!("--cot {to}: not HOST:PORT"))?;
+        let sock = std::net::UdpSocket::bind("0.0.0.0:0").context("--cot: a UDP socket")?;
+        Ok(Cot { sock, to: to.into() })
+    }
+
+    /// Sends one event; a failed send is not worth stopping for (UDP, best effort).
+    fn send(&self, xml: &str) {
+        let _ = self.sock.send_to(xml.as_bytes(), &self.to);
+    }
+}
+
+/// The source → hub → localizer loop.
+struct Pipeline<'a> {
+    a: &'a ServeArgs,
+    hub: Arc<Hub>,
+    cot: Option<Cot>,
+    online: Option<Online>,
+    /// Times of the last CoT estimate and bearing sent (at most one of each a second).
+    last_cot: i64,
+    last_cot_bearing: i64,
+}
+
+impl Pipeline<'_> {
+    fn track_options(&self) -> TrackOptions {
+        let heading = if self.a.bearing_frame == FrameArg::World { HeadingMode::North } else { HeadingMode::Auto };
+        TrackOptions { heading, ..Default::default() }
+    }
+
+    /// The localizer, built once the track is known (its search square from the track).
+    fn online(&mut self, poses: &PoseTrack) -> Result<&mut Online> {
+        if self.online.is_none() {
+            let cfg = LocateConfig { particles: self.a.particles, seed: self.a.seed, ..Default::default() };
+            let cfg = Search::default().apply(&cfg, poses)?;
+            self.online = Some(Online::new(&cfg));
+        }
+        Ok(self.online.as_mut().expect("just built"))
+    }
+
+    /// Records rows into the hub (with the pose at each, where the track has one).
+    fn record(&mut self, rows: &[BearingRecord], poses: Option<&PoseTrack>) {
+        let world = self.a.bearing_frame == FrameArg::World;
+        for r in rows {
+            let pose = poses.and_then(|p| p.pose_at(r.timestamp_us).map(|q| (p.frame.latlon(q.east_m, q.north_m), q)));
+            let ev = BearingEvent {
+                t_us: r.timestamp_us,
+                recv_us: now_us(),
+                rel_deg: r.bearing_deg,
+                world_deg: match (&pose, world) {
+                    (_, true) => Some(r.bearing_deg),
+                    (Some((_, q)), false) => Some(pddf::angle::wrap_360(q.heading_rad.to_degrees() + r.bearing_deg)),
+                    _ => None,
+                },
+                confidence: r.confidence,
+                snr_db: r.snr_db,
+                lat: pose.as_ref().map(|p| p.0.0),
+                lon: pose.as_ref().map(|p| p.0.1),
+            };
+            self.hub.bearing(ev);
+            if let Some(cot) = &self.cot
+                && r.confidence >= 0.5
+                && r.timestamp_us - self.last_cot_bearing >= 1_000_000
+                && let Some(rep) = self.hub.live().station_report()
+            {
+                cot.send(&pddf::output::feeds::cot_bearing(&rep, &self.a.name, 2000.0));
+                self.last_cot_bearing = r.timestamp_us;
+            }
+        }
+        if let (Some(p), Some(last)) = (poses, rows.last())
+            && let Some(q) = p.pose_at(last.timestamp_us)
+        {
+            let (lat, lon) = p.frame.latlon(q.east_m, q.north_m);
+            self.hub.pose(PoseEvent { t_us: last.timestamp_us, lat, lon, heading_deg: q.heading_rad.to_degrees() });
+        }
+    }
+
+    /// Publishes the newest of `made` (estimates in time order) with the cloud now.
+    fn publish(&mut self, made: &[Estimate], poses: &PoseTrack) {
+        let Some(e) = made.iter().rev().find(|e| pddf::output::is_finite_estimate(e)) else { return };
+        let el = e.ellipse95();
+        let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
+        let ll = |(x, y): (f64, f64)| {
+            let (la, lo) = poses.frame.latlon(x, y);
+            [lo, la]
+        };
+        let ring = pddf::output::ellipse_ring(e, &el, 72).into_iter().map(ll).collect();
+        let cloud = self.online.as_ref().map(|o| o.cloud(800)).unwrap_or_default().into_iter().map(ll).collect();
+        let n = Online::NOISE;
+        let noise = format!(
+            "floor {:.1}°, λ {:.2}, outliers {:.0} % (fixed while live)",
+            n.floor_rad.to_degrees(),
+            n.temper,
+            100.0 * n.outlier
+        );
+        let ev = EstimateEvent {
+            t_us: e.t_us,
+            lat,
+            lon,
+            sd_east_m: e.cov[0][0].max(0.0).sqrt(),
+            sd_north_m: e.cov[1][1].max(0.0).sqrt(),
+            major_m: el.major_m,
+            minor_m: el.minor_m,
+            orientation_deg: el.orientation_deg,
+        };
+        self.hub.estimate(ev, ring, cloud, noise);
+        if let Some(cot) = &self.cot
+            && e.t_us - self.last_cot >= 1_000_000
+        {
+            cot.send(&pddf::output::feeds::cot_estimate(
+                &self.a.name,
+                e.t_us,
+                lat,
+                lon,
+                el.major_m,
+                el.minor_m,
+                el.orientation_deg,
+            ));
+            self.last_cot = e.t_us;
+        }
+    }
+
+    /// A recorded run, at its own pace times `--speed`.
+    fn replay(&mut self, path: &std::path::Path) -> Result<()> {
+        let name = self.a.track.display().to_string();
+        if name.starts_with("tcp://") {
+            bail!("--replay takes a track file, not a live source ({name})");
+        }
+        let track = load_track(&self.a.track)?;
+        for w in track.warnings.lines() {
+            eprintln!("pddf: warning: {w}");
+        }
+        let poses = PoseTrack::new(&track, &self.track_options(), &name)?;
+        let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
+        let (rows, warns) = pddf::bearing::read_bearings(path, std::io::BufReader::new(file))?;
+        for w in warns.lines() {
+            eprintln!("pddf: warning: {w}");
+        }
+        let rows = pddf::bearing::select_tag(rows, self.a.tag_freq, path)?;
+        let Some(first) = rows.first() else { bail!("{}: no bearings to replay", path.display()) };
+        let (t0, start) = (first.timestamp_us, Instant::now());
+        let mut from = 0;
+        for i in 0..rows.len() {
+            if crate::interrupted() {
+                break;
+            }
+            let t = rows[i].timestamp_us;
+            if self.a.speed > 0.0 {
+                let due = Duration::from_secs_f64(((t - t0) as f64 * 1e-6 / self.a.speed).max(0.0));
+                if let Some(wait) = due.checked_sub(start.elapsed()) {
+                    std::thread::sleep(wait);
+                }
+            }
+            self.record(&rows[i..=i], Some(&poses));
+            // The localizer takes the rows a quarter second (of the run's time) at a time.
+            if t - rows[from].timestamp_us >= 250_000 || i + 1 == rows.len() {
+                let made = self.online(&poses)?.push(&rows[from..=i], &poses);
+                self.publish(&made, &poses);
+                from = i + 1;
+            }
+        }
+        let made = self.online(&poses)?.finish(&poses);
+        self.publish(&made, &poses);
+        Ok(())
+    }
+
+    /// A bearings file that grows, with a track file or a live NMEA source; ends at
+    /// Ctrl-C, or after 10 s of nothing new once the input has started.
+    fn follow(&mut self, path: &std::path::Path) -> Result<()> {
+        let name = self.a.track.display().to_string();
+        let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
+        let mut tail = pddf::bearing::tail::BearingsTail::new(path);
+        let mut idle = 0.0;
+        let poll = 0.1;
+        while !crate::interrupted() {
+            let track = match &feed {
+                Some(f) => f.track(&self.a.track).ok(),
+                None => load_track(&self.a.track).ok(),
+            };
+            let poses = track.and_then(|t| PoseTrack::new(&t, &self.track_options(), &name).ok());
+            let (rows, warns) = tail.poll(&mut |m| eprintln!("pddf: {m}"))?;
+            for w in warns.lines() {
+                eprintln!("pddf: warning: {w}");
+            }
+            let rows = pddf::bearing::select_tag(rows, self.a.tag_freq, path)?;
+            self.record(&rows, poses.as_ref());
+            if let Some(p) = &poses {
+                let made = self.online(p)?.push(&rows, p);
+                self.publish(&made, p);
+            }
+            idle = if rows.is_empty() { idle + poll } else { 0.0 };
+            if tail.started() && idle >= 10.0 {
+                break;
+            }
+            std::thread::sleep(Duration::from_secs_f64(poll));
+        }
+        Ok(())
+    }
+}

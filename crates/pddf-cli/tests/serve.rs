@@ -1,0 +1,315 @@
+//! `pddf serve` end to end: a replayed survey, its feeds checked against the simulator's
+//! truth (the KrakenSDR station feed in Kraken's own angle convention, the estimate's
+//! GeoJSON, Cursor-on-Target over UDP), the event stream, stalled clients, what the
+//! server refuses to serve, and the page in a real browser (Debian's chromium, installed
+//! by scripts/install-test-tools.sh).
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> PathBuf {
+    assert_cmd::cargo::cargo_bin("pddf")
+}
+
+/// A survey: a cart on a 40 m circle for `secs` s, the tag at (10, 20) m.
+fn survey(dir: &Path, secs: &str) -> PathBuf {
+    let base = dir.join("s");
+    let o = Command::new(bin())
+        .args(["simulate", "survey", "--path-size", "40", "--duration", secs, "--seed", "3", "--out"])
+        .arg(&base)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    base
+}
+
+fn f(base: &Path, ext: &str) -> PathBuf {
+    PathBuf::from(format!("{}.{ext}", base.display()))
+}
+
+/// A running `pddf serve` and the address it bound.
+struct Served {
+    child: Child,
+    addr: String,
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts `pddf serve --replay` of the survey on a free loopback port.
+fn serve(base: &Path, extra: &[&str]) -> Served {
+    let mut child = Command::new(bin())
+        .arg("serve")
+        .arg("--replay")
+        .arg(f(base, "bearings.csv"))
+        .arg("--track")
+        .arg(f(base, "track.csv"))
+        .args(["--listen", "127.0.0.1:0", "--linger", "60", "--particles", "5000"])
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    let addr = line.split("http://").nth(1).and_then(|s| s.split('/').next()).unwrap_or_else(|| panic!("{line}"));
+    // Keep draining its messages so it never blocks on a full pipe.
+    std::thread::spawn(move || for _ in err.lines() {});
+    Served { child, addr: addr.to_string() }
+}
+
+/// A GET: status code, headers and body.
+fn get(addr: &str, path: &str) -> (u16, String, Vec<u8>) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    // HTTP/1.0: the whole body, never chunked.
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut buf = Vec::new();
+    s.read_to_end(&mut buf).unwrap();
+    let split = buf.windows(4).position(|w| w == b"\r\n\r\n").unwrap_or(buf.len());
+    let head = String::from_utf8_lossy(&buf[..split]).to_string();
+    let code = head.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (code, head, buf[(split + 4).min(buf.len())..].to_vec())
+}
+
+fn json(addr: &str, path: &str) -> serde_json::Value {
+    let (code, _, body) = get(addr, path);
+    assert_eq!(code, 200, "{path}");
+    serde_json::from_slice(&body).unwrap()
+}
+
+/// Waits (at most `secs`) until the replay has ended.
+fn wait_ended(addr: &str, secs: f64) -> serde_json::Value {
+    let t = Instant::now();
+    loop {
+        let s = json(addr, "/state.json");
+        if s["status"]["ended"] == true {
+            return s;
+        }
+        assert!(t.elapsed().as_secs_f64() < secs, "the replay did not end in {secs} s: {}", s["status"]);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// The tag's position (lat, lon) from the truth CSV.
+fn truth(base: &Path) -> (f64, f64) {
+    let t = std::fs::read_to_string(f(base, "truth.csv")).unwrap();
+    let v: Vec<f64> = t.lines().nth(1).unwrap().split(',').skip(1).take(2).map(|x| x.parse().unwrap()).collect();
+    (v[0], v[1])
+}
+
+/// Distance (m) and azimuth (degrees from north) from `a` to `b`, flat earth (exact to
+/// millimetres over these distances), computed here rather than by pddf.
+fn towards(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    let k = std::f64::consts::PI / 180.0;
+    let (dn, de) = ((b.0 - a.0) * k * 6_371_008.8, (b.1 - a.1) * k * 6_371_008.8 * (a.0 * k).cos());
+    (de.hypot(dn), de.atan2(dn).to_degrees().rem_euclid(360.0))
+}
+
+fn tag<'a>(xml: &'a str, k: &str) -> &'a str {
+    xml.split(&format!("<{k}>")).nth(1).and_then(|s| s.split(&format!("</{k}>")).next()).unwrap_or("")
+}
+
+/// The KrakenSDR feed, read as df-aggregator reads it (HEADING + 360 − DOA), points from
+/// the station at the true tag; the estimate's GeoJSON lies on it; a CoT listener hears
+/// bearing lines and the estimate.
+#[test]
+fn the_feeds_point_at_the_tag() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "60");
+    let cot = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    cot.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let cot_addr = cot.local_addr().unwrap().to_string();
+    let s = serve(&base, &["--speed", "12", "--station", "cart 1", "--tag-freq", "150.1M", "--cot", &cot_addr]);
+    let tag_ll = truth(&base);
+    let mut errs = Vec::new();
+    let t = Instant::now();
+    while errs.len() < 15 && t.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(200));
+        let (code, head, body) = get(&s.addr, "/doa.xml");
+        if code != 200 {
+            continue;
+        }
+        assert!(head.contains("application/xml"), "{head}");
+        let x = String::from_utf8(body).unwrap();
+        assert_eq!(tag(&x, "STATION_ID"), "cart 1");
+        assert_eq!(tag(&x, "FREQUENCY"), "150.100000");
+        let conf: i64 = tag(&x, "CONF").parse().expect("CONF is an integer");
+        assert!((0..=100).contains(&conf));
+        let num = |k: &str| tag(&x, k).parse::<f64>().unwrap();
+        let (lat, lon) = (num("LATITUDE"), num("LONGITUDE"));
+        let world = (num("HEADING") + 360.0 - num("DOA")).rem_euclid(360.0);
+        let (_, want) = towards((lat, lon), tag_ll);
+        errs.push(pddf::angle::diff_deg(world, want).abs());
+    }
+    assert!(errs.len() >= 10, "only {} feed readings", errs.len());
+    errs.sort_by(f64::total_cmp);
+    assert!(errs[errs.len() / 2] < 8.0, "median feed error {:.1}°: {errs:?}", errs[errs.len() / 2]);
+    let st = wait_ended(&s.addr, 30.0);
+    assert!(st["status"]["rows_in"].as_u64().unwrap() > 10_000);
+    let gj = json(&s.addr, "/estimate.geojson");
+    let feats = gj["features"].as_array().unwrap();
+    let est = feats.iter().find(|f| f["properties"]["kind"] == "estimate").expect("an estimate");
+    let c = &est["geometry"]["coordinates"];
+    let (d, _) = towards((c[1].as_f64().unwrap(), c[0].as_f64().unwrap()), tag_ll);
+    assert!(d < 10.0, "estimate {d:.1} m from the tag");
+    assert!(feats.iter().any(|f| f["properties"]["kind"] == "ellipse95"));
+    assert!(feats.iter().any(|f| f["properties"]["kind"] == "ray" && f["properties"]["station"] == "cart 1"));
+    // CoT: both kinds of event, well-formed enough to name their type and a point.
+    let (mut rb, mut est) = (false, false);
+    let mut buf = [0u8; 65536];
+    let t = Instant::now();
+    while !(rb && est) && t.elapsed() < Duration::from_secs(10) {
+        let Ok(n) = cot.recv(&mut buf) else { break };
+        let x = String::from_utf8_lossy(&buf[..n]);
+        assert!(x.contains("<event version=\"2.0\"") && x.contains("<point lat=\""), "{x}");
+        rb |= x.contains("type=\"u-rb-a\"");
+        est |= x.contains("type=\"a-u-G\"");
+    }
+    assert!(rb && est, "CoT bearing {rb}, estimate {est}");
+}
+
+/// The event stream: a snapshot, then updates at about 10 a second, each with at most
+/// 40 bearings however fast the rows come (here 330 × 20 a second); three stalled clients
+/// hold nothing up: the replay ends on time.
+#[test]
+fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "60");
+    let s = serve(&base, &["--speed", "20"]);
+    let t0 = Instant::now();
+    // Stalled clients: they ask for the stream and never read it.
+    let stalled: Vec<TcpStream> = (0..3)
+        .map(|_| {
+            let mut c = TcpStream::connect(&s.addr).unwrap();
+            write!(c, "GET /events HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+            c
+        })
+        .collect();
+    let mut c = TcpStream::connect(&s.addr).unwrap();
+    write!(c, "GET /events HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut r = BufReader::new(c);
+    let (mut events, mut kinds) = (Vec::new(), Vec::new());
+    let mut line = String::new();
+    let t = Instant::now();
+    let mut kind = String::new();
+    while t.elapsed() < Duration::from_millis(1500) {
+        line.clear();
+        if r.read_line(&mut line).unwrap_or(0) == 0 {
+            break;
+        }
+        if let Some(k) = line.strip_prefix("event: ") {
+            kind = k.trim().to_string();
+        } else if let Some(d) = line.strip_prefix("data: ") {
+            kinds.push(kind.clone());
+            events.push(serde_json::from_str::<serde_json::Value>(d).unwrap());
+        }
+    }
+    assert_eq!(kinds.first().map(String::as_str), Some("snapshot"), "{kinds:?}");
+    let updates: Vec<&serde_json::Value> = events.iter().skip(1).collect();
+    assert!((8..=20).contains(&updates.len()), "{} updates in 1.5 s", updates.len());
+    for u in &updates {
+        assert!(u["bearings"].as_array().unwrap().len() <= 40);
+    }
+    assert!(updates.iter().any(|u| !u["bearings"].as_array().unwrap().is_empty()));
+    // 60 s at 20× is 3 s; the stalled clients must not stretch it.
+    wait_ended(&s.addr, 8.0);
+    assert!(t0.elapsed() < Duration::from_secs(8));
+    drop(stalled);
+}
+
+/// Only the page's own paths are served: no file by a path with `..`, none outside
+/// `--tiles`, whose tiles are found by number; and the page asks for nothing outside.
+#[test]
+fn nothing_outside_what_the_page_needs_is_served() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "20");
+    let tiles = dir.path().join("tiles");
+    std::fs::create_dir_all(tiles.join("3/4")).unwrap();
+    std::fs::write(tiles.join("3/4/5.png"), b"\x89PNG tile").unwrap();
+    std::fs::write(dir.path().join("secret.png"), b"secret").unwrap();
+    let s = serve(&base, &["--speed", "50", "--tiles", tiles.to_str().unwrap()]);
+    let (code, _, body) = get(&s.addr, "/tiles/3/4/5.png");
+    assert_eq!((code, body.as_slice()), (200, &b"\x89PNG tile"[..]));
+    for p in [
+        "/tiles/../secret.png",
+        "/tiles/3/4/../../../secret.png",
+        "/../secret.png",
+        "/%2e%2e/secret.png",
+        "/tiles/3/4/5.png/../../../../secret.png",
+        "/s.truth.csv",
+        "/etc/passwd",
+    ] {
+        let (code, _, body) = get(&s.addr, p);
+        assert_eq!(code, 404, "{p}");
+        assert!(!String::from_utf8_lossy(&body).contains("secret"), "{p}");
+    }
+    let (code, head, page) = get(&s.addr, "/");
+    assert_eq!(code, 200);
+    assert!(head.contains("Content-Security-Policy: default-src 'self'"), "{head}");
+    let page = String::from_utf8(page).unwrap();
+    assert!(
+        !page.contains("http://") && !page.contains("https://") && !page.contains("src=\"//"),
+        "the page links out"
+    );
+    let (code, _, _) = get(&s.addr, "/nope");
+    assert_eq!(code, 404);
+}
+
+/// The page in headless Chromium, fed by a replay: the compass's bearing, the estimate
+/// and its ellipse near the truth, and a tag name with markup in it shown as text.
+#[test]
+fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
+    let Some(browser) = ["chromium", "chromium-browser"]
+        .into_iter()
+        .find(|b| Command::new(b).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok())
+    else {
+        let msg = "NO BROWSER: chromium not found; the browser test of `pddf serve` did NOT run \
+                   (scripts/install-test-tools.sh installs it)";
+        eprintln!("\n{}\n{msg}\n{}\n", "!".repeat(72), "!".repeat(72));
+        assert!(std::env::var_os("PDDF_REQUIRE_BROWSER").is_none(), "{msg}");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "40");
+    let name = "fox <script>alert(1)</script> & co";
+    let s = serve(&base, &["--speed", "10", "--name", name]);
+    std::thread::sleep(Duration::from_millis(2500));
+    let profile = dir.path().join("profile");
+    let o = Command::new(browser)
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--virtual-time-budget=10000"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("http://{}/?updates=12", s.addr))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&o.stdout).to_string();
+    let text = |id: &str| -> String {
+        let at = dom.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no #{id} in {dom}"));
+        let rest = &dom[at..];
+        rest[rest.find('>').unwrap() + 1..rest.find('<').unwrap()].to_string()
+    };
+    // The name is text: escaped in the DOM, never a script element.
+    assert_eq!(text("tag-name"), "fox &lt;script&gt;alert(1)&lt;/script&gt; &amp; co");
+    assert!(!dom.contains("<script>alert"), "the name became markup");
+    // The compass shows a bearing; the last one the replay sent.
+    let rel = text("bearing-rel");
+    let rel: f64 = rel.trim_end_matches('°').parse().unwrap_or_else(|_| panic!("bearing {rel:?}"));
+    assert!((0.0..360.0).contains(&rel));
+    // The estimate near the truth, with its ellipse.
+    let est = text("estimate");
+    let ll: Vec<f64> = est.split(", ").map(|v| v.parse().unwrap()).collect();
+    let (d, _) = towards((ll[0], ll[1]), truth(&base));
+    assert!(d < 15.0, "the page's estimate is {d:.1} m from the tag ({est})");
+    let el = text("ellipse");
+    assert!(el.ends_with(" m") && el.contains(" m × "), "{el}");
+    assert!(text("go").starts_with("go "), "{}", text("go"));
+}

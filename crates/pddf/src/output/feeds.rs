@@ -1,0 +1,222 @@
+//! Live feeds for the tools people already run, from one station's latest bearing and
+//! the localizer's estimate (`pddf serve`, docs/reference.md "Live feeds"):
+//!
+//! - [`doa_xml`] and [`doa_json`]: a KrakenSDR-compatible station feed, as df-aggregator
+//!   and the tools built on it poll it. Its angle convention is Kraken's, not ours: `DOA`
+//!   is measured **counter-clockwise** from the array's forward axis (df-aggregator's
+//!   default "inverted" receivers turn it into `HEADING + 360 − DOA`), `HEADING` is the
+//!   vehicle's heading clockwise from true north, `CONF` an integer (100 × pddf's
+//!   confidence), `TIME` UNIX milliseconds, `FREQUENCY` MHz.
+//! - [`cot_bearing`] and [`cot_estimate`]: Cursor-on-Target events (TAK) for a bearing
+//!   line and the estimate with its 95 % ellipse.
+//!
+//! Every name from the input is escaped.
+
+use super::fixes::xml_escape;
+use crate::angle::wrap_360;
+use serde_json::json;
+
+/// What one station reports: where it is, which way it faces, its latest bearing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationReport {
+    /// The station's name (`STATION_ID`).
+    pub station: String,
+    /// Time of the bearing, UNIX µs.
+    pub t_us: i64,
+    /// Tag frequency, Hz.
+    pub freq_hz: f64,
+    /// The station's position, WGS84 degrees.
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// Heading of the array's forward axis, degrees clockwise from true north (0 for a
+    /// station whose bearings are world azimuths).
+    pub heading_deg: f64,
+    /// The bearing relative to the forward axis, degrees clockwise (pddf's convention).
+    pub bearing_deg: f64,
+    /// pddf's confidence, 0–1.
+    pub confidence: f64,
+    /// SNR in 1 kHz, dB (Kraken's `PWR`).
+    pub snr_db: f64,
+}
+
+impl StationReport {
+    /// The bearing in Kraken's convention: degrees counter-clockwise from the forward
+    /// axis, `[0, 360)`.
+    pub fn kraken_doa_deg(&self) -> f64 {
+        wrap_360(-self.bearing_deg)
+    }
+
+    /// Kraken's integer confidence: 100 × pddf's, rounded, 0–100.
+    pub fn kraken_conf(&self) -> i64 {
+        (self.confidence.clamp(0.0, 1.0) * 100.0).round() as i64
+    }
+
+    /// The world azimuth of the bearing, degrees clockwise from true north.
+    pub fn world_deg(&self) -> f64 {
+        wrap_360(self.heading_deg + self.bearing_deg)
+    }
+}
+
+/// A finite number as text (`0` for anything else: the feed's readers parse numbers).
+fn num(v: f64, decimals: usize) -> String {
+    if v.is_finite() { format!("{v:.decimals$}") } else { "0".into() }
+}
+
+/// The KrakenSDR `DOA.xml` of one report.
+pub fn doa_xml(r: &StationReport) -> String {
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<DATA>\n  <STATION_ID>{}</STATION_ID>\n  <TIME>{}</TIME>\n  \
+         <FREQUENCY>{}</FREQUENCY>\n  <LOCATION>\n    <LATITUDE>{}</LATITUDE>\n    <LONGITUDE>{}</LONGITUDE>\n    \
+         <HEADING>{}</HEADING>\n  </LOCATION>\n  <DOA>{}</DOA>\n  <CONF>{}</CONF>\n  <PWR>{}</PWR>\n</DATA>\n",
+        xml_escape(&r.station),
+        r.t_us.div_euclid(1000),
+        num(r.freq_hz / 1e6, 6),
+        num(r.lat_deg, 7),
+        num(r.lon_deg, 7),
+        num(wrap_360(r.heading_deg), 2),
+        num(r.kraken_doa_deg(), 2),
+        r.kraken_conf(),
+        num(r.snr_db, 1)
+    )
+}
+
+/// The same as JSON (Kraken's field names, lower case), plus pddf's own world azimuth
+/// and confidence for readers who want them.
+pub fn doa_json(r: &StationReport) -> serde_json::Value {
+    let f = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
+    json!({
+        "station_id": r.station,
+        "time": r.t_us.div_euclid(1000),
+        "frequency": f(r.freq_hz / 1e6),
+        "latitude": f(r.lat_deg),
+        "longitude": f(r.lon_deg),
+        "heading": f(wrap_360(r.heading_deg)),
+        "doa": f(r.kraken_doa_deg()),
+        "conf": r.kraken_conf(),
+        "pwr": f(r.snr_db),
+        "pddf_bearing_deg": f(r.bearing_deg),
+        "pddf_world_deg": f(r.world_deg()),
+        "pddf_confidence": f(r.confidence),
+    })
+}
+
+/// A CoT time: RFC 3339 UTC with milliseconds.
+fn cot_time(us: i64) -> String {
+    chrono::DateTime::from_timestamp_micros(us)
+        .map(|d| d.to_rfc3339_opts(chrono::SecondsFormat::Millis, true))
+        .unwrap_or_else(|| "1970-01-01T00:00:00.000Z".into())
+}
+
+/// A Cursor-on-Target event with `uid`, `kind`, a point `(lat, lon, circular error m)`
+/// and `detail`, valid for `stale_s` seconds from `t_us`.
+fn cot_event(
+    uid: &str,
+    kind: &str,
+    t_us: i64,
+    stale_s: f64,
+    (lat, lon, ce_m): (f64, f64, f64),
+    detail: &str,
+) -> String {
+    let (t, stale) = (cot_time(t_us), cot_time(t_us + (stale_s * 1e6) as i64));
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<event version=\"2.0\" uid=\"{}\" type=\"{kind}\" how=\"m-g\" \
+         time=\"{t}\" start=\"{t}\" stale=\"{stale}\"><point lat=\"{}\" lon=\"{}\" hae=\"0\" ce=\"{}\" le=\"9999999\"/>\
+         <detail>{detail}</detail></event>\n",
+        xml_escape(uid),
+        num(lat, 7),
+        num(lon, 7),
+        num(ce_m, 1),
+    )
+}
+
+/// A bearing line from the station as a CoT event (a `u-rb-a` range-and-bearing line of
+/// `length_m`, its world azimuth in degrees).
+pub fn cot_bearing(r: &StationReport, tag: &str, length_m: f64) -> String {
+    let detail = format!(
+        "<contact callsign=\"{}\"/><range value=\"{}\"/><bearing value=\"{}\"/><remarks>{} bearing, confidence {}</remarks>",
+        xml_escape(&format!("{} → {tag}", r.station)),
+        num(length_m, 0),
+        num(r.world_deg(), 2),
+        xml_escape(tag),
+        num(r.confidence, 2)
+    );
+    let uid = format!("pddf-{}-{tag}-bearing", r.station);
+    cot_event(&uid, "u-rb-a", r.t_us, 10.0, (r.lat_deg, r.lon_deg, 10.0), &detail)
+}
+
+/// The estimate of `tag` as a CoT event: a point with its 95 % ellipse (semi-axes, m, and
+/// the major axis's azimuth, degrees from north) and `ce` the semi-major axis.
+pub fn cot_estimate(tag: &str, t_us: i64, lat: f64, lon: f64, major_m: f64, minor_m: f64, azimuth_deg: f64) -> String {
+    let detail = format!(
+        "<contact callsign=\"{}\"/><shape><ellipse major=\"{}\" minor=\"{}\" angle=\"{}\"/></shape>\
+         <remarks>pddf estimate, 95 % ellipse</remarks>",
+        xml_escape(tag),
+        num(2.0 * major_m, 1),
+        num(2.0 * minor_m, 1),
+        num(azimuth_deg, 1)
+    );
+    cot_event(&format!("pddf-{tag}-estimate"), "a-u-G", t_us, 60.0, (lat, lon, major_m), &detail)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report() -> StationReport {
+        StationReport {
+            station: "cart <1> & \"2\"".into(),
+            t_us: 1_765_000_000_123_456,
+            freq_hz: 150.1e6,
+            lat_deg: 52.0,
+            lon_deg: 5.0,
+            heading_deg: 30.0,
+            bearing_deg: 90.0,
+            confidence: 0.876,
+            snr_db: 21.3,
+        }
+    }
+
+    /// A tag 90° to the right of a cart heading 30°: world azimuth 120°. Kraken's DOA is
+    /// counter-clockwise, so 270°; df-aggregator's default reading, HEADING + 360 − DOA,
+    /// gives back 120°.
+    #[test]
+    fn the_kraken_feed_keeps_its_own_convention() {
+        let r = report();
+        let x = doa_xml(&r);
+        let field = |k: &str| x.split(&format!("<{k}>")).nth(1).unwrap().split(&format!("</{k}>")).next().unwrap();
+        assert_eq!(field("DOA"), "270.00");
+        assert_eq!(field("HEADING"), "30.00");
+        assert_eq!(field("CONF"), "88");
+        assert_eq!(field("TIME"), "1765000000123");
+        assert_eq!(field("FREQUENCY"), "150.100000");
+        let doa: f64 = field("DOA").parse().unwrap();
+        let heading: f64 = field("HEADING").parse().unwrap();
+        assert!((wrap_360(heading + 360.0 - doa) - r.world_deg()).abs() < 1e-9);
+        assert!((r.world_deg() - 120.0).abs() < 1e-12);
+        // The name is escaped, never markup.
+        assert_eq!(field("STATION_ID"), "cart &lt;1&gt; &amp; &quot;2&quot;");
+        let j = doa_json(&r);
+        assert_eq!(j["conf"], 88);
+        assert_eq!(j["doa"], 270.0);
+        assert_eq!(j["station_id"], "cart <1> & \"2\"");
+    }
+
+    #[test]
+    fn bad_numbers_never_reach_the_feeds_as_nan() {
+        let r = StationReport { bearing_deg: f64::NAN, snr_db: f64::INFINITY, ..report() };
+        let x = doa_xml(&r);
+        assert!(!x.contains("NaN") && !x.contains("inf"), "{x}");
+        assert!(doa_json(&r)["pwr"].is_null());
+    }
+
+    #[test]
+    fn cot_events_carry_the_bearing_and_the_ellipse() {
+        let r = report();
+        let b = cot_bearing(&r, "fox <1>", 2000.0);
+        assert!(b.contains("type=\"u-rb-a\"") && b.contains("<bearing value=\"120.00\"/>"), "{b}");
+        assert!(b.contains("fox &lt;1&gt;") && !b.contains("fox <1>"), "{b}");
+        assert!(b.contains("time=\"2025-12-06T05:46:40.123Z\""), "{b}");
+        let e = cot_estimate("fox", r.t_us, 52.001, 5.002, 30.0, 10.0, 45.0);
+        assert!(e.contains("lat=\"52.0010000\"") && e.contains("ce=\"30.0\"") && e.contains("major=\"60.0\""), "{e}");
+    }
+}
