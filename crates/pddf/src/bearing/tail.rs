@@ -19,12 +19,21 @@ pub struct GrowingFile {
     /// Lines consumed so far (for true line numbers in warnings).
     lines: usize,
     ident: Option<(u64, u64)>,
+    /// Bytes read at most per poll (a file far larger than memory is read in pieces).
+    max_bytes: u64,
 }
 
 impl GrowingFile {
     /// The file at `path` (which need not exist yet).
     pub fn new(path: &Path) -> GrowingFile {
-        GrowingFile { path: path.to_path_buf(), offset: 0, lines: 0, ident: None }
+        GrowingFile { path: path.to_path_buf(), offset: 0, lines: 0, ident: None, max_bytes: u64::MAX }
+    }
+
+    /// Reads at most `max_bytes` a poll (whole lines: a line longer than that is read in
+    /// one poll of its own).
+    pub fn with_max_bytes(mut self, max_bytes: u64) -> GrowingFile {
+        self.max_bytes = max_bytes.max(1);
+        self
     }
 
     /// The complete lines appended since the last call, the file's line number of the
@@ -54,8 +63,17 @@ impl GrowingFile {
         self.ident = ident;
         f.seek(SeekFrom::Start(self.offset)).map_err(|e| Error::io(&self.path, e))?;
         let mut buf = Vec::new();
-        f.read_to_end(&mut buf).map_err(|e| Error::io(&self.path, e))?;
-        let end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        f.by_ref().take(self.max_bytes).read_to_end(&mut buf).map_err(|e| Error::io(&self.path, e))?;
+        let mut end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        while end == 0 && buf.len() as u64 % self.max_bytes == 0 && !buf.is_empty() {
+            // One line longer than a poll's share: read on to its end, and no further.
+            let from = buf.len();
+            let got = f.by_ref().take(self.max_bytes).read_to_end(&mut buf).map_err(|e| Error::io(&self.path, e))?;
+            if got == 0 {
+                break;
+            }
+            end = buf[from..].iter().position(|&b| b == b'\n').map_or(0, |i| from + i + 1);
+        }
         self.offset += end as u64;
         let before = self.lines;
         self.lines += buf[..end].iter().filter(|&&b| b == b'\n').count();
@@ -74,6 +92,13 @@ impl BearingsTail {
     /// The bearings file at `path`.
     pub fn new(path: &Path) -> BearingsTail {
         BearingsTail { file: GrowingFile::new(path), header: None }
+    }
+
+    /// Reads at most about `max_bytes` of rows a poll (a recorded file replayed in
+    /// bounded memory).
+    pub fn with_max_bytes(mut self, max_bytes: u64) -> BearingsTail {
+        self.file = self.file.with_max_bytes(max_bytes);
+        self
     }
 
     /// Whether the file's first line has been seen (so its format is known).
@@ -143,6 +168,43 @@ mod tests {
         assert_eq!(rows.len(), 1);
         assert_eq!(said.len(), 1, "{said:?}");
         assert!(said[0].contains("truncated") || said[0].contains("replaced"), "{said:?}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A file read a few hundred bytes a poll gives the same rows, with the same line
+    /// numbers in its warnings, as read whole; a line longer than a poll's share is read
+    /// whole.
+    #[test]
+    fn a_file_read_in_small_pieces_gives_the_rows_read_whole() {
+        let dir = std::env::temp_dir().join(format!("pddf-tail-pieces-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("b.csv");
+        let mut text = String::from("timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz\n");
+        for i in 0..500 {
+            text.push_str(&format!("{},{},0.9,2,{}\n", 1_000_000 + i * 3030, i % 360, 10 + i % 7));
+            if i == 250 {
+                text.push_str(&format!("garbage{}\n", "x".repeat(900)));
+            }
+        }
+        std::fs::write(&p, &text).unwrap();
+        let mut whole = BearingsTail::new(&p);
+        let (want, want_w) = whole.poll(&mut |_| {}).unwrap();
+        let mut t = BearingsTail::new(&p).with_max_bytes(300);
+        let (mut got, mut warns, mut polls) = (Vec::new(), Vec::new(), 0);
+        loop {
+            let (rows, w) = t.poll(&mut |_| {}).unwrap();
+            polls += 1;
+            if rows.is_empty() && w.lines().is_empty() {
+                break;
+            }
+            got.extend(rows);
+            warns.extend(w.lines());
+        }
+        assert!(polls > 20, "{polls} polls, {} rows of {}, {} bytes", got.len(), want.len(), text.len());
+        assert_eq!(got, want);
+        assert_eq!(got[7].snr_db, Some(10.0));
+        assert_eq!(warns, want_w.lines());
+        assert!(warns.iter().any(|w| w.contains(":253")), "{warns:?}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

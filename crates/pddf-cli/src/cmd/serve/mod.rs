@@ -253,34 +253,45 @@ impl Pipeline<'_> {
             eprintln!("pddf: warning: {w}");
         }
         let poses = PoseTrack::new(&track, &self.track_options(), &name)?;
-        let file = std::fs::File::open(path).with_context(|| format!("{}", path.display()))?;
-        let (rows, warns) = pddf::bearing::read_bearings(path, std::io::BufReader::new(file))?;
-        for w in warns.lines() {
-            eprintln!("pddf: warning: {w}");
-        }
-        let rows = pddf::bearing::select_tag(rows, self.a.tag_freq, path)?;
-        let Some(first) = rows.first() else { bail!("{}: no bearings to replay", path.display()) };
-        let (t0, start) = (first.timestamp_us, Instant::now());
-        let mut from = 0;
-        for i in 0..rows.len() {
-            if crate::interrupted() {
+        // Read a megabyte at a time: a recording of days replays in bounded memory.
+        let mut tail = pddf::bearing::tail::BearingsTail::new(path).with_max_bytes(1 << 20);
+        let (mut t0, start) = (None, Instant::now());
+        let mut batch: Vec<BearingRecord> = Vec::new();
+        loop {
+            let (rows, warns) = tail.poll(&mut |m| eprintln!("pddf: {m}"))?;
+            for w in warns.lines() {
+                eprintln!("pddf: warning: {w}");
+            }
+            if rows.is_empty() && warns.lines().is_empty() {
                 break;
             }
-            let t = rows[i].timestamp_us;
-            if self.a.speed > 0.0 {
-                let due = Duration::from_secs_f64(((t - t0) as f64 * 1e-6 / self.a.speed).max(0.0));
-                if let Some(wait) = due.checked_sub(start.elapsed()) {
-                    std::thread::sleep(wait);
+            for r in pddf::bearing::select_tag(rows, self.a.tag_freq, path)? {
+                if crate::interrupted() {
+                    return Ok(());
+                }
+                let t = r.timestamp_us;
+                let first = *t0.get_or_insert(t);
+                if self.a.speed > 0.0 {
+                    let due = Duration::from_secs_f64(((t - first) as f64 * 1e-6 / self.a.speed).max(0.0));
+                    if let Some(wait) = due.checked_sub(start.elapsed()) {
+                        std::thread::sleep(wait);
+                    }
+                }
+                self.record(std::slice::from_ref(&r), Some(&poses));
+                batch.push(r);
+                // The localizer takes the rows a quarter second (of the run's time) at a time.
+                if t - batch[0].timestamp_us >= 250_000 {
+                    let made = self.online(&poses)?.push(&batch, &poses);
+                    self.publish(&made, &poses);
+                    batch.clear();
                 }
             }
-            self.record(&rows[i..=i], Some(&poses));
-            // The localizer takes the rows a quarter second (of the run's time) at a time.
-            if t - rows[from].timestamp_us >= 250_000 || i + 1 == rows.len() {
-                let made = self.online(&poses)?.push(&rows[from..=i], &poses);
-                self.publish(&made, &poses);
-                from = i + 1;
-            }
         }
+        if t0.is_none() {
+            bail!("{}: no bearings to replay", path.display());
+        }
+        let made = self.online(&poses)?.push(&batch, &poses);
+        self.publish(&made, &poses);
         let made = self.online(&poses)?.finish(&poses);
         self.publish(&made, &poses);
         Ok(())
