@@ -65,7 +65,7 @@ impl GrowingFile {
         let mut buf = Vec::new();
         f.by_ref().take(self.max_bytes).read_to_end(&mut buf).map_err(|e| Error::io(&self.path, e))?;
         let mut end = buf.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-        while end == 0 && buf.len() as u64 % self.max_bytes == 0 && !buf.is_empty() {
+        while end == 0 && (buf.len() as u64).is_multiple_of(self.max_bytes) && !buf.is_empty() {
             // One line longer than a poll's share: read on to its end, and no further.
             let from = buf.len();
             let got = f.by_ref().take(self.max_bytes).read_to_end(&mut buf).map_err(|e| Error::io(&self.path, e))?;
