@@ -159,7 +159,11 @@ fn memory(dir: &Path) {
     let t = Instant::now();
     let base = survey(dir, "hour", 3600);
     let size = std::fs::metadata(format!("{}.bearings.csv", base.display())).unwrap().len();
-    eprintln!("(an hour's survey, {:.0} MB of bearings, made in {:.0} s)", size as f64 / 1e6, t.elapsed().as_secs_f64());
+    eprintln!(
+        "(an hour's survey, {:.0} MB of bearings, made in {:.0} s)",
+        size as f64 / 1e6,
+        t.elapsed().as_secs_f64()
+    );
     let (mut child, addr, ended) = serve(&base, "100");
     let a = addr.clone();
     std::thread::spawn(move || listen(&a, Instant::now() + Duration::from_secs(100), &mut |_, _| {}));

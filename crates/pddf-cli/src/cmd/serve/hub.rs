@@ -22,6 +22,8 @@ pub const TICK: Duration = Duration::from_millis(100);
 pub const MAX_PER_TICK: usize = 40;
 /// Bearings kept for a page that connects (its trail and strip chart).
 const RECENT: usize = 1500;
+/// Data time of the history a page gets when it connects, µs.
+const HISTORY_US: i64 = 65_000_000;
 /// Track points kept (thinned by two when full).
 const TRACK_MAX: usize = 4000;
 /// Events a client may have waiting before it loses some.
@@ -100,6 +102,9 @@ pub struct Live {
     /// Whether the server has map tiles (`--tiles`).
     pub tiles: bool,
     pub recent: VecDeque<BearingEvent>,
+    /// The bearings sent to the pages (thinned), over the last [`HISTORY_US`]: what a page
+    /// that connects draws its strip chart from.
+    history: VecDeque<BearingEvent>,
     /// Bearings since the last tick.
     pending: Vec<BearingEvent>,
     pub track: Vec<[f64; 2]>,
@@ -243,7 +248,7 @@ impl Hub {
     /// Everything a page needs to draw from scratch, as JSON.
     pub fn snapshot_json(&self) -> String {
         let l = self.live();
-        let recent: Vec<&BearingEvent> = l.recent.iter().collect();
+        let recent: Vec<&BearingEvent> = l.history.iter().collect();
         serde_json::json!({
             "tag": l.tag,
             "station": l.station,
@@ -280,6 +285,11 @@ impl Hub {
             l.status.rate_hz = if span > 0.0 { (n - 1) as f64 / span } else { 0.0 };
             l.status.clients = self.clients();
             let pending = thin(std::mem::take(&mut l.pending), MAX_PER_TICK);
+            l.history.extend(pending.iter().copied());
+            let newest = l.history.back().map_or(0, |b| b.t_us);
+            while l.history.front().is_some_and(|b| b.t_us < newest - HISTORY_US) || l.history.len() > 40_000 {
+                l.history.pop_front();
+            }
             serde_json::json!({
                 "bearings": pending,
                 "pose": l.pose,
