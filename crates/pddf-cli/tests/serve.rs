@@ -16,10 +16,16 @@ fn bin() -> PathBuf {
 
 /// A survey: a cart on a 40 m circle for `secs` s, the tag at (10, 20) m.
 fn survey(dir: &Path, secs: &str) -> PathBuf {
-    let base = dir.join("s");
+    survey_named(dir, "s", secs, "10,20")
+}
+
+/// A survey `name` with the tag at `tag` (east,north m): the same track for every tag.
+fn survey_named(dir: &Path, name: &str, secs: &str, tag: &str) -> PathBuf {
+    let base = dir.join(name);
     let o = Command::new(bin())
         .args(["simulate", "survey", "--path-size", "40", "--duration", secs, "--seed", "3", "--out"])
         .arg(&base)
+        .arg(format!("--tag={tag}"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -174,6 +180,49 @@ fn the_feeds_point_at_the_tag() {
         est |= x.contains("type=\"a-u-G\"");
     }
     assert!(rb && est, "CoT bearing {rb}, estimate {est}");
+}
+
+/// Two tags in one bearings file (a `tag_hz` column), each named, each its own
+/// localizer: both estimates near their own truths, told apart by name.
+#[test]
+fn two_tags_are_located_apart_and_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (survey_named(dir.path(), "a", "60", "10,20"), survey_named(dir.path(), "b", "60", "-30,50"));
+    assert_eq!(std::fs::read(f(&a, "track.csv")).unwrap(), std::fs::read(f(&b, "track.csv")).unwrap());
+    let mut rows: Vec<(i64, String)> = Vec::new();
+    for (base, hz) in [(&a, "150100000"), (&b, "150200000")] {
+        let text = std::fs::read_to_string(f(base, "bearings.csv")).unwrap();
+        for l in text.lines().skip(1) {
+            rows.push((l.split(',').next().unwrap().parse().unwrap(), format!("{l},{hz}")));
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    let mut both = String::from("timestamp_us,bearing_deg,confidence,sigma_deg,snr_db_1khz,tag_hz\n");
+    for (_, l) in &rows {
+        both.push_str(l);
+        both.push('\n');
+    }
+    let merged = dir.path().join("m");
+    std::fs::write(f(&merged, "bearings.csv"), both).unwrap();
+    std::fs::copy(f(&a, "track.csv"), f(&merged, "track.csv")).unwrap();
+    let s = serve(&merged, &["--speed", "30", "--tag-freq", "150.1M,150.2M", "--name", "fox", "--name", "badger"]);
+    wait_ended(&s.addr, 30.0);
+    let gj = json(&s.addr, "/estimate.geojson");
+    for (name, base) in [("fox", &a), ("badger", &b)] {
+        let est = gj["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["properties"]["kind"] == "estimate" && f["properties"]["tag"] == name)
+            .unwrap_or_else(|| panic!("no estimate of {name}: {gj}"));
+        let c = &est["geometry"]["coordinates"];
+        let (d, _) = towards((c[1].as_f64().unwrap(), c[0].as_f64().unwrap()), truth(base));
+        assert!(d < 10.0, "{name}: {d:.1} m from its tag");
+    }
+    // The station feed of each tag, by ?tag=K.
+    let (code, _, x) = get(&s.addr, "/doa.xml?tag=1");
+    assert_eq!(code, 200);
+    assert_eq!(tag(&String::from_utf8(x).unwrap(), "FREQUENCY"), "150.200000");
 }
 
 /// The event stream: a snapshot, then updates at about 10 a second, each with at most

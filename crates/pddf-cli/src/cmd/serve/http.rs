@@ -7,7 +7,7 @@
 //! | `/` | the page |
 //! | `/events` | server-sent events: `snapshot` (everything), then `update` every 100 ms |
 //! | `/state.json` | the snapshot, once |
-//! | `/doa.xml`, `/doa.json` | the KrakenSDR-compatible station feed (`output::feeds`) |
+//! | `/doa.xml`, `/doa.json` | the KrakenSDR-compatible station feed (`output::feeds`); `?tag=K` for the K-th tag (from 0) |
 //! | `/estimate.geojson` | the estimate, its 95 % ellipse and the recent rays |
 //! | `/tiles/Z/X/Y.png` | a tile of `--tiles DIR` (XYZ layout), where given |
 
@@ -63,8 +63,8 @@ pub fn serve(server: Server, site: Arc<Site>) {
             Ok(None) => continue,
             Err(_) => break,
         };
-        let url = req.url().split('?').next().unwrap_or("/").to_string();
-        if url == "/events" {
+        let url = req.url().to_string();
+        if url.split('?').next() == Some("/events") {
             if site.streams.load(Ordering::Relaxed) >= MAX_STREAMS {
                 let _ = req.respond(Response::from_string("too many streams").with_status_code(503));
                 continue;
@@ -82,7 +82,10 @@ pub fn serve(server: Server, site: Arc<Site>) {
 }
 
 /// One request that is not the event stream.
-fn respond(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
+fn respond(req: Request, full: &str, site: &Site) -> std::io::Result<()> {
+    let (url, query) = full.split_once('?').unwrap_or((full, ""));
+    // `?tag=K`: the K-th tag's feed (the first by default).
+    let k = query.split('&').find_map(|kv| kv.strip_prefix("tag=")).and_then(|v| v.parse().ok()).unwrap_or(0);
     if req.method() != &tiny_http::Method::Get && req.method() != &tiny_http::Method::Head {
         return req.respond(Response::from_string("only GET").with_status_code(405));
     }
@@ -91,11 +94,11 @@ fn respond(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
     let resp = match url {
         "/" | "/index.html" => ok(PAGE.to_string(), "text/html; charset=utf-8"),
         "/state.json" => ok(hub.snapshot_json(), "application/json"),
-        "/doa.xml" => match hub.live().station_report() {
+        "/doa.xml" => match hub.live().station_report(k) {
             Some(r) => ok(doa_xml(&r), "application/xml"),
             None => ok("no bearing yet".into(), "text/plain").with_status_code(503),
         },
-        "/doa.json" => match hub.live().station_report() {
+        "/doa.json" => match hub.live().station_report(k) {
             Some(r) => ok(doa_json(&r).to_string(), "application/json"),
             None => ok("{}".into(), "application/json").with_status_code(503),
         },
@@ -133,22 +136,24 @@ fn estimate_geojson(hub: &Hub) -> serde_json::Value {
     use serde_json::json;
     let l = hub.live();
     let mut features = Vec::new();
-    if let Some(e) = &l.estimate {
+    for t in &l.tags {
+        let Some(e) = &t.estimate else { continue };
         features.push(json!({
             "type": "Feature",
             "geometry": {"type": "Point", "coordinates": [e.lon, e.lat]},
-            "properties": {"kind": "estimate", "tag": l.tag, "time_us": e.t_us, "ellipse95_major_m": e.major_m,
-                "ellipse95_minor_m": e.minor_m, "ellipse95_orientation_deg": e.orientation_deg},
+            "properties": {"kind": "estimate", "tag": t.name, "freq_hz": t.freq_hz, "time_us": e.t_us,
+                "ellipse95_major_m": e.major_m, "ellipse95_minor_m": e.minor_m,
+                "ellipse95_orientation_deg": e.orientation_deg},
         }));
-        if l.ellipse.len() > 3 {
+        if t.ellipse.len() > 3 {
             features.push(json!({
                 "type": "Feature",
-                "geometry": {"type": "Polygon", "coordinates": [l.ellipse]},
-                "properties": {"kind": "ellipse95", "tag": l.tag},
+                "geometry": {"type": "Polygon", "coordinates": [t.ellipse]},
+                "properties": {"kind": "ellipse95", "tag": t.name},
             }));
         }
     }
-    let ray_m = l.estimate.as_ref().map_or(1000.0, |e| (3.0 * e.major_m).max(500.0));
+    let ray_m = l.tags.iter().filter_map(|t| t.estimate.as_ref()).map(|e| 3.0 * e.major_m).fold(500.0, f64::max);
     for b in l.recent.iter().rev().filter(|b| b.confidence >= 0.5 && b.lat.is_some() && b.world_deg.is_some()).take(30)
     {
         if let (Some(lat), Some(lon), Some(w)) = (b.lat, b.lon, b.world_deg) {
@@ -157,8 +162,8 @@ fn estimate_geojson(hub: &Hub) -> serde_json::Value {
             features.push(json!({
                 "type": "Feature",
                 "geometry": {"type": "LineString", "coordinates": [[lon, lat], [lo2, la2]]},
-                "properties": {"kind": "ray", "station": l.station, "time_us": b.t_us, "azimuth_deg": w,
-                    "confidence": b.confidence},
+                "properties": {"kind": "ray", "station": l.station, "tag": l.tags.get(b.tag).map(|t| t.name.as_str()),
+                    "time_us": b.t_us, "azimuth_deg": w, "confidence": b.confidence},
             }));
         }
     }

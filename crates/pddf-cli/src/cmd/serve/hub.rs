@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 
 /// How often the clients are sent what is new.
 pub const TICK: Duration = Duration::from_millis(100);
-/// At most this many bearings per tick go to the page (the most recent and the most
-/// confident are kept).
+/// At most this many bearings of each tag per tick go to the page (the most recent and
+/// the most confident are kept).
 pub const MAX_PER_TICK: usize = 40;
 /// Bearings kept for a page that connects (its trail and strip chart).
 const RECENT: usize = 1500;
@@ -37,6 +37,8 @@ pub fn now_us() -> i64 {
 /// One bearing as the page draws it.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct BearingEvent {
+    /// Which tag (an index into the hub's tags).
+    pub tag: usize,
     /// The bearing's own time, UNIX µs.
     pub t_us: i64,
     /// When the row entered the pipeline, UNIX µs (the host's clock; for latency).
@@ -93,12 +95,24 @@ pub struct Status {
     pub ended: bool,
 }
 
+/// One tag: its name, frequency, and what the localizer last said of it.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TagLive {
+    pub name: String,
+    /// Hz (0 when unknown).
+    pub freq_hz: f64,
+    pub estimate: Option<EstimateEvent>,
+    /// The 95 % ellipse as a ring of [lon, lat].
+    pub ellipse: Vec<[f64; 2]>,
+    /// A thinned particle cloud, [lon, lat].
+    pub cloud: Vec<[f64; 2]>,
+}
+
 /// What the hub holds.
 #[derive(Debug, Default)]
 pub struct Live {
-    pub tag: String,
+    pub tags: Vec<TagLive>,
     pub station: String,
-    pub freq_hz: f64,
     /// Whether the server has map tiles (`--tiles`).
     pub tiles: bool,
     pub recent: VecDeque<BearingEvent>,
@@ -109,9 +123,6 @@ pub struct Live {
     pending: Vec<BearingEvent>,
     pub track: Vec<[f64; 2]>,
     pub pose: Option<PoseEvent>,
-    pub estimate: Option<EstimateEvent>,
-    pub ellipse: Vec<[f64; 2]>,
-    pub cloud: Vec<[f64; 2]>,
     pub status: Status,
     last_t_us: i64,
     rate_window: VecDeque<Instant>,
@@ -121,9 +132,10 @@ pub struct Live {
 }
 
 impl Live {
-    /// The latest bearing as a KrakenSDR station report (`None` before one with a pose).
-    pub fn station_report(&self) -> Option<StationReport> {
-        let b = self.recent.iter().rev().find(|b| b.lat.is_some())?;
+    /// Tag `k`'s latest bearing as a KrakenSDR station report (`None` before one with a
+    /// pose).
+    pub fn station_report(&self, k: usize) -> Option<StationReport> {
+        let b = self.recent.iter().rev().find(|b| b.lat.is_some() && b.tag == k)?;
         let heading = match b.world_deg {
             Some(w) => w - b.rel_deg,
             None => 0.0,
@@ -131,7 +143,7 @@ impl Live {
         Some(StationReport {
             station: self.station.clone(),
             t_us: b.t_us,
-            freq_hz: self.freq_hz,
+            freq_hz: self.tags.get(k).map_or(0.0, |t| t.freq_hz),
             lat_deg: b.lat.unwrap_or(0.0),
             lon_deg: b.lon.unwrap_or(0.0),
             heading_deg: pddf::angle::wrap_360(heading),
@@ -156,12 +168,12 @@ pub struct Hub {
 }
 
 impl Hub {
-    /// A hub for `tag` (its name, shown on the page) heard by `station` at `freq_hz`.
-    pub fn new(tag: &str, station: &str, freq_hz: f64, source: &str) -> Arc<Hub> {
+    /// A hub for `tags` (name, frequency in Hz or 0) heard by `station`; more tags may
+    /// be added as they are heard.
+    pub fn new(tags: &[(String, f64)], station: &str, source: &str) -> Arc<Hub> {
         let live = Live {
-            tag: tag.into(),
+            tags: tags.iter().map(|(n, f)| TagLive { name: n.clone(), freq_hz: *f, ..Default::default() }).collect(),
             station: station.into(),
-            freq_hz,
             status: Status { source: source.into(), ..Default::default() },
             ..Default::default()
         };
@@ -213,12 +225,34 @@ impl Hub {
         l.changed = true;
     }
 
-    /// Records an estimate, its ellipse ring and a thinned cloud (all [lon, lat]).
-    pub fn estimate(&self, e: EstimateEvent, ellipse: Vec<[f64; 2]>, cloud: Vec<[f64; 2]>, noise: String) {
+    /// Adds a tag heard for the first time; returns its index.
+    pub fn add_tag(&self, name: String, freq_hz: f64) -> usize {
         let mut l = self.live();
-        l.estimate = Some(e);
-        l.ellipse = ellipse;
-        l.cloud = cloud;
+        l.tags.push(TagLive { name, freq_hz, ..Default::default() });
+        l.changed = true;
+        l.tags.len() - 1
+    }
+
+    /// Sets tag `k`'s frequency (first heard), and its name where given.
+    pub fn set_freq(&self, k: usize, freq_hz: f64, name: Option<String>) {
+        let mut l = self.live();
+        if let Some(t) = l.tags.get_mut(k) {
+            t.freq_hz = freq_hz;
+            if let Some(n) = name {
+                t.name = n;
+            }
+        }
+        l.changed = true;
+    }
+
+    /// Records tag `k`'s estimate, its ellipse ring and a thinned cloud (all [lon, lat]).
+    pub fn estimate(&self, k: usize, e: EstimateEvent, ellipse: Vec<[f64; 2]>, cloud: Vec<[f64; 2]>, noise: String) {
+        let mut l = self.live();
+        if let Some(t) = l.tags.get_mut(k) {
+            t.estimate = Some(e);
+            t.ellipse = ellipse;
+            t.cloud = cloud;
+        }
         l.status.noise_model = noise;
         l.changed = true;
     }
@@ -250,16 +284,12 @@ impl Hub {
         let l = self.live();
         let recent: Vec<&BearingEvent> = l.history.iter().collect();
         serde_json::json!({
-            "tag": l.tag,
+            "tags": l.tags,
             "station": l.station,
-            "freq_hz": l.freq_hz,
             "tiles": l.tiles,
             "bearings": recent,
             "track": l.track,
             "pose": l.pose,
-            "estimate": l.estimate,
-            "ellipse": l.ellipse,
-            "cloud": l.cloud,
             "status": l.status,
         })
         .to_string()
@@ -284,7 +314,13 @@ impl Hub {
             };
             l.status.rate_hz = if span > 0.0 { (n - 1) as f64 / span } else { 0.0 };
             l.status.clients = self.clients();
-            let pending = thin(std::mem::take(&mut l.pending), MAX_PER_TICK);
+            // Thinned tag by tag: each keeps its newest and its most confident.
+            let all = std::mem::take(&mut l.pending);
+            let mut pending: Vec<BearingEvent> = Vec::new();
+            for k in 0..l.tags.len().max(1) {
+                pending.extend(thin(all.iter().filter(|b| b.tag == k).copied().collect(), MAX_PER_TICK));
+            }
+            pending.sort_by_key(|b| b.t_us);
             l.history.extend(pending.iter().copied());
             let newest = l.history.back().map_or(0, |b| b.t_us);
             while l.history.front().is_some_and(|b| b.t_us < newest - HISTORY_US) || l.history.len() > 40_000 {
@@ -293,9 +329,7 @@ impl Hub {
             serde_json::json!({
                 "bearings": pending,
                 "pose": l.pose,
-                "estimate": l.estimate,
-                "ellipse": l.ellipse,
-                "cloud": l.cloud,
+                "tags": l.tags,
                 "status": l.status,
             })
             .to_string()
@@ -365,6 +399,7 @@ mod tests {
 
     fn b(t: i64, c: f64) -> BearingEvent {
         BearingEvent {
+            tag: 0,
             t_us: t,
             recv_us: t,
             rel_deg: 10.0,
@@ -390,7 +425,7 @@ mod tests {
     /// gets every tick.
     #[test]
     fn a_stalled_client_holds_up_nothing() {
-        let hub = Hub::new("fox", "cart", 150e6, "test");
+        let hub = Hub::new(&[("fox".into(), 150e6)], "cart", "test");
         let stalled = hub.subscribe();
         let live = hub.subscribe();
         let mut got = 0;

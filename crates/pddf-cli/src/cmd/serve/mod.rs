@@ -52,16 +52,18 @@ pub struct ServeArgs {
     /// Send Cursor-on-Target events (bearing lines, the estimate) over UDP to HOST:PORT.
     #[arg(long)]
     pub cot: Option<String>,
-    /// The tag's name on the page and in the feeds.
-    #[arg(long, default_value = "tag")]
-    pub name: String,
+    /// The tags' names on the page and in the feeds, in the order of --tag-freq (repeat
+    /// it: --name fox --name badger).
+    #[arg(long)]
+    pub name: Vec<String>,
     /// This station's name (the feeds' STATION_ID, the rays' label).
     #[arg(long, default_value = "pddf")]
     pub station: String,
-    /// The tag's frequency (in a bearings file of several tags, the one to show), e.g.
-    /// 150.1M.
-    #[arg(long, value_parser = crate::cmd::radio_freq)]
-    pub tag_freq: Option<f64>,
+    /// The tags to show, in a bearings file of several (a `tag_hz` column): their
+    /// frequencies, e.g. 150.1M,150.2M. Without it, every tag the file holds (up to
+    /// eight), each with a localizer of its own.
+    #[arg(long, value_parser = crate::cmd::radio_freq, value_delimiter = ',')]
+    pub tag_freq: Vec<f64>,
     /// What the bearings are measured from.
     #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
     pub bearing_frame: FrameArg,
@@ -85,7 +87,12 @@ pub fn run(a: ServeArgs) -> Result<()> {
         (_, Some(p)) => format!("following {}", p.display()),
         _ => unreachable!("clap requires one"),
     };
-    let hub = Hub::new(&a.name, &a.station, a.tag_freq.unwrap_or(0.0), &source);
+    let tags: Vec<(String, f64)> = if a.tag_freq.is_empty() {
+        vec![(a.name.first().cloned().unwrap_or_else(|| "tag".into()), 0.0)]
+    } else {
+        a.tag_freq.iter().enumerate().map(|(i, &f)| (tag_name(&a.name, i, f), f)).collect()
+    };
+    let hub = Hub::new(&tags, &a.station, &source);
     hub.live().tiles = a.tiles.is_some();
     let stop = Arc::new(AtomicBool::new(false));
     let site = http::Site::new(hub.clone(), a.tiles.clone(), stop.clone());
@@ -94,7 +101,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
     let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
     eprintln!("pddf serve: http://{addr}/ ({source}; Ctrl-C ends)");
     let cot = a.cot.as_deref().map(Cot::new).transpose()?;
-    let mut p = Pipeline { a: &a, hub: hub.clone(), cot, online: None, last_cot: 0, last_cot_bearing: 0 };
+    let mut p = Pipeline { a: &a, hub: hub.clone(), cot, tags: Vec::new(), last_cot: 0, last_cot_bearing: 0 };
     let result = match &a.replay {
         Some(path) => p.replay(path),
         None => p.follow(a.bearings.as_deref().unwrap_or(std::path::Path::new("-"))),
@@ -112,6 +119,14 @@ pub fn run(a: ServeArgs) -> Result<()> {
     let _ = web.join();
     result
 }
+
+/// The `i`-th tag's name: the `i`-th --name, else its frequency.
+fn tag_name(names: &[String], i: usize, freq_hz: f64) -> String {
+    names.get(i).cloned().unwrap_or_else(|| format!("{:.3} MHz", freq_hz / 1e6))
+}
+
+/// At most this many tags are followed at once.
+const MAX_TAGS: usize = 8;
 
 /// Cursor-on-Target over UDP.
 struct Cot {
@@ -138,7 +153,8 @@ struct Pipeline<'a> {
     a: &'a ServeArgs,
     hub: Arc<Hub>,
     cot: Option<Cot>,
-    online: Option<Online>,
+    /// Each tag's localizer (built once the track is known) and its rows not yet fused.
+    tags: Vec<(Option<Online>, Vec<BearingRecord>)>,
     /// Times of the last CoT estimate and bearing sent (at most one of each a second).
     last_cot: i64,
     last_cot_bearing: i64,
@@ -150,22 +166,76 @@ impl Pipeline<'_> {
         TrackOptions { heading, ..Default::default() }
     }
 
-    /// The localizer, built once the track is known (its search square from the track).
-    fn online(&mut self, poses: &PoseTrack) -> Result<&mut Online> {
-        if self.online.is_none() {
+    /// Tag `k`'s localizer, built once the track is known (its search square from the
+    /// track).
+    fn online(&mut self, k: usize, poses: &PoseTrack) -> Result<&mut Online> {
+        while self.tags.len() <= k {
+            self.tags.push((None, Vec::new()));
+        }
+        if self.tags[k].0.is_none() {
             let cfg = LocateConfig { particles: self.a.particles, seed: self.a.seed, ..Default::default() };
             let cfg = Search::default().apply(&cfg, poses)?;
-            self.online = Some(Online::new(&cfg));
+            self.tags[k].0 = Some(Online::new(&cfg));
         }
-        Ok(self.online.as_mut().expect("just built"))
+        Ok(self.tags[k].0.as_mut().expect("just built"))
+    }
+
+    /// Which tag a row is of: by its `tag_hz` (within 1 kHz), a new one when the file
+    /// holds a tag not yet seen and none were named (up to [`MAX_TAGS`]); `None` for a
+    /// tag not asked for.
+    fn tag_of(&self, hz: Option<f64>) -> Option<usize> {
+        let Some(f) = hz else { return Some(0) };
+        let known: Vec<f64> = self.hub.live().tags.iter().map(|t| t.freq_hz).collect();
+        if let Some(k) = known.iter().position(|t| (t - f).abs() < 1e3) {
+            return Some(k);
+        }
+        if !self.a.tag_freq.is_empty() {
+            return None;
+        }
+        if known == [0.0] {
+            self.hub.set_freq(0, f, self.a.name.is_empty().then(|| tag_name(&[], 0, f)));
+            return Some(0);
+        }
+        (known.len() < MAX_TAGS).then(|| self.hub.add_tag(tag_name(&self.a.name, known.len(), f), f))
+    }
+
+    /// Takes rows: each recorded for the page, and queued for its tag's localizer, which
+    /// runs on a quarter second (of the run's time) of rows at a time, or on all queued
+    /// when `flush`.
+    fn take(
+        &mut self,
+        rows: impl IntoIterator<Item = BearingRecord>,
+        poses: Option<&PoseTrack>,
+        flush: bool,
+    ) -> Result<()> {
+        for r in rows {
+            let Some(k) = self.tag_of(r.tag_hz) else { continue };
+            self.record(k, std::slice::from_ref(&r), poses);
+            while self.tags.len() <= k {
+                self.tags.push((None, Vec::new()));
+            }
+            self.tags[k].1.push(r);
+        }
+        let Some(p) = poses else { return Ok(()) };
+        for k in 0..self.tags.len() {
+            let q = &self.tags[k].1;
+            let due = q.last().zip(q.first()).is_some_and(|(l, f)| l.timestamp_us - f.timestamp_us >= 250_000);
+            if (flush || due) && !q.is_empty() {
+                let batch = std::mem::take(&mut self.tags[k].1);
+                let made = self.online(k, p)?.push(&batch, p);
+                self.publish(k, &made, p);
+            }
+        }
+        Ok(())
     }
 
     /// Records rows into the hub (with the pose at each, where the track has one).
-    fn record(&mut self, rows: &[BearingRecord], poses: Option<&PoseTrack>) {
+    fn record(&mut self, k: usize, rows: &[BearingRecord], poses: Option<&PoseTrack>) {
         let world = self.a.bearing_frame == FrameArg::World;
         for r in rows {
             let pose = poses.and_then(|p| p.pose_at(r.timestamp_us).map(|q| (p.frame.latlon(q.east_m, q.north_m), q)));
             let ev = BearingEvent {
+                tag: k,
                 t_us: r.timestamp_us,
                 recv_us: now_us(),
                 rel_deg: r.bearing_deg,
@@ -180,12 +250,14 @@ impl Pipeline<'_> {
                 lon: pose.as_ref().map(|p| p.0.1),
             };
             self.hub.bearing(ev);
-            if let Some(cot) = &self.cot
-                && r.confidence >= 0.5
-                && r.timestamp_us - self.last_cot_bearing >= 1_000_000
-                && let Some(rep) = self.hub.live().station_report()
-            {
-                cot.send(&pddf::output::feeds::cot_bearing(&rep, &self.a.name, 2000.0));
+            if self.cot.is_some() && r.confidence >= 0.5 && r.timestamp_us - self.last_cot_bearing >= 1_000_000 {
+                // One lock, released before sending (the hub's lock is not re-entrant).
+                let (rep, name) = {
+                    let l = self.hub.live();
+                    (l.station_report(k), l.tags.get(k).map(|t| t.name.clone()).unwrap_or_default())
+                };
+                let (Some(cot), Some(rep)) = (&self.cot, rep) else { continue };
+                cot.send(&pddf::output::feeds::cot_bearing(&rep, &name, 2000.0));
                 self.last_cot_bearing = r.timestamp_us;
             }
         }
@@ -197,8 +269,8 @@ impl Pipeline<'_> {
         }
     }
 
-    /// Publishes the newest of `made` (estimates in time order) with the cloud now.
-    fn publish(&mut self, made: &[Estimate], poses: &PoseTrack) {
+    /// Publishes the newest of tag `k`'s `made` (estimates in time order) with its cloud.
+    fn publish(&mut self, k: usize, made: &[Estimate], poses: &PoseTrack) {
         let Some(e) = made.iter().rev().find(|e| pddf::output::is_finite_estimate(e)) else { return };
         let el = e.ellipse95();
         let (lat, lon) = poses.frame.latlon(e.east_m, e.north_m);
@@ -207,7 +279,8 @@ impl Pipeline<'_> {
             [lo, la]
         };
         let ring = pddf::output::ellipse_ring(e, &el, 72).into_iter().map(ll).collect();
-        let cloud = self.online.as_ref().map(|o| o.cloud(800)).unwrap_or_default().into_iter().map(ll).collect();
+        let cloud = self.tags.get(k).and_then(|t| t.0.as_ref()).map(|o| o.cloud(800)).unwrap_or_default();
+        let cloud = cloud.into_iter().map(ll).collect();
         let n = Online::NOISE;
         let noise = format!(
             "floor {:.1}°, λ {:.2}, outliers {:.0} % (fixed while live)",
@@ -225,12 +298,13 @@ impl Pipeline<'_> {
             minor_m: el.minor_m,
             orientation_deg: el.orientation_deg,
         };
-        self.hub.estimate(ev, ring, cloud, noise);
+        self.hub.estimate(k, ev, ring, cloud, noise);
         if let Some(cot) = &self.cot
             && e.t_us - self.last_cot >= 1_000_000
         {
+            let name = self.hub.live().tags.get(k).map(|t| t.name.clone()).unwrap_or_default();
             cot.send(&pddf::output::feeds::cot_estimate(
-                &self.a.name,
+                &name,
                 e.t_us,
                 lat,
                 lon,
@@ -256,7 +330,6 @@ impl Pipeline<'_> {
         // Read a megabyte at a time: a recording of days replays in bounded memory.
         let mut tail = pddf::bearing::tail::BearingsTail::new(path).with_max_bytes(1 << 20);
         let (mut t0, start) = (None, Instant::now());
-        let mut batch: Vec<BearingRecord> = Vec::new();
         loop {
             let (rows, warns) = tail.poll(&mut |m| eprintln!("pddf: {m}"))?;
             for w in warns.lines() {
@@ -265,7 +338,7 @@ impl Pipeline<'_> {
             if rows.is_empty() && warns.lines().is_empty() {
                 break;
             }
-            for r in pddf::bearing::select_tag(rows, self.a.tag_freq, path)? {
+            for r in rows {
                 if crate::interrupted() {
                     return Ok(());
                 }
@@ -277,23 +350,17 @@ impl Pipeline<'_> {
                         std::thread::sleep(wait);
                     }
                 }
-                self.record(std::slice::from_ref(&r), Some(&poses));
-                batch.push(r);
-                // The localizer takes the rows a quarter second (of the run's time) at a time.
-                if t - batch[0].timestamp_us >= 250_000 {
-                    let made = self.online(&poses)?.push(&batch, &poses);
-                    self.publish(&made, &poses);
-                    batch.clear();
-                }
+                self.take(std::iter::once(r), Some(&poses), false)?;
             }
         }
         if t0.is_none() {
             bail!("{}: no bearings to replay", path.display());
         }
-        let made = self.online(&poses)?.push(&batch, &poses);
-        self.publish(&made, &poses);
-        let made = self.online(&poses)?.finish(&poses);
-        self.publish(&made, &poses);
+        self.take(std::iter::empty(), Some(&poses), true)?;
+        for k in 0..self.tags.len() {
+            let made = self.online(k, &poses)?.finish(&poses);
+            self.publish(k, &made, &poses);
+        }
         Ok(())
     }
 
@@ -315,13 +382,8 @@ impl Pipeline<'_> {
             for w in warns.lines() {
                 eprintln!("pddf: warning: {w}");
             }
-            let rows = pddf::bearing::select_tag(rows, self.a.tag_freq, path)?;
-            self.record(&rows, poses.as_ref());
-            if let Some(p) = &poses {
-                let made = self.online(p)?.push(&rows, p);
-                self.publish(&made, p);
-            }
             idle = if rows.is_empty() { idle + poll } else { 0.0 };
+            self.take(rows, poses.as_ref(), true)?;
             if tail.started() && idle >= 10.0 {
                 break;
             }
