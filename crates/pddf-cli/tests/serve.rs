@@ -225,6 +225,30 @@ fn two_tags_are_located_apart_and_named() {
     assert_eq!(tag(&String::from_utf8(x).unwrap(), "FREQUENCY"), "150.200000");
 }
 
+/// A pulsed tag (20 ms every second): the page is given its pulses, with their width and
+/// the period, as the simulator made them.
+#[test]
+fn a_pulsed_tags_pulses_reach_the_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("p");
+    let o = Command::new(bin())
+        .args(["simulate", "survey", "--duration", "20", "--pulse", "0.02,1", "--seed", "4", "--out"])
+        .arg(&base)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = serve(&base, &["--speed", "40"]);
+    let st = wait_ended(&s.addr, 20.0);
+    let pulses = st["tags"][0]["pulses"].as_array().unwrap();
+    assert!((17..=21).contains(&pulses.len()), "{} pulses", pulses.len());
+    for p in pulses {
+        let w = p["width_ms"].as_f64().unwrap();
+        assert!((15.0..30.0).contains(&w), "{p}");
+    }
+    let period = pulses.last().unwrap()["period_s"].as_f64().unwrap();
+    assert!((period - 1.0).abs() < 0.02, "period {period}");
+}
+
 /// The event stream: a snapshot, then updates at about 10 a second, each with at most
 /// 40 bearings however fast the rows come (here 330 × 20 a second); three stalled clients
 /// hold nothing up: the replay ends on time.

@@ -106,6 +106,19 @@ pub struct TagLive {
     pub ellipse: Vec<[f64; 2]>,
     /// A thinned particle cloud, [lon, lat].
     pub cloud: Vec<[f64; 2]>,
+    /// The last pulses heard (a pulsed tag), oldest first.
+    pub pulses: VecDeque<PulseEvent>,
+}
+
+/// One pulse of a pulsed tag.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PulseEvent {
+    pub start_us: i64,
+    pub width_ms: f64,
+    pub snr_db: f64,
+    pub bearing_deg: f64,
+    /// The tag's period so far, s.
+    pub period_s: Option<f64>,
 }
 
 /// What the hub holds.
@@ -222,6 +235,18 @@ impl Hub {
             l.track.push([p.lon, p.lat]);
         }
         l.pose = Some(p);
+        l.changed = true;
+    }
+
+    /// Records a pulse of tag `k` (the last 60 are kept).
+    pub fn pulse(&self, k: usize, p: PulseEvent) {
+        let mut l = self.live();
+        if let Some(t) = l.tags.get_mut(k) {
+            if t.pulses.len() == 60 {
+                t.pulses.pop_front();
+            }
+            t.pulses.push_back(p);
+        }
         l.changed = true;
     }
 

@@ -101,7 +101,15 @@ pub fn run(a: ServeArgs) -> Result<()> {
     let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
     eprintln!("pddf serve: http://{addr}/ ({source}; Ctrl-C ends)");
     let cot = a.cot.as_deref().map(Cot::new).transpose()?;
-    let mut p = Pipeline { a: &a, hub: hub.clone(), cot, tags: Vec::new(), last_cot: 0, last_cot_bearing: 0 };
+    let mut p = Pipeline {
+        a: &a,
+        hub: hub.clone(),
+        cot,
+        tags: Vec::new(),
+        pulses: Vec::new(),
+        last_cot: 0,
+        last_cot_bearing: 0,
+    };
     let result = match &a.replay {
         Some(path) => p.replay(path),
         None => p.follow(a.bearings.as_deref().unwrap_or(std::path::Path::new("-"))),
@@ -155,6 +163,8 @@ struct Pipeline<'a> {
     cot: Option<Cot>,
     /// Each tag's localizer (built once the track is known) and its rows not yet fused.
     tags: Vec<(Option<Online>, Vec<BearingRecord>)>,
+    /// Each tag's pulse detector (a pulsed tag's pulses, from its rows).
+    pulses: Vec<pddf::bearing::PulseDetector>,
     /// Times of the last CoT estimate and bearing sent (at most one of each a second).
     last_cot: i64,
     last_cot_bearing: i64,
@@ -199,6 +209,35 @@ impl Pipeline<'_> {
         (known.len() < MAX_TAGS).then(|| self.hub.add_tag(tag_name(&self.a.name, known.len(), f), f))
     }
 
+    /// Feeds a row to tag `k`'s pulse detector; a pulse that ends goes to the hub.
+    fn detect_pulses(&mut self, k: usize, r: &BearingRecord) {
+        while self.pulses.len() <= k {
+            self.pulses.push(pddf::bearing::PulseDetector::new(pddf::bearing::PulseOptions::default()));
+        }
+        let row = pddf::doa::BearingEstimate {
+            timestamp_us: r.timestamp_us,
+            center_sample: 0.0,
+            bearing_deg: r.bearing_deg,
+            confidence: r.confidence,
+            sigma_deg: r.sigma_deg.unwrap_or_else(|| pddf::doa::confidence::sigma_from_confidence(r.confidence)),
+            snr_db_1khz: r.snr_db.unwrap_or(f64::NAN),
+        };
+        let mut out = Vec::new();
+        self.pulses[k].process(&row, &mut out);
+        for p in out {
+            self.hub.pulse(
+                k,
+                hub::PulseEvent {
+                    start_us: p.start_us,
+                    width_ms: p.width_s() * 1e3,
+                    snr_db: p.snr_db_1khz,
+                    bearing_deg: p.bearing_deg,
+                    period_s: p.period_s,
+                },
+            );
+        }
+    }
+
     /// Takes rows: each recorded for the page, and queued for its tag's localizer, which
     /// runs on a quarter second (of the run's time) of rows at a time, or on all queued
     /// when `flush`.
@@ -211,6 +250,7 @@ impl Pipeline<'_> {
         for r in rows {
             let Some(k) = self.tag_of(r.tag_hz) else { continue };
             self.record(k, std::slice::from_ref(&r), poses);
+            self.detect_pulses(k, &r);
             while self.tags.len() <= k {
                 self.tags.push((None, Vec::new()));
             }
