@@ -335,6 +335,33 @@ fn nothing_outside_what_the_page_needs_is_served() {
     );
     let (code, _, _) = get(&s.addr, "/nope");
     assert_eq!(code, 404);
+    drop(s);
+    // The same tile from an MBTiles file (TMS rows: y = 2^z − 1 − 5 = 2 at z = 3).
+    let mb = dir.path().join("t.mbtiles");
+    let db = rusqlite::Connection::open(&mb).unwrap();
+    db.execute_batch(
+        "CREATE TABLE metadata (name TEXT, value TEXT); INSERT INTO metadata VALUES ('format', 'png');
+         CREATE TABLE tiles (zoom_level INTEGER, tile_column INTEGER, tile_row INTEGER, tile_data BLOB);",
+    )
+    .unwrap();
+    db.execute("INSERT INTO tiles VALUES (3, 4, 2, ?1)", [&b"\x89PNG mb"[..]]).unwrap();
+    drop(db);
+    let s = serve(&base, &["--speed", "50", "--tiles", mb.to_str().unwrap()]);
+    let (code, head, body) = get(&s.addr, "/tiles/3/4/5.png");
+    assert_eq!((code, body.as_slice()), (200, &b"\x89PNG mb"[..]), "{head}");
+    assert_eq!(get(&s.addr, "/tiles/3/4/4.png").0, 404);
+    // Not a folder and not an MBTiles file: an error naming it.
+    let o = Command::new(bin())
+        .args(["serve", "--replay"])
+        .arg(f(&base, "bearings.csv"))
+        .arg("--track")
+        .arg(f(&base, "track.csv"))
+        .args(["--listen", "127.0.0.1:0", "--tiles"])
+        .arg(dir.path().join("secret.png"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("secret.png"));
 }
 
 /// The page in headless Chromium, fed by a replay: the compass's bearing, the estimate

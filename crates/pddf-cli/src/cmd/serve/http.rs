@@ -9,7 +9,7 @@
 //! | `/state.json` | the snapshot, once |
 //! | `/doa.xml`, `/doa.json` | the KrakenSDR-compatible station feed (`output::feeds`); `?tag=K` for the K-th tag (from 0) |
 //! | `/estimate.geojson` | the estimate, its 95 % ellipse and the recent rays |
-//! | `/tiles/Z/X/Y.png` | a tile of `--tiles DIR` (XYZ layout), where given |
+//! | `/tiles/Z/X/Y.png` | a tile of `--tiles` (a folder in the XYZ layout, or an MBTiles file), where given |
 
 use super::hub::Hub;
 use pddf::output::feeds::{doa_json, doa_xml};
@@ -25,16 +25,67 @@ const PAGE: &str = include_str!("page.html");
 /// At most this many event streams at once (each holds a thread).
 const MAX_STREAMS: usize = 64;
 
+/// Map tiles from the disk: a folder `Z/X/Y.png` (XYZ), or an MBTiles file (SQLite, TMS
+/// rows: `y` flipped).
+pub enum Tiles {
+    Dir(PathBuf),
+    MbTiles { db: std::sync::Mutex<rusqlite::Connection>, mime: &'static str },
+}
+
+impl Tiles {
+    /// Opens `--tiles PATH`: a folder, or an `.mbtiles` file (read only, its `tiles`
+    /// table checked now).
+    pub fn open(path: &std::path::Path) -> anyhow::Result<Tiles> {
+        use anyhow::Context;
+        if path.is_dir() {
+            return Ok(Tiles::Dir(path.to_path_buf()));
+        }
+        let db = rusqlite::Connection::open_with_flags(path, rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY)
+            .with_context(|| format!("--tiles {}: neither a folder nor an MBTiles file", path.display()))?;
+        db.query_row("SELECT count(*) FROM tiles", [], |r| r.get::<_, i64>(0))
+            .with_context(|| format!("--tiles {}: not an MBTiles file (no tiles table)", path.display()))?;
+        let format: Option<String> =
+            db.query_row("SELECT value FROM metadata WHERE name = 'format'", [], |r| r.get(0)).ok();
+        let mime = match format.as_deref() {
+            Some("jpg" | "jpeg") => "image/jpeg",
+            Some("webp") => "image/webp",
+            _ => "image/png",
+        };
+        Ok(Tiles::MbTiles { db: std::sync::Mutex::new(db), mime })
+    }
+
+    /// Tile `z/x/y` (XYZ numbering) and its type.
+    fn get(&self, z: u32, x: u32, y: u32) -> Option<(Vec<u8>, &'static str)> {
+        match self {
+            Tiles::Dir(dir) => {
+                let f = dir.join(z.to_string()).join(x.to_string()).join(format!("{y}.png"));
+                std::fs::read(f).ok().map(|b| (b, "image/png"))
+            }
+            Tiles::MbTiles { db, mime } => {
+                let tms_y = (1u64 << z).checked_sub(1 + y as u64)?;
+                let db = db.lock().unwrap_or_else(|p| p.into_inner());
+                db.query_row(
+                    "SELECT tile_data FROM tiles WHERE zoom_level = ?1 AND tile_column = ?2 AND tile_row = ?3",
+                    rusqlite::params![z, x, tms_y],
+                    |r| r.get::<_, Vec<u8>>(0),
+                )
+                .ok()
+                .map(|b| (b, *mime))
+            }
+        }
+    }
+}
+
 /// What the server needs.
 pub struct Site {
     pub hub: Arc<Hub>,
-    pub tiles: Option<PathBuf>,
+    pub tiles: Option<Tiles>,
     pub stop: Arc<AtomicBool>,
     streams: AtomicUsize,
 }
 
 impl Site {
-    pub fn new(hub: Arc<Hub>, tiles: Option<PathBuf>, stop: Arc<AtomicBool>) -> Arc<Site> {
+    pub fn new(hub: Arc<Hub>, tiles: Option<Tiles>, stop: Arc<AtomicBool>) -> Arc<Site> {
         Arc::new(Site { hub, tiles, stop, streams: AtomicUsize::new(0) })
     }
 }
@@ -109,8 +160,7 @@ fn respond(req: Request, full: &str, site: &Site) -> std::io::Result<()> {
     req.respond(resp)
 }
 
-/// A tile from `--tiles DIR/Z/X/Y.png`; the path is parsed as numbers, never joined as
-/// given.
+/// A tile of `--tiles`; the path is parsed as numbers, never joined as given.
 fn tile(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
     let nums: Vec<u32> = url
         .trim_start_matches("/tiles/")
@@ -119,14 +169,12 @@ fn tile(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
         .map(|p| p.parse::<u32>())
         .collect::<Result<_, _>>()
         .unwrap_or_default();
-    let file = match (&site.tiles, nums.as_slice()) {
-        (Some(dir), [z, x, y]) if *z <= 24 && url.ends_with(".png") => {
-            Some(dir.join(z.to_string()).join(x.to_string()).join(format!("{y}.png")))
-        }
+    let found = match (&site.tiles, nums.as_slice()) {
+        (Some(t), [z, x, y]) if *z <= 24 && url.ends_with(".png") => t.get(*z, *x, *y),
         _ => None,
     };
-    match file.and_then(|f| std::fs::read(f).ok()) {
-        Some(bytes) => req.respond(common(Response::from_data(bytes), "image/png")),
+    match found {
+        Some((bytes, mime)) => req.respond(common(Response::from_data(bytes), mime)),
         None => req.respond(Response::from_string("no tile").with_status_code(404)),
     }
 }

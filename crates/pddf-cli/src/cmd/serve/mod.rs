@@ -46,7 +46,8 @@ pub struct ServeArgs {
     /// Address to serve on (loopback unless told otherwise; port 0 picks a free one).
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub listen: String,
-    /// Map tiles from a local folder in the XYZ layout (DIR/Z/X/Y.png), no network.
+    /// Map tiles from the disk, no network: a folder in the XYZ layout (DIR/Z/X/Y.png) or
+    /// an MBTiles file.
     #[arg(long)]
     pub tiles: Option<PathBuf>,
     /// Send Cursor-on-Target events (bearing lines, the estimate) over UDP to HOST:PORT.
@@ -95,7 +96,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
     let hub = Hub::new(&tags, &a.station, &source);
     hub.live().tiles = a.tiles.is_some();
     let stop = Arc::new(AtomicBool::new(false));
-    let site = http::Site::new(hub.clone(), a.tiles.clone(), stop.clone());
+    let tiles = a.tiles.as_deref().map(http::Tiles::open).transpose()?;
+    let site = http::Site::new(hub.clone(), tiles, stop.clone());
     let web = std::thread::spawn(move || http::serve(server, site));
     let (h2, s2) = (hub.clone(), stop.clone());
     let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
