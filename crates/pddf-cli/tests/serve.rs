@@ -381,14 +381,15 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     let dir = tempfile::tempdir().unwrap();
     let base = survey(dir.path(), "40");
     let name = "fox <script>alert(1)</script> & co";
-    let s = serve(&base, &["--speed", "10", "--name", name]);
-    std::thread::sleep(Duration::from_millis(2500));
+    // 40 s at 5×: still replaying while the browser looks (8 updates, 0.8 s, each time).
+    let s = serve(&base, &["--speed", "5", "--name", name]);
+    std::thread::sleep(Duration::from_millis(2000));
     let profile = dir.path().join("profile");
     let o = Command::new(browser)
         .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--virtual-time-budget=10000"])
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg("--dump-dom")
-        .arg(format!("http://{}/?updates=12", s.addr))
+        .arg(format!("http://{}/?updates=8", s.addr))
         .output()
         .unwrap();
     let dom = String::from_utf8_lossy(&o.stdout).to_string();
@@ -412,4 +413,39 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     let el = text("ellipse");
     assert!(el.ends_with(" m") && el.contains(" m × "), "{el}");
     assert!(text("go").starts_with("go "), "{}", text("go"));
+    // What is drawn: a screenshot of the same page, read back. The map panel (the right
+    // column's upper part) holds the estimate's cross and ellipse in the tag's red and
+    // the rays in blue; the compass (the left column) its blue needle.
+    let shot = dir.path().join("page.png");
+    let o = Command::new(browser)
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--hide-scrollbars"])
+        .args(["--virtual-time-budget=10000", "--window-size=1600,1000"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(format!("http://{}/?updates=8", s.addr))
+        .output()
+        .unwrap();
+    assert!(shot.exists(), "no screenshot: {}", String::from_utf8_lossy(&o.stderr));
+    let dec = png::Decoder::new(std::fs::File::open(&shot).unwrap());
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let (w, h, ch) = (info.width as usize, info.height as usize, info.color_type.samples());
+    let count = |x0: f64, x1: f64, y0: f64, y1: f64, want: &dyn Fn(u8, u8, u8) -> bool| {
+        let mut n = 0;
+        for y in (y0 * h as f64) as usize..(y1 * h as f64) as usize {
+            for x in (x0 * w as f64) as usize..(x1 * w as f64) as usize {
+                let i = (y * w + x) * ch;
+                n += want(buf[i], buf[i + 1], buf[i + 2]) as usize;
+            }
+        }
+        n
+    };
+    let red = |r: u8, g: u8, b: u8| r > 150 && g < 60 && b < 60;
+    let blue = |r: u8, g: u8, b: u8| b > 180 && r < 90 && g < 90;
+    let (map_red, map_blue) = (count(0.47, 1.0, 0.12, 0.6, &red), count(0.47, 1.0, 0.12, 0.6, &blue));
+    let compass_blue = count(0.0, 0.45, 0.08, 0.7, &blue);
+    assert!(map_red > 600, "estimate and ellipse on the map: {map_red} red pixels");
+    assert!(map_blue > 1500, "rays on the map: {map_blue} blue pixels");
+    assert!(compass_blue > 2000, "the compass needle: {compass_blue} blue pixels");
 }
