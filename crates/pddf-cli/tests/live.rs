@@ -5,7 +5,9 @@ use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{assert_whole_csv, fails_with, final_error_m, last_time_us, nmea_from_track_csv, rows, wait_for};
+use common::{
+    assert_whole_csv, f, fails_with, final_error_m, last_time_us, nmea_from_track_csv, rows, survey, wait_for,
+};
 use std::process::Stdio;
 use std::time::Duration;
 
@@ -19,16 +21,6 @@ fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
     c.args(["simulate", "recording", "--out"]).arg(&base).args(["--duration", "0.5", "--snr", "30"]).args(extra);
     c.assert().success();
     base
-}
-
-fn survey(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
-    let base = dir.join(name);
-    pddf().args(["simulate", "survey", "--out"]).arg(&base).args(extra).assert().success();
-    base
-}
-
-fn f(base: &Path, ext: &str) -> PathBuf {
-    PathBuf::from(format!("{}.{ext}", base.display()))
 }
 
 #[test]

@@ -4,21 +4,11 @@ use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{read_summary, summary_error_m};
+use common::{f, read_summary, summary_error_m, survey};
 use serde_json::Value;
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
-}
-
-fn survey(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
-    let base = dir.join(name);
-    pddf().args(["simulate", "survey", "--out"]).arg(&base).args(extra).assert().success();
-    base
-}
-
-fn f(base: &Path, ext: &str) -> PathBuf {
-    PathBuf::from(format!("{}.{ext}", base.display()))
 }
 
 /// A fresh path for a run summary in `dir`.

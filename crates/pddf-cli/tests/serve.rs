@@ -10,6 +10,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::f;
+
 fn bin() -> PathBuf {
     assert_cmd::cargo::cargo_bin("pddf")
 }
@@ -30,10 +33,6 @@ fn survey_named(dir: &Path, name: &str, secs: &str, tag: &str) -> PathBuf {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     base
-}
-
-fn f(base: &Path, ext: &str) -> PathBuf {
-    PathBuf::from(format!("{}.{ext}", base.display()))
 }
 
 /// A running `pddf serve` and the address it bound.

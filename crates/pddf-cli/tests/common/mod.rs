@@ -1,7 +1,7 @@
 //! Helpers shared by the CLI's integration tests.
 #![allow(dead_code)] // each test file uses some of these
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// RMC + HDT sentences (with checksums) for a track CSV's rows.
 pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
@@ -145,4 +145,22 @@ pub fn wait_for(secs: f64, cond: impl Fn() -> bool) -> bool {
 pub fn last_time_us(p: &Path) -> i64 {
     let text = std::fs::read_to_string(p).unwrap();
     text.lines().last().and_then(|l| l.split(',').next()).and_then(|t| t.parse().ok()).unwrap_or(i64::MIN)
+}
+
+/// `pddf simulate survey --out DIR/NAME EXTRA…`; returns the files' prefix.
+pub fn survey(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let base = dir.join(name);
+    assert_cmd::Command::cargo_bin("pddf")
+        .unwrap()
+        .args(["simulate", "survey", "--out"])
+        .arg(&base)
+        .args(extra)
+        .assert()
+        .success();
+    base
+}
+
+/// `BASE.EXT`: one of a survey's or recording's files.
+pub fn f(base: &Path, ext: &str) -> PathBuf {
+    PathBuf::from(format!("{}.{ext}", base.display()))
 }
