@@ -8,6 +8,7 @@ use std::io::Write;
 
 pub mod feeds;
 pub mod fixes;
+pub mod live;
 pub mod summary;
 
 /// The estimates CSV header.

@@ -36,6 +36,21 @@ pub struct BearingRecord {
     pub snr_db: Option<f64>,
 }
 
+impl BearingRecord {
+    /// The row as an estimator's bearing (for the stages that take those, such as the
+    /// pulse detector): σ from the confidence where the file has none, no stream position.
+    pub fn as_estimate(&self) -> crate::doa::BearingEstimate {
+        crate::doa::BearingEstimate {
+            timestamp_us: self.timestamp_us,
+            center_sample: 0.0,
+            bearing_deg: self.bearing_deg,
+            confidence: self.confidence,
+            sigma_deg: self.sigma_deg.unwrap_or_else(|| crate::doa::confidence::sigma_from_confidence(self.confidence)),
+            snr_db_1khz: self.snr_db.unwrap_or(f64::NAN),
+        }
+    }
+}
+
 /// Reads a bearings CSV from `r`; `path` names it in messages.
 pub fn read_bearings(path: &Path, r: impl BufRead) -> Result<(Vec<BearingRecord>, Warnings)> {
     read_bearings_at(path, r, 0)

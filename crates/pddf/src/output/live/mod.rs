@@ -1,4 +1,5 @@
-//! The live state the page and the feeds are drawn from, and the clients it is pushed to.
+//! The live state a field station's page and feeds are drawn from (`pddf serve`), and
+//! the clients it is pushed to.
 //!
 //! The pipeline only records into the [`Hub`] (one short lock per row: a push onto a
 //! bounded ring). A broadcaster thread wakes every [`TICK`], turns what came in since the
@@ -8,8 +9,11 @@
 //! a whole snapshot once it has room again; nothing waits for it. So the pipeline's cost
 //! does not grow with the clients, and a stalled one holds up nothing.
 
-use pddf::output::feeds::StationReport;
-use serde::Serialize;
+mod events;
+
+pub use events::*;
+
+use super::feeds::StationReport;
 use std::collections::VecDeque;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -32,93 +36,6 @@ const QUEUE: usize = 64;
 /// Unix time now, µs.
 pub fn now_us() -> i64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
-}
-
-/// One bearing as the page draws it.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct BearingEvent {
-    /// Which tag (an index into the hub's tags).
-    pub tag: usize,
-    /// The bearing's own time, UNIX µs.
-    pub t_us: i64,
-    /// When the row entered the pipeline, UNIX µs (the host's clock; for latency).
-    pub recv_us: i64,
-    /// Relative to the vehicle, degrees clockwise from its forward axis.
-    pub rel_deg: f64,
-    /// World azimuth, degrees clockwise from true north (`None` without a pose).
-    pub world_deg: Option<f64>,
-    pub confidence: f64,
-    pub snr_db: Option<f64>,
-    /// The platform at the bearing, WGS84 degrees.
-    pub lat: Option<f64>,
-    pub lon: Option<f64>,
-}
-
-/// The platform's latest pose.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct PoseEvent {
-    pub t_us: i64,
-    pub lat: f64,
-    pub lon: f64,
-    pub heading_deg: f64,
-}
-
-/// The localizer's latest estimate.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct EstimateEvent {
-    pub t_us: i64,
-    pub lat: f64,
-    pub lon: f64,
-    pub sd_east_m: f64,
-    pub sd_north_m: f64,
-    pub major_m: f64,
-    pub minor_m: f64,
-    pub orientation_deg: f64,
-}
-
-/// Counters and descriptions for the status panel.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Status {
-    pub source: String,
-    pub rows_in: u64,
-    /// Rows without a pose (outside the track, or in a GPS gap).
-    pub rows_without_pose: u64,
-    /// Rows whose time was before the last one's.
-    pub rows_late: u64,
-    /// Input rate over the last seconds, rows/s.
-    pub rate_hz: f64,
-    pub noise_model: String,
-    pub clients: usize,
-    /// Events not delivered to slow clients (they got a snapshot instead).
-    pub events_dropped: u64,
-    /// Whether the input has ended.
-    pub ended: bool,
-}
-
-/// One tag: its name, frequency, and what the localizer last said of it.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct TagLive {
-    pub name: String,
-    /// Hz (0 when unknown).
-    pub freq_hz: f64,
-    pub estimate: Option<EstimateEvent>,
-    /// The 95 % ellipse as a ring of [lon, lat].
-    pub ellipse: Vec<[f64; 2]>,
-    /// A thinned particle cloud, [lon, lat].
-    pub cloud: Vec<[f64; 2]>,
-    /// The last pulses heard (a pulsed tag), oldest first.
-    pub pulses: VecDeque<PulseEvent>,
-}
-
-/// One pulse of a pulsed tag.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct PulseEvent {
-    pub start_us: i64,
-    pub width_ms: f64,
-    pub snr_db: f64,
-    pub bearing_deg: f64,
-    /// The tag's period so far, s.
-    pub period_s: Option<f64>,
 }
 
 /// What the hub holds.
@@ -159,7 +76,7 @@ impl Live {
             freq_hz: self.tags.get(k).map_or(0.0, |t| t.freq_hz),
             lat_deg: b.lat.unwrap_or(0.0),
             lon_deg: b.lon.unwrap_or(0.0),
-            heading_deg: pddf::angle::wrap_360(heading),
+            heading_deg: crate::angle::wrap_360(heading),
             bearing_deg: b.rel_deg,
             confidence: b.confidence,
             snr_db: b.snr_db.unwrap_or(0.0),

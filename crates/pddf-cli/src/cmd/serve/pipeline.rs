@@ -1,0 +1,260 @@
+//! The source → hub → localizer loop of `pddf serve`: rows from a replayed or followed
+//! bearings file, each recorded in the hub with its pose, grouped by tag, fused by the
+//! tag's online localizer a quarter second at a time, its pulses found; estimates,
+//! ellipses and clouds back into the hub; Cursor-on-Target out where asked.
+
+use super::{Cot, MAX_TAGS, ServeArgs, tag_name};
+use crate::cmd::locate::FrameArg;
+use anyhow::{Result, bail};
+use pddf::bearing::BearingRecord;
+use pddf::gps::pose::HeadingMode;
+use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::localize::Estimate;
+use pddf::localize::job::Search;
+use pddf::localize::locate::LocateConfig;
+use pddf::localize::online::Online;
+use pddf::output::live::{self as hub, BearingEvent, EstimateEvent, Hub, PoseEvent};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The source → hub → localizer loop.
+pub(super) struct Pipeline<'a> {
+    pub(super) a: &'a ServeArgs,
+    pub(super) hub: Arc<Hub>,
+    pub(super) cot: Option<Cot>,
+    /// Each tag's localizer (built once the track is known) and its rows not yet fused.
+    tags: Vec<(Option<Online>, Vec<BearingRecord>)>,
+    /// Each tag's pulse detector (a pulsed tag's pulses, from its rows).
+    pulses: Vec<pddf::bearing::PulseDetector>,
+    /// Times of the last CoT estimate and bearing sent (at most one of each a second).
+    last_cot: i64,
+    last_cot_bearing: i64,
+}
+
+impl<'a> Pipeline<'a> {
+    pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>) -> Self {
+        Pipeline { a, hub, cot, tags: Vec::new(), pulses: Vec::new(), last_cot: 0, last_cot_bearing: 0 }
+    }
+
+    fn track_options(&self) -> TrackOptions {
+        let heading = if self.a.bearing_frame == FrameArg::World { HeadingMode::North } else { HeadingMode::Auto };
+        TrackOptions { heading, ..Default::default() }
+    }
+
+    /// Tag `k`'s localizer, built once the track is known (its search square from the
+    /// track).
+    fn online(&mut self, k: usize, poses: &PoseTrack) -> Result<&mut Online> {
+        while self.tags.len() <= k {
+            self.tags.push((None, Vec::new()));
+        }
+        if self.tags[k].0.is_none() {
+            let cfg = LocateConfig { particles: self.a.particles, seed: self.a.seed, ..Default::default() };
+            let cfg = Search::default().apply(&cfg, poses)?;
+            self.tags[k].0 = Some(Online::new(&cfg));
+        }
+        Ok(self.tags[k].0.as_mut().expect("just built"))
+    }
+
+    /// Which tag a row is of: by its `tag_hz` (within 1 kHz), a new one when the file
+    /// holds a tag not yet seen and none were named (up to [`MAX_TAGS`]); `None` for a
+    /// tag not asked for.
+    fn tag_of(&self, hz: Option<f64>) -> Option<usize> {
+        let Some(f) = hz else { return Some(0) };
+        let known: Vec<f64> = self.hub.live().tags.iter().map(|t| t.freq_hz).collect();
+        if let Some(k) = known.iter().position(|t| (t - f).abs() < 1e3) {
+            return Some(k);
+        }
+        if !self.a.tag_freq.is_empty() {
+            return None;
+        }
+        if known == [0.0] {
+            self.hub.set_freq(0, f, self.a.name.is_empty().then(|| tag_name(&[], 0, f)));
+            return Some(0);
+        }
+        (known.len() < MAX_TAGS).then(|| self.hub.add_tag(tag_name(&self.a.name, known.len(), f), f))
+    }
+
+    /// Feeds a row to tag `k`'s pulse detector; a pulse that ends goes to the hub.
+    fn detect_pulses(&mut self, k: usize, r: &BearingRecord) {
+        while self.pulses.len() <= k {
+            self.pulses.push(pddf::bearing::PulseDetector::new(pddf::bearing::PulseOptions::default()));
+        }
+        let row = r.as_estimate();
+        let mut out = Vec::new();
+        self.pulses[k].process(&row, &mut out);
+        for p in out {
+            self.hub.pulse(
+                k,
+                hub::PulseEvent {
+                    start_us: p.start_us,
+                    width_ms: p.width_s() * 1e3,
+                    snr_db: p.snr_db_1khz,
+                    bearing_deg: p.bearing_deg,
+                    period_s: p.period_s,
+                },
+            );
+        }
+    }
+
+    /// Takes rows: each recorded for the page, and queued for its tag's localizer, which
+    /// runs on a quarter second (of the run's time) of rows at a time, or on all queued
+    /// when `flush`.
+    fn take(
+        &mut self,
+        rows: impl IntoIterator<Item = BearingRecord>,
+        poses: Option<&PoseTrack>,
+        flush: bool,
+    ) -> Result<()> {
+        for r in rows {
+            let Some(k) = self.tag_of(r.tag_hz) else { continue };
+            self.record(k, std::slice::from_ref(&r), poses);
+            self.detect_pulses(k, &r);
+            while self.tags.len() <= k {
+                self.tags.push((None, Vec::new()));
+            }
+            self.tags[k].1.push(r);
+        }
+        let Some(p) = poses else { return Ok(()) };
+        for k in 0..self.tags.len() {
+            let q = &self.tags[k].1;
+            let due = q.last().zip(q.first()).is_some_and(|(l, f)| l.timestamp_us - f.timestamp_us >= 250_000);
+            if (flush || due) && !q.is_empty() {
+                let batch = std::mem::take(&mut self.tags[k].1);
+                let made = self.online(k, p)?.push(&batch, p);
+                self.publish(k, &made, p);
+            }
+        }
+        Ok(())
+    }
+
+    /// Records rows into the hub (with the pose at each, where the track has one).
+    fn record(&mut self, k: usize, rows: &[BearingRecord], poses: Option<&PoseTrack>) {
+        for r in rows {
+            let ev = BearingEvent::of(k, r, poses, self.a.bearing_frame == FrameArg::World);
+            self.hub.bearing(ev);
+            if self.cot.is_some() && r.confidence >= 0.5 && r.timestamp_us - self.last_cot_bearing >= 1_000_000 {
+                // One lock, released before sending (the hub's lock is not re-entrant).
+                let (rep, name) = {
+                    let l = self.hub.live();
+                    (l.station_report(k), l.tags.get(k).map(|t| t.name.clone()).unwrap_or_default())
+                };
+                let (Some(cot), Some(rep)) = (&self.cot, rep) else { continue };
+                cot.send(&pddf::output::feeds::cot_bearing(&rep, &name, 2000.0));
+                self.last_cot_bearing = r.timestamp_us;
+            }
+        }
+        if let (Some(p), Some(last)) = (poses, rows.last())
+            && let Some(q) = p.pose_at(last.timestamp_us)
+        {
+            let (lat, lon) = p.frame.latlon(q.east_m, q.north_m);
+            self.hub.pose(PoseEvent { t_us: last.timestamp_us, lat, lon, heading_deg: q.heading_rad.to_degrees() });
+        }
+    }
+
+    /// Publishes the newest of tag `k`'s `made` (estimates in time order) with its cloud.
+    fn publish(&mut self, k: usize, made: &[Estimate], poses: &PoseTrack) {
+        let Some(e) = made.iter().rev().find(|e| pddf::output::is_finite_estimate(e)) else { return };
+        let (ev, ring) = EstimateEvent::of(e, &poses.frame);
+        let cloud = self.tags.get(k).and_then(|t| t.0.as_ref()).map(|o| o.cloud(800)).unwrap_or_default();
+        let cloud = cloud.into_iter().map(|p| hub::lonlat(&poses.frame, p)).collect();
+        let n = Online::NOISE;
+        let noise = format!(
+            "floor {:.1}°, λ {:.2}, outliers {:.0} % (fixed while live)",
+            n.floor_rad.to_degrees(),
+            n.temper,
+            100.0 * n.outlier
+        );
+        self.hub.estimate(k, ev, ring, cloud, noise);
+        if let Some(cot) = &self.cot
+            && e.t_us - self.last_cot >= 1_000_000
+        {
+            let name = self.hub.live().tags.get(k).map(|t| t.name.clone()).unwrap_or_default();
+            cot.send(&pddf::output::feeds::cot_estimate(
+                &name,
+                e.t_us,
+                ev.lat,
+                ev.lon,
+                ev.major_m,
+                ev.minor_m,
+                ev.orientation_deg,
+            ));
+            self.last_cot = e.t_us;
+        }
+    }
+
+    /// A recorded run, at its own pace times `--speed`.
+    pub(super) fn replay(&mut self, path: &std::path::Path) -> Result<()> {
+        let name = self.a.track.display().to_string();
+        if name.starts_with("tcp://") {
+            bail!("--replay takes a track file, not a live source ({name})");
+        }
+        let track = load_track(&self.a.track)?;
+        for w in track.warnings.lines() {
+            eprintln!("pddf: warning: {w}");
+        }
+        let poses = PoseTrack::new(&track, &self.track_options(), &name)?;
+        // Read a megabyte at a time: a recording of days replays in bounded memory.
+        let mut tail = pddf::bearing::tail::BearingsTail::new(path).with_max_bytes(1 << 20);
+        let (mut t0, start) = (None, Instant::now());
+        loop {
+            let (rows, warns) = tail.poll(&mut |m| eprintln!("pddf: {m}"))?;
+            for w in warns.lines() {
+                eprintln!("pddf: warning: {w}");
+            }
+            if rows.is_empty() && warns.lines().is_empty() {
+                break;
+            }
+            for r in rows {
+                if crate::interrupted() {
+                    return Ok(());
+                }
+                let t = r.timestamp_us;
+                let first = *t0.get_or_insert(t);
+                if self.a.speed > 0.0 {
+                    let due = Duration::from_secs_f64(((t - first) as f64 * 1e-6 / self.a.speed).max(0.0));
+                    if let Some(wait) = due.checked_sub(start.elapsed()) {
+                        std::thread::sleep(wait);
+                    }
+                }
+                self.take(std::iter::once(r), Some(&poses), false)?;
+            }
+        }
+        if t0.is_none() {
+            bail!("{}: no bearings to replay", path.display());
+        }
+        self.take(std::iter::empty(), Some(&poses), true)?;
+        for k in 0..self.tags.len() {
+            let made = self.online(k, &poses)?.finish(&poses);
+            self.publish(k, &made, &poses);
+        }
+        Ok(())
+    }
+
+    /// A bearings file that grows, with a track file or a live NMEA source; ends at
+    /// Ctrl-C, or after 10 s of nothing new once the input has started.
+    pub(super) fn follow(&mut self, path: &std::path::Path) -> Result<()> {
+        let name = self.a.track.display().to_string();
+        let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
+        let mut tail = pddf::bearing::tail::BearingsTail::new(path);
+        let mut idle = 0.0;
+        let poll = 0.1;
+        while !crate::interrupted() {
+            let track = match &feed {
+                Some(f) => f.track(&self.a.track).ok(),
+                None => load_track(&self.a.track).ok(),
+            };
+            let poses = track.and_then(|t| PoseTrack::new(&t, &self.track_options(), &name).ok());
+            let (rows, warns) = tail.poll(&mut |m| eprintln!("pddf: {m}"))?;
+            for w in warns.lines() {
+                eprintln!("pddf: warning: {w}");
+            }
+            idle = if rows.is_empty() { idle + poll } else { 0.0 };
+            self.take(rows, poses.as_ref(), true)?;
+            if tail.started() && idle >= 10.0 {
+                break;
+            }
+            std::thread::sleep(Duration::from_secs_f64(poll));
+        }
+        Ok(())
+    }
+}
