@@ -4,6 +4,8 @@
 //! synchronous, with two exceptions that each own one helper thread: [`iq::ReadAhead`]
 //! reads a file a few chunks ahead of the estimators, and the doppler estimator runs its
 //! chain after stage 1 a chunk behind on a second core (`DopplerConfig::threaded`).
+//! [`output::live`], the field station's state, is shared between the caller's threads
+//! (one lock, a bounded queue per client) but starts none.
 //! The modules follow the data flow of `DESIGN.md`:
 //!
 //! ```text
@@ -23,7 +25,9 @@
 //! - a bearing is weighed in [`localize::observe`] (pooled into windows, each row's
 //!   weight) and [`localize::weights`] (each particle's likelihood);
 //! - the cloud moves in [`localize::motion`] (in time) and [`localize::mh`] (towards the
-//!   posterior); [`localize::job`] is a whole run from files.
+//!   posterior); [`localize::job`] is a whole run from files;
+//! - what people open: [`output`] (estimates, GeoJSON, KML, the run summary), its
+//!   [`output::feeds`] (KrakenSDR, CoT) and [`output::live`] (`pddf serve`'s state).
 //!
 //! `sim` produces every input from a described scenario so each stage can be tested
 //! against truth ([`sim::paper`] holds the paper's experiments, [`sim::files`] writes
