@@ -448,3 +448,34 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     assert!(map_blue > 1500, "rays on the map: {map_blue} blue pixels");
     assert!(compass_blue > 2000, "the compass needle: {compass_blue} blue pixels");
 }
+
+/// Bad input: a missing file, an address that cannot be bound, a CoT target that is not
+/// HOST:PORT — exit code 1 and a message naming it, and no server left running.
+#[test]
+fn bad_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "10");
+    let run = |args: &[&str]| {
+        let o = Command::new(bin())
+            .arg("serve")
+            .args(["--track"])
+            .arg(f(&base, "track.csv"))
+            .args(["--linger", "0"])
+            .args(args)
+            .output()
+            .unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let bearings = f(&base, "bearings.csv");
+    let b = bearings.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--replay", "missing.csv", "--listen", "127.0.0.1:0"], "missing.csv"),
+        (vec!["--replay", b, "--listen", "203.0.113.7:1"], "--listen"),
+        (vec!["--replay", b, "--listen", "127.0.0.1:0", "--cot", "nohost"], "--cot"),
+        (vec!["--replay", b, "--listen", "127.0.0.1:0", "--tiles", "missing.mbtiles"], "missing.mbtiles"),
+    ] {
+        let (code, err) = run(&args);
+        assert_eq!(code, Some(1), "{args:?}: {err}");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}

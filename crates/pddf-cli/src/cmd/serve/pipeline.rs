@@ -193,6 +193,7 @@ impl<'a> Pipeline<'a> {
             eprintln!("pddf: warning: {w}");
         }
         let poses = PoseTrack::new(&track, &self.track_options(), &name)?;
+        std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         // Read a megabyte at a time: a recording of days replays in bounded memory.
         let mut tail = pddf::bearing::tail::BearingsTail::new(path).with_max_bytes(1 << 20);
         let (mut t0, start) = (None, Instant::now());
