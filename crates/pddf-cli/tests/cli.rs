@@ -4,18 +4,10 @@ use assert_cmd::Command;
 use std::path::Path;
 
 mod common;
-use common::{fails_with, rows};
+use common::{fails_with, rows, simulate};
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
-}
-
-fn simulate(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
-    let base = dir.join(name);
-    let mut c = pddf();
-    c.args(["simulate", "recording", "--out"]).arg(&base).args(["--duration", "0.5", "--snr", "30"]).args(extra);
-    c.assert().success();
-    base
 }
 
 #[test]

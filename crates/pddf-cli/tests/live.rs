@@ -2,25 +2,17 @@
 //! and `pddf locate --follow` on growing files and a TCP NMEA source.
 
 use assert_cmd::Command;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
 use common::{
-    assert_whole_csv, f, fails_with, final_error_m, last_time_us, nmea_from_track_csv, rows, survey, wait_for,
+    assert_whole_csv, f, fails_with, final_error_m, last_time_us, nmea_from_track_csv, rows, simulate, survey, wait_for,
 };
 use std::process::Stdio;
 use std::time::Duration;
 
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
-}
-
-fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
-    let base = dir.join(name);
-    let mut c = pddf();
-    c.args(["simulate", "recording", "--out"]).arg(&base).args(["--duration", "0.5", "--snr", "30"]).args(extra);
-    c.assert().success();
-    base
 }
 
 #[test]

@@ -164,3 +164,18 @@ pub fn survey(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
 pub fn f(base: &Path, ext: &str) -> PathBuf {
     PathBuf::from(format!("{}.{ext}", base.display()))
 }
+
+/// `pddf simulate recording --out DIR/NAME` of 0.5 s at 30 dB, with `extra`; returns the
+/// files' prefix.
+pub fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let base = dir.join(name);
+    assert_cmd::Command::cargo_bin("pddf")
+        .unwrap()
+        .args(["simulate", "recording", "--out"])
+        .arg(&base)
+        .args(["--duration", "0.5", "--snr", "30"])
+        .args(extra)
+        .assert()
+        .success();
+    base
+}

@@ -17,15 +17,24 @@ use pddf::output::live::{self as hub, BearingEvent, EstimateEvent, Hub, PoseEven
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// One tag's share of the loop.
+#[derive(Default)]
+struct TagRun {
+    /// Its localizer, built once the track is known.
+    online: Option<Online>,
+    /// Its rows not yet fused.
+    queue: Vec<BearingRecord>,
+    /// Its pulses (a pulsed tag's), from its rows.
+    pulses: pddf::bearing::PulseDetector,
+}
+
 /// The source → hub → localizer loop.
 pub(super) struct Pipeline<'a> {
-    pub(super) a: &'a ServeArgs,
-    pub(super) hub: Arc<Hub>,
-    pub(super) cot: Option<Cot>,
-    /// Each tag's localizer (built once the track is known) and its rows not yet fused.
-    tags: Vec<(Option<Online>, Vec<BearingRecord>)>,
-    /// Each tag's pulse detector (a pulsed tag's pulses, from its rows).
-    pulses: Vec<pddf::bearing::PulseDetector>,
+    a: &'a ServeArgs,
+    hub: Arc<Hub>,
+    cot: Option<Cot>,
+    /// Each tag's localizer, queue and pulse detector, by the hub's tag index.
+    tags: Vec<TagRun>,
     /// Times of the last CoT estimate and bearing sent (at most one of each a second).
     last_cot: i64,
     last_cot_bearing: i64,
@@ -33,7 +42,7 @@ pub(super) struct Pipeline<'a> {
 
 impl<'a> Pipeline<'a> {
     pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>) -> Self {
-        Pipeline { a, hub, cot, tags: Vec::new(), pulses: Vec::new(), last_cot: 0, last_cot_bearing: 0 }
+        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: 0, last_cot_bearing: 0 }
     }
 
     fn track_options(&self) -> TrackOptions {
@@ -41,18 +50,24 @@ impl<'a> Pipeline<'a> {
         TrackOptions { heading, ..Default::default() }
     }
 
+    /// Tag `k`'s share of the loop (made when the tag is first heard).
+    fn tag(&mut self, k: usize) -> &mut TagRun {
+        if self.tags.len() <= k {
+            self.tags.resize_with(k + 1, TagRun::default);
+        }
+        &mut self.tags[k]
+    }
+
     /// Tag `k`'s localizer, built once the track is known (its search square from the
     /// track).
     fn online(&mut self, k: usize, poses: &PoseTrack) -> Result<&mut Online> {
-        while self.tags.len() <= k {
-            self.tags.push((None, Vec::new()));
+        let (particles, seed) = (self.a.particles, self.a.seed);
+        let t = self.tag(k);
+        if t.online.is_none() {
+            let cfg = Search::default().apply(&LocateConfig { particles, seed, ..Default::default() }, poses)?;
+            t.online = Some(Online::new(&cfg));
         }
-        if self.tags[k].0.is_none() {
-            let cfg = LocateConfig { particles: self.a.particles, seed: self.a.seed, ..Default::default() };
-            let cfg = Search::default().apply(&cfg, poses)?;
-            self.tags[k].0 = Some(Online::new(&cfg));
-        }
-        Ok(self.tags[k].0.as_mut().expect("just built"))
+        Ok(t.online.as_mut().expect("just built"))
     }
 
     /// Which tag a row is of: by its `tag_hz` (within 1 kHz), a new one when the file
@@ -76,12 +91,8 @@ impl<'a> Pipeline<'a> {
 
     /// Feeds a row to tag `k`'s pulse detector; a pulse that ends goes to the hub.
     fn detect_pulses(&mut self, k: usize, r: &BearingRecord) {
-        while self.pulses.len() <= k {
-            self.pulses.push(pddf::bearing::PulseDetector::new(pddf::bearing::PulseOptions::default()));
-        }
-        let row = r.as_estimate();
         let mut out = Vec::new();
-        self.pulses[k].process(&row, &mut out);
+        self.tag(k).pulses.process(&r.as_estimate(), &mut out);
         for p in out {
             self.hub.pulse(
                 k,
@@ -107,19 +118,16 @@ impl<'a> Pipeline<'a> {
     ) -> Result<()> {
         for r in rows {
             let Some(k) = self.tag_of(r.tag_hz) else { continue };
-            self.record(k, std::slice::from_ref(&r), poses);
+            self.record(k, &r, poses);
             self.detect_pulses(k, &r);
-            while self.tags.len() <= k {
-                self.tags.push((None, Vec::new()));
-            }
-            self.tags[k].1.push(r);
+            self.tag(k).queue.push(r);
         }
         let Some(p) = poses else { return Ok(()) };
         for k in 0..self.tags.len() {
-            let q = &self.tags[k].1;
+            let q = &self.tags[k].queue;
             let due = q.last().zip(q.first()).is_some_and(|(l, f)| l.timestamp_us - f.timestamp_us >= 250_000);
             if (flush || due) && !q.is_empty() {
-                let batch = std::mem::take(&mut self.tags[k].1);
+                let batch = std::mem::take(&mut self.tags[k].queue);
                 let made = self.online(k, p)?.push(&batch, p);
                 self.publish(k, &made, p);
             }
@@ -127,27 +135,26 @@ impl<'a> Pipeline<'a> {
         Ok(())
     }
 
-    /// Records rows into the hub (with the pose at each, where the track has one).
-    fn record(&mut self, k: usize, rows: &[BearingRecord], poses: Option<&PoseTrack>) {
-        for r in rows {
-            let ev = BearingEvent::of(k, r, poses, self.a.bearing_frame == FrameArg::World);
-            self.hub.bearing(ev);
-            if self.cot.is_some() && r.confidence >= 0.5 && r.timestamp_us - self.last_cot_bearing >= 1_000_000 {
-                // One lock, released before sending (the hub's lock is not re-entrant).
-                let (rep, name) = {
-                    let l = self.hub.live();
-                    (l.station_report(k), l.tags.get(k).map(|t| t.name.clone()).unwrap_or_default())
-                };
-                let (Some(cot), Some(rep)) = (&self.cot, rep) else { continue };
+    /// Records row `r` of tag `k` into the hub, with the platform's pose where the track
+    /// has one; a confident one goes out as a CoT bearing line, once a second at most.
+    fn record(&mut self, k: usize, r: &BearingRecord, poses: Option<&PoseTrack>) {
+        self.hub.bearing(BearingEvent::of(k, r, poses, self.a.bearing_frame == FrameArg::World));
+        if let Some(p) = poses
+            && let Some(q) = p.pose_at(r.timestamp_us)
+        {
+            let (lat, lon) = p.frame.latlon(q.east_m, q.north_m);
+            self.hub.pose(PoseEvent { t_us: r.timestamp_us, lat, lon, heading_deg: q.heading_rad.to_degrees() });
+        }
+        if self.cot.is_some() && r.confidence >= 0.5 && r.timestamp_us - self.last_cot_bearing >= 1_000_000 {
+            // One lock, released before sending (the hub's lock is not re-entrant).
+            let (rep, name) = {
+                let l = self.hub.live();
+                (l.station_report(k), l.tags.get(k).map(|t| t.name.clone()).unwrap_or_default())
+            };
+            if let (Some(cot), Some(rep)) = (&self.cot, rep) {
                 cot.send(&pddf::output::feeds::cot_bearing(&rep, &name, 2000.0));
                 self.last_cot_bearing = r.timestamp_us;
             }
-        }
-        if let (Some(p), Some(last)) = (poses, rows.last())
-            && let Some(q) = p.pose_at(last.timestamp_us)
-        {
-            let (lat, lon) = p.frame.latlon(q.east_m, q.north_m);
-            self.hub.pose(PoseEvent { t_us: last.timestamp_us, lat, lon, heading_deg: q.heading_rad.to_degrees() });
         }
     }
 
@@ -155,7 +162,7 @@ impl<'a> Pipeline<'a> {
     fn publish(&mut self, k: usize, made: &[Estimate], poses: &PoseTrack) {
         let Some(e) = made.iter().rev().find(|e| pddf::output::is_finite_estimate(e)) else { return };
         let (ev, ring) = EstimateEvent::of(e, &poses.frame);
-        let cloud = self.tags.get(k).and_then(|t| t.0.as_ref()).map(|o| o.cloud(800)).unwrap_or_default();
+        let cloud = self.tags.get(k).and_then(|t| t.online.as_ref()).map(|o| o.cloud(800)).unwrap_or_default();
         let cloud = cloud.into_iter().map(|p| hub::lonlat(&poses.frame, p)).collect();
         let n = Online::NOISE;
         let noise = format!(
