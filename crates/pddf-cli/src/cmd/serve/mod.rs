@@ -103,7 +103,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         None => p.follow(a.bearings.as_deref().unwrap_or(std::path::Path::new("-"))),
     };
     hub.ended();
-    if result.is_ok() {
+    if result.is_ok() && !crate::interrupted() {
         eprintln!("pddf serve: the input has ended; still serving");
         let t = Instant::now();
         while !crate::interrupted() && a.linger.is_none_or(|l| t.elapsed().as_secs_f64() < l) {
