@@ -40,8 +40,8 @@ fn legend_and_save<'a>(path: &Path, root: &DrawingArea<BitMapBackend<'a>, Shift>
 pub struct Map<'a> {
     /// Title.
     pub title: String,
-    /// Platform path.
-    pub path: &'a [(f64, f64)],
+    /// Each platform's path.
+    pub paths: &'a [Vec<(f64, f64)>],
     /// Bearing rays: start (east, north) and world azimuth, radians.
     pub rays: &'a [(f64, f64, f64)],
     /// Particle cloud.
@@ -64,9 +64,9 @@ fn draw_map_to(path: &Path, m: &Map) -> Result<()> {
     let root = BitMapBackend::new(path, (900, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(err(path))?;
     let mut xs: Vec<f64> =
-        m.path.iter().map(|p| p.0).chain([m.estimate.0]).chain(m.ellipse.iter().map(|p| p.0)).collect();
+        m.paths.iter().flatten().map(|p| p.0).chain([m.estimate.0]).chain(m.ellipse.iter().map(|p| p.0)).collect();
     let mut ys: Vec<f64> =
-        m.path.iter().map(|p| p.1).chain([m.estimate.1]).chain(m.ellipse.iter().map(|p| p.1)).collect();
+        m.paths.iter().flatten().map(|p| p.1).chain([m.estimate.1]).chain(m.ellipse.iter().map(|p| p.1)).collect();
     if let Some(t) = m.truth {
         xs.push(t.0);
         ys.push(t.1);
@@ -105,13 +105,14 @@ fn draw_map_to(path: &Path, m: &Map) -> Result<()> {
         .map_err(err(path))?
         .label("particles")
         .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(120, 120, 220).filled()));
-    chart
+    for (k, p) in m.paths.iter().enumerate() {
         // Width 1: plotters joins wide polylines with mitres, which spike at the acute
         // zigzags GPS noise puts in a slow path.
-        .draw_series(LineSeries::new(m.path.iter().copied(), BLACK.stroke_width(1)))
-        .map_err(err(path))?
-        .label("path")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], BLACK));
+        let s = chart.draw_series(LineSeries::new(p.iter().copied(), BLACK.stroke_width(1))).map_err(err(path))?;
+        if k == 0 {
+            s.label("path").legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], BLACK));
+        }
+    }
     chart
         .draw_series(LineSeries::new(m.ellipse.iter().copied(), RED.stroke_width(2)))
         .map_err(err(path))?

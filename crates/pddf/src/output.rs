@@ -108,8 +108,8 @@ pub fn ellipse_ring_at(center: (f64, f64), el: &Ellipse, points: usize) -> Vec<(
 pub struct MapData<'a> {
     /// The frame.
     pub frame: &'a LocalFrame,
-    /// Platform path (east, north).
-    pub path: &'a [(f64, f64)],
+    /// Each platform's path (east, north).
+    pub paths: &'a [Vec<(f64, f64)>],
     /// Bearing rays: platform (east, north) and world azimuth (radians).
     pub rays: &'a [(f64, f64, f64)],
     /// Ray length, m.
@@ -129,11 +129,11 @@ impl MapData<'_> {
     /// A GeoJSON FeatureCollection: track, rays, estimate (with properties) and its 95 % ellipse.
     pub fn geojson(&self) -> serde_json::Value {
         let el = self.estimate.ellipse95();
-        let mut feats = vec![json!({
+        let mut feats: Vec<serde_json::Value> = self.paths.iter().map(|path| json!({
             "type": "Feature",
             "properties": {"name": "track"},
-            "geometry": {"type": "LineString", "coordinates": self.path.iter().map(|&(e, n)| self.ll(e, n)).collect::<Vec<_>>()}
-        })];
+            "geometry": {"type": "LineString", "coordinates": path.iter().map(|&(e, n)| self.ll(e, n)).collect::<Vec<_>>()}
+        })).collect();
         for &(e, n, z) in self.rays {
             feats.push(json!({
                 "type": "Feature",
@@ -167,10 +167,12 @@ impl MapData<'_> {
         let coords = |pts: &mut dyn Iterator<Item = (f64, f64)>| kml_coords(self.frame, pts);
         let el = self.estimate.ellipse95();
         let mut s = kml_header("pddf");
-        s += &format!(
-            "<Placemark><name>track</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
-            coords(&mut self.path.iter().copied())
-        );
+        for path in self.paths {
+            s += &format!(
+                "<Placemark><name>track</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
+                coords(&mut path.iter().copied())
+            );
+        }
         for &(e, n, z) in self.rays {
             s += &format!(
                 "<Placemark><name>bearing</name><LineString><coordinates>{}</coordinates></LineString></Placemark>\n",
@@ -218,7 +220,7 @@ mod tests {
         };
         let m = MapData {
             frame: &frame,
-            path: &[(0.0, 0.0), (5.0, 5.0)],
+            paths: &[vec![(0.0, 0.0), (5.0, 5.0)]],
             rays: &[(0.0, 0.0, 0.5)],
             ray_m: 50.0,
             estimate: &est,

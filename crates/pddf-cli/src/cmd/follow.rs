@@ -38,8 +38,8 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         out.flush()?;
     }
     let mut f = Follower { a, job, feed, json, out, online: None, last: None };
-    let (mut tail, mut idle, mut feed_len, poll) = (BearingsTail::new(&a.bearings), 0.0, 0usize, 0.25);
-    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings.display(), a.track().display());
+    let (mut tail, mut idle, mut feed_len, poll) = (BearingsTail::new(a.bearings()), 0.0, 0usize, 0.25);
+    eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings().display(), a.track().display());
     loop {
         let mut fresh = f.step(&mut tail)?;
         // A live NMEA source that keeps sending counts as activity too.
@@ -93,7 +93,7 @@ impl Follower<'_> {
         for w in warns.lines() {
             eprintln!("pddf: warning: {w}");
         }
-        let mut rows = pddf::bearing::select_tag(rows, self.a.tag_freq, &self.a.bearings)?;
+        let mut rows = pddf::bearing::select_tag(rows, self.a.tag_freq, self.a.bearings())?;
         if let Some(TimeOffset::Seconds(dt)) = self.a.time_offset {
             shift_bearings(&mut rows, dt);
         }

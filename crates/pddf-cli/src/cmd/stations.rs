@@ -14,20 +14,23 @@ use std::path::Path;
 
 /// Runs the command.
 pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
+    if a.bearings.len() > 1 {
+        anyhow::bail!("--stations without a track reads one --bearings file (the stations' bearings)");
+    }
     let mut outs: Vec<(&Path, &str)> = Vec::new();
     for (p, what) in [(&a.output, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml")] {
         if let Some(p) = p {
             outs.push((p, what));
         }
     }
-    check_outputs(&[(stations, "stations"), (&a.bearings, "bearings")], &outs)?;
+    check_outputs(&[(stations, "stations"), (a.bearings(), "bearings")], &outs)?;
     if a.map.is_some() {
         anyhow::bail!("--map draws a track's run; with --stations give --geojson or --kml");
     }
     let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
     let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
     let st = parse_stations(stations, &read(stations)?, utm)?;
-    let (bearings, warnings) = parse_station_bearings(&a.bearings, &read(&a.bearings)?)?;
+    let (bearings, warnings) = parse_station_bearings(a.bearings(), &read(a.bearings())?)?;
     for w in &warnings {
         eprintln!("pddf: warning: {w}");
     }

@@ -150,7 +150,7 @@ fn total_sigma(w: &Window, noise: &NoiseModel) -> f64 {
     w.sigma_rad.hypot(noise.floor_rad)
 }
 
-fn residual(w: &Window, e: f64, n: f64, b: f64) -> f64 {
+pub(crate) fn residual(w: &Window, e: f64, n: f64, b: f64) -> f64 {
     wrap_pi(w.z_rad + b - (e - w.east_m).atan2(n - w.north_m))
 }
 
@@ -296,27 +296,37 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel, loss: Lo
         return *base;
     }
     let r: Vec<f64> = windows.iter().map(|w| residual(w, th[0], th[1], th[2])).collect();
-    let med_u2 = |floor: f64| {
-        let mut u2: Vec<f64> =
-            windows.iter().zip(&r).map(|(w, r)| r * r / (w.sigma_rad.powi(2) + floor * floor)).collect();
-        u2.sort_by(f64::total_cmp);
-        u2[n / 2]
-    };
-    let mut floor = 0.0;
-    if med_u2(0.0) > 0.455 {
-        let (mut lo, mut hi) = (0.0f64, 0.5f64);
-        for _ in 0..50 {
-            let mid = 0.5 * (lo + hi);
-            if med_u2(mid) > 0.455 { lo = mid } else { hi = mid }
-        }
-        floor = hi;
-    }
-    let floor = floor.max(base.floor_rad.min(0.25f64.to_radians()));
+    let sr: Vec<(f64, f64)> = windows.iter().zip(&r).map(|(w, &r)| (w.sigma_rad, r)).collect();
+    let floor = median_floor(&sr).max(base.floor_rad.min(0.25f64.to_radians()));
     let (f, blocks) = super::sandwich::sandwich_inflation(windows, &r, floor, th, loss);
     // The inflation is itself estimated from `blocks` block sums: widen by the ratio of
     // Hotelling's T² 95 % point for that many to χ²₂'s, as a t interval widens a z one.
     let f = f * hotelling_widening(blocks);
     NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+}
+
+/// The floor σ (radians, 0–0.5) that, added in quadrature to each window's own σ, makes
+/// the median squared standardised residual that of a χ²₁ (0.455); 0 when the windows'
+/// own σ already explain it. `sr` holds each window's (σ, residual), radians; not empty.
+pub fn median_floor(sr: &[(f64, f64)]) -> f64 {
+    let n = sr.len();
+    let mut u2 = vec![0.0; n];
+    let mut med_u2 = |floor: f64| {
+        for (u, (s, r)) in u2.iter_mut().zip(sr) {
+            *u = r * r / (s * s + floor * floor);
+        }
+        u2.sort_by(f64::total_cmp);
+        u2[n / 2]
+    };
+    if med_u2(0.0) <= 0.455 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0f64, 0.5f64);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if med_u2(mid) > 0.455 { lo = mid } else { hi = mid }
+    }
+    hi
 }
 
 /// `T²₀.₉₅(ν) / χ²₂,₀.₉₅` for a 2-D covariance estimated from `ν` independent terms:
@@ -351,6 +361,7 @@ mod tests {
                     sigma_rad: sigma_deg.to_radians(),
                     n: 300,
                     confidence: 0.9,
+                    platform: 0,
                 }
             })
             .collect()

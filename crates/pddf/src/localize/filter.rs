@@ -407,6 +407,7 @@ mod tests {
                     sigma_rad: 1f64.to_radians(),
                     n: 100,
                     confidence: 0.9,
+                    platform: 0,
                 }
             })
             .collect()

@@ -49,6 +49,8 @@ pub struct Group {
     /// Information-weighted time, UNIX µs.
     pub t_us: f64,
     t_sum: f64,
+    /// The platform of its windows.
+    platform: u16,
 }
 
 impl Group {
@@ -72,6 +74,7 @@ impl Group {
             lik: VonMisesMixture::new(sigma, outlier),
             t_us: win.t_us as f64,
             t_sum: info * win.t_us as f64,
+            platform: win.platform,
         };
         g.refresh();
         g
@@ -100,6 +103,22 @@ impl Group {
     }
 }
 
+/// How far back a window looks for the latest group of its own platform: windows of
+/// several platforms interleave in time, and each platform's stretch of path is pooled
+/// on its own.
+const PLATFORM_LOOKBACK: usize = 32;
+
+/// `g` into the latest group of its platform (among the last [`PLATFORM_LOOKBACK`]) when
+/// it starts within `merge_m` of that group's start, else as a new group. With one
+/// platform the latest group is the last one.
+fn merge_or_push(groups: &mut Vec<Group>, g: Group, merge_m: f64) {
+    let latest = groups.iter_mut().rev().take(PLATFORM_LOOKBACK).find(|x| x.platform == g.platform);
+    match latest {
+        Some(last) if (g.e0 - last.e0).hypot(g.n0 - last.n0) < merge_m => last.absorb(&g),
+        _ => groups.push(g),
+    }
+}
+
 impl History {
     /// Adds one window of total σ `sigma` (radians) and outlier share `outlier`, keeping
     /// at most `max_groups` groups.
@@ -108,18 +127,12 @@ impl History {
             self.merge_m = 2.0;
         }
         let g = Group::new(win, sigma, outlier);
-        match self.groups.last_mut() {
-            Some(last) if (win.east_m - last.e0).hypot(win.north_m - last.n0) < self.merge_m => last.absorb(&g),
-            _ => self.groups.push(g),
-        }
+        merge_or_push(&mut self.groups, g, self.merge_m);
         while self.groups.len() > max_groups.max(2) {
             self.merge_m *= 2.0;
             let old = std::mem::take(&mut self.groups);
             for g in old {
-                match self.groups.last_mut() {
-                    Some(last) if (g.e0 - last.e0).hypot(g.n0 - last.n0) < self.merge_m => last.absorb(&g),
-                    _ => self.groups.push(g),
-                }
+                merge_or_push(&mut self.groups, g, self.merge_m);
             }
         }
     }
@@ -150,7 +163,16 @@ mod tests {
     use super::*;
 
     fn win(k: i64, e: f64, z: f64) -> Window {
-        Window { t_us: k * 1_000_000, east_m: e, north_m: 0.0, z_rad: z, sigma_rad: 0.01, n: 1, confidence: 1.0 }
+        Window {
+            t_us: k * 1_000_000,
+            east_m: e,
+            north_m: 0.0,
+            z_rad: z,
+            sigma_rad: 0.01,
+            n: 1,
+            confidence: 1.0,
+            platform: 0,
+        }
     }
 
     /// Windows a metre apart pool two to a group; past the limit the stretch doubles and

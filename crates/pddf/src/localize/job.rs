@@ -102,6 +102,8 @@ pub struct Prepared {
     /// Seconds added to the bearings' times (none without --time-offset), and with `auto`
     /// the estimate's 1-σ.
     pub time_offset: Option<(f64, Option<f64>)>,
+    /// The bearings file, as messages name it.
+    pub name: String,
 }
 
 impl LocateJob {
@@ -146,7 +148,7 @@ impl LocateJob {
         if let Some(w) = self.check_overlap(&bearings, &track)? {
             say(Said::Warning(w));
         }
-        Ok(Prepared { bearings, track, poses, config, time_offset })
+        Ok(Prepared { bearings, track, poses, config, time_offset, name: self.bearings.display().to_string() })
     }
 
     /// Bearings and a track that do not overlap in time are refused, with both spans (the

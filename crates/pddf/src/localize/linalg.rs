@@ -1,6 +1,7 @@
 //! The small linear algebra of the localizer, shared by the batch fit ([`super::batch`])
 //! and the particle filter's MH kernel ([`super::mh`]): the Fisher information of
-//! bearings about a state (E, N, b), the inverse and Cholesky factor of a 3×3 matrix.
+//! bearings about a state (E, N, b), the inverse and Cholesky factor of a 3×3 matrix, and
+//! the inverse of a small n×n one (the series fit, the platforms' alignment).
 //!
 //! State order everywhere: east (m), north (m), heading offset b (radians).
 
@@ -53,6 +54,37 @@ pub fn inv3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
         }
     }
     Some(out)
+}
+
+/// The inverse of a small symmetric positive-definite matrix (Gauss–Jordan with partial
+/// pivoting), or `None` when it is singular.
+pub fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    let mut a: Vec<Vec<f64>> = m.to_vec();
+    let mut inv: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| (i == j) as u8 as f64).collect()).collect();
+    for col in 0..n {
+        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[piv][col].abs() <= 1e-300 || a[piv][col].is_nan() {
+            return None;
+        }
+        a.swap(col, piv);
+        inv.swap(col, piv);
+        let d = a[col][col];
+        for j in 0..n {
+            a[col][j] /= d;
+            inv[col][j] /= d;
+        }
+        for i in 0..n {
+            if i != col {
+                let f = a[i][col];
+                for j in 0..n {
+                    a[i][j] -= f * a[col][j];
+                    inv[i][j] -= f * inv[col][j];
+                }
+            }
+        }
+    }
+    Some(inv)
 }
 
 /// Lower Cholesky factor of the leading `d×d` block (jittered when not positive definite).

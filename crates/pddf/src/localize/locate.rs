@@ -163,6 +163,7 @@ pub fn paper_windows(bearings: &[BearingRecord], poses: &PoseTrack, sigma_rad: f
                 sigma_rad,
                 n: 1,
                 confidence: b.confidence,
+                platform: 0,
             })
         })
         .collect()
@@ -187,17 +188,37 @@ pub fn locate_until(
     on_step: &mut dyn FnMut(&Estimate, usize, usize),
     stop: &dyn Fn() -> bool,
 ) -> Result<LocateResult> {
+    check_grid(cfg)?;
+    let (windows, stats) = observe(bearings, poses, cfg)?;
+    let first_fix = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
+    fuse(windows, stats, first_fix, cfg, Vec::new(), on_step, stop)
+}
+
+/// A search square of a positive, finite size, or an error.
+pub(crate) fn check_grid(cfg: &LocateConfig) -> Result<()> {
     if !(cfg.grid_size_m.is_finite() && cfg.grid_size_m > 0.0) {
         return Err(Error::config(format!("grid size must be a positive number of metres, got {}", cfg.grid_size_m)));
     }
+    Ok(())
+}
+
+/// The windows of a run (in time order) fused: the batch fit and the noise model it
+/// learns, then the filter (or the batch fit alone); `first_fix` is the default centre of
+/// the search square, and `notes` what the caller already has to say.
+pub(crate) fn fuse(
+    mut windows: Vec<Window>,
+    stats: WindowStats,
+    first_fix: (f64, f64),
+    cfg: &LocateConfig,
+    mut notes: Vec<String>,
+    on_step: &mut dyn FnMut(&Estimate, usize, usize),
+    stop: &dyn Fn() -> bool,
+) -> Result<LocateResult> {
     let paper = cfg.preset == Preset::Paper;
-    let (mut windows, stats) = observe(bearings, poses, cfg)?;
-    let mut notes = Vec::new();
     if stats.no_pose > 0 {
         notes.push(format!("{} bearings outside the track's span or in GPS gaps were not fused", stats.no_pose));
     }
-    let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
-    let center = cfg.grid_center_en.unwrap_or((fe, fn_));
+    let center = cfg.grid_center_en.unwrap_or(first_fix);
     let bcfg = BatchConfig {
         loss: cfg.loss,
         heading_offset: cfg.heading_offset && !paper,
@@ -252,7 +273,11 @@ pub fn locate_until(
 
 /// The observation windows of a run: the paper's 1 Hz down-sampling for its preset,
 /// pooled windows otherwise; an error when fewer than two are usable.
-fn observe(bearings: &[BearingRecord], poses: &PoseTrack, cfg: &LocateConfig) -> Result<(Vec<Window>, WindowStats)> {
+pub(crate) fn observe(
+    bearings: &[BearingRecord],
+    poses: &PoseTrack,
+    cfg: &LocateConfig,
+) -> Result<(Vec<Window>, WindowStats)> {
     let (windows, stats) = if cfg.preset == Preset::Paper {
         let w = paper_windows(bearings, poses, cfg.paper_sigma_deg.to_radians());
         let st = WindowStats { bearings: bearings.len(), used: w.len(), ..Default::default() };

@@ -46,9 +46,11 @@ pub mod motion;
 pub mod normals;
 pub mod observe;
 pub mod online;
+pub mod platforms;
 pub mod resample;
 pub mod sandwich;
 pub mod series;
+pub mod several;
 pub mod stations;
 pub mod weights;
 

@@ -229,6 +229,7 @@ mod tests {
                     sigma_rad: 0.01,
                     n: 1,
                     confidence: 1.0,
+                    platform: 0,
                 }
             })
             .collect();

@@ -64,6 +64,10 @@ pub struct Window {
     pub n: u32,
     /// Mean confidence of the pooled bearings.
     pub confidence: f64,
+    /// Which platform or station took it (0 for a run of one): windows of one platform
+    /// share a heading offset and are pooled together in the filter's history
+    /// ([`super::platforms`]).
+    pub platform: u16,
 }
 
 /// What pooling saw.
@@ -262,6 +266,7 @@ fn pooled(t: &[i64], e: &[f64], n: &[f64], z: &[f64], s: &[f64], c: &[f64]) -> O
         sigma_rad: var.sqrt(),
         n: k as u32,
         confidence: c.iter().sum::<f64>() / k as f64,
+        platform: 0,
     })
 }
 

@@ -22,6 +22,7 @@
 //! weighed down.
 
 use super::lenth::{LenthLoss, NoFix, lenth_fix};
+use super::linalg::invert;
 use super::stations::{FixGroup, FixRow, Station, StationBearing, fix_groups, in_front};
 use crate::angle::wrap_pi;
 use crate::error::Result;
@@ -304,37 +305,6 @@ fn inv2(a: &[[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
     let scale = (a[0][0] * a[1][1]).abs().max(1e-300);
     (det.is_finite() && det > 1e-12 * scale).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
-}
-
-/// The inverse of a small symmetric positive-definite matrix (Gauss–Jordan with partial
-/// pivoting), or `None` when it is singular.
-fn invert(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-    let n = m.len();
-    let mut a: Vec<Vec<f64>> = m.to_vec();
-    let mut inv: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| (i == j) as u8 as f64).collect()).collect();
-    for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[piv][col].abs() <= 1e-300 || a[piv][col].is_nan() {
-            return None;
-        }
-        a.swap(col, piv);
-        inv.swap(col, piv);
-        let d = a[col][col];
-        for j in 0..n {
-            a[col][j] /= d;
-            inv[col][j] /= d;
-        }
-        for i in 0..n {
-            if i != col {
-                let f = a[i][col];
-                for j in 0..n {
-                    a[i][j] -= f * a[col][j];
-                    inv[i][j] -= f * inv[col][j];
-                }
-            }
-        }
-    }
-    Some(inv)
 }
 
 /// The bearings of `g` within 3σ of the fix at `p` (its biases applied).

@@ -119,6 +119,51 @@ pub struct RunSummary {
     pub truth: Option<TruthError>,
     /// With `--crlb`: `None` inside when the geometry does not fix the position.
     pub crlb: Option<Option<CrlbSummary>>,
+    /// A run over several platforms or stations: each one, in order (absent for one).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub platforms: Vec<PlatformSummary>,
+}
+
+/// One platform or station of a run over several ([`crate::localize::several`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlatformSummary {
+    /// Its bearings file, or `station NAME`.
+    pub name: String,
+    /// What its track gave (none for a station).
+    pub inputs: Option<InputSummary>,
+    /// Its heading offset in the joint fit, degrees.
+    pub heading_offset_deg: f64,
+    /// Its offset less the first platform's (what its bearings were turned by), and that
+    /// difference's 1-σ, degrees.
+    pub relative_offset_deg: f64,
+    pub relative_offset_sd_deg: f64,
+    /// Its noise group's floor σ, degrees, and tempering λ.
+    pub floor_deg: f64,
+    pub temper: f64,
+}
+
+impl PlatformSummary {
+    /// Every platform of a run over several; empty without an alignment (one platform).
+    pub fn all(
+        r: &crate::localize::several::SeveralResult,
+        p: &crate::localize::several::PreparedSeveral,
+    ) -> Vec<Self> {
+        let Some(a) = &r.alignment else { return Vec::new() };
+        (0..r.names.len())
+            .map(|k| {
+                let g = &a.groups[r.noise_groups[k] as usize];
+                PlatformSummary {
+                    name: r.names[k].clone(),
+                    inputs: p.platforms.get(k).map(InputSummary::of),
+                    heading_offset_deg: a.offsets_rad[k].to_degrees(),
+                    relative_offset_deg: a.relative_rad[k].to_degrees(),
+                    relative_offset_sd_deg: a.relative_sd_rad[k].to_degrees(),
+                    floor_deg: g.floor_rad.to_degrees(),
+                    temper: g.temper,
+                }
+            })
+            .collect()
+    }
 }
 
 impl FinalEstimate {
@@ -203,6 +248,7 @@ impl RunSummary {
             notes: r.notes.clone(),
             truth: None,
             crlb: None,
+            platforms: Vec::new(),
         })
     }
 }

@@ -9,6 +9,7 @@ pub mod generator;
 pub mod montecarlo;
 pub mod paper;
 pub mod path;
+pub mod platform_eval;
 pub mod recording;
 pub mod survey;
 pub mod tower_eval;

@@ -82,22 +82,36 @@ fn heading_arg(s: &str) -> Result<HeadingArg, String> {
 }
 
 impl LocateArgs {
-    /// The track's path (clap requires it unless --stations is given, which returns
-    /// before any track is read).
+    /// The (first) track's path (clap requires one unless --stations is given, which
+    /// returns before any track is read).
     pub fn track(&self) -> &Path {
-        self.track.as_deref().unwrap_or(Path::new(""))
+        self.track.first().map_or(Path::new(""), PathBuf::as_path)
+    }
+
+    /// The (first) bearings file's path.
+    pub fn bearings(&self) -> &Path {
+        self.bearings.first().map_or(Path::new(""), PathBuf::as_path)
+    }
+
+    /// Whether the run has several platforms, or stations beside a track, for
+    /// `localize::several`.
+    pub fn several(&self) -> bool {
+        self.bearings.len() > 1 || self.track.len() > 1
     }
 }
 
 /// Options of `pddf locate`.
 #[derive(Args, Debug)]
 pub struct LocateArgs {
-    /// Bearings CSV.
-    #[arg(long)]
-    pub bearings: PathBuf,
-    /// Track: CSV, GPX, NMEA or a KrakenSDR CSV (not needed with --stations).
+    /// Bearings CSV. Several platforms in one run: repeat `--bearings B --track T` pairs,
+    /// in order; with --stations, the stations' bearings (the file with a `station`
+    /// column) may stand beside them.
+    #[arg(long, required = true)]
+    pub bearings: Vec<PathBuf>,
+    /// Track: CSV, GPX, NMEA or a KrakenSDR CSV (not needed with --stations); one per
+    /// platform's --bearings.
     #[arg(long, required_unless_present = "stations")]
-    pub track: Option<PathBuf>,
+    pub track: Vec<PathBuf>,
     /// Fixed stations (towers): `station,lat_deg,lon_deg[,alt_m][,heading_deg]`. The
     /// bearings then carry a `station` column (and may carry `fix`); one fix per group,
     /// by Lenth's estimators or pddf's series fit (--loss), instead of the particle

@@ -6,14 +6,15 @@
 
 mod args;
 mod report;
+mod several;
 
 pub use args::{FormatArg, FrameArg, HeadingArg, LocateArgs, LossArg, MethodArg, MotionArg, PresetArg};
 pub(super) use report::{check_locate_outputs, println_final};
 
 use crate::outfile::AtomicFile;
 use anyhow::{Context, Result, bail};
+use pddf::gps::TrackOptions;
 use pddf::gps::pose::HeadingMode;
-use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::localize::batch::Loss;
 use pddf::localize::job::{LocateJob, Said, Search};
 use pddf::localize::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
@@ -44,14 +45,18 @@ pub struct Outputs {
 pub struct Located {
     /// The localizer's result.
     pub result: LocateResult,
-    /// The track's poses (and its local frame).
-    pub poses: PoseTrack,
+    /// The run's local frame.
+    pub frame: pddf::geo::LocalFrame,
+    /// The first fix of the (first) track, east/north m.
+    pub first_fix: Option<(f64, f64)>,
     /// The truth's last tag position in the local frame, with a truth.
     pub truth_en: Option<(f64, f64)>,
     /// Wall time of the estimation, s.
     pub elapsed_s: f64,
     /// What the inputs gave (for the run summary).
     pub inputs: pddf::output::summary::InputSummary,
+    /// Each platform of a run over several (for the run summary).
+    pub platforms: Vec<pddf::output::summary::PlatformSummary>,
 }
 
 /// The library configuration the options ask for (the search square is the job's).
@@ -86,7 +91,7 @@ pub(super) fn locate_config(a: &LocateArgs) -> Result<LocateConfig> {
 pub(super) fn job(a: &LocateArgs) -> Result<LocateJob> {
     let center_latlon = a.center.as_deref().map(|c| super::pair(c, "--center")).transpose()?;
     Ok(LocateJob {
-        bearings: a.bearings.clone(),
+        bearings: a.bearings().to_path_buf(),
         track: a.track().to_path_buf(),
         heading_file: match &a.heading {
             Some(HeadingArg::Csv(p)) => Some(p.clone()),
@@ -130,7 +135,15 @@ pub(super) fn outputs(a: &LocateArgs) -> Outputs {
 /// Runs `pddf locate`.
 pub fn run(a: LocateArgs) -> Result<()> {
     if let Some(st) = &a.stations {
-        return super::stations::run(&a, st);
+        // Stations alone give a series of fixes; beside a track, or with a walking tag
+        // (the animal's path through the filter), one run of the localizer.
+        if a.track.is_empty() && a.motion == MotionArg::Stationary {
+            return super::stations::run(&a, st);
+        }
+        return several::run(&a);
+    }
+    if a.several() {
+        return several::run(&a);
     }
     if a.follow {
         return super::follow::follow(&a);
@@ -154,47 +167,67 @@ pub fn execute(job: &LocateJob, outs: &Outputs, quiet: bool) -> Result<Located> 
         Said::Note(n) if !quiet => eprintln!("pddf: {n}"),
         Said::Note(_) => {}
     })?;
-    let pb = crate::progress::count_bar(0, "locating");
-    // Written beside the destination and renamed over it only when the run succeeds (or
-    // is stopped by a signal, with every estimate made so far): a failed run leaves an
-    // earlier estimates file as it was.
-    let mut out = AtomicFile::create(outs.estimates.as_deref().unwrap_or(Path::new("-")))?;
-    let json = outs.format == FormatArg::Jsonl;
-    if !json {
-        writeln!(out, "{ESTIMATES_HEADER}")?;
-    }
-    let mut werr: Option<std::io::Error> = None;
+    let mut w = EstimateWriter::create(outs, p.poses.frame)?;
     let t0 = std::time::Instant::now();
-    let frame = p.poses.frame;
-    let r = locate_until(
-        &p.bearings,
-        &p.poses,
-        &p.config,
-        &mut |e, i, n| {
-            if werr.is_none()
-                && let Err(x) = if json {
-                    write_estimate_json(&mut out, &frame, e).and_then(|_| out.flush())
-                } else {
-                    write_estimate(&mut out, &frame, e)
-                }
-            {
-                werr = Some(x);
-            }
-            if i == 1 {
-                pb.set_length(n as u64);
-            }
-            pb.set_position(i as u64);
-        },
-        &crate::interrupted,
-    )?;
-    pb.finish_and_clear();
-    if let Some(e) = werr {
-        return Err(e).context("writing estimates");
-    }
+    let r = locate_until(&p.bearings, &p.poses, &p.config, &mut |e, i, n| w.step(e, i, n), &crate::interrupted)?;
+    let out = w.finish()?;
     let elapsed_s = t0.elapsed().as_secs_f64();
     let truth_en = truth_ll.map(|(la, lo)| p.poses.frame.en(la, lo));
-    report::write_maps(job, outs, &r, &p.poses, truth_en)?;
+    let name = job.bearings.file_name().and_then(|s| s.to_str()).unwrap_or("");
+    report::write_maps(name, outs, &r, &p.poses.frame, &[report::path_of(&p.poses)], truth_en)?;
     out.commit()?;
     let inputs = pddf::output::summary::InputSummary::of(&p);
-    Ok(Located { result: r, poses: p.poses, truth_en, elapsed_s, inputs })
+    let first_fix = p.poses.fixes_en().next().map(|(_, e, n)| (e, n));
+    Ok(Located { result: r, frame: p.poses.frame, first_fix, truth_en, elapsed_s, inputs, platforms: Vec::new() })
+}
+
+/// The estimates written as they are made, with the progress bar: into a file beside the
+/// destination, renamed over it only when the run succeeds (or is stopped by a signal,
+/// with every estimate made so far), so a failed run leaves an earlier estimates file as
+/// it was.
+pub(super) struct EstimateWriter {
+    out: AtomicFile,
+    json: bool,
+    frame: pddf::geo::LocalFrame,
+    werr: Option<std::io::Error>,
+    pb: indicatif::ProgressBar,
+}
+
+impl EstimateWriter {
+    /// Opens the estimates output of `outs` (standard output without one), header written.
+    pub(super) fn create(outs: &Outputs, frame: pddf::geo::LocalFrame) -> Result<EstimateWriter> {
+        let pb = crate::progress::count_bar(0, "locating");
+        let mut out = AtomicFile::create(outs.estimates.as_deref().unwrap_or(Path::new("-")))?;
+        let json = outs.format == FormatArg::Jsonl;
+        if !json {
+            writeln!(out, "{ESTIMATES_HEADER}")?;
+        }
+        Ok(EstimateWriter { out, json, frame, werr: None, pb })
+    }
+
+    /// Writes estimate `i` of `n`; the first write error is kept for [`Self::finish`].
+    pub(super) fn step(&mut self, e: &pddf::localize::Estimate, i: usize, n: usize) {
+        if self.werr.is_none()
+            && let Err(x) = if self.json {
+                write_estimate_json(&mut self.out, &self.frame, e).and_then(|_| self.out.flush())
+            } else {
+                write_estimate(&mut self.out, &self.frame, e)
+            }
+        {
+            self.werr = Some(x);
+        }
+        if i == 1 {
+            self.pb.set_length(n as u64);
+        }
+        self.pb.set_position(i as u64);
+    }
+
+    /// The file, to commit once the map files are written; an error if a write failed.
+    pub(super) fn finish(self) -> Result<AtomicFile> {
+        self.pb.finish_and_clear();
+        match self.werr {
+            Some(e) => Err(e).context("writing estimates"),
+            None => Ok(self.out),
+        }
+    }
 }

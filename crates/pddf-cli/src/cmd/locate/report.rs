@@ -4,6 +4,7 @@ use super::{Located, Outputs};
 use crate::outfile::{check_outputs, check_writable, write_atomic};
 use crate::plot;
 use anyhow::{Context, Result};
+use pddf::geo::LocalFrame;
 use pddf::gps::PoseTrack;
 use pddf::localize::batch::{self, BatchConfig};
 use pddf::localize::job::LocateJob;
@@ -16,11 +17,16 @@ use std::path::{Path, PathBuf};
 /// be writable, all checked before any work is done.
 pub fn check_locate_outputs(job: &LocateJob, a: &Outputs) -> Result<()> {
     let mut inputs: Vec<(&Path, &str)> = vec![(&job.bearings, "bearings"), (&job.track, "track")];
-    if let Some(t) = &a.truth {
-        inputs.push((t, "truth"));
-    }
     if let Some(h) = &job.heading_file {
         inputs.push((h, "heading file"));
+    }
+    check_run_outputs(inputs, a)
+}
+
+/// [`check_locate_outputs`] for a run with these `inputs` (the truth is added).
+pub fn check_run_outputs<'a>(mut inputs: Vec<(&'a Path, &'a str)>, a: &'a Outputs) -> Result<()> {
+    if let Some(t) = &a.truth {
+        inputs.push((t, "truth"));
     }
     let error_png = a.map.as_ref().map(|p| map_error_path(p));
     let mut outs: Vec<(&Path, &str)> = Vec::new();
@@ -54,9 +60,10 @@ fn map_error_path(map: &Path) -> PathBuf {
 /// speed, the error against a truth, and with `crlb` the Cramér–Rao bound; writes the
 /// same as JSON to `summary` (docs/reference.md, "Run summary") when given.
 pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located, summary: Option<&Path>) -> Result<()> {
-    let (r, poses, truth, elapsed) = (&l.result, &l.poses, l.truth_en, l.elapsed_s);
-    let mut s = RunSummary::of(l.inputs.clone(), r, &poses.frame, cfg.method == Method::Batch, elapsed)
-        .context("no estimate")?;
+    let (r, truth, elapsed) = (&l.result, l.truth_en, l.elapsed_s);
+    let mut s =
+        RunSummary::of(l.inputs.clone(), r, &l.frame, cfg.method == Method::Batch, elapsed).context("no estimate")?;
+    s.platforms = l.platforms.clone();
     let e = r.last().context("no estimate")?;
     s.truth = truth.map(|t| TruthError::of(e, t));
     if crlb {
@@ -91,8 +98,7 @@ pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located, summary: Option<&Path
             r.updates as f64 / elapsed.max(1e-9) / 1e6
         );
     }
-    let (d_start, _) =
-        poses.fixes_en().next().map(|(_, x, y)| ((e.east_m - x).hypot(e.north_m - y), 0)).unwrap_or((0.0, 0));
+    let d_start = l.first_fix.map_or(0.0, |(x, y)| (e.east_m - x).hypot(e.north_m - y));
     if el.major_m > 0.25 * d_start.max(1.0) && el.major_m > 5.0 * el.minor_m {
         eprintln!(
             "pddf: note: the range to the tag is poorly observed from this path (ellipse {:.0} m long)",
@@ -140,21 +146,28 @@ pub fn println_final(lat: f64, lon: f64, e: &pddf::localize::Estimate, el: &pddf
     );
 }
 
-/// The GeoJSON, KML and PNG map files of a run (and the error plot with a truth).
+/// A platform's path for the maps: its fixes (east, north).
+pub fn path_of(poses: &PoseTrack) -> Vec<(f64, f64)> {
+    poses.fixes_en().map(|(_, x, y)| (x, y)).collect()
+}
+
+/// The GeoJSON, KML and PNG map files of a run (and the error plot with a truth): the
+/// platforms' `paths`, the rays of its windows, the estimate; `name` titles the map.
 pub fn write_maps(
-    job: &LocateJob,
+    name: &str,
     a: &Outputs,
     r: &LocateResult,
-    poses: &PoseTrack,
+    frame: &LocalFrame,
+    paths: &[Vec<(f64, f64)>],
     truth: Option<(f64, f64)>,
 ) -> Result<()> {
     let e = r.last().context("no estimate")?;
-    let path: Vec<(f64, f64)> = poses.fixes_en().map(|(_, x, y)| (x, y)).collect();
     let stride = (r.windows.len() / 60).max(1);
     let rays: Vec<(f64, f64, f64)> =
         r.windows.iter().step_by(stride).map(|w| (w.east_m, w.north_m, w.z_rad + e.heading_offset_rad)).collect();
-    let ray_m = path.iter().map(|p| (p.0 - e.east_m).hypot(p.1 - e.north_m)).fold(10.0, f64::max) * 1.2;
-    let md = MapData { frame: &poses.frame, path: &path, rays: &rays, ray_m, estimate: e, truth };
+    let starts = paths.iter().flatten().copied().chain(rays.iter().map(|r| (r.0, r.1)));
+    let ray_m = starts.map(|p| (p.0 - e.east_m).hypot(p.1 - e.north_m)).fold(10.0, f64::max) * 1.2;
+    let md = MapData { frame, paths, rays: &rays, ray_m, estimate: e, truth };
     if let Some(p) = &a.geojson {
         write_atomic(p, serde_json::to_string_pretty(&md.geojson())?.as_bytes())?;
     }
@@ -164,8 +177,8 @@ pub fn write_maps(
     if let Some(p) = &a.map {
         let ring = ellipse_ring(e, &e.ellipse95(), 72);
         let map = plot::Map {
-            title: format!("pddf locate: {}", job.bearings.file_name().and_then(|s| s.to_str()).unwrap_or("")),
-            path: &path,
+            title: format!("pddf locate: {name}"),
+            paths,
             rays: &rays,
             cloud: &r.cloud,
             estimate: (e.east_m, e.north_m),

@@ -1,0 +1,295 @@
+//! One run over several platforms and fixed stations (DESIGN.md: `--bearings B --track T`
+//! pairs repeated, in order, and `--stations` beside them): each platform's inputs read
+//! and checked as one run's are ([`LocateJob::prepare`]: its own clock offset, its own
+//! heading source), all in the frame of the first track; every platform's bearings
+//! pooled into windows along its own track, the stations' bearings each a window at its
+//! station; the platforms aligned ([`super::platforms`]) and the windows fused, in time
+//! order, by the one filter (or the batch fit).
+//!
+//! Stations alone (no track) go through the same path: with a walking tag that is the
+//! animal's path through the filter, bearing by bearing.
+
+use super::batch::{self, BatchConfig};
+use super::checks::SEARCH_REACH_M;
+use super::job::{LocateJob, Prepared, Said};
+use super::locate::{LocateConfig, LocateResult, Preset, check_grid, fuse};
+use super::observe::{Window, WindowStats, build_windows};
+use super::platforms::{Alignment, PlatformPrior, align, apply};
+use super::series::SeriesConfig;
+use super::stations::{Station, StationBearing, UtmZone, parse_station_bearings, parse_stations};
+use super::{Estimate, NoiseModel};
+use crate::error::{Error, Result};
+use crate::geo::{LatLon, LocalFrame};
+use std::path::PathBuf;
+
+/// Fixed stations and their bearings.
+#[derive(Debug, Clone)]
+pub struct StationInputs {
+    /// The stations CSV.
+    pub stations: PathBuf,
+    /// Their bearings (with a `station` column).
+    pub bearings: PathBuf,
+    /// The UTM zone of projected station coordinates.
+    pub utm: Option<UtmZone>,
+}
+
+/// Several platforms, stations, or both, in one run.
+#[derive(Debug, Clone)]
+pub struct SeveralJob {
+    /// One job per moving platform, in order; the first's configuration and search are
+    /// the run's.
+    pub platforms: Vec<LocateJob>,
+    /// Fixed stations.
+    pub stations: Option<StationInputs>,
+    /// The run's configuration when there is no platform (stations alone).
+    pub config: LocateConfig,
+}
+
+/// Inputs of a run of several, read and checked, in one frame.
+#[derive(Debug)]
+pub struct PreparedSeveral {
+    /// Each platform's, as one run's.
+    pub platforms: Vec<Prepared>,
+    /// The stations.
+    pub stations: Vec<Station>,
+    /// Their bearings, in time order.
+    pub station_bearings: Vec<StationBearing>,
+    /// The common frame: the first track's (or the first station's).
+    pub frame: LocalFrame,
+    /// The run's configuration, its search square covering every platform and station.
+    pub config: LocateConfig,
+}
+
+/// What a run of several gives.
+#[derive(Debug, Clone)]
+pub struct SeveralResult {
+    /// The fused result (its windows aligned).
+    pub result: LocateResult,
+    /// The alignment (none for a single platform).
+    pub alignment: Option<Alignment>,
+    /// Each platform's name: its bearings file, or the station.
+    pub names: Vec<String>,
+    /// Each platform's noise group (an index of [`Alignment::groups`]).
+    pub noise_groups: Vec<u16>,
+}
+
+impl SeveralJob {
+    /// Reads and checks every input (see the module docs).
+    pub fn prepare(&self, say: &mut dyn FnMut(Said)) -> Result<PreparedSeveral> {
+        let mut platforms: Vec<Prepared> = Vec::new();
+        let mut origin: Option<LatLon> = None;
+        for job in &self.platforms {
+            let mut job = job.clone();
+            job.track_options.origin = origin.or(job.track_options.origin);
+            let p = job.prepare(say)?;
+            origin.get_or_insert(p.poses.frame.origin);
+            platforms.push(p);
+        }
+        let (stations, station_bearings) = match &self.stations {
+            Some(s) => {
+                let read = |p: &PathBuf| std::fs::read_to_string(p).map_err(|e| Error::io(p, e));
+                let st = parse_stations(&s.stations, &read(&s.stations)?, s.utm)?;
+                let (b, warns) = parse_station_bearings(&s.bearings, &read(&s.bearings)?)?;
+                warns.into_iter().for_each(|w| say(Said::Warning(w)));
+                if let Some(b) = b.iter().find(|b| !st.iter().any(|s| s.name == b.station)) {
+                    return Err(Error::format(
+                        &s.bearings,
+                        format!("station '{}' is not in {}", b.station, s.stations.display()),
+                    ));
+                }
+                (st, b)
+            }
+            None => (Vec::new(), Vec::new()),
+        };
+        let frame = match (origin, stations.first()) {
+            (Some(o), _) => LocalFrame::new(o),
+            (None, Some(s)) => LocalFrame::new(LatLon { lat_deg: s.lat_deg, lon_deg: s.lon_deg, alt_m: 0.0 }),
+            (None, None) => return Err(Error::config("nothing to locate from: no track and no stations")),
+        };
+        let mut config = platforms.first().map_or_else(|| self.config.clone(), |p| p.config.clone());
+        let searched = self.platforms.first().is_some_and(|j| j.search != Default::default());
+        if !searched && config.preset != Preset::Paper {
+            let (c, size) = union_square(&platforms, &stations, &frame);
+            (config.grid_center_en, config.grid_size_m) = (Some(c), size);
+        }
+        Ok(PreparedSeveral { platforms, stations, station_bearings, frame, config })
+    }
+}
+
+/// The square holding every platform's search square and every station with
+/// [`SEARCH_REACH_M`] around it: (centre east/north, side), m.
+fn union_square(platforms: &[Prepared], stations: &[Station], frame: &LocalFrame) -> ((f64, f64), f64) {
+    let (mut e0, mut e1, mut n0, mut n1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut take = |(ce, cn): (f64, f64), half: f64| {
+        (e0, e1, n0, n1) = (e0.min(ce - half), e1.max(ce + half), n0.min(cn - half), n1.max(cn + half));
+    };
+    for p in platforms {
+        take(p.config.grid_center_en.unwrap_or((0.0, 0.0)), p.config.grid_size_m / 2.0);
+    }
+    for s in stations {
+        take(frame.en(s.lat_deg, s.lon_deg), SEARCH_REACH_M);
+    }
+    (((e0 + e1) / 2.0, (n0 + n1) / 2.0), (e1 - e0).max(n1 - n0))
+}
+
+/// Each station bearing as a window at its station: a world azimuth (turned by the
+/// station's heading where it has one) of no σ of its own (the stations' noise group
+/// learns it), platform `first + the station's index`.
+pub fn station_windows(
+    stations: &[Station],
+    bearings: &[StationBearing],
+    frame: &LocalFrame,
+    first: u16,
+    min_sigma_deg: f64,
+) -> Vec<Window> {
+    bearings
+        .iter()
+        .filter_map(|b| {
+            let k = stations.iter().position(|s| s.name == b.station)?;
+            let s = &stations[k];
+            let (e, n) = frame.en(s.lat_deg, s.lon_deg);
+            Some(Window {
+                t_us: b.timestamp_us,
+                east_m: e,
+                north_m: n,
+                z_rad: crate::angle::wrap_pi((b.bearing_deg + s.heading_deg.unwrap_or(0.0)).to_radians()),
+                sigma_rad: min_sigma_deg.to_radians(),
+                n: 1,
+                confidence: 1.0,
+                platform: first + k as u16,
+            })
+        })
+        .collect()
+}
+
+/// Runs the localizer over every platform and station of `p`; `on_step` sees every
+/// estimate as it is made.
+pub fn locate_several(
+    p: &PreparedSeveral,
+    on_step: &mut dyn FnMut(&Estimate, usize, usize),
+    stop: &dyn Fn() -> bool,
+) -> Result<SeveralResult> {
+    let mut cfg = p.config.clone();
+    check_grid(&cfg)?;
+    if cfg.preset == Preset::Paper && p.platforms.len() + p.stations.len() > 1 {
+        return Err(Error::config("the paper's preset has one platform: several platforms or stations need ours"));
+    }
+    if cfg.heading_ambiguity > 1 && p.platforms.len() + p.stations.len() > 1 {
+        return Err(Error::config("--heading-ambiguity resolves one platform's rotation: give one platform"));
+    }
+    let station_sd = SeriesConfig::default().bias_prior_deg.to_radians();
+    let (mut windows, mut stats, mut names, mut priors) = (Vec::new(), WindowStats::default(), Vec::new(), Vec::new());
+    let moving_sd = cfg.heading_offset.then_some(cfg.heading_offset_sd_deg.to_radians());
+    for (k, pl) in p.platforms.iter().enumerate() {
+        let (mut w, st) = build_windows(&pl.bearings, &pl.poses, &cfg.windows);
+        w.iter_mut().for_each(|w| w.platform = k as u16);
+        windows.extend(w);
+        add_stats(&mut stats, &st);
+        names.push(pl.name.clone());
+        priors.push(PlatformPrior { offset_sd_rad: moving_sd, noise_group: k as u16 });
+    }
+    let first_station = p.platforms.len() as u16;
+    windows.extend(station_windows(
+        &p.stations,
+        &p.station_bearings,
+        &p.frame,
+        first_station,
+        cfg.windows.min_sigma_deg,
+    ));
+    stats.bearings += p.station_bearings.len();
+    stats.used += p.station_bearings.len();
+    for s in &p.stations {
+        names.push(format!("station {}", s.name));
+        priors.push(PlatformPrior {
+            offset_sd_rad: cfg.heading_offset.then_some(station_sd),
+            noise_group: first_station,
+        });
+    }
+    if p.platforms.is_empty() {
+        // The reference is a station: the filter's offset prior is a tower's.
+        cfg.heading_offset_sd_deg = station_sd.to_degrees();
+    }
+    windows.sort_by_key(|w| w.t_us);
+    if windows.len() < 2 {
+        return Err(Error::config(format!(
+            "only {} usable observation windows from {} bearings ({} without a pose, {} below confidence {}): \
+             nothing to locate from",
+            windows.len(),
+            stats.bearings,
+            stats.no_pose,
+            stats.low_confidence,
+            cfg.windows.min_confidence
+        )));
+    }
+    let first_fix = match p.platforms.first() {
+        Some(pl) => pl.poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0)),
+        None => (windows[0].east_m, windows[0].north_m),
+    };
+    let mut notes = Vec::new();
+    let mut alignment = None;
+    let used: Vec<bool> = (0..priors.len()).map(|k| windows.iter().any(|w| w.platform as usize == k)).collect();
+    if used.iter().filter(|u| **u).count() > 1 {
+        let bcfg = BatchConfig {
+            loss: cfg.loss,
+            heading_offset: cfg.heading_offset,
+            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+            center_en: cfg.grid_center_en.unwrap_or(first_fix),
+            size_m: cfg.grid_size_m,
+        };
+        let start = batch::fit(&windows, &NoiseModel::default(), &bcfg).map(|f| (f.east_m, f.north_m));
+        let start = start.ok_or_else(|| Error::config("the bearings of the platforms do not fix a position"))?;
+        let a = align(&windows, &priors, start, cfg.loss)
+            .ok_or_else(|| Error::config("the platforms cannot be aligned: their bearings do not fix a position"))?;
+        apply(&mut windows, &priors, &a);
+        // Each group's floor and tempering are in its windows' σ now: learned again over
+        // the whole, interleaved in time, the tempering would be counted twice.
+        if cfg.noise.is_none() {
+            cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
+        }
+        notes.extend(alignment_notes(&a, &priors, &names, &used));
+        alignment = Some(a);
+    }
+    let extra = alignment.as_ref().map_or([[0.0; 2]; 2], |a| a.extra_cov_en);
+    let widen = |e: &Estimate| {
+        let mut e = *e;
+        (0..2).for_each(|i| (0..2).for_each(|j| e.cov[i][j] += extra[i][j]));
+        e
+    };
+    let mut result = fuse(windows, stats, first_fix, &cfg, notes, &mut |e, i, n| on_step(&widen(e), i, n), stop)?;
+    // What the relative offsets' uncertainty adds, which the aligned windows cannot show.
+    result.estimates.iter_mut().for_each(|e| *e = widen(e));
+    let noise_groups = priors.iter().map(|q| q.noise_group).collect();
+    Ok(SeveralResult { result, alignment, names, noise_groups })
+}
+
+fn add_stats(a: &mut WindowStats, b: &WindowStats) {
+    a.bearings += b.bearings;
+    a.used += b.used;
+    a.no_pose += b.no_pose;
+    a.low_confidence += b.low_confidence;
+    a.uniform_windows += b.uniform_windows;
+}
+
+/// What the alignment found, a line per platform.
+fn alignment_notes(a: &Alignment, priors: &[PlatformPrior], names: &[String], used: &[bool]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, name) in names.iter().enumerate() {
+        if !used[k] {
+            out.push(format!("{name}: no usable bearing"));
+            continue;
+        }
+        let g = &a.groups[priors[k].noise_group as usize];
+        let noise = format!("its bearings' floor σ {:.2}°, tempering λ = {:.3}", g.floor_rad.to_degrees(), g.temper);
+        out.push(if k == 0 {
+            format!("{name}: the reference; {noise}")
+        } else {
+            format!(
+                "{name}: heading offset {:+.2}° ± {:.2}° against {}; {noise}",
+                a.relative_rad[k].to_degrees(),
+                a.relative_sd_rad[k].to_degrees(),
+                names[0]
+            )
+        });
+    }
+    out
+}
