@@ -46,6 +46,10 @@ pub struct EvaluateArgs {
     /// 100 fixes from --first-seed): Lenth's MLE and Andrews, and pddf's series fit.
     #[arg(long)]
     pub towers: bool,
+    /// Evaluate runs over several platforms instead (--runs seeds from --first-seed): two
+    /// vehicles, and a cart beside three towers, each platform alone and all together.
+    #[arg(long, conflicts_with = "towers")]
+    pub platforms: bool,
 }
 
 /// Runs `pddf evaluate`.
@@ -58,6 +62,15 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         println!(
             "coverage = fixes whose 95 % ellipse holds the animal; the last two over the fixes every method located"
         );
+        return Ok(());
+    }
+    if a.platforms {
+        if a.runs == 0 {
+            bail!("--runs must be at least 1");
+        }
+        let cfg = LocateConfig { particles: a.particles, ..LocateConfig::default() };
+        print!("{}", pddf::sim::platform_eval::platform_table(a.first_seed..a.first_seed + a.runs, &cfg)?);
+        println!("coverage = runs whose 95 % ellipse holds the tag; alone = each platform by itself, same seeds");
         return Ok(());
     }
     let chosen = chosen_cases(a.cases.as_deref())?;
