@@ -44,6 +44,19 @@ fn four_towers_honest_ellipses_and_no_less_accurate() {
     // away does not discard a fix whose other bearings agree).
     assert!(ours.common_median_m <= andrews.common_median_m, "{ours:?} {andrews:?}");
     assert!(ours.fixes > andrews.fixes && ours.coverage > andrews.coverage + 0.2, "{ours:?} {andrews:?}");
+    // A fix whose bearings disagree beyond the network's noise is widened
+    // (`series::poor_fit_inflation`): the ellipses hold the animal as often as they say,
+    // gross errors and all.
+    assert!((0.9..=0.98).contains(&ours.coverage), "{ours:?}");
+}
+
+/// Three towers with 10 % gross errors: a wrong bearing cannot be told from the two good
+/// ones, and the fix's poor fit widens its ellipse instead (83.5 % held without that).
+#[test]
+fn three_towers_with_gross_errors_keep_honest_ellipses() {
+    let [_, andrews, ours] = run(TowerScenario { towers: 3, gross_rate: 0.1, ..Default::default() });
+    assert!((0.88..=0.98).contains(&ours.coverage), "{ours:?}");
+    assert!(ours.common_median_m <= andrews.common_median_m * 1.05, "{ours:?} {andrews:?}");
 }
 
 /// Five towers without biases: the ellipses still hold (no bias to learn, the noise

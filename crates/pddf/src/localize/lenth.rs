@@ -62,6 +62,9 @@ pub struct LenthFix {
     pub cov: [[f64; 2]; 2],
     /// Passes made.
     pub iterations: u32,
+    /// Goodness of fit: the RMS of the bearings' residuals at the estimate, degrees (with
+    /// pddf's series fit, after each tower's bias).
+    pub rms_residual_deg: f64,
 }
 
 impl LenthFix {
@@ -189,5 +192,8 @@ fn finish(
         return Err(NoFix::Parallel);
     }
     let cov = [[q[1][1] / det / kappa, -q[0][1] / det / kappa], [-q[1][0] / det / kappa, q[0][0] / det / kappa]];
-    Ok(LenthFix { x: at.0, y: at.1, kappa, cov, iterations })
+    let r2: f64 =
+        lines.iter().map(|&(x, y, phi, _, _)| crate::angle::wrap_pi(phi - (at.1 - y).atan2(at.0 - x)).powi(2)).sum();
+    let rms_residual_deg = (r2 / lines.len() as f64).sqrt().to_degrees();
+    Ok(LenthFix { x: at.0, y: at.1, kappa, cov, iterations, rms_residual_deg })
 }

@@ -54,7 +54,8 @@ impl FixMap<'_> {
                             "n_bearings": r.n_bearings, "status": "ok",
                             "sd_east_m": f.cov[0][0].sqrt(), "sd_north_m": f.cov[1][1].sqrt(),
                             "ellipse95_major_m": el.major_m, "ellipse95_minor_m": el.minor_m,
-                            "ellipse95_orientation_deg": el.orientation_deg},
+                            "ellipse95_orientation_deg": el.orientation_deg,
+                            "rms_residual_deg": f.rms_residual_deg},
                         "geometry": {"type": "Point", "coordinates": self.lonlat(f.x, f.y)}}));
                     let ring: Vec<[f64; 2]> =
                         ellipse_ring_at((f.x, f.y), &el, 72).iter().map(|&(e, n)| self.lonlat(e, n)).collect();
@@ -95,11 +96,12 @@ impl FixMap<'_> {
                 Ok(f) => {
                     let el = Ellipse::from_cov(&f.cov, 0.95);
                     s += &format!(
-                        "<Placemark><name>{name}</name><description>{when}; {} bearings; 95 % ellipse {:.1} m × {:.1} m, major axis {:.0}°</description><Point><coordinates>{}</coordinates></Point></Placemark>\n",
+                        "<Placemark><name>{name}</name><description>{when}; {} bearings; 95 % ellipse {:.1} m × {:.1} m, major axis {:.0}°; RMS residual {:.2}°</description><Point><coordinates>{}</coordinates></Point></Placemark>\n",
                         r.n_bearings,
                         el.major_m,
                         el.minor_m,
                         el.orientation_deg,
+                        f.rms_residual_deg,
                         coords(&mut std::iter::once((f.x, f.y)))
                     );
                     s += &format!(
