@@ -14,7 +14,12 @@
 //! Not every path shows the offset: on a straight line at constant speed it only slides
 //! the platform along it, and on a circle at constant speed it is the same as rotating
 //! the tag about the circle's centre; a path whose turn rate changes (a figure-8, a
-//! lawnmower's turns, a walk) does.
+//! lawnmower's turns, a walk) does. Where the profile is flat or bumpy over seconds, the
+//! curvature at its lowest bump would claim a precision the data do not have: the 95 %
+//! likelihood interval on the 1 s grid (cost within 1.92 of the best) is kept too, the 1-σ
+//! is at least its half-width over 1.96 where it is wider than the grid resolves, and an
+//! interval that spans the whole range says the path does not show the offset
+//! ([`ClockOffset::observable`]; `pddf locate` then applies none, with a warning).
 
 use super::NoiseModel;
 use super::batch::{self, BatchConfig, Loss};
@@ -30,6 +35,18 @@ pub struct ClockOffset {
     pub offset_s: f64,
     /// Its 1-σ, seconds.
     pub sd_s: f64,
+    /// The offsets the data cannot tell from the best (profile cost within 1.92, the
+    /// 95 % likelihood interval, on the 1 s grid), seconds: where it reaches both ends of
+    /// the range, the path does not show the offset at all.
+    pub interval_s: (f64, f64),
+}
+
+impl ClockOffset {
+    /// Whether the data show the offset: its likelihood interval does not span the
+    /// whole range searched.
+    pub fn observable(&self, range_s: f64) -> bool {
+        self.interval_s.0 > -range_s + 0.5 || self.interval_s.1 < range_s - 0.5
+    }
 }
 
 fn shifted(bearings: &[BearingRecord], tau_s: f64) -> Vec<BearingRecord> {
@@ -97,8 +114,17 @@ pub fn estimate_clock_offset(
     if let Some(f) = batch::fit(&w, &noise, bcfg) {
         noise = batch::learn_noise(&w, [f.east_m, f.north_m, f.heading_offset_rad], &base, Loss::Huber);
     }
-    // Again with the learned noise, near the first grid's best.
-    let (_, best) = grid(&noise, best, 3);
+    // Again with the learned noise, over the whole range: its best, and the offsets the
+    // data cannot tell from it (a flat or bumpy profile where the path does not show the
+    // offset, as on a straight line, where the curvature at a bump would claim a
+    // precision the data do not have).
+    let profile_grid: Vec<(f64, f64)> = (-steps..=steps)
+        .map(|k| k as f64)
+        .map(|tau| (profile(&usable, poses, wopts, &noise, bcfg, tau), tau))
+        .collect();
+    let (c_min, best) = profile_grid.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+    let near: Vec<f64> = profile_grid.iter().filter(|p| p.0 <= c_min + 1.92).map(|p| p.1).collect();
+    let interval_s = (near.iter().copied().fold(best, f64::min), near.iter().copied().fold(best, f64::max));
     // Golden-section refinement within a grid step either side.
     let cost = |t: f64| profile(&usable, poses, wopts, &noise, bcfg, t);
     let g = 0.5 * (5f64.sqrt() - 1.0);
@@ -119,8 +145,13 @@ pub fn estimate_clock_offset(
     let tau = 0.5 * (a + b);
     let h = 0.1;
     let curv = (cost(tau + h) - 2.0 * cost(tau) + cost(tau - h)) / (h * h);
-    let sd_s = if curv > 0.0 && curv.is_finite() { 1.0 / curv.sqrt() } else { f64::INFINITY };
-    Ok(ClockOffset { offset_s: tau, sd_s })
+    let mut sd_s = if curv > 0.0 && curv.is_finite() { 1.0 / curv.sqrt() } else { f64::INFINITY };
+    // An interval wider than the grid can resolve (more than a step either side) is the
+    // honest spread: its half-width over 1.96, and half a step for the grid.
+    if interval_s.1 - interval_s.0 > 2.0 {
+        sd_s = sd_s.max((interval_s.1 - interval_s.0) / 3.92 + 0.5);
+    }
+    Ok(ClockOffset { offset_s: tau, sd_s, interval_s })
 }
 
 #[cfg(test)]
@@ -154,6 +185,35 @@ mod tests {
             // correlated error against a turn rate of about 2°/s sets it).
             let err = (c.offset_s - tau).abs();
             assert!(err < 3.0 * c.sd_s && c.sd_s < 0.2 && err < 0.25, "seed {seed}: {c:?} for {tau}");
+            assert!(c.observable(10.0) && c.interval_s.1 - c.interval_s.0 <= 2.0, "seed {seed}: {c:?}");
+        }
+    }
+
+    /// Back and forth along a 200 m line 250 m from the tag the offset barely shows: the
+    /// estimate says so, with a spread of seconds, not the tenth of a second the curvature
+    /// at a bump of its profile would claim (0.23 s for a 5.5 s error, before).
+    #[test]
+    fn a_far_line_does_not_claim_a_precision_it_lacks() {
+        for seed in [3u64, 5] {
+            let s = SurveyScenario {
+                duration_s: 120.0,
+                bearing_rate_hz: 20.0,
+                seed,
+                path: crate::sim::survey::PathKind::Waypoints,
+                waypoints: vec![(-100.0, -250.0), (100.0, -250.0)],
+                tag_east_m: 0.0,
+                tag_north_m: 0.0,
+                bias_deg: 3.0,
+                white_deg: 5.0,
+                ..Default::default()
+            };
+            let sv = simulate_survey(&s);
+            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+            let late = shifted(&sv.bearings, -2.0);
+            let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
+            let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
+            let err = (c.offset_s - 2.0).abs();
+            assert!(!c.observable(10.0) || (c.sd_s > 1.0 && err < 3.0 * c.sd_s), "seed {seed}: {c:?}");
         }
     }
 }

@@ -58,6 +58,9 @@ impl Search {
     }
 }
 
+/// How far `--time-offset auto` searches either way, s.
+pub const AUTO_RANGE_S: f64 = 30.0;
+
 /// Something [`LocateJob::prepare`] has to say.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Said {
@@ -135,13 +138,22 @@ impl LocateJob {
                     size_m: config.grid_size_m,
                     ..Default::default()
                 };
-                let c = super::clock::estimate_clock_offset(&bearings, &poses, &config.windows, &bcfg, 30.0)?;
-                say(Said::Note(format!(
-                    "time offset (estimated): {:+.2} s ± {:.2} s added to the bearings' times",
-                    c.offset_s, c.sd_s
-                )));
-                shift_bearings(&mut bearings, c.offset_s);
-                time_offset = Some((c.offset_s, Some(c.sd_s)));
+                let c = super::clock::estimate_clock_offset(&bearings, &poses, &config.windows, &bcfg, AUTO_RANGE_S)?;
+                if c.observable(AUTO_RANGE_S) {
+                    say(Said::Note(format!(
+                        "time offset (estimated): {:+.2} s ± {:.2} s added to the bearings' times (95 % within \
+                         {:+.0} to {:+.0} s)",
+                        c.offset_s, c.sd_s, c.interval_s.0, c.interval_s.1
+                    )));
+                    shift_bearings(&mut bearings, c.offset_s);
+                    time_offset = Some((c.offset_s, Some(c.sd_s)));
+                } else {
+                    say(Said::Warning(format!(
+                        "--time-offset auto: this path does not show a clock offset (the bearings fit as well with \
+                         any within ±{AUTO_RANGE_S:.0} s: a straight line, or a circle at constant speed); none \
+                         applied. Give --time-offset SECONDS if the clocks are known to differ"
+                    )));
+                }
             }
             None => {}
         }
