@@ -286,17 +286,19 @@ pub(crate) fn observe(
         build_windows(bearings, poses, &cfg.windows)
     };
     if windows.len() < 2 {
-        return Err(Error::config(format!(
-            "only {} usable observation windows from {} bearings ({} without a pose, {} below confidence {}): \
-             nothing to locate from",
-            windows.len(),
-            stats.bearings,
-            stats.no_pose,
-            stats.low_confidence,
-            cfg.windows.min_confidence
-        )));
+        return Err(too_few_windows(windows.len(), &stats, cfg));
     }
     Ok((windows, stats))
+}
+
+/// The error of a run left with fewer than two usable windows, with what became of its
+/// bearings.
+pub(crate) fn too_few_windows(windows: usize, stats: &WindowStats, cfg: &LocateConfig) -> Error {
+    Error::config(format!(
+        "only {windows} usable observation windows from {} bearings ({} without a pose, {} below confidence {}): \
+         nothing to locate from",
+        stats.bearings, stats.no_pose, stats.low_confidence, cfg.windows.min_confidence
+    ))
 }
 
 /// The noise model and the batch fit: the fit learns the noise model from its residuals

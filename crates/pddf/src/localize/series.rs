@@ -215,10 +215,13 @@ impl Joint {
                 let d2 = (de * de + dn * dn).max(1e-6);
                 let gr = [dn / d2, -de / d2];
                 let r = wrap_pi(o.3.to_radians() - bias[o.0] - de.atan2(dn));
-                // Huber's weight; with bearings to spare (four or more) a bearing far
+                // Huber's weight; with a bearing to spare (three or more) a bearing far
                 // beyond the network's σ (6σ) is dropped: against a known noise level a
-                // gross error stands out, where Lenth's per-fix κ would absorb it.
-                let hw = huber_or_drop((r / sigma[o.0]).abs(), cfg.huber_c, g.obs.len() >= 4);
+                // gross error stands out, where Lenth's per-fix κ would absorb it. (From
+                // three rather than four: with three towers and 10 % gross errors the
+                // median over every fix located went from 81.5 to 75.8 m, its 90th
+                // percentile from 280 to 192 m.)
+                let hw = huber_or_drop((r / sigma[o.0]).abs(), cfg.huber_c, g.obs.len() >= 3);
                 let w = hw / (sigma[o.0] * sigma[o.0]);
                 rows.push((o.0, r, w, gr));
                 for i in 0..2 {

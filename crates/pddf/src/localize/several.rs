@@ -12,7 +12,7 @@
 use super::batch::{self, BatchConfig};
 use super::checks::SEARCH_REACH_M;
 use super::job::{LocateJob, Prepared, Said};
-use super::locate::{LocateConfig, LocateResult, Preset, check_grid, fuse};
+use super::locate::{LocateConfig, LocateResult, Preset, check_grid, fuse, too_few_windows};
 use super::observe::{Window, WindowStats, build_windows};
 use super::platforms::{Alignment, PlatformPrior, align, apply};
 use super::series::SeriesConfig;
@@ -211,15 +211,7 @@ pub fn locate_several(
     }
     windows.sort_by_key(|w| w.t_us);
     if windows.len() < 2 {
-        return Err(Error::config(format!(
-            "only {} usable observation windows from {} bearings ({} without a pose, {} below confidence {}): \
-             nothing to locate from",
-            windows.len(),
-            stats.bearings,
-            stats.no_pose,
-            stats.low_confidence,
-            cfg.windows.min_confidence
-        )));
+        return Err(too_few_windows(windows.len(), &stats, &cfg));
     }
     let first_fix = match p.platforms.first() {
         Some(pl) => pl.poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0)),
