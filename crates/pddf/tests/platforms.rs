@@ -57,3 +57,60 @@ fn a_cart_beside_towers_beats_the_towers_alone() {
     let inside = r.iter().filter(|r| r.inside).count();
     assert!(inside >= 8, "{inside} of {} inside", r.len());
 }
+
+/// A tower network following a walking animal (100 fixes, 15 min apart, 60 m steps):
+/// the filter over every bearing, told the walk (2 m/√s), gives its path as well as
+/// pddf's series fit locates the fixes one by one, and a position at every fix.
+#[test]
+fn towers_through_the_filter_follow_a_walking_animal() {
+    use pddf::localize::locate::Motion;
+    use pddf::localize::series::{SeriesConfig, series_fit};
+    use pddf::localize::several::{PreparedSeveral, locate_several};
+    use pddf::sim::towers::{TowerScenario, simulate_towers};
+    let (mut ours, mut series) = (Vec::new(), Vec::new());
+    for seed in 400..403 {
+        let tv = simulate_towers(&TowerScenario { seed, ..Default::default() });
+        let cfg = LocateConfig {
+            particles: 20_000,
+            seed,
+            motion: Motion::RandomWalk(2.0),
+            grid_center_en: Some((0.0, 0.0)),
+            grid_size_m: 3000.0,
+            ..Default::default()
+        };
+        let p = PreparedSeveral {
+            platforms: Vec::new(),
+            stations: tv.stations.clone(),
+            station_bearings: tv.bearings.clone(),
+            frame: tv.frame,
+            config: cfg,
+            fix_window_s: 60.0,
+        };
+        let r = locate_several(&p, &mut |_, _, _| {}, &|| false).unwrap();
+        // The filter's last estimate before the next fix starts, against this fix's truth
+        // (a fix whose bearings are all missing keeps the one before).
+        for (k, t) in tv.truth.iter().enumerate() {
+            let end = tv.truth.get(k + 1).map_or(i64::MAX, |n| n.timestamp_us);
+            let e = r.result.estimates.iter().rfind(|e| e.t_us < end);
+            let e = e.unwrap_or_else(|| panic!("seed {seed}: no estimate by fix {}", t.fix));
+            ours.push((e.east_m - t.east_m).hypot(e.north_m - t.north_m));
+        }
+        // The series' fixes are in the frame of the first station.
+        let (sframe, fit) = series_fit(&tv.stations, &tv.bearings, 60.0, &SeriesConfig::default()).unwrap();
+        for row in &fit.rows {
+            let t = &tv.truth[row.fix.parse::<usize>().unwrap() - 1];
+            if let Ok(f) = &row.result {
+                let (lat, lon) = sframe.latlon(f.x, f.y);
+                let (x, y) = tv.frame.en(lat, lon);
+                series.push((x - t.east_m).hypot(y - t.north_m));
+            }
+        }
+    }
+    let (a, b) = (median(ours.clone()), median(series.clone()));
+    eprintln!(
+        "walking animal: filter median {a:.1} m over {} fixes, series fit {b:.1} m over {}",
+        ours.len(),
+        series.len()
+    );
+    assert!(a < 1.1 * b, "filter {a:.1} m, series fit {b:.1} m");
+}

@@ -12,10 +12,10 @@
 use super::batch::{self, BatchConfig};
 use super::checks::SEARCH_REACH_M;
 use super::job::{LocateJob, Prepared, Said};
-use super::locate::{LocateConfig, LocateResult, Preset, check_grid, fuse, too_few_windows};
+use super::locate::{LocateConfig, LocateResult, Motion, Preset, check_grid, fuse, too_few_windows};
 use super::observe::{Window, WindowStats, build_windows};
 use super::platforms::{Alignment, PlatformPrior, align, apply};
-use super::series::SeriesConfig;
+use super::series::{SeriesConfig, series_fit};
 use super::stations::{Station, StationBearing, UtmZone, parse_station_bearings, parse_stations};
 use super::{Estimate, NoiseModel};
 use crate::error::{Error, Result};
@@ -31,6 +31,9 @@ pub struct StationInputs {
     pub bearings: PathBuf,
     /// The UTM zone of projected station coordinates.
     pub utm: Option<UtmZone>,
+    /// Without a `fix` column: bearings within this many seconds of a group's first form
+    /// one fix (for a walking animal's series fit).
+    pub fix_window_s: f64,
 }
 
 /// Several platforms, stations, or both, in one run.
@@ -58,6 +61,8 @@ pub struct PreparedSeveral {
     pub frame: LocalFrame,
     /// The run's configuration, its search square covering every platform and station.
     pub config: LocateConfig,
+    /// How the stations' bearings group into fixes without a `fix` column, s.
+    pub fix_window_s: f64,
 }
 
 /// What a run of several gives.
@@ -112,7 +117,8 @@ impl SeveralJob {
             let (c, size) = union_square(&platforms, &stations, &frame);
             (config.grid_center_en, config.grid_size_m) = (Some(c), size);
         }
-        Ok(PreparedSeveral { platforms, stations, station_bearings, frame, config })
+        let fix_window_s = self.stations.as_ref().map_or(60.0, |s| s.fix_window_s);
+        Ok(PreparedSeveral { platforms, stations, station_bearings, frame, config, fix_window_s })
     }
 }
 
@@ -220,7 +226,15 @@ pub fn locate_several(
     let mut notes = Vec::new();
     let mut alignment = None;
     let used: Vec<bool> = (0..priors.len()).map(|k| windows.iter().any(|w| w.platform as usize == k)).collect();
-    if used.iter().filter(|u| **u).count() > 1 {
+    if let Motion::RandomWalk(_) = cfg.motion {
+        // A walking tag has no one position to align the platforms at: each learns its
+        // noise alone (a platform's own run is short against the walk), the stations
+        // their biases and noise from the series of fixes (a position per fix).
+        notes.extend(walking_noise(&mut windows, p, &cfg)?);
+        if cfg.noise.is_none() {
+            cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
+        }
+    } else if used.iter().filter(|u| **u).count() > 1 {
         let bcfg = BatchConfig {
             loss: cfg.loss,
             heading_offset: cfg.heading_offset,
@@ -252,6 +266,56 @@ pub fn locate_several(
     result.estimates.iter_mut().for_each(|e| *e = widen(e));
     let noise_groups = priors.iter().map(|q| q.noise_group).collect();
     Ok(SeveralResult { result, alignment, names, noise_groups })
+}
+
+/// For a walking tag: each moving platform's noise model learned from its own windows
+/// (a batch fit of its run alone) and folded into their σ, and the stations' compass
+/// biases and network σ from pddf's series fit ([`super::series`]), taken out of and
+/// folded into theirs. Offsets between platforms are not measured (each keeps its own,
+/// and the filter estimates one common offset). Returns the notes.
+fn walking_noise(windows: &mut [Window], p: &PreparedSeveral, cfg: &LocateConfig) -> Result<Vec<String>> {
+    let mut notes = Vec::new();
+    let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
+    for k in 0..p.platforms.len() {
+        let own: Vec<Window> = windows.iter().filter(|w| w.platform as usize == k).copied().collect();
+        let bcfg = BatchConfig {
+            loss: cfg.loss,
+            heading_offset: cfg.heading_offset,
+            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+            center_en: cfg.grid_center_en.unwrap_or((0.0, 0.0)),
+            size_m: cfg.grid_size_m,
+        };
+        let Some(f) = batch::fit(&own, &base, &bcfg) else { continue };
+        let m = batch::learn_noise(&own, [f.east_m, f.north_m, f.heading_offset_rad], &base, cfg.loss);
+        for w in windows.iter_mut().filter(|w| w.platform as usize == k) {
+            w.sigma_rad = w.sigma_rad.hypot(m.floor_rad) / m.temper.max(1e-6).sqrt();
+        }
+        notes.push(format!(
+            "{}: its bearings' floor σ {:.2}°, tempering λ = {:.3} (learned alone)",
+            p.platforms[k].name,
+            m.floor_rad.to_degrees(),
+            m.temper
+        ));
+    }
+    if p.stations.is_empty() {
+        return Ok(notes);
+    }
+    let (_, fit) = series_fit(&p.stations, &p.station_bearings, p.fix_window_s, &SeriesConfig::default())?;
+    let sigma = fit.sigma_deg.first().copied().unwrap_or(5.0).to_radians();
+    let first = p.platforms.len();
+    for w in windows.iter_mut().filter(|w| w.platform as usize >= first) {
+        let b = fit.biases_deg[w.platform as usize - first].to_radians();
+        w.z_rad = crate::angle::wrap_pi(w.z_rad - b);
+        w.sigma_rad = w.sigma_rad.hypot(sigma);
+    }
+    let biases: Vec<String> =
+        p.stations.iter().zip(&fit.biases_deg).map(|(s, b)| format!("{} {b:+.2}°", s.name)).collect();
+    notes.push(format!(
+        "stations (from the series of fixes): compass biases {}; bearing noise {:.2}°",
+        biases.join(", "),
+        sigma.to_degrees()
+    ));
+    Ok(notes)
 }
 
 fn add_stats(a: &mut WindowStats, b: &WindowStats) {

@@ -73,7 +73,7 @@ pub fn run(a: &LocateArgs) -> Result<()> {
         .collect();
     let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
     let stations = match (&a.stations, station) {
-        (Some(s), Some(b)) => Some(StationInputs { stations: s.clone(), bearings: b, utm }),
+        (Some(s), Some(b)) => Some(StationInputs { stations: s.clone(), bearings: b, utm, fix_window_s: a.fix_window }),
         _ => None,
     };
     let sj = SeveralJob { platforms, stations, config: locate_config(a)? };
