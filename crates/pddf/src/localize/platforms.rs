@@ -137,7 +137,7 @@ fn psd_part(m: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 }
 
 /// Turns each window by its platform's relative offset and folds its group's noise model
-/// into its σ ([`sigma`]); the relative offsets' own uncertainty is not in the windows
+/// into its σ (`√(σ² + floor²)/√λ`); the relative offsets' own uncertainty is not in the windows
 /// but in [`Alignment::extra_cov_en`].
 pub fn apply(windows: &mut [Window], priors: &[PlatformPrior], a: &Alignment) {
     for w in windows {
