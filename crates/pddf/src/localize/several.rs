@@ -226,6 +226,9 @@ pub fn locate_several(
     let mut notes = Vec::new();
     let mut alignment = None;
     let used: Vec<bool> = (0..priors.len()).map(|k| windows.iter().any(|w| w.platform as usize == k)).collect();
+    for (name, _) in names.iter().zip(&used).filter(|(_, u)| !**u) {
+        notes.push(format!("{name}: no usable bearing (none with a pose and the confidence asked): not fused"));
+    }
     if let Motion::RandomWalk(_) = cfg.motion {
         // A walking tag has no one position to align the platforms at: each learns its
         // noise alone (a platform's own run is short against the walk), the stations
@@ -331,7 +334,6 @@ fn alignment_notes(a: &Alignment, priors: &[PlatformPrior], names: &[String], us
     let mut out = Vec::new();
     for (k, name) in names.iter().enumerate() {
         if !used[k] {
-            out.push(format!("{name}: no usable bearing"));
             continue;
         }
         let g = &a.groups[priors[k].noise_group as usize];
