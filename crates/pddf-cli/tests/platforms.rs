@@ -119,7 +119,8 @@ fn two_vehicles_and_towers_in_one_estimate() {
 }
 
 /// Towers alone, the animal walking: one run of the filter over every bearing gives its
-/// path, one estimate per bearing, near the truth.
+/// path as a series of fixes (DESIGN.md's fix rows: one per group of bearings, here two
+/// by `--fix-window`'s 60 s), near the truth.
 #[test]
 fn towers_alone_through_the_filter_give_a_path() {
     let dir = tempfile::tempdir().unwrap();
@@ -128,8 +129,13 @@ fn towers_alone_through_the_filter_give_a_path() {
     let truth = f(&a, "truth.csv");
     let args = [Path::new("--stations"), &st, Path::new("--bearings"), &tb, Path::new("--truth"), &truth];
     let s = locate(d, "walk", &args, &["--motion", "random-walk", "--speed-scale", "0.5"]);
-    let rows = std::fs::read_to_string(d.join("walk.csv")).unwrap().lines().count() - 1;
-    assert_eq!(rows, 12, "one estimate per tower bearing");
+    let text = std::fs::read_to_string(d.join("walk.csv")).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",fix,n_bearings,status"), "{text}");
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    assert!(rows.iter().all(|r| r[11] == "ok"), "{text}");
+    let counted: usize = rows.iter().map(|r| r[10].parse::<usize>().unwrap()).sum();
+    assert_eq!(counted, 12, "every tower bearing in a fix");
     let err = summary_error_m(&s);
     // Twelve bearings of 3° from 600 m: about 30 m from each, a few tens together.
     eprintln!("towers through the filter: {err:.2} m");

@@ -51,10 +51,36 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
             (frame, fit.rows)
         }
     };
+    let ok = write_series(a, &frame, &st, &rows)?;
+    eprintln!(
+        "pddf: {} stations, {} bearings → {} fixes ({ok} located by {}), in the frame of station {}",
+        st.len(),
+        bearings.len(),
+        rows.len(),
+        match loss {
+            Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
+            Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
+            Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
+            None => "pddf's series fit",
+        },
+        st[0].name
+    );
+    Ok(())
+}
+
+/// Writes a series of fixes: the estimates CSV (DESIGN.md: one row per fix, then
+/// `fix,n_bearings,status`), and the `--geojson`/`--kml` maps of it; returns the fixes
+/// located.
+pub(super) fn write_series(
+    a: &LocateArgs,
+    frame: &pddf::geo::LocalFrame,
+    st: &[pddf::localize::stations::Station],
+    rows: &[pddf::localize::stations::FixRow],
+) -> Result<usize> {
     let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
     writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status")?;
     let mut ok = 0;
-    for r in &rows {
+    for r in rows {
         match &r.result {
             Ok(f) => {
                 ok += 1;
@@ -75,7 +101,7 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
             Err(why) => writeln!(out, "{},,,,,,,,,{},{},{why}", r.t_us, r.fix, r.n_bearings)?,
         }
     }
-    let map = FixMap { frame: &frame, stations: &st, rows: &rows };
+    let map = FixMap { frame, stations: st, rows };
     if let Some(p) = &a.geojson {
         write_atomic(p, serde_json::to_string_pretty(&map.geojson())?.as_bytes())?;
     }
@@ -83,18 +109,5 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
         write_atomic(p, map.kml().as_bytes())?;
     }
     out.commit()?;
-    eprintln!(
-        "pddf: {} stations, {} bearings → {} fixes ({ok} located by {}), in the frame of station {}",
-        st.len(),
-        bearings.len(),
-        rows.len(),
-        match loss {
-            Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
-            Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
-            Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
-            None => "pddf's series fit",
-        },
-        st[0].name
-    );
-    Ok(())
+    Ok(ok)
 }

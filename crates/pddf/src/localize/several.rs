@@ -12,11 +12,12 @@
 use super::batch::{self, BatchConfig};
 use super::checks::SEARCH_REACH_M;
 use super::job::{LocateJob, Prepared, Said};
+use super::lenth::LenthFix;
 use super::locate::{LocateConfig, LocateResult, Motion, Preset, check_grid, fuse, too_few_windows};
 use super::observe::{Window, WindowStats, build_windows};
 use super::platforms::{Alignment, PlatformPrior, align, apply};
 use super::series::{SeriesConfig, series_fit};
-use super::stations::{Station, StationBearing, UtmZone, parse_station_bearings, parse_stations};
+use super::stations::{FixRow, Station, StationBearing, UtmZone, fix_groups, parse_station_bearings, parse_stations};
 use super::{Estimate, NoiseModel};
 use crate::error::{Error, Result};
 use crate::geo::{LatLon, LocalFrame};
@@ -350,4 +351,40 @@ fn alignment_notes(a: &Alignment, priors: &[PlatformPrior], names: &[String], us
         });
     }
     out
+}
+
+/// A walking animal's path through the filter as a series of fixes, for stations alone:
+/// for each group of bearings ([`fix_groups`]), the filter's estimate after its last
+/// bearing, with the group's count and its bearings' RMS residual there (before the
+/// stations' biases). In the frame of the first station, as the series fit's.
+pub fn filter_fixes(p: &PreparedSeveral, r: &SeveralResult) -> Result<(LocalFrame, Vec<FixRow>)> {
+    let (frame, groups) = fix_groups(&p.stations, &p.station_bearings, p.fix_window_s)?;
+    let rows = groups
+        .into_iter()
+        .map(|g| {
+            let result = match r.result.estimates.iter().rfind(|e| e.t_us <= g.last_us) {
+                None => Err("no_estimate"),
+                Some(e) => {
+                    // Into the stations' frame (the run's is the same origin, checked here).
+                    let (lat, lon) = p.frame.latlon(e.east_m, e.north_m);
+                    let (x, y) = frame.en(lat, lon);
+                    let r2: f64 = g
+                        .obs
+                        .iter()
+                        .map(|&(_, sx, sy, b)| crate::angle::wrap_pi(b.to_radians() - (x - sx).atan2(y - sy)).powi(2))
+                        .sum();
+                    Ok(LenthFix {
+                        x,
+                        y,
+                        kappa: 0.0,
+                        cov: e.cov,
+                        iterations: 0,
+                        rms_residual_deg: (r2 / g.obs.len().max(1) as f64).sqrt().to_degrees(),
+                    })
+                }
+            };
+            FixRow { fix: g.fix, t_us: g.t_us, n_bearings: g.obs.len(), result }
+        })
+        .collect();
+    Ok((frame, rows))
 }

@@ -211,6 +211,8 @@ pub struct FixGroup {
     pub obs: Vec<(usize, f64, f64, f64)>,
     /// Distinct stations among them.
     pub n_stations: usize,
+    /// Time of its last bearing, UNIX µs.
+    pub last_us: i64,
 }
 
 /// The bearings in groups, one per fix, in time order: by their `fix` column, or else by
@@ -264,7 +266,7 @@ pub fn fix_groups(
             ks.sort_unstable();
             ks.dedup();
             let t_us = (g[0].timestamp_us + g[g.len() - 1].timestamp_us) / 2;
-            FixGroup { fix, t_us, obs, n_stations: ks.len() }
+            FixGroup { fix, t_us, obs, n_stations: ks.len(), last_us: g[g.len() - 1].timestamp_us }
         })
         .collect();
     Ok((frame, out))

@@ -7,7 +7,7 @@ use super::report::{self, check_run_outputs, path_of};
 use super::{EstimateWriter, HeadingArg, LocateArgs, Located, job, locate_config, outputs};
 use anyhow::{Context, Result, bail};
 use pddf::localize::job::{LocateJob, Said};
-use pddf::localize::several::{SeveralJob, StationInputs, locate_several};
+use pddf::localize::several::{SeveralJob, StationInputs, filter_fixes, locate_several};
 use pddf::localize::stations::UtmZone;
 use pddf::output::summary::{InputSummary, PlatformSummary};
 use std::io::BufRead;
@@ -92,6 +92,9 @@ pub fn run(a: &LocateArgs) -> Result<()> {
         Said::Warning(w) => eprintln!("pddf: warning: {w}"),
         Said::Note(n) => eprintln!("pddf: {n}"),
     })?;
+    if p.platforms.is_empty() {
+        return walking_series(a, &p, &outs, truth_ll);
+    }
     let mut w = EstimateWriter::create(&outs, p.frame)?;
     let t0 = std::time::Instant::now();
     let r = locate_several(&p, &mut |e, i, n| w.step(e, i, n), &crate::interrupted)?;
@@ -102,18 +105,52 @@ pub fn run(a: &LocateArgs) -> Result<()> {
     let name = format!("{} platforms", r.names.len());
     report::write_maps(&name, &outs, &r.result, &p.frame, &paths, truth_en)?;
     out.commit()?;
-    let inputs = match p.platforms.first() {
-        Some(pl) => InputSummary::of(pl),
-        None => InputSummary {
-            track_fixes: 0,
-            heading_source: "world",
-            moving_fixes: None,
-            time_offset_s: None,
-            time_offset_sd_s: None,
-        },
-    };
+    let inputs = InputSummary::of(&p.platforms[0]);
     let first_fix = p.platforms.first().and_then(|pl| pl.poses.fixes_en().next()).map(|(_, e, n)| (e, n));
     let platforms = PlatformSummary::all(&r, &p);
     let l = Located { result: r.result, frame: p.frame, first_fix, truth_en, elapsed_s, inputs, platforms };
+    report::report(&p.config, a.crlb, &l, outs.summary.as_deref())
+}
+
+/// Stations alone, the animal walking: the filter over every bearing, written as a series
+/// of fixes (one row per group, its estimate after the group's last bearing), as the
+/// series fit's are.
+fn walking_series(
+    a: &LocateArgs,
+    p: &pddf::localize::several::PreparedSeveral,
+    outs: &super::Outputs,
+    truth_ll: Option<(f64, f64)>,
+) -> Result<()> {
+    if a.map.is_some() {
+        bail!("--map draws a track's run; with --stations give --geojson or --kml");
+    }
+    let t0 = std::time::Instant::now();
+    let r = locate_several(p, &mut |_, _, _| {}, &crate::interrupted)?;
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    let (frame, rows) = filter_fixes(p, &r)?;
+    let ok = crate::cmd::stations::write_series(a, &frame, &p.stations, &rows)?;
+    eprintln!(
+        "pddf: {} stations, {} bearings → {} fixes ({ok} located by the particle filter, the animal walking)",
+        p.stations.len(),
+        p.station_bearings.len(),
+        rows.len()
+    );
+    let inputs = InputSummary {
+        track_fixes: 0,
+        heading_source: "world",
+        moving_fixes: None,
+        time_offset_s: None,
+        time_offset_sd_s: None,
+    };
+    let truth_en = truth_ll.map(|(la, lo)| p.frame.en(la, lo));
+    let l = Located {
+        result: r.result,
+        frame: p.frame,
+        first_fix: None,
+        truth_en,
+        elapsed_s,
+        inputs,
+        platforms: Vec::new(),
+    };
     report::report(&p.config, a.crlb, &l, outs.summary.as_deref())
 }
