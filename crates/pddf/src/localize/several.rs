@@ -184,6 +184,59 @@ pub fn locate_several(
     if cfg.heading_ambiguity > 1 && p.platforms.len() + p.stations.len() > 1 {
         return Err(Error::config("--heading-ambiguity resolves one platform's rotation: give one platform"));
     }
+    let Gathered { mut windows, stats, names, priors } = gather(p, &mut cfg);
+    windows.sort_by_key(|w| w.t_us);
+    if windows.len() < 2 {
+        return Err(too_few_windows(windows.len(), &stats, &cfg));
+    }
+    let first_fix = match p.platforms.first() {
+        Some(pl) => pl.poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0)),
+        None => (windows[0].east_m, windows[0].north_m),
+    };
+    let mut notes = Vec::new();
+    let mut alignment = None;
+    let used: Vec<bool> = (0..priors.len()).map(|k| windows.iter().any(|w| w.platform as usize == k)).collect();
+    for (name, _) in names.iter().zip(&used).filter(|(_, u)| !**u) {
+        notes.push(format!("{name}: no usable bearing (none with a pose and the confidence asked): not fused"));
+    }
+    if let Motion::RandomWalk(_) = cfg.motion {
+        // A walking tag has no one position to align the platforms at: each learns its
+        // noise alone (a platform's own run is short against the walk), the stations
+        // their biases and noise from the series of fixes (a position per fix).
+        notes.extend(walking_noise(&mut windows, p, &cfg)?);
+        if cfg.noise.is_none() {
+            cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
+        }
+    } else if used.iter().filter(|u| **u).count() > 1 {
+        let a = align_platforms(&mut windows, &priors, &mut cfg, first_fix)?;
+        notes.extend(alignment_notes(&a, &priors, &names, &used));
+        alignment = Some(a);
+    }
+    let extra = alignment.as_ref().map_or([[0.0; 2]; 2], |a| a.extra_cov_en);
+    let widen = |e: &Estimate| {
+        let mut e = *e;
+        (0..2).for_each(|i| (0..2).for_each(|j| e.cov[i][j] += extra[i][j]));
+        e
+    };
+    let mut result = fuse(windows, stats, first_fix, &cfg, notes, &mut |e, i, n| on_step(&widen(e), i, n), stop)?;
+    // What the relative offsets' uncertainty adds, which the aligned windows cannot show.
+    result.estimates.iter_mut().for_each(|e| *e = widen(e));
+    let noise_groups = priors.iter().map(|q| q.noise_group).collect();
+    Ok(SeveralResult { result, alignment, names, noise_groups })
+}
+
+/// Every platform's and station's windows (in no particular order), their pooling
+/// counts, names and priors.
+struct Gathered {
+    windows: Vec<Window>,
+    stats: WindowStats,
+    names: Vec<String>,
+    priors: Vec<PlatformPrior>,
+}
+
+/// The windows of every platform (pooled along its own track) and station (one per
+/// bearing); with stations alone, the filter's offset prior becomes a tower's.
+fn gather(p: &PreparedSeveral, cfg: &mut LocateConfig) -> Gathered {
     let station_sd = SeriesConfig::default().bias_prior_deg.to_radians();
     let (mut windows, mut stats, mut names, mut priors) = (Vec::new(), WindowStats::default(), Vec::new(), Vec::new());
     let moving_sd = cfg.heading_offset.then_some(cfg.heading_offset_sd_deg.to_radians());
@@ -216,60 +269,35 @@ pub fn locate_several(
         // The reference is a station: the filter's offset prior is a tower's.
         cfg.heading_offset_sd_deg = station_sd.to_degrees();
     }
-    windows.sort_by_key(|w| w.t_us);
-    if windows.len() < 2 {
-        return Err(too_few_windows(windows.len(), &stats, &cfg));
-    }
-    let first_fix = match p.platforms.first() {
-        Some(pl) => pl.poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0)),
-        None => (windows[0].east_m, windows[0].north_m),
+    Gathered { windows, stats, names, priors }
+}
+
+/// The platforms aligned at one position ([`align`]) and their windows turned and widened
+/// ([`apply`]); the run's noise model is then held (floor 0, λ = 1), each group's being in
+/// its windows' σ: learned again over the whole, interleaved in time, the tempering would
+/// be counted twice.
+fn align_platforms(
+    windows: &mut [Window],
+    priors: &[PlatformPrior],
+    cfg: &mut LocateConfig,
+    first_fix: (f64, f64),
+) -> Result<Alignment> {
+    let bcfg = BatchConfig {
+        loss: cfg.loss,
+        heading_offset: cfg.heading_offset,
+        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+        center_en: cfg.grid_center_en.unwrap_or(first_fix),
+        size_m: cfg.grid_size_m,
     };
-    let mut notes = Vec::new();
-    let mut alignment = None;
-    let used: Vec<bool> = (0..priors.len()).map(|k| windows.iter().any(|w| w.platform as usize == k)).collect();
-    for (name, _) in names.iter().zip(&used).filter(|(_, u)| !**u) {
-        notes.push(format!("{name}: no usable bearing (none with a pose and the confidence asked): not fused"));
+    let start = batch::fit(windows, &NoiseModel::default(), &bcfg).map(|f| (f.east_m, f.north_m));
+    let start = start.ok_or_else(|| Error::config("the bearings of the platforms do not fix a position"))?;
+    let a = align(windows, priors, start, cfg.loss)
+        .ok_or_else(|| Error::config("the platforms cannot be aligned: their bearings do not fix a position"))?;
+    apply(windows, priors, &a);
+    if cfg.noise.is_none() {
+        cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
     }
-    if let Motion::RandomWalk(_) = cfg.motion {
-        // A walking tag has no one position to align the platforms at: each learns its
-        // noise alone (a platform's own run is short against the walk), the stations
-        // their biases and noise from the series of fixes (a position per fix).
-        notes.extend(walking_noise(&mut windows, p, &cfg)?);
-        if cfg.noise.is_none() {
-            cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
-        }
-    } else if used.iter().filter(|u| **u).count() > 1 {
-        let bcfg = BatchConfig {
-            loss: cfg.loss,
-            heading_offset: cfg.heading_offset,
-            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-            center_en: cfg.grid_center_en.unwrap_or(first_fix),
-            size_m: cfg.grid_size_m,
-        };
-        let start = batch::fit(&windows, &NoiseModel::default(), &bcfg).map(|f| (f.east_m, f.north_m));
-        let start = start.ok_or_else(|| Error::config("the bearings of the platforms do not fix a position"))?;
-        let a = align(&windows, &priors, start, cfg.loss)
-            .ok_or_else(|| Error::config("the platforms cannot be aligned: their bearings do not fix a position"))?;
-        apply(&mut windows, &priors, &a);
-        // Each group's floor and tempering are in its windows' σ now: learned again over
-        // the whole, interleaved in time, the tempering would be counted twice.
-        if cfg.noise.is_none() {
-            cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
-        }
-        notes.extend(alignment_notes(&a, &priors, &names, &used));
-        alignment = Some(a);
-    }
-    let extra = alignment.as_ref().map_or([[0.0; 2]; 2], |a| a.extra_cov_en);
-    let widen = |e: &Estimate| {
-        let mut e = *e;
-        (0..2).for_each(|i| (0..2).for_each(|j| e.cov[i][j] += extra[i][j]));
-        e
-    };
-    let mut result = fuse(windows, stats, first_fix, &cfg, notes, &mut |e, i, n| on_step(&widen(e), i, n), stop)?;
-    // What the relative offsets' uncertainty adds, which the aligned windows cannot show.
-    result.estimates.iter_mut().for_each(|e| *e = widen(e));
-    let noise_groups = priors.iter().map(|q| q.noise_group).collect();
-    Ok(SeveralResult { result, alignment, names, noise_groups })
+    Ok(a)
 }
 
 /// For a walking tag: each moving platform's noise model learned from its own windows
