@@ -194,6 +194,18 @@ pub fn locate_until(
     fuse(windows, stats, first_fix, cfg, Vec::new(), on_step, stop)
 }
 
+/// The batch fit's configuration for a run: its loss, its heading offset (none for the
+/// paper's preset), and its search square centred on `center`.
+pub(crate) fn batch_config(cfg: &LocateConfig, center: (f64, f64)) -> BatchConfig {
+    BatchConfig {
+        loss: cfg.loss,
+        heading_offset: cfg.heading_offset && cfg.preset != Preset::Paper,
+        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
+        center_en: center,
+        size_m: cfg.grid_size_m,
+    }
+}
+
 /// A search square of a positive, finite size, or an error.
 pub(crate) fn check_grid(cfg: &LocateConfig) -> Result<()> {
     if !(cfg.grid_size_m.is_finite() && cfg.grid_size_m > 0.0) {
@@ -219,13 +231,7 @@ pub(crate) fn fuse(
         notes.push(format!("{} bearings outside the track's span or in GPS gaps were not fused", stats.no_pose));
     }
     let center = cfg.grid_center_en.unwrap_or(first_fix);
-    let bcfg = BatchConfig {
-        loss: cfg.loss,
-        heading_offset: cfg.heading_offset && !paper,
-        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-        center_en: center,
-        size_m: cfg.grid_size_m,
-    };
+    let bcfg = batch_config(cfg, center);
     if cfg.heading_ambiguity > 1 && !paper {
         let (k, note) = resolve_rotation(&windows, cfg, &bcfg);
         rotate(&mut windows, k, cfg.heading_ambiguity);

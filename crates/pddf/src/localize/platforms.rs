@@ -6,19 +6,24 @@
 //! a state. So before it runs, the platforms are *aligned* to the first one (the
 //! reference): a robust joint fit of θ = (E, N, b₀ … b_{P−1}) over every window, each
 //! offset with its own Gaussian prior (or held at 0), gives the offsets relative to the
-//! reference, `b_p − b₀`; each platform's windows are turned by it, and their σ grows (in
-//! quadrature) by its 1-σ. The filter then estimates the reference's offset, and with it
-//! the common part of all. Where a platform's offset is poorly seen, its relative offset
-//! is shrunk by its prior and its windows widened accordingly.
+//! reference, `b_p − b₀`, and each platform's windows are turned by it ([`apply`]). The
+//! filter then estimates the reference's offset, and with it the common part of all. What
+//! the relative offsets are not known to cannot show in windows that have been turned: it
+//! is the joint fit's position covariance less the one with the relative offsets held
+//! ([`Alignment::extra_cov_en`]), which the caller adds to every estimate.
 //!
 //! The platforms' noise differs too (a hand-held Yagi read to 5°, a pseudo-Doppler array
 //! to 1°, towers with no σ at all): windows fall into *noise groups* (each moving platform
-//! its own; all stations one, as one network), and each group's floor σ is learned from
-//! its own residuals at the joint fit ([`super::batch::median_floor`]) and folded into its
-//! windows' σ, before the run's noise model is learned over the whole.
+//! its own; all stations one, as one network), and each group's noise model, its floor σ
+//! and its tempering λ, is learned from its own residual series at the joint fit
+//! ([`super::batch::learn_noise`] on the group's windows in time order) and folded into its
+//! windows' σ; the run's own noise model is then held at floor 0, λ = 1 (learned again over
+//! windows of several platforms interleaved in time, the tempering would count the
+//! correlation twice).
 //!
-//! Assumed: each platform's offset is constant over the run (as for one platform), and
-//! the platforms' errors are independent of each other.
+//! Assumed: each platform's offset is constant over the run (as for one platform), the
+//! platforms' errors are independent of each other, and the tag does not move (a walking
+//! tag is not aligned: [`super::several`]).
 
 use super::NoiseModel;
 use super::batch::{Loss, learn_noise, residual};

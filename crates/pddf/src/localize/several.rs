@@ -7,13 +7,15 @@
 //! order, by the one filter (or the batch fit).
 //!
 //! Stations alone (no track) go through the same path: with a walking tag that is the
-//! animal's path through the filter, bearing by bearing.
+//! animal's path through the filter, written as a series of fixes ([`filter_fixes`]).
+//! A walking tag has no one position to align at: its platforms keep their own offsets
+//! and learn their noise alone, the stations from the series fit (`walking_noise`).
 
-use super::batch::{self, BatchConfig};
+use super::batch;
 use super::checks::SEARCH_REACH_M;
 use super::job::{LocateJob, Prepared, Said};
 use super::lenth::LenthFix;
-use super::locate::{LocateConfig, LocateResult, Motion, Preset, check_grid, fuse, too_few_windows};
+use super::locate::{LocateConfig, LocateResult, Motion, Preset, batch_config, check_grid, fuse, too_few_windows};
 use super::observe::{Window, WindowStats, build_windows};
 use super::platforms::{Alignment, PlatformPrior, align, apply};
 use super::series::{SeriesConfig, series_fit};
@@ -203,7 +205,7 @@ pub fn locate_several(
         // A walking tag has no one position to align the platforms at: each learns its
         // noise alone (a platform's own run is short against the walk), the stations
         // their biases and noise from the series of fixes (a position per fix).
-        notes.extend(walking_noise(&mut windows, p, &cfg)?);
+        notes.extend(walking_noise(&mut windows, p, &cfg, first_fix)?);
         if cfg.noise.is_none() {
             cfg.noise = Some(NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: cfg.outlier });
         }
@@ -282,13 +284,7 @@ fn align_platforms(
     cfg: &mut LocateConfig,
     first_fix: (f64, f64),
 ) -> Result<Alignment> {
-    let bcfg = BatchConfig {
-        loss: cfg.loss,
-        heading_offset: cfg.heading_offset,
-        heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-        center_en: cfg.grid_center_en.unwrap_or(first_fix),
-        size_m: cfg.grid_size_m,
-    };
+    let bcfg = batch_config(cfg, cfg.grid_center_en.unwrap_or(first_fix));
     let start = batch::fit(windows, &NoiseModel::default(), &bcfg).map(|f| (f.east_m, f.north_m));
     let start = start.ok_or_else(|| Error::config("the bearings of the platforms do not fix a position"))?;
     let a = align(windows, priors, start, cfg.loss)
@@ -305,18 +301,17 @@ fn align_platforms(
 /// biases and network σ from pddf's series fit ([`super::series`]), taken out of and
 /// folded into theirs. Offsets between platforms are not measured (each keeps its own,
 /// and the filter estimates one common offset). Returns the notes.
-fn walking_noise(windows: &mut [Window], p: &PreparedSeveral, cfg: &LocateConfig) -> Result<Vec<String>> {
+fn walking_noise(
+    windows: &mut [Window],
+    p: &PreparedSeveral,
+    cfg: &LocateConfig,
+    first_fix: (f64, f64),
+) -> Result<Vec<String>> {
     let mut notes = Vec::new();
     let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
     for k in 0..p.platforms.len() {
         let own: Vec<Window> = windows.iter().filter(|w| w.platform as usize == k).copied().collect();
-        let bcfg = BatchConfig {
-            loss: cfg.loss,
-            heading_offset: cfg.heading_offset,
-            heading_offset_sd_rad: cfg.heading_offset_sd_deg.to_radians(),
-            center_en: cfg.grid_center_en.unwrap_or((0.0, 0.0)),
-            size_m: cfg.grid_size_m,
-        };
+        let bcfg = batch_config(cfg, cfg.grid_center_en.unwrap_or(first_fix));
         let Some(f) = batch::fit(&own, &base, &bcfg) else { continue };
         let m = batch::learn_noise(&own, [f.east_m, f.north_m, f.heading_offset_rad], &base, cfg.loss);
         for w in windows.iter_mut().filter(|w| w.platform as usize == k) {
@@ -393,7 +388,8 @@ pub fn filter_fixes(p: &PreparedSeveral, r: &SeveralResult) -> Result<(LocalFram
             let result = match r.result.estimates.iter().rfind(|e| e.t_us <= g.last_us) {
                 None => Err("no_estimate"),
                 Some(e) => {
-                    // Into the stations' frame (the run's is the same origin, checked here).
+                    // From the run's frame into the stations' (the same origin here: the
+                    // first station's, with no track), through latitude and longitude.
                     let (lat, lon) = p.frame.latlon(e.east_m, e.north_m);
                     let (x, y) = frame.en(lat, lon);
                     let r2: f64 = g
