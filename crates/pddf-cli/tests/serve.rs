@@ -103,6 +103,23 @@ fn wait_ended(addr: &str, secs: f64) -> serde_json::Value {
     }
 }
 
+/// Waits (at most `secs` of wall time) until tag 0's estimate is `data_s` seconds of data
+/// time into the survey at `base` (from its truth CSV's first row).
+fn wait_data_time(addr: &str, base: &Path, data_s: f64, secs: f64) {
+    let truth = std::fs::read_to_string(f(base, "truth.csv")).unwrap();
+    let t0: i64 = truth.lines().nth(1).and_then(|l| l.split(',').next()).unwrap().parse().unwrap();
+    let t = Instant::now();
+    loop {
+        let s = json(addr, "/state.json");
+        let at = s["tags"][0]["estimate"]["t_us"].as_i64().map(|t_us| (t_us - t0) as f64 / 1e6);
+        if at.is_some_and(|a| a >= data_s) || s["status"]["ended"] == true {
+            return;
+        }
+        assert!(t.elapsed().as_secs_f64() < secs, "no estimate {data_s} s into the data in {secs} s: {s}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// The tag's position (lat, lon) from the truth CSV.
 fn truth(base: &Path) -> (f64, f64) {
     let t = std::fs::read_to_string(f(base, "truth.csv")).unwrap();
@@ -378,11 +395,14 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let base = survey(dir.path(), "40");
+    let base = survey(dir.path(), "60");
     let name = "fox <script>alert(1)</script> & co";
-    // 40 s at 5×: still replaying while the browser looks (8 updates, 0.8 s, each time).
+    // 60 s at 5×: still replaying while the browser looks (8 updates, 0.8 s, each time).
     let s = serve(&base, &["--speed", "5", "--name", name]);
-    std::thread::sleep(Duration::from_millis(2000));
+    // The browser looks once the estimate has 20 s of the circle behind it (about 9 m
+    // off then, converging), whatever the machine's load: a wall-clock sleep let a busy
+    // CI machine look at 15 s, while the estimate was still 18 m off.
+    wait_data_time(&s.addr, &base, 20.0, 30.0);
     let profile = dir.path().join("profile");
     let o = Command::new(browser)
         .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--virtual-time-budget=10000"])
