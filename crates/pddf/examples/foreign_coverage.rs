@@ -12,6 +12,11 @@
 //! (each instance's error against its own reported size) and pooled.
 //!
 //!     cargo run --release -p pddf --example foreign_coverage -- [instances] [first_seed]
+//!
+//! Each line also gives the run's windows, the noise model it learned and the error
+//! model drawn. `FC_SEEDS=13,34` runs those seeds alone; `FC_OFF=ar,jump` (any of
+//! `drift`, `jump`, `burst`, `ar`, `skew`, `t3`) turns those error parts off, drawn all
+//! the same so that the rest of each instance is unchanged: which part a miss comes from.
 
 use pddf::bearing::BearingRecord;
 use pddf::geo::{LatLon, LocalFrame};
@@ -27,6 +32,8 @@ struct Instance {
     track: Track,
     bearings: Vec<BearingRecord>,
     tag_lat_lon: (f64, f64),
+    /// The error model drawn, for the printout.
+    errors: String,
 }
 
 fn generate(seed: u64) -> Instance {
@@ -50,6 +57,10 @@ fn generate(seed: u64) -> Instance {
     let corr_sd = rng.random_range(0.5..3.0);
     let corr_tau = rng.random_range(10.0..60.0);
     let (mut bias, bias_walk) = (rng.random_range(-3.0..3.0), rng.random_range(0.0..0.05));
+    let off = std::env::var("FC_OFF").unwrap_or_default();
+    let on = |k: &str| if off.split(',').any(|o| o == k) { 0.0 } else { 1.0 };
+    let (k_drift, k_jump, k_burst, k_ar, k_skew, k_t3) =
+        (on("drift"), on("jump"), on("burst"), on("ar"), on("skew"), on("t3"));
     let t0_us = 1_790_000_000_000_000i64 + seed as i64 * 10_000_000_000;
     let (mut track, mut bearings) = (Track::default(), Vec::new());
     let (dt, mut t, mut corr) = (0.1, 0.0f64, 0.0f64);
@@ -72,7 +83,7 @@ fn generate(seed: u64) -> Instance {
                     jump = (rng.random_range(-6.0..6.0), rng.random_range(-6.0..6.0));
                     jump_left = rng.random_range(2.0..8.0);
                 }
-                let off = if jump_left > 0.0 { jump } else { (0.0, 0.0) };
+                let off = if jump_left > 0.0 { (jump.0 * k_jump, jump.1 * k_jump) } else { (0.0, 0.0) };
                 let (fe, fn_) = (e + 1.5 * g.sample(&mut rng) + off.0, n + 1.5 * g.sample(&mut rng) + off.1);
                 let (lat, lon) = frame.latlon(fe, fn_);
                 track.fixes.push(Fix { timestamp_us: t_us, lat_deg: lat, lon_deg: lon, alt_m: None });
@@ -84,17 +95,18 @@ fn generate(seed: u64) -> Instance {
             jump_left -= dt;
             let rho = (-dt / corr_tau).exp();
             corr = rho * corr + (1.0 - rho * rho).sqrt() * corr_sd * g.sample(&mut rng);
-            bias += bias_walk * g.sample(&mut rng) * dt.sqrt();
-            let white = sd_white * (t3.sample(&mut rng) / 3f64.sqrt()) + skew * g.sample(&mut rng).abs();
+            bias += k_drift * bias_walk * g.sample(&mut rng) * dt.sqrt();
+            let white =
+                k_t3 * sd_white * (t3.sample(&mut rng) / 3f64.sqrt()) + k_skew * skew * g.sample(&mut rng).abs();
             let az = (tag.0 - e).atan2(tag.1 - n).to_degrees();
-            let mut rel = az - heading.to_degrees() + white + corr + bias;
+            let mut rel = az - heading.to_degrees() + white + k_ar * corr + bias;
             // Bursts of confident wrong bearings (a reflection), 1 % of the time.
             if burst_left <= 0.0 && rng.random::<f64>() < 0.001 {
                 burst_left = rng.random_range(1.0..5.0);
                 burst_dir = rng.random_range(-90.0..90.0);
             }
             if burst_left > 0.0 {
-                rel += burst_dir;
+                rel += k_burst * burst_dir;
                 burst_left -= dt;
             }
             bearings.push(BearingRecord {
@@ -110,7 +122,8 @@ fn generate(seed: u64) -> Instance {
     }
     track.heading_source = Some("generator".into());
     let track = track.finish(std::path::Path::new("gen")).unwrap();
-    Instance { track, bearings, tag_lat_lon: frame.latlon(tag.0, tag.1) }
+    let errors = format!("t3 {sd_white:.1}°, skew {skew:.1}°, AR {corr_sd:.1}° over {corr_tau:.0} s");
+    Instance { track, bearings, tag_lat_lon: frame.latlon(tag.0, tag.1), errors }
 }
 
 fn main() {
@@ -118,7 +131,13 @@ fn main() {
     let (n, first) = (args.first().copied().unwrap_or(40), args.get(1).copied().unwrap_or(1));
     let (mut held, mut errs2, mut sizes2, mut errs) = (0, 0.0, 0.0, Vec::new());
     let mut norm2 = 0.0;
-    for seed in first..first + n {
+    // FC_SEEDS=3,7,… runs those seeds alone; FC_OFF=drift,jump,burst,ar,skew,t3 turns
+    // those error parts off (drawn all the same, so the rest is as it was).
+    let seeds: Vec<u64> = match std::env::var("FC_SEEDS") {
+        Ok(v) => v.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
+        Err(_) => (first..first + n).collect(),
+    };
+    for seed in seeds {
         let inst = generate(seed);
         let poses = PoseTrack::new(&inst.track, &TrackOptions::default(), "gen").unwrap();
         let (center, size) = search_region(&poses);
@@ -140,11 +159,17 @@ fn main() {
                 sizes2 += e.cov[0][0] + e.cov[1][1];
                 norm2 += (de * de + dn * dn) / (e.cov[0][0] + e.cov[1][1]);
                 errs.push(de.hypot(dn));
+                let span_s = (r.windows.last().map_or(0, |w| w.t_us) - r.windows[0].t_us) as f64 * 1e-6;
                 println!(
-                    "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, {}",
+                    "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, {:7}  ({} windows over {span_s:.0} s; \
+                     floor {:.2}°, λ {:.3}; {})",
                     de.hypot(dn),
                     (e.cov[0][0] + e.cov[1][1]).sqrt(),
-                    if inside { "inside" } else { "OUTSIDE" }
+                    if inside { "inside" } else { "OUTSIDE" },
+                    r.windows.len(),
+                    r.noise.floor_rad.to_degrees(),
+                    r.noise.temper,
+                    inst.errors,
                 );
             }
             Err(x) => println!("seed {seed:3}: no estimate: {x}"),
