@@ -23,7 +23,7 @@ use pddf::geo::{LatLon, LocalFrame};
 use pddf::gps::{Fix, PoseTrack, Track, TrackOptions};
 use pddf::localize::Ellipse;
 use pddf::localize::checks::search_region;
-use pddf::localize::locate::{LocateConfig, locate};
+use pddf::localize::locate::{LocateConfig, Method, locate};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal, StudentT};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -146,6 +146,7 @@ fn main() {
             seed,
             grid_size_m: size,
             grid_center_en: Some(center),
+            method: if std::env::var_os("FC_BATCH").is_some() { Method::Batch } else { Method::Filter },
             ..Default::default()
         };
         let (te, tn) = poses.frame.en(inst.tag_lat_lon.0, inst.tag_lat_lon.1);

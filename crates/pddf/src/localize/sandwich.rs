@@ -49,7 +49,16 @@ pub fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3
     // Vats & Flegal 2022) removes it. Only ever a correction upwards: where there is
     // no slow part the two agree, and the noisier extrapolation is not taken.
     let f = if block_s >= 2.0 { f.max(2.0 * f - scale(batch_means(windows, &sc, &white, block_s / 2.0)).0) } else { f };
-    let nb = (nb - 3.0).max(1.0);
+    // Consecutive blocks that share a slow error are fewer independent terms than their
+    // count: `ν·(1−ρ)/(1+ρ)` for a lag-1 correlation ρ of their sums, the dof the
+    // Hotelling widening is taken for.
+    let mut nb = (nb - 3.0).max(1.0);
+    if block_s > 0.0 {
+        let rho_b = block_correlation(windows, &sc, &white, block_s);
+        if rho_b > 0.0 {
+            nb = (nb * (1.0 - rho_b) / (1.0 + rho_b)).max(1.0);
+        }
+    }
     let f = f.max(arma_factor(u, mean, var));
     (f.clamp(1.0, (n as f64 / 3.0).max(1.0)), nb)
 }
@@ -164,5 +173,100 @@ fn arma_factor(u: &[f64], mean: f64, var: f64) -> f64 {
         1.0 + 2.0 * a * phi / (1.0 - phi)
     } else {
         1.0
+    }
+}
+
+/// The lag-1 correlation of consecutive blocks' whitened score sums, in the position's
+/// metric (`tr (Hψ⁻¹ sₖ sₖ₊₁ᵀ Hψ⁻¹)_EN` over `tr (Hψ⁻¹ sₖ sₖᵀ Hψ⁻¹)_EN`): near 0 (about
+/// −1/blocks) when the blocks are as long as the errors' correlation, positive when a
+/// slow part outlasts them, so that the blocks are fewer independent terms than counted.
+fn block_correlation(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64) -> f64 {
+    let t0 = windows[0].t_us;
+    let mut sums: Vec<[f64; 2]> = Vec::new();
+    let mut cur = [0.0; 3];
+    let mut cur_id = i64::MIN;
+    let proj = |c: &[f64; 3]| {
+        let h = &sc.hpi;
+        [(0..3).map(|k| h[0][k] * c[k]).sum::<f64>(), (0..3).map(|k| h[1][k] * c[k]).sum::<f64>()]
+    };
+    for (i, w) in windows.iter().enumerate() {
+        let id = ((w.t_us - t0) as f64 * 1e-6 / block_s).floor() as i64;
+        if id != cur_id && cur_id != i64::MIN {
+            sums.push(proj(&cur));
+            cur = [0.0; 3];
+        }
+        cur_id = id;
+        for a in 0..3 {
+            cur[a] += sc.gs[i][a] * white[i];
+        }
+    }
+    sums.push(proj(&cur));
+    let (mut c0, mut c1) = (0.0, 0.0);
+    for k in 0..sums.len() {
+        c0 += sums[k][0] * sums[k][0] + sums[k][1] * sums[k][1];
+        if k + 1 < sums.len() {
+            c1 += sums[k][0] * sums[k + 1][0] + sums[k][1] * sums[k + 1][1];
+        }
+    }
+    if c0 > 0.0 { c1 / c0 } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// Windows 1 s apart along a 300 m line 120 m from a tag at (150, 120), with
+    /// residuals `r` (radians) of σ 1°.
+    fn windows(r: &[f64]) -> Vec<Window> {
+        r.iter()
+            .enumerate()
+            .map(|(k, _)| Window {
+                t_us: k as i64 * 1_000_000,
+                east_m: k as f64,
+                north_m: 0.0,
+                z_rad: (150.0 - k as f64).atan2(120.0),
+                sigma_rad: 1f64.to_radians(),
+                n: 10,
+                confidence: 0.9,
+                platform: 0,
+            })
+            .collect()
+    }
+
+    /// Consecutive 16 s blocks of white residuals are uncorrelated (about −1/blocks on
+    /// average); with a part correlated over 40 s they share it, and the degrees of freedom
+    /// the widening is taken for fall with it.
+    #[test]
+    fn blocks_that_share_a_slow_error_count_for_less() {
+        let (mut white_rho, mut slow_rho, mut nu_white, mut nu_slow) = (0.0, 0.0, 0.0, 0.0);
+        let runs = 40;
+        for seed in 0..runs {
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let g = Normal::new(0.0, 1f64.to_radians()).unwrap();
+            let white: Vec<f64> = (0..300).map(|_| g.sample(&mut rng)).collect();
+            let rho = (-1.0f64 / 40.0).exp();
+            let mut ar = 0.0;
+            let slow: Vec<f64> = white
+                .iter()
+                .map(|w| {
+                    ar = rho * ar + (1.0 - rho * rho).sqrt() * 2.0 * g.sample(&mut rng);
+                    w + ar
+                })
+                .collect();
+            for (r, rho_sum, nu_sum) in [(&white, &mut white_rho, &mut nu_white), (&slow, &mut slow_rho, &mut nu_slow)]
+            {
+                let ws = windows(r);
+                let th = [150.0, 120.0, 0.0];
+                let sc = Scores::at(&ws, r, 0.0, th, Loss::Huber).unwrap();
+                let u = &sc.u;
+                *rho_sum += block_correlation(&ws, &sc, u, 16.0) / runs as f64;
+                *nu_sum += sandwich_inflation(&ws, r, 0.0, th, Loss::Huber).1 / runs as f64;
+            }
+        }
+        assert!(white_rho.abs() < 0.12, "white: mean block correlation {white_rho:.2}");
+        assert!(slow_rho > 0.3, "40 s correlation: mean block correlation {slow_rho:.2}");
+        assert!(nu_slow < 0.6 * nu_white, "degrees of freedom {nu_slow:.1} against {nu_white:.1} for white");
     }
 }
