@@ -355,6 +355,8 @@ fn several_tags_in_one_file_are_located_one_at_a_time() {
     let truth = std::fs::read_to_string(f(&b, "truth.csv")).unwrap();
     let t: Vec<f64> = truth.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
     let (dn, de) = ((last[1] - t[1]) * 111_320.0, (last[2] - t[2]) * 111_320.0 * t[1].to_radians().cos());
-    assert!(de.hypot(dn) < 5.0, "{:.2} m from the tag", de.hypot(dn));
+    // The other tag's bearings, 90° off, would put it tens of metres away; this one's
+    // 1-σ here is about 5 m (5000 particles, 90 s).
+    assert!(de.hypot(dn) < 10.0, "{:.2} m from the tag", de.hypot(dn));
     assert_eq!(run(&["--tag-freq", "151M"]).status.code(), Some(1));
 }

@@ -23,7 +23,7 @@
 
 use super::NoiseModel;
 use super::batch::{self, BatchConfig, Loss};
-use super::observe::{WindowOptions, build_windows};
+use super::observe::{WindowOptions, build_windows, pool_in_array_frame};
 use crate::bearing::BearingRecord;
 use crate::error::{Error, Result};
 use crate::gps::PoseTrack;
@@ -86,10 +86,17 @@ pub fn estimate_clock_offset(
         .filter(|b| b.timestamp_us - r_us >= t0 && b.timestamp_us + r_us <= t1 && b.confidence >= 0.5)
         .copied()
         .collect();
-    // At most 1500 bearings, evenly spread, each a window of its own: pooled windows would
-    // change their boundaries with `τ` and make the profile jagged.
-    let usable: Vec<BearingRecord> = inside.iter().step_by(inside.len().div_ceil(1500).max(1)).copied().collect();
-    let wopts = &WindowOptions { pool: false, ..wopts.clone() };
+    // Every bearing, pooled in the array's frame over bins of the bearings' own clock (at
+    // most 1500 bins, of 0.2 s or more), each bin then a window of its own: windows pooled
+    // after the pose is looked up would change their boundaries with `τ` and make the
+    // profile jagged. (Every tenth bearing of a 330 Hz stream, as before, left the
+    // estimate 0.12 s RMS off on a figure-8; pooled, every one counts.)
+    let span_s = match (inside.first(), inside.last()) {
+        (Some(a), Some(b)) => (b.timestamp_us - a.timestamp_us) as f64 * 1e-6,
+        _ => 0.0,
+    };
+    let usable = pool_in_array_frame(&inside, (span_s / 1500.0).max(0.2), 0.5, wopts.min_sigma_deg);
+    let wopts = &WindowOptions { pool: false, min_sigma_deg: 0.0, ..wopts.clone() };
     if usable.len() < 10 {
         return Err(Error::config(format!(
             "--time-offset auto: only {} bearings lie {range_s} s inside the track's span; a clock offset \
@@ -181,10 +188,12 @@ mod tests {
             let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
             let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
 
-            // Within three of its own σ, which is about 0.1 s here (the bearings' 3 s
-            // correlated error against a turn rate of about 2°/s sets it).
+            // Within three of its own σ, which is 0.12–0.22 s here (the bearings' 3 s
+            // correlated error against a turn rate of about 2°/s sets it; at 20 Hz every
+            // bearing counts, four to a 0.2 s bin, and the learned inflation has the
+            // correlated part's whole weight). Errors 0.05, 0.15, 0.01 s.
             let err = (c.offset_s - tau).abs();
-            assert!(err < 3.0 * c.sd_s && c.sd_s < 0.2 && err < 0.25, "seed {seed}: {c:?} for {tau}");
+            assert!(err < 3.0 * c.sd_s && c.sd_s < 0.25 && err < 0.25, "seed {seed}: {c:?} for {tau}");
             assert!(c.observable(10.0) && c.interval_s.1 - c.interval_s.0 <= 2.0, "seed {seed}: {c:?}");
         }
     }
