@@ -106,16 +106,7 @@ mod tests {
     #[test]
     fn sweeps_spread_a_point_cloud_to_the_target() {
         let mut h = History::default();
-        let south = Window {
-            t_us: 0,
-            east_m: 0.0,
-            north_m: 0.0,
-            z_rad: 0.0,
-            sigma_rad: 0.01,
-            n: 1,
-            confidence: 1.0,
-            platform: 0,
-        };
+        let south = Window::at(0.0, 0.0, 0.0, 0.01);
         let west = Window { east_m: -100.0, north_m: 100.0, z_rad: std::f64::consts::FRAC_PI_2, ..south };
         h.push(&south, 0.01, 0.0, 8);
         h.push(&west, 0.02, 0.0, 8);

@@ -238,16 +238,7 @@ mod tests {
     #[test]
     fn laplace_covariance_of_two_crossing_bearings() {
         let noise = NoiseModel { floor_rad: 0.0, temper: 0.5, outlier: 0.0 };
-        let south = Window {
-            t_us: 0,
-            east_m: 0.0,
-            north_m: 0.0,
-            z_rad: 0.0,
-            sigma_rad: 0.01,
-            n: 1,
-            confidence: 1.0,
-            platform: 0,
-        };
+        let south = Window::at(0.0, 0.0, 0.0, 0.01);
         let west = Window { east_m: -100.0, north_m: 100.0, z_rad: std::f64::consts::FRAC_PI_2, ..south };
         let mut h = super::super::history::History::default();
         h.push(&west, 0.02, 0.0, 8);

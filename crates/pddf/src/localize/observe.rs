@@ -193,50 +193,44 @@ impl Pool {
 /// relative bearing, its pooled σ and mean confidence), in time order. For what moves
 /// the bearings in time against the track (a clock offset being searched): windows
 /// pooled after the pose is looked up would change their boundaries with every shift.
-/// Bearings below `min_confidence` are left out; a bin whose bearings are uniform gives
-/// none.
-pub fn pool_in_array_frame(
-    bearings: &[BearingRecord],
-    bin_s: f64,
-    min_confidence: f64,
-    min_sigma_deg: f64,
-) -> Vec<BearingRecord> {
+/// A bin whose bearings are uniform gives none; the caller chooses which bearings to
+/// give (by confidence, say).
+pub fn pool_in_array_frame(bearings: &[BearingRecord], bin_s: f64, min_sigma_deg: f64) -> Vec<BearingRecord> {
     let bin_us = ((bin_s * 1e6) as i64).max(1);
-    let mut out = Vec::new();
-    let mut acc = Pool::default();
+    let (mut acc, mut pooled, mut stats) = (Pool::default(), Vec::new(), WindowStats::default());
     let mut cur = i64::MIN;
-    let mut stats = WindowStats::default();
-    let mut flush = |acc: &mut Pool, out: &mut Vec<BearingRecord>| {
-        let mut w = Vec::with_capacity(1);
-        acc.flush(&mut w, &mut stats);
-        out.extend(w.into_iter().map(|w| BearingRecord {
+    for b in bearings {
+        let id = b.timestamp_us.div_euclid(bin_us);
+        if id != cur {
+            acc.flush(&mut pooled, &mut stats);
+            cur = id;
+        }
+        let sigma_deg = b.sigma_deg.unwrap_or_else(|| sigma_from_confidence(b.confidence)).max(min_sigma_deg);
+        acc.start.get_or_insert((b.timestamp_us, 0.0, 0.0));
+        let sigma = sigma_deg.to_radians().min(std::f64::consts::PI);
+        acc.push(b.timestamp_us, 0.0, 0.0, wrap_pi(b.bearing_deg.to_radians()), sigma, b.confidence);
+    }
+    acc.flush(&mut pooled, &mut stats);
+    pooled
+        .into_iter()
+        .map(|w| BearingRecord {
             timestamp_us: w.t_us,
             bearing_deg: w.z_rad.to_degrees().rem_euclid(360.0),
             confidence: w.confidence,
             sigma_deg: Some(w.sigma_rad.to_degrees()),
             tag_hz: None,
             snr_db: None,
-        }));
-    };
-    for b in bearings.iter().filter(|b| b.confidence >= min_confidence) {
-        let id = b.timestamp_us.div_euclid(bin_us);
-        if id != cur {
-            flush(&mut acc, &mut out);
-            cur = id;
-        }
-        let sigma_deg = b.sigma_deg.unwrap_or_else(|| sigma_from_confidence(b.confidence)).max(min_sigma_deg);
-        acc.start.get_or_insert((b.timestamp_us, 0.0, 0.0));
-        acc.push(
-            b.timestamp_us,
-            0.0,
-            0.0,
-            wrap_pi(b.bearing_deg.to_radians()),
-            sigma_deg.to_radians().min(std::f64::consts::PI),
-            b.confidence,
-        );
+        })
+        .collect()
+}
+
+#[cfg(test)]
+impl Window {
+    /// A test window at (`east_m`, `north_m`) seeing the world azimuth `z_rad` with σ
+    /// `sigma_rad`: at time 0, one bearing, full confidence, platform 0.
+    pub(crate) fn at(east_m: f64, north_m: f64, z_rad: f64, sigma_rad: f64) -> Window {
+        Window { t_us: 0, east_m, north_m, z_rad, sigma_rad, n: 1, confidence: 1.0, platform: 0 }
     }
-    flush(&mut acc, &mut out);
-    out
 }
 
 /// Robust weighted circular mean of one window; `None` when the bearings are uniform.
@@ -342,7 +336,7 @@ mod tests {
     }
 
     /// Pooled in the array's frame over 0.2 s bins of their own clock: one bearing per
-    /// bin, near the truth with σ/√n, low-confidence rows left out, across 0°/360°.
+    /// bin, near the truth with σ/√n, across 0°/360°.
     #[test]
     fn pooling_in_the_array_frame_keeps_every_bearing_and_its_time() {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
@@ -357,11 +351,12 @@ mod tests {
                 snr_db: None,
             })
             .collect();
-        let p = pool_in_array_frame(&bs, 0.2, 0.5, 0.5);
+        let confident: Vec<BearingRecord> = bs.into_iter().filter(|b| b.confidence >= 0.5).collect();
+        let p = pool_in_array_frame(&confident, 0.2, 0.5);
         assert_eq!(p.len(), 50);
         assert!(p.windows(2).all(|w| w[1].timestamp_us - w[0].timestamp_us > 150_000));
         for r in &p {
-            // 18 of the 20 rows in each bin (the low-confidence ones left out).
+            // 18 of the 20 rows in each bin (the caller left the low-confidence ones out).
             let s = r.sigma_deg.unwrap();
             assert!((0.8..1.6).contains(&(s / (5.0 / 18f64.sqrt()))), "{r:?}");
             assert!(crate::angle::diff_deg(r.bearing_deg, 358.0).abs() < 4.0 * s, "{r:?}");

@@ -112,36 +112,19 @@ impl Scores {
 /// means of the whitened scores over blocks of `block_s` (four phases; each window alone
 /// when 0), and the blocks' count.
 fn batch_means(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64) -> (f64, f64) {
-    let t0 = windows[0].t_us;
     let phases = if block_s > 0.0 { 4 } else { 1 };
     let mut m = [[0.0; 3]; 3];
     let mut blocks = 0usize;
     for ph in 0..phases {
-        let shift = block_s * ph as f64 / phases as f64;
-        let mut cur = [0.0; 3];
-        let mut cur_id = i64::MIN;
-        let flush = |cur: &mut [f64; 3], m: &mut [[f64; 3]; 3]| {
+        let sums = block_sums(windows, sc, white, block_s, block_s * ph as f64 / phases as f64);
+        for s in &sums {
             for a in 0..3 {
                 for b in 0..3 {
-                    m[a][b] += cur[a] * cur[b];
+                    m[a][b] += s[a] * s[b];
                 }
             }
-            *cur = [0.0; 3];
-        };
-        for (i, w) in windows.iter().enumerate() {
-            let id =
-                if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift) / block_s).floor() as i64 } else { i as i64 };
-            if id != cur_id && cur_id != i64::MIN {
-                flush(&mut cur, &mut m);
-                blocks += 1;
-            }
-            cur_id = id;
-            for a in 0..3 {
-                cur[a] += sc.gs[i][a] * white[i];
-            }
         }
-        flush(&mut cur, &mut m);
-        blocks += 1;
+        blocks += sums.len();
     }
     let nb = blocks as f64 / phases as f64;
     // At the fit the scores sum to zero: three parameters use up three blocks.
@@ -152,6 +135,30 @@ fn batch_means(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64) -> 
         tr += (0..3).map(|k| (0..3).map(|l| hpi[a][k] * m[k][l] * hpi[l][a]).sum::<f64>()).sum::<f64>();
     }
     (dof * tr / phases as f64, nb)
+}
+
+/// The whitened scores summed over consecutive blocks of `block_s` seconds, their
+/// boundaries `shift_s` later than at the first window (each window alone when
+/// `block_s` is 0), in time order.
+fn block_sums(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64, shift_s: f64) -> Vec<[f64; 3]> {
+    let t0 = windows[0].t_us;
+    let mut sums = Vec::new();
+    let mut cur = [0.0; 3];
+    let mut cur_id = i64::MIN;
+    for (i, w) in windows.iter().enumerate() {
+        let id =
+            if block_s > 0.0 { (((w.t_us - t0) as f64 * 1e-6 + shift_s) / block_s).floor() as i64 } else { i as i64 };
+        if id != cur_id && cur_id != i64::MIN {
+            sums.push(cur);
+            cur = [0.0; 3];
+        }
+        cur_id = id;
+        for a in 0..3 {
+            cur[a] += sc.gs[i][a] * white[i];
+        }
+    }
+    sums.push(cur);
+    sums
 }
 
 /// A white floor plus one slow AR(1) part, `ρ(k) = a·φᵏ` for k ≥ 1 (an ARMA(1,1)), has a
@@ -181,33 +188,13 @@ fn arma_factor(u: &[f64], mean: f64, var: f64) -> f64 {
 /// −1/blocks) when the blocks are as long as the errors' correlation, positive when a
 /// slow part outlasts them, so that the blocks are fewer independent terms than counted.
 fn block_correlation(windows: &[Window], sc: &Scores, white: &[f64], block_s: f64) -> f64 {
-    let t0 = windows[0].t_us;
-    let mut sums: Vec<[f64; 2]> = Vec::new();
-    let mut cur = [0.0; 3];
-    let mut cur_id = i64::MIN;
-    let proj = |c: &[f64; 3]| {
-        let h = &sc.hpi;
-        [(0..3).map(|k| h[0][k] * c[k]).sum::<f64>(), (0..3).map(|k| h[1][k] * c[k]).sum::<f64>()]
-    };
-    for (i, w) in windows.iter().enumerate() {
-        let id = ((w.t_us - t0) as f64 * 1e-6 / block_s).floor() as i64;
-        if id != cur_id && cur_id != i64::MIN {
-            sums.push(proj(&cur));
-            cur = [0.0; 3];
-        }
-        cur_id = id;
-        for a in 0..3 {
-            cur[a] += sc.gs[i][a] * white[i];
-        }
-    }
-    sums.push(proj(&cur));
-    let (mut c0, mut c1) = (0.0, 0.0);
-    for k in 0..sums.len() {
-        c0 += sums[k][0] * sums[k][0] + sums[k][1] * sums[k][1];
-        if k + 1 < sums.len() {
-            c1 += sums[k][0] * sums[k + 1][0] + sums[k][1] * sums[k + 1][1];
-        }
-    }
+    let h = &sc.hpi;
+    let sums: Vec<[f64; 2]> = block_sums(windows, sc, white, block_s, 0.0)
+        .iter()
+        .map(|c| [(0..3).map(|k| h[0][k] * c[k]).sum::<f64>(), (0..3).map(|k| h[1][k] * c[k]).sum::<f64>()])
+        .collect();
+    let c0: f64 = sums.iter().map(|s| s[0] * s[0] + s[1] * s[1]).sum();
+    let c1: f64 = sums.windows(2).map(|p| p[0][0] * p[1][0] + p[0][1] * p[1][1]).sum();
     if c0 > 0.0 { c1 / c0 } else { 0.0 }
 }
 
@@ -220,9 +207,8 @@ mod tests {
     /// Windows 1 s apart along a 300 m line 120 m from a tag at (150, 120), with
     /// residuals `r` (radians) of σ 1°.
     fn windows(r: &[f64]) -> Vec<Window> {
-        r.iter()
-            .enumerate()
-            .map(|(k, _)| Window {
+        (0..r.len())
+            .map(|k| Window {
                 t_us: k as i64 * 1_000_000,
                 east_m: k as f64,
                 north_m: 0.0,
