@@ -21,7 +21,7 @@
 use pddf::bearing::BearingRecord;
 use pddf::geo::{LatLon, LocalFrame};
 use pddf::gps::{Fix, PoseTrack, Track, TrackOptions};
-use pddf::localize::Ellipse;
+use pddf::localize::{Ellipse, mahalanobis2};
 use pddf::localize::checks::search_region;
 use pddf::localize::locate::{LocateConfig, Method, locate};
 use rand::{RngExt, SeedableRng};
@@ -162,10 +162,11 @@ fn main() {
                 errs.push(de.hypot(dn));
                 let span_s = (r.windows.last().map_or(0, |w| w.t_us) - r.windows[0].t_us) as f64 * 1e-6;
                 println!(
-                    "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, {:7}  ({} windows over {span_s:.0} s; \
+                    "seed {seed:3}: error {:7.2} m, reported RMS {:7.2} m, d² {:6.2} {:7}  ({} windows over {span_s:.0} s; \
                      floor {:.2}°, λ {:.3}; {})",
                     de.hypot(dn),
                     (e.cov[0][0] + e.cov[1][1]).sqrt(),
+                    mahalanobis2(&e.cov, de, dn),
                     if inside { "inside" } else { "OUTSIDE" },
                     r.windows.len(),
                     r.noise.floor_rad.to_degrees(),
