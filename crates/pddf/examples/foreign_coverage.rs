@@ -21,9 +21,9 @@
 use pddf::bearing::BearingRecord;
 use pddf::geo::{LatLon, LocalFrame};
 use pddf::gps::{Fix, PoseTrack, Track, TrackOptions};
-use pddf::localize::{Ellipse, mahalanobis2};
 use pddf::localize::checks::search_region;
 use pddf::localize::locate::{LocateConfig, Method, locate};
+use pddf::localize::{Ellipse, mahalanobis2};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal, StudentT};
 use rand_xoshiro::Xoshiro256PlusPlus;

@@ -305,6 +305,21 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel, loss: Lo
     NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
 }
 
+/// How much wider than the tempered model's own covariance (`H⁻¹/λ`) the reported 95 %
+/// region is to be: the [`super::sandwich::region_inflation`] `f` (ten blocks), its
+/// excess over 1 widened by Hotelling's ratio for its degrees of freedom, over `1/λ`;
+/// never below 1. The model's own `H⁻¹` (the windows' σ and the floor, from every
+/// window) is known far better than the excess the blocks measure, so white windows
+/// (`f` about 1) are not widened. 1 for fewer than eight windows.
+pub fn region_widening(windows: &[Window], th: [f64; 3], noise: &NoiseModel, loss: Loss) -> f64 {
+    if windows.len() < 8 || noise.temper <= 0.0 {
+        return 1.0;
+    }
+    let r: Vec<f64> = windows.iter().map(|w| residual(w, th[0], th[1], th[2])).collect();
+    let (f, nu) = super::sandwich::region_inflation(windows, &r, noise.floor_rad, th, loss);
+    ((1.0 + (f - 1.0) * hotelling_widening(nu)) * noise.temper).max(1.0)
+}
+
 /// The floor σ (radians, 0–0.5) that, added in quadrature to each window's own σ, makes
 /// the median squared standardised residual that of a χ²₁ (0.455); 0 when the windows'
 /// own σ already explain it. `sr` holds each window's (σ, residual), radians; not empty.
@@ -438,6 +453,48 @@ mod tests {
         // measured (the Hotelling widening for the blocks' count is part of it).
         let ratio = pred / mse;
         assert!((0.8..2.0).contains(&ratio), "predicted / measured {ratio}");
+    }
+
+    /// An error of 2° correlated over 60 s on the L-shaped path (300 windows, 1 s apart):
+    /// the ellipse from λ alone holds the truth in 87 % of runs, the region's widening
+    /// brings it to 93 %, and white windows are widened by 1.05 on average.
+    #[test]
+    fn the_region_widens_for_a_slow_error_and_not_for_white_windows() {
+        let cfg = BatchConfig { size_m: 400.0, ..Default::default() };
+        let base = NoiseModel { floor_rad: 0.0, temper: 1.0, outlier: 0.0 };
+        let (mut held, mut held_wide, mut white_region) = (0, 0, 0.0);
+        let runs = 60;
+        let inside = |f: &BatchFit, k: f64| {
+            let c = f.cov_en().map(|row| row.map(|x| x * k));
+            super::super::mahalanobis2(&c, f.east_m - 50.0, f.north_m - 120.0) <= CHI2_2DOF_95
+        };
+        for seed in 0..runs {
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(500 + seed);
+            let g = Normal::new(0.0, 1f64.to_radians()).unwrap();
+            let rho = (-1.0f64 / 60.0).exp();
+            let mut ar = 0.0;
+            let mut ws = line_windows(1.0, 200 + seed, 0.0);
+            for w in ws.iter_mut() {
+                ar = rho * ar + (1.0 - rho * rho).sqrt() * 2.0 * g.sample(&mut rng);
+                w.z_rad = wrap_pi(w.z_rad + ar);
+            }
+            for (ws, white) in [(ws, false), (line_windows(1.0, 300 + seed, 0.0), true)] {
+                let f0 = fit(&ws, &base, &cfg).unwrap();
+                let noise = learn_noise(&ws, [f0.east_m, f0.north_m, f0.heading_offset_rad], &base, Loss::Huber);
+                let f = fit(&ws, &noise, &cfg).unwrap();
+                let region = region_widening(&ws, [f.east_m, f.north_m, f.heading_offset_rad], &noise, Loss::Huber);
+                assert!(region >= 1.0, "{region}");
+                if white {
+                    white_region += region / runs as f64;
+                } else {
+                    held += inside(&f, 1.0) as usize;
+                    held_wide += inside(&f, region) as usize;
+                }
+            }
+        }
+        let (cover, cover_wide) = (held as f64 / runs as f64, held_wide as f64 / runs as f64);
+        assert!(cover_wide >= cover + 0.05 && cover_wide >= 0.9, "coverage {cover:.2} → {cover_wide:.2}");
+        assert!(white_region < 1.15, "white windows widened by {white_region:.2} on average");
     }
 
     #[test]

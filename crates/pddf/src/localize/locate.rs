@@ -237,12 +237,15 @@ pub(crate) fn fuse(
         rotate(&mut windows, k, cfg.heading_ambiguity);
         notes.push(note);
     }
-    let (noise, fit) = learn(&windows, cfg, &bcfg);
+    let (noise, fit, region) = learn(&windows, cfg, &bcfg);
+    // Every reported covariance is the region's: the windows' weights are the noise
+    // model's, the ellipse is sized for what the inflation is not known to.
+    let widen = |e: &Estimate| Estimate { cov: e.cov.map(|row| row.map(|c| c * region)), ..*e };
     if cfg.method == Method::Batch {
         let f = fit.ok_or_else(|| {
             Error::config("the batch fit failed: the bearings do not fix a position (degenerate geometry)")
         })?;
-        let est = batch_estimate(&f, &windows, &noise, cfg.motion);
+        let est = widen(&batch_estimate(&f, &windows, &noise, cfg.motion));
         check_estimate(&est, center, cfg.grid_size_m, "the batch fit")?;
         on_step(&est, windows.len(), windows.len());
         let r = LocateResult {
@@ -260,7 +263,9 @@ pub(crate) fn fuse(
     let prior = start_prior(&windows, cfg, &noise, center);
     let (fcfg, motion) = filter_setup(cfg, prior);
     let mut pf = ParticleFilter::new(fcfg, noise, motion);
-    let (estimates, stopped) = run_filter(&mut pf, &windows, on_step, stop, &mut notes);
+    let (mut estimates, stopped) =
+        run_filter(&mut pf, &windows, &mut |e, i, n| on_step(&widen(e), i, n), stop, &mut notes);
+    estimates.iter_mut().for_each(|e| *e = widen(e));
     let cloud = pf.thinned_cloud(3000);
     let Some(last) = estimates.last() else {
         return Err(Error::config("stopped before the first window: no estimate"));
@@ -310,9 +315,11 @@ pub(crate) fn too_few_windows(windows: usize, stats: &WindowStats, cfg: &LocateC
 /// The noise model and the batch fit: the fit learns the noise model from its residuals
 /// (twice: the floor changes the weights, the weights change the fit), unless `cfg`
 /// gives one. The paper's preset has neither (no floor, no tempering, no outliers).
-fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>) {
+/// Third, the factor the reported covariances take ([`batch::region_widening`]; 1 when
+/// `cfg` gives the noise model).
+fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>, f64) {
     if cfg.preset == Preset::Paper {
-        return (PAPER_NOISE, None);
+        return (PAPER_NOISE, None, 1.0);
     }
     let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
     let mut noise = cfg.noise.unwrap_or(base);
@@ -326,10 +333,14 @@ fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseMo
             noise = batch::learn_noise(windows, [f.east_m, f.north_m, f.heading_offset_rad], &base, bcfg.loss);
         }
     }
+    let mut region = 1.0;
     if cfg.noise.is_none() {
         fit = batch::fit(windows, &noise, bcfg);
+        if let Some(f) = &fit {
+            region = batch::region_widening(windows, [f.east_m, f.north_m, f.heading_offset_rad], &noise, bcfg.loss);
+        }
     }
-    (noise, fit)
+    (noise, fit, region)
 }
 
 /// The batch fit as the final estimate. For a walking tag its covariance grows by the

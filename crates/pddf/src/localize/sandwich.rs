@@ -22,6 +22,29 @@ use super::observe::Window;
 /// scatter cannot see show up in the block sums; an oscillating ripple, which averages
 /// out, does not.
 pub fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> (f64, f64) {
+    inflation(windows, r, floor, th, loss, Blocking::Weights)
+}
+
+/// The same sandwich with ten blocks over the span (each a tenth of it) and the lugsail
+/// correction from blocks a third as long (`2·V(b) − V(b/3)`, r = 3, c = ½: mcmcse's
+/// default): what the reported 95 % ellipse is sized from. Blocks twice as long as
+/// [`sandwich_inflation`]'s see more of an error correlated over tens of seconds, at the
+/// price of a noisier estimate (seven degrees of freedom), which the weights of the
+/// windows, learned alongside the fit, should not carry but a region must.
+pub fn region_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> (f64, f64) {
+    inflation(windows, r, floor, th, loss, Blocking::Region)
+}
+
+/// How the sandwich blocks its scores: for the windows' weights (the longest power of
+/// two that leaves at least ten blocks, lugsail from half blocks) or for the region
+/// (a tenth of the span, lugsail from a third).
+#[derive(Clone, Copy, PartialEq)]
+enum Blocking {
+    Weights,
+    Region,
+}
+
+fn inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss, blocking: Blocking) -> (f64, f64) {
     let n = windows.len();
     let Some(sc) = Scores::at(windows, r, floor, th, loss) else { return (1.0, n as f64) };
     // Prewhitening (Andrews & Monahan 1992): an AR(1) fit to the residual series takes
@@ -37,18 +60,29 @@ pub fn sandwich_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3
     let white: Vec<f64> = (0..n).map(|i| if i == 0 { u[0] } else { u[i] - rho * u[i - 1] }).collect();
     let span_s = (windows[n - 1].t_us - windows[0].t_us) as f64 * 1e-6;
     // Blocks as long as leave at least ten (each window alone when even 1 s does not).
-    let mut block_s = 0.0f64;
-    while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
-        block_s = (block_s * 2.0).max(1.0);
-    }
+    let (block_s, lugsail_r) = match blocking {
+        Blocking::Weights => {
+            let mut block_s = 0.0f64;
+            while (block_s * 2.0).max(1.0) * 10.0 <= span_s {
+                block_s = (block_s * 2.0).max(1.0);
+            }
+            (block_s, 2.0)
+        }
+        Blocking::Region => (if span_s >= 10.0 { span_s / 10.0 * (1.0 + 1e-9) } else { 0.0 }, 3.0),
+    };
     let scale = |(v, nb): (f64, f64)| (v / sc.base / (1.0 - rho).powi(2), nb);
     let (f, nb) = scale(batch_means(windows, &sc, &white, block_s));
     // Batch means fall short of the long-run variance by about τ/b for a part correlated
     // over τ (array flex: a few seconds, against blocks of ten or so in a short run);
     // halving the block doubles the shortfall, so `2·V(b) − V(b/2)` (the lugsail form,
-    // Vats & Flegal 2022) removes it. Only ever a correction upwards: where there is
-    // no slow part the two agree, and the noisier extrapolation is not taken.
-    let f = if block_s >= 2.0 { f.max(2.0 * f - scale(batch_means(windows, &sc, &white, block_s / 2.0)).0) } else { f };
+    // Vats & Flegal 2022) removes it; `2·V(b) − V(b/3)` leans upwards, as a lugsail for
+    // a region is meant to. Only ever a correction upwards: where there is no slow part
+    // the two agree, and the noisier extrapolation is not taken.
+    let f = if block_s >= 2.0 {
+        f.max(2.0 * f - scale(batch_means(windows, &sc, &white, block_s / lugsail_r)).0)
+    } else {
+        f
+    };
     // Consecutive blocks that share a slow error are fewer independent terms than their
     // count: `ν·(1−ρ)/(1+ρ)` for a lag-1 correlation ρ of their sums, the dof the
     // Hotelling widening is taken for.
