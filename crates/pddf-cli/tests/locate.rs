@@ -241,6 +241,10 @@ fn bare_world_azimuths_at_one_hertz_locate_like_our_own() {
     // The learned floor stands in for the missing σ: near the 4° the bearings really have.
     let floor = ew["noise"]["floor_deg"].as_f64().unwrap();
     assert!((2.5..6.0).contains(&floor), "{ew}");
+    // The ellipse's own sizing is said, and is the same whichever frame the bearings came in.
+    let (wr, ww) =
+        (er["noise"]["ellipse_widening"].as_f64().unwrap(), ew["noise"]["ellipse_widening"].as_f64().unwrap());
+    assert!(wr >= 1.0 && (wr - ww).abs() < 0.05 * wr, "ellipse widened ×{wr} and ×{ww}");
 }
 
 /// A radio host whose clock runs 4.2 s behind GPS: `--time-offset auto` finds it on a path

@@ -131,6 +131,9 @@ pub struct LocateResult {
     pub batch: Option<BatchFit>,
     /// The noise model used.
     pub noise: NoiseModel,
+    /// The factor every reported covariance took beyond the noise model's own
+    /// ([`batch::region_widening`]; 1 when the noise model was given).
+    pub region_widening: f64,
     /// The windows fused.
     pub windows: Vec<Window>,
     /// Pooling statistics.
@@ -252,6 +255,7 @@ pub(crate) fn fuse(
             estimates: vec![est],
             batch: Some(f),
             noise,
+            region_widening: region,
             windows,
             stats,
             cloud: vec![],
@@ -279,7 +283,17 @@ pub(crate) fn fuse(
         }
     }
     notes.extend(edge_note(last, &prior));
-    Ok(LocateResult { estimates, batch: fit, noise, windows, stats, cloud, updates: pf.updates(), notes })
+    Ok(LocateResult {
+        estimates,
+        batch: fit,
+        noise,
+        region_widening: region,
+        windows,
+        stats,
+        cloud,
+        updates: pf.updates(),
+        notes,
+    })
 }
 
 /// The observation windows of a run: the paper's 1 Hz down-sampling for its preset,

@@ -79,6 +79,9 @@ pub struct NoiseSummary {
     pub floor_deg: f64,
     pub temper: f64,
     pub outlier_share: f64,
+    /// The factor the reported covariance took beyond `1/temper` (the 95 % ellipse's
+    /// sizing for what λ is not known to; 1 when the noise model was given).
+    pub ellipse_widening: f64,
 }
 
 /// The error against a known tag position.
@@ -242,6 +245,7 @@ impl RunSummary {
                 floor_deg: r.noise.floor_rad.to_degrees(),
                 temper: r.noise.temper,
                 outlier_share: r.noise.outlier,
+                ellipse_widening: r.region_widening,
             },
             particle_updates: r.updates,
             elapsed_s,

@@ -84,10 +84,11 @@ pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located, summary: Option<&Path
         b.read, b.windows, b.used, b.low_confidence, b.no_pose, b.noise_only_windows
     );
     eprintln!(
-        "pddf: noise model: floor {:.2}°, tempering λ = {:.3}, outliers {:.0} %",
+        "pddf: noise model: floor {:.2}°, tempering λ = {:.3}, outliers {:.0} %; ellipse widened ×{:.2}",
         s.noise.floor_deg,
         s.noise.temper,
-        s.noise.outlier_share * 100.0
+        s.noise.outlier_share * 100.0,
+        s.noise.ellipse_widening
     );
     let el = e.ellipse95();
     println_final(s.estimate.lat_deg, s.estimate.lon_deg, e, &el);
