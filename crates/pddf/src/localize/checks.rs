@@ -61,18 +61,20 @@ pub fn check_estimate(e: &Estimate, center_en: (f64, f64), size_m: f64, what: &s
     Ok(())
 }
 
-/// When the filter's final estimate lies outside its own batch fit's 95 % ellipse, a note
-/// that says so, by how much, and which of the two the data support (the lower robust
-/// cost of the windows, the batch fit's own objective, at each).
+/// When the filter's final estimate lies outside its own batch fit's 95 % ellipse (the
+/// fit's covariance times `widening`, as the batch method reports it), a note that says
+/// so, by how much, and which of the two the data support (the lower robust cost of the
+/// windows, the batch fit's own objective, at each).
 pub fn disagreement(
     e: &Estimate,
     f: &BatchFit,
+    widening: f64,
     windows: &[Window],
     noise: &NoiseModel,
     cfg: &BatchConfig,
 ) -> Option<String> {
     let (de, dn) = (e.east_m - f.east_m, e.north_m - f.north_m);
-    if Ellipse::contains(&f.cov_en(), 0.95, de, dn) {
+    if Ellipse::contains(&f.cov_en().map(|row| row.map(|c| c * widening)), 0.95, de, dn) {
         return None;
     }
     let cf = batch::cost(windows, noise, cfg, [e.east_m, e.north_m, e.heading_offset_rad]);
@@ -114,8 +116,8 @@ mod tests {
             heading_offset_sd_rad: 0.0,
         };
         let sd = f.cov[0][0].sqrt();
-        assert!(disagreement(&at(0.5 * sd), &f, &r.windows, &r.noise, &bcfg).is_none());
-        let n = disagreement(&at(20.0 * sd), &f, &r.windows, &r.noise, &bcfg).unwrap();
+        assert!(disagreement(&at(0.5 * sd), &f, r.region_widening, &r.windows, &r.noise, &bcfg).is_none());
+        let n = disagreement(&at(20.0 * sd), &f, r.region_widening, &r.windows, &r.noise, &bcfg).unwrap();
         assert!(n.contains("outside the batch fit's 95 % ellipse") && n.contains("batch fit's (robust"), "{n}");
     }
 }

@@ -277,7 +277,7 @@ pub(crate) fn fuse(
     if !stopped {
         check_estimate(last, center, cfg.grid_size_m, "the particle filter")?;
         if let Some(f) = &fit
-            && let Some(note) = disagreement(last, f, &windows, &noise, &bcfg)
+            && let Some(note) = disagreement(last, f, region, &windows, &noise, &bcfg)
         {
             notes.push(note);
         }
