@@ -7,7 +7,9 @@
 //!
 //! Session 12 found the cart's seed 9 at 30,000 particles 1.14 m off at λ (0.28 m at
 //! 200,000) and 51 m off at λ/2, its cloud still the whole search square (RMS 750 m),
-//! where 200,000 particles give 0.19 m: the filter, not the data.
+//! where 200,000 particles give 0.19 m: the filter, not the data. With the guided sweeps
+//! and the history's groups as the product of their windows (session 13) every run is
+//! 0.24 m off, its size 0.76, 0.87 and 1.07 m (1/√λ) at either count.
 
 use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::localize::NoiseModel;

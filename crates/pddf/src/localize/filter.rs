@@ -14,7 +14,11 @@
 //! groups pooled over a few metres of platform motion, at most `history_groups` of them)
 //! and the part of the current window already applied. Blind jitter (Liu–West,
 //! "roughening") would forget the past windows a little at every resampling and let the
-//! cloud drift after the latest bearing; an MH move keeps the posterior exact.
+//! cloud drift after the latest bearing; an MH move keeps the posterior exact. For a
+//! stationary tag each move starts with a guided sweep, an independence sampler about
+//! the target's mode ([`super::mh::MhKernel::guided_sweep`]): random-walk steps sized
+//! from a cloud still as wide as the search square never propose the few square metres a
+//! flat tempered likelihood's posterior occupies.
 //! A window sharp enough to leave fewer than `resample_below·N` effective particles is
 //! applied in fractions (adaptive tempering) with a resample–move between them, so an
 //! early, narrow bearing never throws away the particles a later one needs. A tag on a
@@ -377,7 +381,13 @@ impl ParticleFilter {
         let mut p = std::mem::take(&mut self.p);
         let mut rng = self.rng.clone();
         let mut mh = self.mh.clone();
-        mh.sweep(&mut p, &self.target(cur), &cov, d, sweeps, &mut rng);
+        // Guided sweeps only where the target is the posterior (up to the history's
+        // pooling): a stationary tag. For a walking tag the aged history is an
+        // approximation that local steps nudge the cloud towards while its weights keep
+        // the filter's own account; jumping the whole cloud onto it lost the walk's
+        // track (the towers' walking animal: 63 → 92 m median).
+        let guide = !matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
+        mh.sweep(&mut p, &self.target(cur), &cov, d, sweeps, guide, &mut rng);
         (self.p, self.rng, self.mh) = (p, rng, mh);
         self.updates += (2 * n as u64 * (self.history.groups.len() as u64 + 1)) * sweeps as u64;
     }
@@ -428,6 +438,28 @@ mod tests {
             assert!(err < 4.0 * sd.max(0.05), "seed {seed}: error {err} m, sd {sd} m");
             assert!(err < 1.0, "seed {seed}: error {err} m");
             assert!((e.heading_offset_rad.to_degrees() - 4.0).abs() < 0.5, "{}", e.heading_offset_rad.to_degrees());
+        }
+    }
+
+    /// A flat tempered likelihood (λ = 0.01, as a learned λ is for strongly correlated
+    /// errors) over the default 2 km square: the posterior's bulk is about a metre wide,
+    /// and a cloud moved by random-walk steps alone stayed 400 m wide (RMS) to the end,
+    /// nearly all its weight far from the tag. The guided sweeps bring it in. The
+    /// tempered mixture keeps about 10⁻³ of its mass on the outlier floor over the whole
+    /// square (every window wild, εᴺᐧλ), which is what the covariance then reports; the
+    /// test holds the bulk and the mean.
+    #[test]
+    fn a_flat_tempered_likelihood_still_localises() {
+        let noise = NoiseModel { floor_rad: 0.0, temper: 0.01, outlier: 0.05 };
+        for seed in 1..=3 {
+            let cfg = FilterConfig { particles: 20_000, seed, ..Default::default() };
+            let mut f = ParticleFilter::new(cfg, noise, Box::new(Stationary));
+            let stepped = circle_windows(0.0).iter().map(|w| f.step(w)).last().unwrap();
+            let e = f.polish(crate::localize::locate::FINAL_SWEEPS, 0.2).unwrap_or(stepped);
+            let err = (e.east_m - 10.0).hypot(e.north_m - 20.0);
+            let (p, w) = f.cloud();
+            let near: f64 = (0..p.len()).filter(|&i| (p.e[i] - 10.0).hypot(p.n[i] - 20.0) < 5.0).map(|i| w[i]).sum();
+            assert!(err < 2.0 && near > 0.98, "seed {seed}: error {err} m, weight within 5 m {near}");
         }
     }
 

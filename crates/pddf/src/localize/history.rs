@@ -24,27 +24,42 @@ pub struct History {
 }
 
 /// One group of past windows.
+///
+/// Its likelihood is the product of its windows' mixtures, taken at the two ends where
+/// all its windows are good or all wild: a von Mises of the κ-weighted resultant `R`
+/// about the pooled direction, whose peak is the product of the windows' peaks there
+/// (each window's peak, less `Σκ − R` for their spread about the pooled direction),
+/// above a floor that is the product of their outlier shares. A state off the group by
+/// δ then loses `min(Rδ²/2, Σ(ln peak − ln ε))`, as its windows would have lost between
+/// them; a group normalised as one window's density would hold its floor only one
+/// window's depth below the peak, and leave the MH target flatter than the windows.
 #[derive(Debug, Clone, Copy)]
 pub struct Group {
     /// Platform east (information-weighted), m.
     pub e: f64,
     /// Platform north, m.
     pub n: f64,
-    /// Sine and cosine of the group's pooled world azimuth.
+    /// Sine and cosine of the group's pooled (κ-weighted) world azimuth.
     pub sz: f64,
     /// See `sz`.
     pub cz: f64,
-    s_sum: f64,
-    c_sum: f64,
+    /// Σκ·sin z and Σκ·cos z over the windows.
+    ks_sum: f64,
+    kc_sum: f64,
+    /// Σκ.
+    k_sum: f64,
+    /// Σ ln peak of the windows' mixtures.
+    lp_sum: f64,
+    /// Σ ln ε.
+    ln_eps_sum: f64,
     /// Summed information, rad⁻².
     pub info: f64,
     e_sum: f64,
     n_sum: f64,
     e0: f64,
     n0: f64,
-    outlier: f64,
     windows: i32,
-    /// The group's likelihood (σ = 1/√info; outlier share εᵏ for k windows).
+    /// The group's likelihood ([`VonMisesMixture::pooled`]).
     pub lik: VonMisesMixture,
     /// Information-weighted time, UNIX µs.
     pub t_us: f64,
@@ -56,22 +71,26 @@ pub struct Group {
 impl Group {
     fn new(win: &Window, sigma: f64, outlier: f64) -> Group {
         let info = 1.0 / (sigma * sigma);
+        let one = VonMisesMixture::new(sigma, outlier);
+        let (kappa, log_peak, ln_eps) = one.parts();
         let (s, c) = win.z_rad.sin_cos();
         let mut g = Group {
             e: win.east_m,
             n: win.north_m,
             sz: s,
             cz: c,
-            s_sum: info * s,
-            c_sum: info * c,
+            ks_sum: kappa * s,
+            kc_sum: kappa * c,
+            k_sum: kappa,
+            lp_sum: log_peak,
+            ln_eps_sum: ln_eps,
             info,
             e_sum: info * win.east_m,
             n_sum: info * win.north_m,
             e0: win.east_m,
             n0: win.north_m,
-            outlier,
             windows: 1,
-            lik: VonMisesMixture::new(sigma, outlier),
+            lik: one,
             t_us: win.t_us as f64,
             t_sum: info * win.t_us as f64,
             platform: win.platform,
@@ -81,8 +100,11 @@ impl Group {
     }
 
     fn absorb(&mut self, o: &Group) {
-        self.s_sum += o.s_sum;
-        self.c_sum += o.c_sum;
+        self.ks_sum += o.ks_sum;
+        self.kc_sum += o.kc_sum;
+        self.k_sum += o.k_sum;
+        self.lp_sum += o.lp_sum;
+        self.ln_eps_sum += o.ln_eps_sum;
         self.info += o.info;
         self.e_sum += o.e_sum;
         self.n_sum += o.n_sum;
@@ -92,14 +114,27 @@ impl Group {
     }
 
     fn refresh(&mut self) {
-        let z = self.s_sum.atan2(self.c_sum);
-        (self.sz, self.cz) = z.sin_cos();
+        let r = self.ks_sum.hypot(self.kc_sum);
+        if r > 0.0 {
+            (self.sz, self.cz) = (self.ks_sum / r, self.kc_sum / r);
+        }
         self.e = self.e_sum / self.info;
         self.n = self.n_sum / self.info;
         self.t_us = self.t_sum / self.info;
         // k windows are all wild together with probability εᵏ, not ε: a group of many
         // cannot shrug off a particle far from all of them as one outlier.
-        self.lik = VonMisesMixture::new(1.0 / self.info.sqrt(), self.outlier.powi(self.windows));
+        self.lik = VonMisesMixture::pooled(r, self.lp_sum - (self.k_sum - r), self.ln_eps_sum);
+    }
+
+    /// The group's likelihood for a tag that has walked since: its windows' bearings
+    /// share one unknown offset of variance `extra` rad² (the walk's spread seen from the
+    /// group), and integrating it out of their product narrows the resultant by
+    /// `f = 1/(1 + R·extra)` and lowers the peak by `½ ln f`; the floor, every window
+    /// wild, is unchanged.
+    fn aged_lik(&self, extra: f64) -> VonMisesMixture {
+        let (r, log_peak, ln_eps) = self.lik.parts();
+        let f = 1.0 / (1.0 + r * extra);
+        VonMisesMixture::pooled(r * f, log_peak + 0.5 * f.ln(), ln_eps)
     }
 }
 
@@ -149,10 +184,10 @@ impl History {
         for g in &self.groups {
             let tau = ((t_us as f64 - g.t_us) * 1e-6).max(0.0);
             let d2 = ((m[0] - g.e).powi(2) + (m[1] - g.n).powi(2)).max(1.0);
-            let var = 1.0 / g.info + q * q * tau / d2;
+            let extra = q * q * tau / d2;
             let mut a = *g;
-            a.info = 1.0 / var;
-            a.lik = VonMisesMixture::new(var.sqrt(), g.lik.outlier);
+            a.info = 1.0 / (1.0 / g.info + extra);
+            a.lik = g.aged_lik(extra);
             out.push(a);
         }
     }
@@ -173,6 +208,43 @@ mod tests {
             confidence: 1.0,
             platform: 0,
         }
+    }
+
+    /// A group's likelihood is its windows' product at both ends: near the pooled
+    /// direction (every window good) and far from it (every window wild), and in between
+    /// never above the better of the two; aged for a walk, its peak falls by ½ ln f.
+    #[test]
+    fn a_group_is_the_product_of_its_windows() {
+        use super::super::weights::vm_ln;
+        let mut h = History::default();
+        let zs = [0.300, 0.302, 0.299, 0.301, 0.298];
+        for (k, &z) in zs.iter().enumerate() {
+            h.push(&Window { east_m: 0.1 * k as f64, ..win(k as i64, 0.0, z) }, 0.01, 0.02, 16);
+        }
+        assert_eq!(h.groups.len(), 1);
+        let g = h.groups[0];
+        let product = |e: f64, n: f64| -> f64 {
+            zs.iter()
+                .enumerate()
+                .map(|(k, &z)| {
+                    let (sz, cz) = z.sin_cos();
+                    vm_ln(&VonMisesMixture::new(0.01, 0.02), sz, cz, 0.1 * k as f64, 0.0, e, n, 1.0, 0.0)
+                })
+                .sum()
+        };
+        let pooled = |e: f64, n: f64| vm_ln(&g.lik, g.sz, g.cz, g.e, g.n, e, n, 1.0, 0.0);
+        let at = |a: f64, d: f64| (g.e + d * a.sin(), g.n + d * a.cos());
+        for (a, tol) in [(0.3, 0.05), (0.31, 0.05), (1.9, 1e-9), (-2.0, 1e-9)] {
+            let (e, n) = at(a, 500.0);
+            assert!((pooled(e, n) - product(e, n)).abs() < tol, "at {a}: {} against {}", pooled(e, n), product(e, n));
+        }
+        // The floor is every window wild: 5 ln 0.02.
+        let (e, n) = at(1.9, 500.0);
+        assert!((pooled(e, n) - 5.0 * 0.02f64.ln()).abs() < 1e-9);
+        let aged = g.aged_lik(1e-4);
+        let f = 1.0 / (1.0 + g.lik.kappa * 1e-4);
+        assert!((aged.kappa / g.lik.kappa - f).abs() < 1e-12);
+        assert!((aged.parts().1 - (g.lik.parts().1 + 0.5 * f.ln())).abs() < 1e-12);
     }
 
     /// Windows a metre apart pool two to a group; past the limit the stretch doubles and

@@ -74,6 +74,16 @@ impl VonMisesMixture {
         }
     }
 
+    /// The product of several windows' mixtures pooled into one direction (a history
+    /// group, [`super::history`]): concentration `kappa` (the resultant of their κ-weighted
+    /// directions), `ln peak` the log of the product of their von Mises parts at the
+    /// pooled direction, `ln ε` the log of the product of their outlier shares. Not a
+    /// normalised density: its value at the pooled direction against its floor is the
+    /// product's, all windows taken as good against all as wild.
+    pub fn pooled(kappa: f64, log_peak: f64, ln_outlier: f64) -> Self {
+        VonMisesMixture { kappa, log_peak, outlier: ln_outlier.exp(), ln_outlier }
+    }
+
     /// `ln(2π·density)` at a residual whose cosine is `cos_r`.
     #[inline(always)]
     pub fn ln_density_cos(&self, cos_r: f64) -> f64 {

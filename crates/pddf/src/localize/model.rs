@@ -203,6 +203,131 @@ impl Target<'_> {
         inv3(&h)
     }
 
+    /// The target's mode, climbed from `start` by Newton steps on its log, with a
+    /// backtracking line search so every step goes up; and the inverse of the log's
+    /// Gauss–Newton curvature there (its Laplace covariance over (E, N, b), each bearing
+    /// counted by its membership of the von Mises part, as EM would count it).
+    ///
+    /// The climb is graduated (graduated non-convexity): far outside every bearing's σ
+    /// the mixture is flat and gives no direction, so the climb starts on the mixture
+    /// with every σ widened by a scale `s` that puts the start within about one σ of its
+    /// typical bearing, then halves `s` stage by stage down to the target itself. A wild
+    /// bearing drops out of the fit as its σ narrows, before the ones that agree do.
+    /// `None` when a step's system is singular (the target not yet localised: a single
+    /// ray) or the mode lies outside the prior's square.
+    pub fn mode(&self, start: [f64; 3]) -> Option<([f64; 3], [[f64; 3]; 3])> {
+        let mut th = start;
+        let mut s = self.start_scale(th).clamp(1.0, 1e4);
+        loop {
+            let (mut lt, mut grad, mut h) = self.newton_terms(th, s);
+            for _ in 0..30 {
+                let cov = inv3(&h)?;
+                let step: [f64; 3] = std::array::from_fn(|r| (0..3).map(|c| cov[r][c] * grad[c]).sum());
+                let mut t = 1.0;
+                let mut next = None;
+                for _ in 0..30 {
+                    let y: [f64; 3] = std::array::from_fn(|r| th[r] + t * step[r]);
+                    let terms = self.newton_terms(y, s);
+                    if terms.0 >= lt {
+                        next = Some((y, terms));
+                        break;
+                    }
+                    t *= 0.5;
+                }
+                let Some((y, terms)) = next else { break };
+                (th, (lt, grad, h)) = (y, terms);
+                if (t * step[0]).hypot(t * step[1]) < 1e-3 && (t * step[2]).abs() < 1e-6 {
+                    break;
+                }
+            }
+            if s <= 1.0 {
+                break;
+            }
+            s = (s / 2.0).max(1.0);
+        }
+        if !self.ln(th[0], th[1], th[2]).is_finite() {
+            return None;
+        }
+        let (_, _, h) = self.newton_terms(th, 1.0);
+        Some((th, inv3(&h)?))
+    }
+
+    /// The median over the bearings of `|u|·√κ` at `th`, u the residual: how many σ
+    /// the state lies from its typical bearing (the graduated climb's first scale).
+    fn start_scale(&self, th: [f64; 3]) -> f64 {
+        let (sb, cb) = th[2].sin_cos();
+        let mut z: Vec<f64> = Vec::with_capacity(self.groups.len() + 1);
+        let mut push = |lik: &VonMisesMixture, sz: f64, cz: f64, pe: f64, pn: f64| {
+            let (de, dn) = (th[0] - pe, th[1] - pn);
+            let (c, s) = (cz * cb - sz * sb, sz * cb + cz * sb);
+            let u = (s * dn - c * de).atan2(c * dn + s * de);
+            z.push(u.abs() * lik.kappa.sqrt());
+        };
+        for g in self.groups {
+            push(&g.lik, g.sz, g.cz, g.e, g.n);
+        }
+        if let Some((win, lik, _)) = self.current {
+            let (sz, cz) = win.z_rad.sin_cos();
+            push(&lik.mix, sz, cz, win.east_m, win.north_m);
+        }
+        if z.is_empty() {
+            return 1.0;
+        }
+        let mid = z.len() / 2;
+        *z.select_nth_unstable_by(mid, f64::total_cmp).1
+    }
+
+    /// The log of the target with every bearing's σ widened by `s` (1: the target, as
+    /// [`Self::ln`] without the prior's square) at `th`, its gradient, and its
+    /// Gauss–Newton curvature (negated: positive definite once localised), each bearing
+    /// weighted by its membership of the von Mises part.
+    fn newton_terms(&self, th: [f64; 3], s: f64) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+        let (mut v, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
+        let (sb, cb) = th[2].sin_cos();
+        let (widen, ln_s) = (1.0 / (s * s), s.ln());
+        let mut add = |lik: &VonMisesMixture, sz: f64, cz: f64, pe: f64, pn: f64, wt: f64| {
+            let (de, dn) = (th[0] - pe, th[1] - pn);
+            let d2 = (de * de + dn * dn).max(1e-6);
+            let d = d2.sqrt();
+            // u = z + b − az: cos u and sin u by dot products, as in `vm_ln`.
+            let (c, sn) = (cz * cb - sz * sb, sz * cb + cz * sb);
+            let (cos_u, sin_u) = ((c * dn + sn * de) / d, (sn * dn - c * de) / d);
+            let (kappa, log_peak, ln_eps) = lik.parts();
+            // σ × s: κ / s², the peak lower by ln s (exact for large κ, and at s = 1).
+            let (kappa, log_peak) = (kappa * widen, log_peak - ln_s);
+            let x = log_peak + kappa * (cos_u - 1.0);
+            let member = if ln_eps.is_finite() {
+                v += wt * super::fastmath::ln_add_exp(x, ln_eps);
+                1.0 / (1.0 + (ln_eps - x).exp())
+            } else {
+                v += wt * x;
+                1.0
+            };
+            let k = wt * member * kappa;
+            let du = [-dn / d2, de / d2, 1.0];
+            for a in 0..3 {
+                g[a] -= k * sin_u * du[a];
+            }
+            add_bearing_info(&mut h, [th[0], th[1]], pe, pn, k);
+        };
+        for gr in self.groups {
+            add(&gr.lik, gr.sz, gr.cz, gr.e, gr.n, self.temper);
+        }
+        if let Some((win, lik, applied)) = self.current {
+            let (sz, cz) = win.z_rad.sin_cos();
+            add(&lik.mix, sz, cz, win.east_m, win.north_m, self.temper * applied);
+        }
+        match self.heading_sd_rad {
+            Some(sd) => {
+                v -= 0.5 * (th[2] / sd).powi(2);
+                g[2] -= th[2] / (sd * sd);
+            }
+            None => g[2] = 0.0,
+        }
+        close_heading(&mut h, self.heading_sd_rad);
+        (v, g, h)
+    }
+
     /// The target's Laplace covariance when the target is localised (under 100 m RMS) and
     /// the cloud's position spread `cov` about `mean` is below `ratio` of it: the cloud
     /// has collapsed narrower than the posterior.
@@ -257,5 +382,37 @@ mod tests {
         assert!(t.collapsed([0.0, 100.0, 0.0], &narrow, 0.5).is_some());
         let wide = [[10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 0.0]];
         assert!(t.collapsed([0.0, 100.0, 0.0], &wide, 0.5).is_none());
+    }
+
+    /// The mode is climbed to from 40 m away, the heading offset with it, and its
+    /// covariance is the Laplace one; a wild bearing hardly moves it (its membership
+    /// falls), and a single ray has no mode.
+    #[test]
+    fn the_mode_of_crossing_bearings_with_a_heading_offset() {
+        let noise = NoiseModel { floor_rad: 0.0, temper: 0.5, outlier: 0.05 };
+        let b = 0.03;
+        // Bearings from three sides of (0, 100), each read b short of the truth.
+        let from = [(0.0, 0.0), (-100.0, 100.0), (80.0, 160.0)];
+        let mut h = super::super::history::History::default();
+        for &(e, n) in &from {
+            let az = (0.0f64 - e).atan2(100.0 - n);
+            h.push(&Window { east_m: e, north_m: n, z_rad: az - b, ..Window::at(0.0, 0.0, 0.0, 0.01) }, 0.01, 0.05, 8);
+        }
+        let t = Target { bounds: None, heading_sd_rad: Some(0.2), temper: 0.5, groups: &h.groups, current: None };
+        let (m, c) = t.mode([30.0, 75.0, 0.0]).unwrap();
+        assert!(m[0].abs() < 0.05 && (m[1] - 100.0).abs() < 0.05, "{m:?}");
+        assert!((m[2] - b).abs() < 2e-3, "{m:?}");
+        let lap = t.laplace_cov(m).unwrap();
+        for r in 0..3 {
+            assert!((c[r][r] / lap[r][r] - 1.0).abs() < 0.02, "{c:?} {lap:?}");
+        }
+        // A fourth bearing 30° off barely moves it.
+        let wild = Window { east_m: 100.0, north_m: 0.0, z_rad: -0.3, ..Window::at(0.0, 0.0, 0.0, 0.01) };
+        let lik = window_lik(&wild, &noise);
+        let with = Target { current: Some((&wild, &lik, 1.0)), ..t };
+        let (m2, _) = with.mode([30.0, 75.0, 0.0]).unwrap();
+        assert!((m2[0] - m[0]).hypot(m2[1] - m[1]) < 0.5, "{m2:?}");
+        let one = Target { groups: &h.groups[..1], heading_sd_rad: None, ..t };
+        assert!(one.mode([30.0, 75.0, 0.0]).is_none());
     }
 }
