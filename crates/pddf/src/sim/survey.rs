@@ -355,6 +355,18 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         mp_left -= dt;
         bearings.push(row);
     }
+    // A last fix at the last bearing, so the track spans every bearing (a receiver logs
+    // until it is stopped; a survey's bearings past its last fix were otherwise dropped).
+    // Drawn after everything else, so no other draw moves.
+    let t_last = n.saturating_sub(1) as f64 * dt;
+    let t_last_us = s.start_us + (t_last * 1e6).round() as i64;
+    if !timed && n > 0 && track.fixes.last().is_some_and(|f| f.timestamp_us < t_last_us) {
+        let (pe, pn, heading) = along(&pts, &cum, s.speed_mps * t_last);
+        let az = (te - pe).atan2(tn - pn).to_degrees();
+        let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
+        let at = Truth { t_us: t_last_us, tag: (te, tn), platform: (pe, pn), heading, rel };
+        record_fix(s, &frame, &at, &mut rng, &mut track, &mut truth);
+    }
     if !s.write_heading {
         track.heading_source = None;
     } else {
@@ -465,7 +477,9 @@ mod tests {
         };
         let sv = simulate_survey(&s);
         assert_eq!(sv.bearings.len(), 6600);
-        assert_eq!(sv.track.fixes.len(), 20);
+        // One a second, and one more at the last bearing: the track spans them all.
+        assert_eq!(sv.track.fixes.len(), 21);
+        assert_eq!(sv.track.fixes.last().unwrap().timestamp_us, sv.bearings.last().unwrap().timestamp_us);
         for (tr, b) in sv.truth.iter().zip(sv.bearings.iter().step_by(330)) {
             assert!(crate::angle::diff_deg(tr.bearing_deg, b.bearing_deg).abs() < 1e-9);
             // Heading + bearing points from the platform to the tag.
