@@ -28,17 +28,18 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Together the vehicles beat each alone (the median over seeds), and the joint ellipse,
 /// which carries what the vehicles' relative heading offset is not known to, holds the
-/// tag about as often as it says.
+/// tag about as often as it says. Twenty seeds: over twelve, the median of a vehicle
+/// alone moved by a tenth with the filter's Monte-Carlo noise, as much as the margin.
 #[test]
 fn two_vehicles_together_beat_each_alone_with_honest_ellipses() {
-    let r = runs(0, 100..112);
+    let r = runs(0, 100..120);
     let joint = median(r.iter().map(|r| r.error_m).collect());
     for k in 0..2 {
         let alone = median(r.iter().map(|r| r.alone_m[k]).collect());
         assert!(joint < 0.8 * alone, "together {joint:.1} m, vehicle {} alone {alone:.1} m", k + 1);
     }
     let inside = r.iter().filter(|r| r.inside).count();
-    assert!(inside >= 10, "{inside} of {} inside", r.len());
+    assert!(inside >= 17, "{inside} of {} inside", r.len());
     // Not merely wide: the error is a good part of the ellipse's size.
     let ratio = median(r.iter().map(|r| r.error_m / r.major_m).collect());
     assert!(ratio > 0.1, "median error / semi-major {ratio:.2}");

@@ -387,9 +387,12 @@ impl ParticleFilter {
         // the filter's own account; jumping the whole cloud onto it lost the walk's
         // track (the towers' walking animal: 63 → 92 m median).
         let guide = !matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
+        let guided_before = mh.guided_proposed;
         mh.sweep(&mut p, &self.target(cur), &cov, d, sweeps, guide, &mut rng);
+        // A guided sweep evaluates the target once per particle, as a walk's sweep does.
+        let swept = sweeps as u64 + (mh.guided_proposed - guided_before) / n.max(1) as u64;
         (self.p, self.rng, self.mh) = (p, rng, mh);
-        self.updates += (2 * n as u64 * (self.history.groups.len() as u64 + 1)) * sweeps as u64;
+        self.updates += (2 * n as u64 * (self.history.groups.len() as u64 + 1)) * swept;
     }
 }
 

@@ -63,7 +63,7 @@ impl MhKernel {
         let base = 2.38 / (d as f64).sqrt();
         let mut lt: Vec<f64> = (0..n).map(|i| target.ln(p.e[i], p.n[i], p.b[i])).collect();
         if guide {
-            self.guided_sweep(p, target, &mut lt, d, rng);
+            self.guided_sweep(p, target, &mut lt, cov, d, rng);
         }
         for _ in 0..sweeps {
             let s = base * self.scale;
@@ -120,9 +120,18 @@ impl MhKernel {
     /// (Hesterberg 1995): without it a particle out on the floor, where the t is
     /// vanishingly small, would almost never be let go. The proposal does not depend on
     /// the particle it moves; a sweep where the mode cannot be climbed to (a target still
-    /// a single ray) does nothing. Its acceptance is counted apart from the random
+    /// a single ray), or where the cloud (`cloud`, its covariance) is already no wider
+    /// than [`GUIDE_WIDER`] times the target's, does nothing. Its acceptance is counted apart from the random
     /// walk's and does not adapt the walk's scale.
-    pub fn guided_sweep(&mut self, p: &mut Particles, target: &Target, lt: &mut [f64], d: usize, rng: &mut FilterRng) {
+    pub fn guided_sweep(
+        &mut self,
+        p: &mut Particles,
+        target: &Target,
+        lt: &mut [f64],
+        cloud: &[[f64; 3]; 3],
+        d: usize,
+        rng: &mut FilterRng,
+    ) {
         let n = p.len();
         let Some(best) = (0..n).filter(|&i| lt[i].is_finite()).max_by(|&a, &b| lt[a].total_cmp(&lt[b])) else {
             return;
@@ -131,6 +140,10 @@ impl MhKernel {
             return;
         };
         if (0..d).any(|r| !(cov[r][r] > 0.0 && cov[r][r].is_finite())) {
+            return;
+        }
+        // A cloud no wider than the target has found it: the walk's sweeps suffice.
+        if cloud[0][0] + cloud[1][1] < GUIDE_WIDER * (cov[0][0] + cov[1][1]) {
             return;
         }
         let l = cholesky3(&cov, d);
@@ -200,6 +213,11 @@ impl MhKernel {
 /// Degrees of freedom of the guided sweep's Student-t proposal: tails heavier than the
 /// Laplace approximation's, so a posterior wider or more skewed than it is still covered.
 pub const GUIDE_DOF: f64 = 4.0;
+
+/// The guided sweep runs while the cloud's position variance (trace) is more than this
+/// many times the target's Laplace one at its mode: until the cloud has found the
+/// posterior, or while a floor over the square keeps it wide.
+pub const GUIDE_WIDER: f64 = 4.0;
 
 /// The guided sweep's defensive share: proposals uniform over the prior's square.
 pub const DEFENSIVE: f64 = 0.1;
