@@ -84,12 +84,7 @@ impl MhKernel {
                 }
                 let lt_new = target.ln(y[0], y[1], y[2]);
                 if lt_new - lt[i] >= rng.random::<f64>().max(1e-300).ln() {
-                    p.e[i] = y[0];
-                    p.n[i] = y[1];
-                    p.b[i] = y[2];
-                    let (sb, cb) = y[2].sin_cos();
-                    p.cb[i] = cb;
-                    p.sb[i] = sb;
+                    p.set(i, y);
                     lt[i] = lt_new;
                     acc += 1;
                 }
@@ -195,12 +190,7 @@ impl MhKernel {
             let lt_new = target.ln(y[0], y[1], y[2]);
             let ratio = (lt_new - ln_q(y)) - (lt[i] - ln_q(x));
             if lt_new.is_finite() && ratio >= rng.random::<f64>().max(1e-300).ln() {
-                p.e[i] = y[0];
-                p.n[i] = y[1];
-                p.b[i] = y[2];
-                let (sb, cb) = y[2].sin_cos();
-                p.cb[i] = cb;
-                p.sb[i] = sb;
+                p.set(i, y);
                 lt[i] = lt_new;
                 acc += 1;
             }
@@ -249,16 +239,32 @@ mod tests {
     use crate::localize::observe::Window;
     use rand::SeedableRng;
 
-    /// Started all at one point, MH sweeps towards two crossing bearings spread the cloud
-    /// to the target's Laplace covariance (σ 1 m east, 2 m north), with its mean on the
-    /// crossing.
-    #[test]
-    fn sweeps_spread_a_point_cloud_to_the_target() {
+    /// Two crossing bearings on (0, 100): from due south (σ 0.01) and due west (σ 0.02),
+    /// 100 m away, so the target's σ is 1 m east and 2 m north.
+    fn crossing() -> History {
         let mut h = History::default();
         let south = Window::at(0.0, 0.0, 0.0, 0.01);
         let west = Window { east_m: -100.0, north_m: 100.0, z_rad: std::f64::consts::FRAC_PI_2, ..south };
         h.push(&south, 0.01, 0.0, 8);
         h.push(&west, 0.02, 0.0, 8);
+        h
+    }
+
+    fn mean(x: &[f64]) -> f64 {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
+
+    fn var(x: &[f64]) -> f64 {
+        let m = mean(x);
+        x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
+    }
+
+    /// Started all at one point, MH sweeps towards two crossing bearings spread the cloud
+    /// to the target's Laplace covariance (σ 1 m east, 2 m north), with its mean on the
+    /// crossing.
+    #[test]
+    fn sweeps_spread_a_point_cloud_to_the_target() {
+        let h = crossing();
         let t = Target { bounds: None, heading_sd_rad: None, temper: 1.0, groups: &h.groups, current: None };
         let n = 4000;
         let mut p = Particles { e: vec![0.0; n], n: vec![100.0; n], b: vec![0.0; n], ..Default::default() };
@@ -266,11 +272,6 @@ mod tests {
         let lap = t.laplace_cov([0.0, 100.0, 0.0]).unwrap();
         let mut k = MhKernel::default();
         k.sweep(&mut p, &t, &lap, 2, 60, false, &mut FilterRng::seed_from_u64(5));
-        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-        let var = |x: &[f64]| {
-            let m = mean(x);
-            x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
-        };
         assert!(mean(&p.e).abs() < 0.1 && (mean(&p.n) - 100.0).abs() < 0.2, "{} {}", mean(&p.e), mean(&p.n));
         assert!((var(&p.e) / 1.0 - 1.0).abs() < 0.15, "{}", var(&p.e));
         assert!((var(&p.n) / 4.0 - 1.0).abs() < 0.15, "{}", var(&p.n));
@@ -295,15 +296,10 @@ mod tests {
 
     /// A cloud spread over a 400 m square, two crossing bearings 1 m and 2 m wide: random
     /// walk steps sized from the cloud find nothing in a few sweeps, guided sweeps bring
-    /// the cloud to the target (its mean on the crossing, its spread the target's), and
-    /// with a heading offset they find that too.
+    /// the cloud to the target (its mean on the crossing, its spread the target's).
     #[test]
     fn guided_sweeps_find_a_narrow_target_from_a_wide_cloud() {
-        let mut h = History::default();
-        let south = Window::at(0.0, 0.0, 0.0, 0.01);
-        let west = Window { east_m: -100.0, north_m: 100.0, z_rad: std::f64::consts::FRAC_PI_2, ..south };
-        h.push(&south, 0.01, 0.0, 8);
-        h.push(&west, 0.02, 0.0, 8);
+        let h = crossing();
         let t = Target { bounds: None, heading_sd_rad: None, temper: 1.0, groups: &h.groups, current: None };
         let n = 4000;
         let wide = |seed: u64| {
@@ -316,11 +312,6 @@ mod tests {
             }
             p.refresh_trig();
             p
-        };
-        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-        let var = |x: &[f64]| {
-            let m = mean(x);
-            x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
         };
         let spread = [[400f64.powi(2) / 12.0, 0.0, 0.0], [0.0, 400f64.powi(2) / 12.0, 0.0], [0.0, 0.0, 1e-4]];
         for seed in 1..=3 {

@@ -44,6 +44,13 @@ impl Particles {
         self.e.len()
     }
 
+    /// Particle `i` set to the state `x` (east, north, heading offset), its offset's
+    /// sine and cosine with it.
+    pub fn set(&mut self, i: usize, x: [f64; 3]) {
+        (self.e[i], self.n[i], self.b[i]) = (x[0], x[1], x[2]);
+        (self.sb[i], self.cb[i]) = x[2].sin_cos();
+    }
+
     /// No particle.
     pub fn is_empty(&self) -> bool {
         self.e.is_empty()
