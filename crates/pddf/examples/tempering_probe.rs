@@ -9,7 +9,7 @@
 //! 200,000) and 51 m off at λ/2, its cloud still the whole search square (RMS 750 m),
 //! where 200,000 particles give 0.19 m: the filter, not the data. With the guided sweeps
 //! and the history's groups as the product of their windows (session 13) every run is
-//! 0.24 m off, its size 0.76, 0.87 and 1.07 m (1/√λ) at either count.
+//! 0.23–0.24 m off, its size 0.75, 0.86 and 1.07 m (as 1/√λ) at either count.
 
 use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::localize::NoiseModel;

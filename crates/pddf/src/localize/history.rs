@@ -210,9 +210,9 @@ mod tests {
         }
     }
 
-    /// A group's likelihood is its windows' product at both ends: near the pooled
-    /// direction (every window good) and far from it (every window wild), and in between
-    /// never above the better of the two; aged for a walk, its peak falls by ½ ln f.
+    /// A group's likelihood is its windows' product at both ends: at and a σ from the
+    /// pooled direction (every window good) and far from it (every window wild); aged
+    /// for a walk, its κ narrows by f and its peak falls by ½ ln f.
     #[test]
     fn a_group_is_the_product_of_its_windows() {
         use super::super::weights::vm_ln;

@@ -114,10 +114,10 @@ impl MhKernel {
     /// defensive share keeps the proposal's tails no lighter than the target's floor
     /// (Hesterberg 1995): without it a particle out on the floor, where the t is
     /// vanishingly small, would almost never be let go. The proposal does not depend on
-    /// the particle it moves; a sweep where the mode cannot be climbed to (a target still
-    /// a single ray), or where the cloud (`cloud`, its covariance) is already no wider
-    /// than [`GUIDE_WIDER`] times the target's, does nothing. Its acceptance is counted apart from the random
-    /// walk's and does not adapt the walk's scale.
+    /// the particle it moves. A sweep does nothing where the mode cannot be climbed to (a
+    /// target still a single ray), or where the cloud (`cloud`, its covariance) is
+    /// already no wider than [`GUIDE_WIDER`] times the target's. Its acceptance is
+    /// counted apart from the random walk's and does not adapt the walk's scale.
     pub fn guided_sweep(
         &mut self,
         p: &mut Particles,
@@ -162,7 +162,9 @@ impl MhKernel {
                 m2 += z[r] * z[r];
             }
             let t = ln_t(m2) - ln_det;
-            let Some(_) = square else { return t };
+            if square.is_none() {
+                return t;
+            }
             let heading = if d == 3 {
                 let sd = cov[2][2].sqrt();
                 ln_t1(((x[2] - mode[2]) / sd).powi(2)) - sd.ln()
