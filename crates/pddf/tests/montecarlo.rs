@@ -61,3 +61,47 @@ fn an_unobservable_range_shows_in_the_ellipse() {
         assert!(r.major_m > 100.0, "seed {}: ellipse {:.0} m for a {:.0} m error", r.seed, r.major_m, r.error_m);
     }
 }
+
+/// Short runs (the default 90 s survey) whose slow error the sandwich can only measure
+/// from eleven blocks: the filter's final estimate is never worse than its own batch fit
+/// by more than the batch fit's 95 % ellipse, searched as `pddf locate` searches (the
+/// track's extent and 1.5 km more). Seeds 5 and 9 learned λ of 0.010 and 0.014 from
+/// `ν` 3.6 and 6.9 degrees of freedom: 177 and 179 windows counted as 1.7 and 2.6, and
+/// the tempered posterior kept most of its mass on the outlier floor over the square
+/// (seed 5's filter 225 m off, where the batch fit was 1.5 m off) until λ was bounded by
+/// `ν/n`.
+#[test]
+fn a_short_run_is_not_counted_as_fewer_windows_than_its_blocks() {
+    use pddf::gps::{PoseTrack, TrackOptions};
+    use pddf::localize::Ellipse;
+    use pddf::localize::checks::search_region;
+    use pddf::localize::locate::locate;
+    use pddf::sim::survey::{SurveyScenario, simulate_survey};
+    for seed in 1..=10u64 {
+        let s = SurveyScenario { duration_s: 90.0, seed, ..Default::default() };
+        let sv = simulate_survey(&s);
+        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+        let (lat, lon) = sv.frame.latlon(s.tag_east_m, s.tag_north_m);
+        let truth = poses.frame.en(lat, lon);
+        let (center, size) = search_region(&poses);
+        let cfg = LocateConfig {
+            particles: 30_000,
+            seed,
+            grid_size_m: size,
+            grid_center_en: Some(center),
+            ..Default::default()
+        };
+        let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
+        let (e, f) = (r.last().unwrap(), r.batch.unwrap());
+        assert!(
+            r.noise.temper * r.windows.len() as f64 >= 3.0,
+            "seed {seed}: λ {} for {} windows",
+            r.noise.temper,
+            r.windows.len()
+        );
+        let err = |x: f64, y: f64| (x - truth.0).hypot(y - truth.1);
+        let major = Ellipse::from_cov(&f.cov_en().map(|row| row.map(|c| c * r.region_widening)), 0.95).major_m;
+        let (ef, eb) = (err(e.east_m, e.north_m), err(f.east_m, f.north_m));
+        assert!(ef <= eb + major, "seed {seed}: filter {ef:.1} m off, batch fit {eb:.1} m with a {major:.1} m ellipse");
+    }
+}

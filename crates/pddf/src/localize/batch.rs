@@ -288,8 +288,17 @@ fn gauss_newton(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, start
 
 /// Learns the noise model from the residuals of a fit: the floor σ that makes the median
 /// squared standardised residual that of a χ²₁ (0.455), and the tempering λ from the
-/// residuals' autocorrelation across windows (Bartlett-weighted sum up to where it
-/// falls below 0.05). The outlier share is kept from `base`.
+/// sandwich inflation of the residuals across windows ([`weights_inflation`]), but never
+/// below `ν/n` for the `ν` degrees of freedom of its blocks and the `n` windows. The
+/// outlier share is kept from `base`.
+///
+/// The bound: blocks that the sandwich counts as `ν` independent terms hold, between
+/// them, at least `ν` windows' worth of independent bearings. Tempering weighs every
+/// window's contrast against the outlier floor as well as its curvature, so a λ below it
+/// (a short run with a slow error: 90 s, eleven blocks, `ν` 3.6, `λn` 1.7) leaves the
+/// tempered posterior most of its mass on that floor, over the whole search square,
+/// where the bearings plainly cross at one point. The region is not narrowed by it
+/// ([`region_widening`]).
 pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel, loss: Loss) -> NoiseModel {
     let n = windows.len();
     if n < 8 {
@@ -298,26 +307,41 @@ pub fn learn_noise(windows: &[Window], th: [f64; 3], base: &NoiseModel, loss: Lo
     let r: Vec<f64> = windows.iter().map(|w| residual(w, th[0], th[1], th[2])).collect();
     let sr: Vec<(f64, f64)> = windows.iter().zip(&r).map(|(w, &r)| (w.sigma_rad, r)).collect();
     let floor = median_floor(&sr).max(base.floor_rad.min(0.25f64.to_radians()));
-    let (f, blocks) = super::sandwich::sandwich_inflation(windows, &r, floor, th, loss);
-    // The inflation is itself estimated from `blocks` block sums: widen by the ratio of
-    // Hotelling's T² 95 % point for that many to χ²₂'s, as a t interval widens a z one.
-    let f = f * hotelling_widening(blocks);
-    NoiseModel { floor_rad: floor, temper: 1.0 / f, outlier: base.outlier }
+    let (f, nu) = weights_inflation(windows, &r, floor, th, loss);
+    let temper = (1.0 / f).max(nu / n as f64).min(1.0);
+    NoiseModel { floor_rad: floor, temper, outlier: base.outlier }
+}
+
+/// The sandwich inflation the windows' weights are learned from
+/// ([`super::sandwich::sandwich_inflation`]), widened by the ratio of Hotelling's T²
+/// 95 % point for its blocks' degrees of freedom to χ²₂'s (as a t interval widens a z
+/// one: the inflation is itself estimated from them), and those degrees of freedom.
+fn weights_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], loss: Loss) -> (f64, f64) {
+    let (f, nu) = super::sandwich::sandwich_inflation(windows, r, floor, th, loss);
+    (f * hotelling_widening(nu), nu)
 }
 
 /// How much wider than the tempered model's own covariance (`H⁻¹/λ`) the reported 95 %
-/// region is to be: the [`super::sandwich::region_inflation`] `f` (ten blocks), its
-/// excess over 1 widened by Hotelling's ratio for its degrees of freedom, over `1/λ`;
-/// never below 1. The model's own `H⁻¹` (the windows' σ and the floor, from every
-/// window) is known far better than the excess the blocks measure, so white windows
-/// (`f` about 1) are not widened. 1 for fewer than eight windows.
+/// region is to be; never below 1, and 1 for fewer than eight windows. The larger of
+/// - the weights' own inflation ([`weights_inflation`]), where λ was raised to its
+///   bound ([`learn_noise`]);
+/// - the [`super::sandwich::region_inflation`] `f` (ten blocks), its excess over 1
+///   widened by Hotelling's ratio for its degrees of freedom. The model's own `H⁻¹` (the
+///   windows' σ and the floor, from every window) is known far better than the excess
+///   the blocks measure, so white windows (`f` about 1) are not widened;
+///
+/// over `1/λ`.
 pub fn region_widening(windows: &[Window], th: [f64; 3], noise: &NoiseModel, loss: Loss) -> f64 {
     if windows.len() < 8 || noise.temper <= 0.0 {
         return 1.0;
     }
     let r: Vec<f64> = windows.iter().map(|w| residual(w, th[0], th[1], th[2])).collect();
+    // The weights' inflation counts only where the bound raised λ above `1/fw` (elsewhere
+    // it is `1/λ` itself, up to the refit's small move, and widens nothing).
+    let (fw, nu_w) = weights_inflation(windows, &r, noise.floor_rad, th, loss);
+    let fw = if 1.0 / fw < nu_w / windows.len() as f64 { fw } else { 1.0 };
     let (f, nu) = super::sandwich::region_inflation(windows, &r, noise.floor_rad, th, loss);
-    ((1.0 + (f - 1.0) * hotelling_widening(nu)) * noise.temper).max(1.0)
+    (fw.max(1.0 + (f - 1.0) * hotelling_widening(nu)) * noise.temper).max(1.0)
 }
 
 /// The floor σ (radians, 0–0.5) that, added in quadrature to each window's own σ, makes
