@@ -243,6 +243,36 @@ impl ParticleFilter {
         None
     }
 
+    /// The final estimate of a stationary tag at the mode of the posterior over every
+    /// window in `windows` (groups pooled within 2 m of platform motion only, not into the
+    /// history's `history_groups`), climbed from `est` ([`Target::mode`]); its covariance
+    /// the cloud's second moment about that mode. A tempered posterior is wide, and
+    /// where bearing geometry bends it (a banana along the range) its mean sits off its
+    /// mode by a share of that width: on a 120 s line without a heading (a 12° floor from
+    /// the course over ground) the mean was 1.4 m off on average (geometric mean over ten
+    /// seeds), the mode 1.05 m, as the batch fit. `None` for a walking tag, without
+    /// moves, or where the climb fails or ends outside the cloud's 95 % ellipse about
+    /// `est` (another mode than the cloud's).
+    pub fn at_mode(&self, windows: &[Window], est: &Estimate) -> Option<Estimate> {
+        let walking = matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
+        if !self.moves() || walking || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+            return None;
+        }
+        let mut all = History::default();
+        for w in windows {
+            all.push(w, window_lik(w, &self.noise).sigma_rad, self.noise.outlier, usize::MAX);
+        }
+        let t = Target { groups: &all.groups, ..self.target(None) };
+        let (m, _) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
+        let (de, dn) = (m[0] - est.east_m, m[1] - est.north_m);
+        if !m.iter().all(|x| x.is_finite()) || !super::Ellipse::contains(&est.cov, 0.95, de, dn) {
+            return None;
+        }
+        let c = est.cov;
+        let cov = [[c[0][0] + de * de, c[0][1] + de * dn], [c[1][0] + de * dn, c[1][1] + dn * dn]];
+        Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, ..*est })
+    }
+
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.
     pub fn step(&mut self, win: &Window) -> Estimate {
         if let Some(t0) = self.last_t_us {
@@ -424,6 +454,47 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    /// Exact bearings from a 60 m line to a tag 150 m off it, at λ = 0.05: the tempered
+    /// posterior is a banana along the range, its mode at the tag (every residual 0) and
+    /// its mean pulled off (1.5–3.3 m over these seeds); the final estimate is the mode
+    /// (2 mm off), with the cloud's spread about it. A walking tag keeps its mean.
+    #[test]
+    fn the_final_estimate_is_the_mode_not_the_bent_mean() {
+        let noise = NoiseModel { floor_rad: 0.0, temper: 0.05, outlier: 0.02 };
+        let ws: Vec<Window> = (0..240)
+            .map(|k| {
+                let e = -30.0 + 60.0 * k as f64 / 239.0;
+                Window {
+                    t_us: k * 500_000,
+                    east_m: e,
+                    north_m: 0.0,
+                    z_rad: (0.0 - e).atan2(150.0),
+                    sigma_rad: 2f64.to_radians(),
+                    n: 100,
+                    confidence: 0.9,
+                    platform: 0,
+                }
+            })
+            .collect();
+        for seed in 1..=3 {
+            let cfg = FilterConfig { particles: 20_000, seed, ..Default::default() };
+            let mut f = ParticleFilter::new(cfg.clone(), noise, Box::new(Stationary));
+            let stepped = ws.iter().map(|w| f.step(w)).last().unwrap();
+            let mean = f.polish(crate::localize::locate::FINAL_SWEEPS, 0.2).unwrap_or(stepped);
+            let mode = f.at_mode(&ws, &mean).unwrap();
+            let off = |e: &Estimate| e.east_m.hypot(e.north_m - 150.0);
+            assert!(
+                off(&mode) < 0.05 && off(&mean) > 1.0,
+                "seed {seed}: mean {:.2} m off, mode {:.2} m off",
+                off(&mean),
+                off(&mode)
+            );
+            assert!(mode.cov[1][1] >= mean.cov[1][1] && mode.cov[0][0] >= mean.cov[0][0]);
+            let walking = FilterConfig { moves: Moves::ResampleMove { walk_speed_mps: 0.1 }, ..cfg };
+            assert!(ParticleFilter::new(walking, noise, Box::new(Stationary)).at_mode(&ws, &mean).is_none());
+        }
     }
 
     #[test]

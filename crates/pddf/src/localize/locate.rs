@@ -462,6 +462,11 @@ fn run_filter(
     if let (Some(last), Some(p)) = (estimates.last_mut(), pf.polish(FINAL_SWEEPS, 0.2)) {
         *last = p;
     }
+    if let Some(last) = estimates.last_mut()
+        && let Some(m) = pf.at_mode(windows, last)
+    {
+        *last = m;
+    }
     if let Some(last) = estimates.last() {
         on_step(last, total, total);
     }
