@@ -201,7 +201,10 @@ fn a_tag_beside_the_middle_of_a_real_walk_is_found_with_defaults() {
         .assert()
         .success();
     let (s, _) = locate_files(&f(&base, "bearings.csv"), &walk, &f(&base, "truth.csv"), &[]);
-    assert_eq!((&s["inputs"]["moving_fixes"], &s["inputs"]["track_fixes"]), (&987.into(), &988.into()), "{s}");
+    // The walker never stops: every fix, or all but one (987 with the 4 s course window
+    // alone, 988 where it widens along the legs), moves faster than 0.3 m/s.
+    let moving = s["inputs"]["moving_fixes"].as_u64().unwrap();
+    assert!(s["inputs"]["track_fixes"] == 988 && moving >= 987, "{s}");
     assert_eq!(s["inputs"]["heading_source"], "course_over_ground");
     assert!(error_m(&s) < 10.0 && s["truth"]["inside_ellipse95"] == true, "{s}");
 }

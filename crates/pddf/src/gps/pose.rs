@@ -5,8 +5,9 @@
 //! over ground: the direction of a least-squares velocity fitted to the fixes within
 //! `cog_window_s` of each fix, widened to reach its neighbours when the receiver wrote
 //! fixes further apart (a watch that thins them to one every 5–12 s), so the window is
-//! one of time, not of a count of fixes. While the platform moves slower than
-//! `min_speed_mps` its course means nothing, and bearings there get no pose (a boat at
+//! one of time, not of a count of fixes; and widened further, to three times that, along
+//! a leg whose fixes are noisy for their spacing ([`course_over_ground`]). While the
+//! platform moves slower than `min_speed_mps` its course means nothing, and bearings there get no pose (a boat at
 //! anchor, a hovering drone, a walker who stops): they are not fused, and counted. A
 //! bearing inside a gap of more than `max_gap_s` between fixes (or heading samples), or
 //! outside the track's span, gets no pose either: the localizer stops fusing there
@@ -165,7 +166,8 @@ impl PoseTrack {
         };
         let hd = unwrap(&raw);
         let cog = !use_file && opts.heading != HeadingMode::North;
-        let settled_us = settled_until(&t_us, &hd_t_us, cog, (opts.cog_window_s * 0.5e6) as i64);
+        let widest = COG_WIDENINGS[COG_WIDENINGS.len() - 1];
+        let settled_us = settled_until(&t_us, &hd_t_us, cog, (opts.cog_window_s * widest * 0.5e6) as i64);
         Ok(PoseTrack {
             frame,
             t_us,
@@ -267,41 +269,68 @@ fn settled_until(t_us: &[i64], hd_t_us: &[i64], cog: bool, half_us: i64) -> i64 
     if j == 0 { i64::MIN } else { t_us[j - 1] }
 }
 
+/// How far the course window may widen, as multiples of `cog_window_s` ([`course_over_ground`]).
+pub const COG_WIDENINGS: [f64; 3] = [1.0, 2.0, 3.0];
+
 /// Course over ground at each fix (radians clockwise from north) from a least-squares
 /// velocity over `cog_window_s` (widened to take in the neighbouring fixes when they lie
 /// further apart, up to `max_gap_s`), held where slower than `min_speed_mps`; also returns
 /// how many fixes were fast enough, and which were not.
+///
+/// Where the fixes are noisy for their spacing (1 m of white noise on a walker's 1 s
+/// fixes: a 4 s course errs by 13°) the window widens, to two and three times
+/// `cog_window_s` ([`COG_WIDENINGS`]), as long as each wider velocity agrees with every
+/// narrower one within twice their noise (the intersection of confidence intervals,
+/// Katkovnik 1999): along a straight leg it widens, at a turn or a reversal it does not.
+/// The noise is the fixes' own, from their departures from the line through their
+/// neighbours ([`fix_noise_m`]: for fix i the median over every fix up to the end of its
+/// widest window, so that a growing track's course settles); a receiver whose errors
+/// drift slowly (most do) shows little of it, and its course keeps the narrow window.
+/// At 1 m of noise on 1 s fixes the wider windows agree with the narrow one right up to
+/// a sharp turn, and the course lags it for about 3 s.
 pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOptions) -> (Vec<f64>, usize, Vec<bool>) {
-    let half = (opts.cog_window_s * 0.5e6) as i64;
     let reach = (opts.max_gap_s * 1e6) as i64;
+    let widest = (opts.cog_window_s * COG_WIDENINGS[COG_WIDENINGS.len() - 1] * 0.5e6) as i64;
+    let dep = departures(t_us, e, n, reach);
+    // The noise from every fix up to the end of fix i's widest window (each fix's
+    // departure needs its next neighbour): a growing track's course then settles as its
+    // windows fill ([`PoseTrack::settled_until_us`]), and a long one's is its whole noise.
+    let mut noise = RunningMedian::default();
+    let mut added = 0;
     let mut course: Vec<Option<f64>> = Vec::with_capacity(t_us.len());
-    let (mut lo, mut hi) = (0usize, 0usize);
     for i in 0..t_us.len() {
-        while t_us[lo] < t_us[i] - half {
-            lo += 1;
+        let hi = t_us.partition_point(|&t| t <= t_us[i] + widest).saturating_sub(1);
+        while added < hi {
+            for d in dep[added] {
+                if !d.is_nan() {
+                    noise.push(d);
+                }
+            }
+            added += 1;
         }
-        while hi + 1 < t_us.len() && t_us[hi + 1] <= t_us[i] + half {
-            hi += 1;
+        let sigma = noise.median() / 0.674_49;
+        // The widest window whose velocity every narrower one's interval still holds.
+        let (mut lo, mut hi) = ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]);
+        let mut v = None;
+        for k in COG_WIDENINGS {
+            let Some((vel, sd)) = window_velocity(t_us, e, n, i, (opts.cog_window_s * k * 0.5e6) as i64, reach, sigma)
+            else {
+                break;
+            };
+            let agrees = (0..2).all(|a| vel[a] - 2.0 * sd <= hi[a] && vel[a] + 2.0 * sd >= lo[a]);
+            if v.is_some() && !agrees {
+                break;
+            }
+            for a in 0..2 {
+                lo[a] = lo[a].max(vel[a] - 2.0 * sd);
+                hi[a] = hi[a].min(vel[a] + 2.0 * sd);
+            }
+            v = Some(vel);
+            if sd == 0.0 {
+                break;
+            }
         }
-        // Sparse fixes: the window reaches at least the fix before and the fix after.
-        let lo = if lo == i && i > 0 && t_us[i] - t_us[i - 1] <= reach { i - 1 } else { lo };
-        let hi = if hi == i && i + 1 < t_us.len() && t_us[i + 1] - t_us[i] <= reach { i + 1 } else { hi };
-        let m = (hi + 1 - lo) as f64;
-        let tm = (lo..=hi).map(|j| (t_us[j] - t_us[i]) as f64 * 1e-6).sum::<f64>() / m;
-        let (mut stt, mut ste, mut stn) = (0.0, 0.0, 0.0);
-        for j in lo..=hi {
-            let dt = (t_us[j] - t_us[i]) as f64 * 1e-6 - tm;
-            stt += dt * dt;
-            ste += dt * e[j];
-            stn += dt * n[j];
-        }
-        let c = if stt > 0.0 {
-            let (ve, vn) = (ste / stt, stn / stt);
-            (ve.hypot(vn) >= opts.min_speed_mps).then(|| ve.atan2(vn))
-        } else {
-            None
-        };
-        course.push(c);
+        course.push(v.and_then(|[ve, vn]| (ve.hypot(vn) >= opts.min_speed_mps).then(|| ve.atan2(vn))));
     }
     let moving = course.iter().flatten().count();
     let slow = course.iter().map(Option::is_none).collect();
@@ -317,6 +346,110 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
         })
         .collect();
     (out, moving, slow)
+}
+
+/// The least-squares velocity (east, north, m/s) over the fixes within ±`half_us` of
+/// fix `i` (at least its neighbours, when within `reach_us`), and its 1-σ per axis for
+/// fixes of white noise `sigma_m`; `None` for a window of one fix.
+fn window_velocity(
+    t_us: &[i64],
+    e: &[f64],
+    n: &[f64],
+    i: usize,
+    half_us: i64,
+    reach_us: i64,
+    sigma_m: f64,
+) -> Option<([f64; 2], f64)> {
+    let mut lo = t_us[..i].partition_point(|&t| t < t_us[i] - half_us);
+    let mut hi = i + t_us[i..].partition_point(|&t| t <= t_us[i] + half_us) - 1;
+    // Sparse fixes: the window reaches at least the fix before and the fix after.
+    if lo == i && i > 0 && t_us[i] - t_us[i - 1] <= reach_us {
+        lo = i - 1;
+    }
+    if hi == i && i + 1 < t_us.len() && t_us[i + 1] - t_us[i] <= reach_us {
+        hi = i + 1;
+    }
+    let m = (hi + 1 - lo) as f64;
+    let tm = (lo..=hi).map(|j| (t_us[j] - t_us[i]) as f64 * 1e-6).sum::<f64>() / m;
+    let (mut stt, mut ste, mut stn) = (0.0, 0.0, 0.0);
+    for j in lo..=hi {
+        let dt = (t_us[j] - t_us[i]) as f64 * 1e-6 - tm;
+        stt += dt * dt;
+        ste += dt * e[j];
+        stn += dt * n[j];
+    }
+    (stt > 0.0).then(|| ([ste / stt, stn / stt], sigma_m / stt.sqrt()))
+}
+
+/// The fixes' white position noise per axis, m: the median departure of each fix from
+/// the line through its two neighbours (when both lie within `reach_us`), scaled for a
+/// normal error (each departure holds the fix's noise and its neighbours' shares); 0 for
+/// fewer than three fixes. A turn between neighbours adds to few departures, which the
+/// median passes over; an error that drifts slowly cancels in them.
+pub fn fix_noise_m(t_us: &[i64], e: &[f64], n: &[f64], reach_us: i64) -> f64 {
+    let mut d: Vec<f64> = departures(t_us, e, n, reach_us).into_iter().flatten().filter(|d| !d.is_nan()).collect();
+    median_noise(&mut d)
+}
+
+/// The running median of non-negative values (two heaps of their bit patterns, which
+/// order as the values do for non-negative floats).
+#[derive(Default)]
+struct RunningMedian {
+    lower: std::collections::BinaryHeap<u64>,
+    upper: std::collections::BinaryHeap<std::cmp::Reverse<u64>>,
+}
+
+impl RunningMedian {
+    fn push(&mut self, x: f64) {
+        let b = x.max(0.0).to_bits();
+        if self.lower.peek().is_some_and(|&top| b > top) {
+            self.upper.push(std::cmp::Reverse(b));
+        } else {
+            self.lower.push(b);
+        }
+        if self.lower.len() > self.upper.len() + 1 {
+            let m = self.lower.pop().unwrap_or_default();
+            self.upper.push(std::cmp::Reverse(m));
+        } else if self.upper.len() > self.lower.len() {
+            let std::cmp::Reverse(m) = self.upper.pop().unwrap_or_default();
+            self.lower.push(m);
+        }
+    }
+
+    /// The median so far (the lower of the middle two), 0 when empty.
+    fn median(&self) -> f64 {
+        self.lower.peek().map_or(0.0, |&b| f64::from_bits(b))
+    }
+}
+
+/// Each fix's departures (east, north) from the line through its neighbours, scaled to
+/// the fixes' own noise ([`fix_noise_m`]); NaN where a neighbour is missing or further
+/// than `reach_us`.
+fn departures(t_us: &[i64], e: &[f64], n: &[f64], reach_us: i64) -> Vec<[f64; 2]> {
+    (0..t_us.len())
+        .map(|i| {
+            if i == 0 || i + 1 >= t_us.len() {
+                return [f64::NAN; 2];
+            }
+            let (a, b) = (t_us[i] - t_us[i - 1], t_us[i + 1] - t_us[i]);
+            if a <= 0 || b <= 0 || a > reach_us || b > reach_us {
+                return [f64::NAN; 2];
+            }
+            let w = a as f64 / (a + b) as f64;
+            let scale = (1.0 + (1.0 - w).powi(2) + w * w).sqrt();
+            [e, n].map(|x| ((x[i] - (1.0 - w) * x[i - 1] - w * x[i + 1]) / scale).abs())
+        })
+        .collect()
+}
+
+/// The normal σ whose absolute values have the median of `d` (reordered); 0 when empty.
+fn median_noise(d: &mut [f64]) -> f64 {
+    if d.is_empty() {
+        return 0.0;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    *m / 0.674_49
 }
 
 #[cfg(test)]
@@ -400,5 +533,43 @@ mod tests {
         assert!(pt.pose_at(30_000_000).is_none(), "standing still");
         assert!(pt.pose_at(10_000_000).is_some() && pt.pose_at(50_000_000).is_some());
         assert!(pt.heading_note.contains("not used"), "{}", pt.heading_note);
+    }
+
+    /// An L-shaped walk at 1.4 m/s, 1 s fixes with 1 m of white noise (north 120 s, then
+    /// east): the fixes' noise is measured (within 15 %) and the course widens along each
+    /// leg (RMS error under 6°; the 4 s window alone: 11.9°). At that noise the wider
+    /// windows agree with the narrow one up to the corner, so the course is 20–45° off
+    /// for the 3 s after it, as a fixed 12 s window would be. Without noise the window
+    /// stays narrow: exact 2 s after the corner (a fixed 12 s window: 21° off).
+    #[test]
+    fn the_course_widens_along_a_leg_and_not_across_a_turn() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let g = Normal::new(0.0, 1.0).unwrap();
+        for (seed, noise) in [(1u64, 1.0), (2, 1.0), (3, 0.0)] {
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let (mut t_us, mut e, mut n, mut truth) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for k in 0..240 {
+                let (pe, pn, h) =
+                    if k < 120 { (0.0, 1.4 * k as f64, 0.0) } else { (1.4 * (k - 120) as f64, 168.0, 90.0) };
+                t_us.push(k * 1_000_000);
+                e.push(pe + noise * g.sample(&mut rng));
+                n.push(pn + noise * g.sample(&mut rng));
+                truth.push(f64::to_radians(h));
+            }
+            let sigma = fix_noise_m(&t_us, &e, &n, 15_000_000);
+            assert!((sigma - noise).abs() <= 0.15 * noise.max(0.01), "seed {seed}: noise {sigma}");
+            let (c, _, _) = course_over_ground(&t_us, &e, &n, &TrackOptions::default());
+            let legs: Vec<usize> = (10..110).chain(130..230).collect();
+            let rms = (legs.iter().map(|&k| crate::angle::wrap_pi(c[k] - truth[k]).powi(2)).sum::<f64>()
+                / legs.len() as f64)
+                .sqrt()
+                .to_degrees();
+            assert!(rms < 6.0 * noise.max(0.01), "seed {seed}: course RMS {rms:.1}°");
+            if noise == 0.0 {
+                let after = crate::angle::wrap_pi(c[122] - truth[122]).to_degrees().abs();
+                assert!(after < 1.0, "{after:.1}° off the new leg 2 s after the turn");
+            }
+        }
     }
 }
