@@ -288,7 +288,7 @@ fn gauss_newton(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, start
 
 /// Learns the noise model from the residuals of a fit: the floor σ that makes the median
 /// squared standardised residual that of a χ²₁ (0.455), and the tempering λ from the
-/// sandwich inflation of the residuals across windows ([`weights_inflation`]), but never
+/// sandwich inflation of the residuals across windows (`weights_inflation`), but never
 /// below `ν/n` for the `ν` degrees of freedom of its blocks and the `n` windows. The
 /// outlier share is kept from `base`.
 ///
@@ -323,7 +323,7 @@ fn weights_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], lo
 
 /// How much wider than the tempered model's own covariance (`H⁻¹/λ`) the reported 95 %
 /// region is to be; never below 1, and 1 for fewer than eight windows. The larger of
-/// - the weights' own inflation ([`weights_inflation`]), where λ was raised to its
+/// - the weights' own inflation (`weights_inflation`), where λ was raised to its
 ///   bound ([`learn_noise`]);
 /// - the [`super::sandwich::region_inflation`] `f` (ten blocks), its excess over 1
 ///   widened by Hotelling's ratio for its degrees of freedom. The model's own `H⁻¹` (the
