@@ -7,8 +7,9 @@
 //! fixes further apart (a watch that thins them to one every 5–12 s), so the window is
 //! one of time, not of a count of fixes; and widened further, to three times that, along
 //! a leg whose fixes are noisy for their spacing ([`course_over_ground`]). While the
-//! platform moves slower than `min_speed_mps` its course means nothing, and bearings there get no pose (a boat at
-//! anchor, a hovering drone, a walker who stops): they are not fused, and counted. A
+//! platform moves slower than `min_speed_mps` its course means nothing, and bearings
+//! there get no pose (a boat at anchor, a hovering drone, a walker who stops): they are
+//! not fused, and counted. A
 //! bearing inside a gap of more than `max_gap_s` between fixes (or heading samples), or
 //! outside the track's span, gets no pose either: the localizer stops fusing there
 //! rather than guess where the platform was.
@@ -308,7 +309,7 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
             }
             added += 1;
         }
-        let sigma = noise.median() / 0.674_49;
+        let sigma = noise.normal_sigma();
         // The widest window whose velocity every narrower one's interval still holds.
         let (mut lo, mut hi) = ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]);
         let mut v = None;
@@ -387,8 +388,11 @@ fn window_velocity(
 /// fewer than three fixes. A turn between neighbours adds to few departures, which the
 /// median passes over; an error that drifts slowly cancels in them.
 pub fn fix_noise_m(t_us: &[i64], e: &[f64], n: &[f64], reach_us: i64) -> f64 {
-    let mut d: Vec<f64> = departures(t_us, e, n, reach_us).into_iter().flatten().filter(|d| !d.is_nan()).collect();
-    median_noise(&mut d)
+    let mut m = RunningMedian::default();
+    for d in departures(t_us, e, n, reach_us).into_iter().flatten().filter(|d| !d.is_nan()) {
+        m.push(d);
+    }
+    m.normal_sigma()
 }
 
 /// The running median of non-negative values (two heaps of their bit patterns, which
@@ -416,9 +420,10 @@ impl RunningMedian {
         }
     }
 
-    /// The median so far (the lower of the middle two), 0 when empty.
-    fn median(&self) -> f64 {
-        self.lower.peek().map_or(0.0, |&b| f64::from_bits(b))
+    /// The σ of a normal error whose absolute values have the median so far (the lower
+    /// of the middle two); 0 when empty.
+    fn normal_sigma(&self) -> f64 {
+        self.lower.peek().map_or(0.0, |&b| f64::from_bits(b)) / 0.674_49
     }
 }
 
@@ -440,16 +445,6 @@ fn departures(t_us: &[i64], e: &[f64], n: &[f64], reach_us: i64) -> Vec<[f64; 2]
             [e, n].map(|x| ((x[i] - (1.0 - w) * x[i - 1] - w * x[i + 1]) / scale).abs())
         })
         .collect()
-}
-
-/// The normal σ whose absolute values have the median of `d` (reordered); 0 when empty.
-fn median_noise(d: &mut [f64]) -> f64 {
-    if d.is_empty() {
-        return 0.0;
-    }
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
-    *m / 0.674_49
 }
 
 #[cfg(test)]
