@@ -322,15 +322,14 @@ fn weights_inflation(windows: &[Window], r: &[f64], floor: f64, th: [f64; 3], lo
 }
 
 /// How much wider than the tempered model's own covariance (`H⁻¹/λ`) the reported 95 %
-/// region is to be; never below 1, and 1 for fewer than eight windows. The larger of
+/// region is to be: the larger of two inflations, over `1/λ`; never below 1, and 1 for
+/// fewer than eight windows. The two:
 /// - the weights' own inflation (`weights_inflation`), where λ was raised to its
 ///   bound ([`learn_noise`]);
 /// - the [`super::sandwich::region_inflation`] `f` (ten blocks), its excess over 1
 ///   widened by Hotelling's ratio for its degrees of freedom. The model's own `H⁻¹` (the
 ///   windows' σ and the floor, from every window) is known far better than the excess
-///   the blocks measure, so white windows (`f` about 1) are not widened;
-///
-/// over `1/λ`.
+///   the blocks measure, so white windows (`f` about 1) are not widened.
 pub fn region_widening(windows: &[Window], th: [f64; 3], noise: &NoiseModel, loss: Loss) -> f64 {
     if windows.len() < 8 || noise.temper <= 0.0 {
         return 1.0;
