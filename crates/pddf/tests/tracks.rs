@@ -62,103 +62,18 @@ fn walk_from_a_watch() {
     assert!(strict.pose_at(t0).is_some());
 }
 
-/// A survey along a real track by a generator of this file's own, whose array points
-/// where the platform truly faces: the direction of the straight leg between the two fixes
-/// it is between (for the boat, the file's own heading: it crabs with the leeway), plus a
-/// hand-held sway of ±6° at 0.9 Hz. Bearings at 10 Hz with 4° of white error, a tag
-/// `side_m` beside the track's middle. Returns the track, the bearings relative to the
-/// array, the same as world azimuths (the true heading added) and the tag (east, north of
-/// the first fix).
-fn true_heading_survey(
-    t: &pddf::gps::Track,
-    minutes: f64,
-    side_m: f64,
-    seed: u64,
-) -> (pddf::gps::Track, Vec<pddf::bearing::BearingRecord>, Vec<pddf::bearing::BearingRecord>, (f64, f64)) {
-    use rand::SeedableRng;
-    use rand_distr::{Distribution, Normal};
-    let mid = t.fixes[t.fixes.len() / 2].timestamp_us;
-    let half = (minutes * 30e6) as i64;
-    let mut sub = t.clone();
-    sub.fixes.retain(|f| (f.timestamp_us - mid).abs() <= half);
-    sub.headings.retain(|h| (h.timestamp_us - mid).abs() <= half);
-    let f0 = sub.fixes[0];
-    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: f0.lat_deg, lon_deg: f0.lon_deg, alt_m: 0.0 });
-    let en: Vec<(i64, f64, f64)> = sub
-        .fixes
-        .iter()
-        .map(|f| (f.timestamp_us, frame.en(f.lat_deg, f.lon_deg)))
-        .map(|(t, (e, n))| (t, e, n))
-        .collect();
-    // The tag beside the middle fix, square to the leg there.
-    let m = en.len() / 2;
-    let (dx, dy) = (en[m + 1].1 - en[m - 1].1, en[m + 1].2 - en[m - 1].2);
-    let l = dx.hypot(dy);
-    let tag = (en[m].1 + side_m * dy / l, en[m].2 - side_m * dx / l);
-    let file_heading = |t_us: i64| -> Option<f64> {
-        let k = sub.headings.partition_point(|h| h.timestamp_us <= t_us);
-        (k > 0).then(|| sub.headings[k - 1].heading_deg.to_radians())
-    };
-    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-    let white = Normal::new(0.0, 4f64.to_radians()).unwrap();
-    let (mut rel, mut world) = (Vec::new(), Vec::new());
-    for w in en.windows(2) {
-        let ((ta, ea, na), (tb, eb, nb)) = (w[0], w[1]);
-        let leg = (eb - ea).atan2(nb - na);
-        let mut t_us = ta;
-        while t_us < tb {
-            let u = (t_us - ta) as f64 / (tb - ta) as f64;
-            let (e, n) = (ea + u * (eb - ea), na + u * (nb - na));
-            let sway = 6f64.to_radians() * (std::f64::consts::TAU * 0.9 * (t_us - en[0].0) as f64 * 1e-6).sin();
-            let heading = file_heading(t_us).unwrap_or(leg) + sway;
-            let az = (tag.0 - e).atan2(tag.1 - n);
-            let b = az - heading + white.sample(&mut rng);
-            let rec = |deg: f64| pddf::bearing::BearingRecord {
-                timestamp_us: t_us,
-                bearing_deg: deg.rem_euclid(360.0),
-                confidence: 0.9,
-                sigma_deg: None,
-                tag_hz: None,
-                snr_db: None,
-            };
-            rel.push(rec(b.to_degrees()));
-            world.push(rec((b + heading).to_degrees()));
-            t_us += 100_000;
-        }
-    }
-    (sub, rel, world, tag)
-}
-
 /// The bar on real tracks: pddf, reading the heading as a user's run would (the
 /// course over ground for the watch; the boat's HDG), is within max(2× the reference,
 /// the reference + 2 m), the reference being the batch fit given the true heading (world
 /// azimuths). Over two seeds each.
 #[test]
 fn real_tracks_against_a_reference_given_the_true_heading() {
-    use pddf::localize::locate::{LocateConfig, Method, locate};
+    use pddf::sim::along_track::{against_reference, survey_along};
     for (file, minutes, side) in [("garmin-stroll-2017.gpx", 10.0, 40.0), ("zeus9-ijsselmeer-2018.nmea", 2.0, 60.0)] {
         let t = load_track(&data(file)).unwrap();
         for seed in 1..=2 {
-            let (sub, rel, world, tag) = true_heading_survey(&t, minutes, side, seed);
-            let opts = TrackOptions::default();
-            let poses = PoseTrack::new(&sub, &opts, file).unwrap();
-            let (center, size) = pddf::localize::checks::search_region(&poses);
-            let cfg = LocateConfig {
-                particles: 10_000,
-                seed,
-                grid_center_en: Some(center),
-                grid_size_m: size,
-                ..Default::default()
-            };
-            let err = |r: &pddf::localize::locate::LocateResult| {
-                let e = r.last().unwrap();
-                (e.east_m - tag.0).hypot(e.north_m - tag.1)
-            };
-            let ours = err(&locate(&rel, &poses, &cfg, &mut |_, _, _| {}).unwrap());
-            let north = TrackOptions { heading: pddf::gps::pose::HeadingMode::North, ..Default::default() };
-            let wposes = PoseTrack::new(&sub, &north, file).unwrap();
-            let refc = LocateConfig { method: Method::Batch, heading_offset: false, ..cfg.clone() };
-            let reference = err(&locate(&world, &wposes, &refc, &mut |_, _, _| {}).unwrap());
+            let survey = survey_along(&t, minutes, side, seed).unwrap();
+            let (ours, reference) = against_reference(&survey, file, 10_000, seed).unwrap();
             eprintln!("{file} seed {seed}: pddf {ours:.2} m, reference (true heading) {reference:.2} m");
             assert!(
                 ours <= (2.0 * reference).max(reference + 2.0),

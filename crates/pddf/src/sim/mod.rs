@@ -3,6 +3,7 @@
 //! [`recording`] makes IQ of a switched array receiving a tag, with the impairments a
 //! HackRF shows. Seeded and reproducible: the same scenario and seed give the same bytes.
 
+pub mod along_track;
 pub mod eval;
 pub mod files;
 pub mod generator;
