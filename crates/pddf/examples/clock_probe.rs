@@ -5,6 +5,10 @@
 //! 1-σ, then per path the largest and RMS error and the share within 0.1 s.
 //!
 //!     cargo run --release -p pddf --example clock_probe -- [seeds] [first_seed]
+//!
+//! `CP_GPS_HZ=10` writes the track (fixes and heading) at 10 Hz instead of 1 Hz: with
+//! the heading sampled once a second, an instant turn is placed only within its second,
+//! which sets the walk's limit; `CP_PATHS=walk` runs those paths alone.
 
 use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::localize::batch::BatchConfig;
@@ -18,9 +22,14 @@ use rand::{RngExt, SeedableRng};
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let (n, first) = (args.first().copied().unwrap_or(8), args.get(1).copied().unwrap_or(1));
+    let gps_hz: f64 = std::env::var("CP_GPS_HZ").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let only = std::env::var("CP_PATHS").unwrap_or_default();
     for (name, path) in
         [("figure8", PathKind::Figure8), ("lawnmower", PathKind::Lawnmower), ("walk", PathKind::Waypoints)]
     {
+        if !only.is_empty() && !only.split(',').any(|p| p == name) {
+            continue;
+        }
         let mut errs = Vec::new();
         for seed in first..first + n {
             let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed * 31 + 5);
@@ -33,6 +42,7 @@ fn main() {
                 path,
                 path_size_m: if path == PathKind::Lawnmower { 120.0 } else { 40.0 },
                 waypoints,
+                gps_rate_hz: gps_hz,
                 ..Default::default()
             };
             let sv = simulate_survey(&s);

@@ -7,8 +7,8 @@
 //! This generator is independent of [`super::survey`]'s: the platform moves along the
 //! straight leg between the two fixes it is between, the array points where the platform
 //! truly faces (the file's heading where it has one, turning evenly between its samples,
-//! else the leg's direction) plus a
-//! hand-held sway of ±6° at 0.9 Hz, and each bearing has 4° of white error.
+//! else the leg's direction) plus a hand-held sway of ±6° at 0.9 Hz, and each bearing has
+//! 4° of white error.
 
 use crate::bearing::BearingRecord;
 use crate::geo::{LatLon, LocalFrame};
