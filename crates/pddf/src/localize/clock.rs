@@ -5,12 +5,13 @@
 //! while the platform turns, that heading is wrong by the turn rate times `τ`, and the
 //! bearings stop meeting at one point. The estimate is the `τ` (seconds added to every
 //! bearing's timestamp) that minimises the robust batch cost of the windows built with
-//! it: the profile cost over `τ`, from a 1 s grid over the range, refined to 0.01 s by
-//! golden-section search, on the confident bearings pooled in the array's frame over
-//! bins of their own clock (at most 1500, each then a window of its own, so the profile
-//! is smooth in `τ`); the noise model is learned once at the grid's best and held,
-//! so every `τ` is judged on the same scale. Its 1-σ is `1/√C''(τ)` from the cost's
-//! curvature (the cost is a tempered negative log-likelihood). Only the bearings that
+//! it: the profile cost over `τ`, from a 1 s grid over the range, refined by a parabola
+//! fitted to the profile near the grid's best, on the confident bearings pooled in the
+//! array's frame over bins of their own clock (at most 1500, of irregular lengths, each
+//! then a window of its own, so the profile is smooth in `τ`); the noise model is
+//! learned once at the grid's best and held, so every `τ` is judged on the same scale.
+//! Its 1-σ is `1/√C''(τ)` from the fitted parabola's curvature (the cost is a tempered
+//! negative log-likelihood; on smooth paths this σ is about twice the errors measured). Only the bearings that
 //! have a pose for every `τ` in the range are used, so each is scored on the same set.
 //! Not every path shows the offset: on a straight line at constant speed it only slides
 //! the platform along it, and on a circle at constant speed it is the same as rotating
@@ -70,6 +71,50 @@ fn profile(
         Some(f) => batch::cost(&windows, noise, bcfg, [f.east_m, f.north_m, f.heading_offset_rad]),
         None => f64::INFINITY,
     }
+}
+
+/// The least-squares parabola through `cost` at 21 points over `center ± half`: its
+/// vertex and its second derivative, `None` unless it curves upwards.
+fn parabola(cost: &dyn Fn(f64) -> f64, center: f64, half: f64) -> Option<(f64, f64)> {
+    // Normal equations in u = (τ − center) / half, for conditioning.
+    let (mut m, mut r) = ([[0.0f64; 3]; 3], [0.0f64; 3]);
+    for k in -10..=10 {
+        let u = k as f64 / 10.0;
+        let y = cost(center + u * half);
+        if !y.is_finite() {
+            return None;
+        }
+        let row = [1.0, u, u * u];
+        for a in 0..3 {
+            for b in 0..3 {
+                m[a][b] += row[a] * row[b];
+            }
+            r[a] += row[a] * y;
+        }
+    }
+    let [_, b, c] = solve3(m, r)?;
+    (c > 0.0).then(|| (center - b / (2.0 * c) * half, 2.0 * c / (half * half)))
+}
+
+/// `m x = r` by Cramer's rule; `None` when singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-300 {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (j, xj) in x.iter_mut().enumerate() {
+        let mut a = m;
+        for i in 0..3 {
+            a[i][j] = r[i];
+        }
+        *xj = det(a) / d;
+    }
+    Some(x)
 }
 
 /// Estimates the offset within `±range_s` (see the module docs).
@@ -133,27 +178,25 @@ pub fn estimate_clock_offset(
     let (c_min, best) = profile_grid.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
     let near: Vec<f64> = profile_grid.iter().filter(|p| p.0 <= c_min + 1.92).map(|p| p.1).collect();
     let interval_s = (near.iter().copied().fold(best, f64::min), near.iter().copied().fold(best, f64::max));
-    // Golden-section refinement within a grid step either side.
+    // The profile near the grid's best: a parabola fitted by least squares to it over a
+    // grid step either side, then over twice the first fit's σ either side of its vertex
+    // (0.3 s at least); its vertex is the estimate and its curvature C''(τ). The profile
+    // is bumpy at the scale of the fixes' spacing (each shift moves the bins past
+    // different noisy fixes): at 10 Hz fixes a search for its lowest point (golden
+    // section, as before) stopped in a bump 0.35 s from the truth, and the curvature at a
+    // bump claimed a σ of 0.06 s.
     let cost = |t: f64| profile(&usable, poses, wopts, &noise, bcfg, t);
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (best - 1.0, best + 1.0);
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (cost(c), cost(d));
-    while b - a > 0.01 {
-        if fc < fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = cost(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = cost(d);
+    let mut fit = parabola(&cost, best, 1.0);
+    if let Some((vertex, curv)) = fit {
+        let half = (2.0 / curv.sqrt()).clamp(0.3, 1.0);
+        if (vertex - best).abs() <= 1.0 {
+            fit = parabola(&cost, vertex, half).or(fit);
         }
     }
-    let tau = 0.5 * (a + b);
-    let h = 0.1;
-    let curv = (cost(tau + h) - 2.0 * cost(tau) + cost(tau - h)) / (h * h);
-    let mut sd_s = if curv > 0.0 && curv.is_finite() { 1.0 / curv.sqrt() } else { f64::INFINITY };
+    let (tau, mut sd_s) = match fit {
+        Some((v, curv)) if (v - best).abs() <= 1.5 => (v, 1.0 / curv.sqrt()),
+        _ => (best, f64::INFINITY),
+    };
     // An interval wider than the grid can resolve (more than a step either side) is the
     // honest spread: its half-width over 1.96, and half a step for the grid.
     if interval_s.1 - interval_s.0 > 2.0 {
@@ -189,13 +232,45 @@ mod tests {
             let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
             let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
 
-            // Within three of its own σ, which is 0.12–0.22 s here (the bearings' 3 s
+            // Within three of its own σ, which is 0.17–0.34 s here (the bearings' 3 s
             // correlated error against a turn rate of about 2°/s sets it; at 20 Hz every
             // bearing counts, four to a 0.2 s bin, and the learned inflation has the
-            // correlated part's whole weight). Errors 0.05, 0.15, 0.01 s.
+            // correlated part's whole weight). Errors 0.02, 0.10, 0.03 s (0.05, 0.15,
+            // 0.01 s with the golden-section search; its σ 0.12–0.22 s from the
+            // curvature over ±0.1 s, where the profile's bumps add to it).
             let err = (c.offset_s - tau).abs();
-            assert!(err < 3.0 * c.sd_s && c.sd_s < 0.25 && err < 0.25, "seed {seed}: {c:?} for {tau}");
+            eprintln!("seed {seed}: error {err:.3} s, σ {:.3} s", c.sd_s);
+            assert!(err < 3.0 * c.sd_s && c.sd_s < 0.4 && err < 0.25, "seed {seed}: {c:?} for {tau}");
             assert!(c.observable(10.0) && c.interval_s.1 - c.interval_s.0 <= 2.0, "seed {seed}: {c:?}");
+        }
+    }
+
+    /// Fixes at 10 Hz: the pose between two fixes is interpolated, its noise smaller
+    /// between them than at one, and with bins as regular as the fixes the profile swung
+    /// by ±10 with the fixes' 0.1 s period, more than its own rise over 0.5 s; the lowest
+    /// point a golden-section search found was 0.2–0.35 s off, its curvature claiming
+    /// 0.05 s. With irregular bins and a parabola fitted over the profile near its best:
+    /// within 0.15 s, each within three of its σ.
+    #[test]
+    fn fixes_at_ten_hertz_do_not_make_the_profile_bumpy() {
+        for (seed, tau) in [(1u64, 8.83f64), (3, 0.91), (4, 5.11), (5, -7.47)] {
+            let s = SurveyScenario {
+                duration_s: 300.0,
+                bearing_rate_hz: 40.0,
+                seed,
+                path: crate::sim::survey::PathKind::Figure8,
+                path_size_m: 40.0,
+                gps_rate_hz: 10.0,
+                ..Default::default()
+            };
+            let sv = simulate_survey(&s);
+            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+            let late = shifted(&sv.bearings, -tau);
+            let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
+            let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
+            let err = (c.offset_s - tau).abs();
+            eprintln!("seed {seed}: error {err:.3} s, σ {:.3} s", c.sd_s);
+            assert!(err < 0.25 && err < 3.0 * c.sd_s, "seed {seed}: {c:?} for {tau}");
         }
     }
 

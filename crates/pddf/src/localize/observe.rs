@@ -188,22 +188,39 @@ impl Pool {
     }
 }
 
-/// The bearings pooled in the array's own frame over bins of `bin_s` seconds of their
-/// own clock, each bin a bearing of its own (its weighted centre time, its robust mean
-/// relative bearing, its pooled σ and mean confidence), in time order. For what moves
-/// the bearings in time against the track (a clock offset being searched): windows
-/// pooled after the pose is looked up would change their boundaries with every shift.
-/// A bin whose bearings are uniform gives none; the caller chooses which bearings to
-/// give (by confidence, say).
+/// The bearings pooled in the array's own frame over bins of about `bin_s` seconds of
+/// their own clock, each bin a bearing of its own (its weighted centre time, its robust
+/// mean relative bearing, its pooled σ and mean confidence), in time order (the bearings
+/// must be). For what moves the bearings in time against the track (a clock offset being
+/// searched): windows pooled after the pose is looked up would change their boundaries
+/// with every shift. A bin whose bearings are uniform gives none; the caller chooses
+/// which bearings to give (by confidence, say).
+///
+/// The bins are 0.75–1.25 `bin_s` long, in a golden-ratio sequence, not all alike:
+/// the pose between two fixes is interpolated, and its noise is smaller between fixes
+/// than at one, so bins as regular as the fixes (0.2 s against 10 Hz fixes) would sit
+/// all at once at fixes or between them as the shift is tried, and the cost would swing
+/// with the fixes' period (by more than the offset's own curvature over half a second,
+/// on a figure-8 at 10 Hz). Irregular bins meet the fixes at every phase.
 pub fn pool_in_array_frame(bearings: &[BearingRecord], bin_s: f64, min_sigma_deg: f64) -> Vec<BearingRecord> {
     let bin_us = ((bin_s * 1e6) as i64).max(1);
+    let width = |k: u64| {
+        let phi = (k as f64 * 0.618_033_988_749_894_9).fract();
+        ((0.75 + 0.5 * phi) * bin_us as f64).round().max(1.0) as i64
+    };
     let (mut acc, mut pooled, mut stats) = (Pool::default(), Vec::new(), WindowStats::default());
-    let mut cur = i64::MIN;
+    let (mut k, mut end) = (0u64, i64::MIN);
     for b in bearings {
-        let id = b.timestamp_us.div_euclid(bin_us);
-        if id != cur {
+        if b.timestamp_us >= end {
             acc.flush(&mut pooled, &mut stats);
-            cur = id;
+            // The next bin: where this one ends, or from this bearing after a gap.
+            let start = if end != i64::MIN && b.timestamp_us - end < bin_us { end } else { b.timestamp_us };
+            k += 1;
+            end = start + width(k);
+            while b.timestamp_us >= end {
+                k += 1;
+                end += width(k);
+            }
         }
         let sigma_deg = b.sigma_deg.unwrap_or_else(|| sigma_from_confidence(b.confidence)).max(min_sigma_deg);
         acc.start.get_or_insert((b.timestamp_us, 0.0, 0.0));
@@ -353,12 +370,17 @@ mod tests {
             .collect();
         let confident: Vec<BearingRecord> = bs.into_iter().filter(|b| b.confidence >= 0.5).collect();
         let p = pool_in_array_frame(&confident, 0.2, 0.5);
-        assert_eq!(p.len(), 50);
-        assert!(p.windows(2).all(|w| w[1].timestamp_us - w[0].timestamp_us > 150_000));
+        // Bins of 0.15–0.25 s over 10 s: 40 to 67 of them, 46 to 54 with their mean 0.2 s.
+        assert!((46..=54).contains(&p.len()), "{} bins", p.len());
+        let gaps: Vec<i64> = p.windows(2).map(|w| w[1].timestamp_us - w[0].timestamp_us).collect();
+        assert!(gaps.iter().all(|&g| (100_000..=300_000).contains(&g)), "{gaps:?}");
+        // Not all alike: irregular against the fixes.
+        assert!(gaps.iter().max().unwrap() - gaps.iter().min().unwrap() >= 50_000, "{gaps:?}");
         for r in &p {
-            // 18 of the 20 rows in each bin (the caller left the low-confidence ones out).
+            // 13 to 23 of each bin's 15 to 25 rows (the caller left the low-confidence
+            // ones out).
             let s = r.sigma_deg.unwrap();
-            assert!((0.8..1.6).contains(&(s / (5.0 / 18f64.sqrt()))), "{r:?}");
+            assert!((5.0 / 23f64.sqrt() * 0.8..5.0 / 13f64.sqrt() * 1.6).contains(&s), "{r:?}");
             assert!(crate::angle::diff_deg(r.bearing_deg, 358.0).abs() < 4.0 * s, "{r:?}");
         }
     }
