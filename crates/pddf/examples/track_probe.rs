@@ -7,9 +7,18 @@
 //!     cargo run --release -p pddf --example track_probe -- TRACK [minutes] [side_m] [seeds] [particles]
 //!
 //! Defaults: 10 minutes, 40 m to the right, seeds 1–2, 10,000 particles (the test's).
+//!
+//! `TP_CLOCK=1` instead puts the bearings' clock off by a random τ within ±10 s per seed
+//! and prints how closely `--time-offset auto`'s estimate recovers it on the track.
 
-use pddf::gps::load_track;
+use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::localize::batch::BatchConfig;
+use pddf::localize::checks::search_region;
+use pddf::localize::clock::estimate_clock_offset;
+use pddf::localize::job::{AUTO_RANGE_S, shift_bearings};
+use pddf::localize::observe::WindowOptions;
 use pddf::sim::along_track::{against_reference, survey_along};
+use rand::{RngExt, SeedableRng};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -21,6 +30,9 @@ fn main() {
     let (minutes, side, seeds, particles) = (num(1, 10.0), num(2, 40.0), num(3, 2.0) as u64, num(4, 10_000.0) as usize);
     let run = || -> pddf::Result<()> {
         let track = load_track(std::path::Path::new(file))?;
+        if std::env::var("TP_CLOCK").is_ok_and(|v| v == "1") {
+            return clock(&track, file, minutes, side, seeds);
+        }
         let (mut lo, mut lr, mut within) = (0.0, 0.0, 0);
         for seed in 1..=seeds {
             let survey = survey_along(&track, minutes, side, seed)?;
@@ -47,4 +59,32 @@ fn main() {
         eprintln!("track_probe: {e}");
         std::process::exit(1);
     }
+}
+
+/// The clock offset recovered on the track: per seed the error and the reported σ, then
+/// the RMS and largest error and how many came within 0.1 s.
+fn clock(track: &pddf::gps::Track, file: &str, minutes: f64, side: f64, seeds: u64) -> pddf::Result<()> {
+    let mut errs = Vec::new();
+    for seed in 1..=seeds {
+        let survey = survey_along(track, minutes, side, seed)?;
+        let tau = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed * 31 + 5).random_range(-10.0..10.0);
+        let poses = PoseTrack::new(&survey.track, &TrackOptions::default(), file)?;
+        let mut late = survey.relative.clone();
+        shift_bearings(&mut late, -tau);
+        let (center, size) = search_region(&poses);
+        let bcfg = BatchConfig { center_en: center, size_m: size, ..Default::default() };
+        let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, AUTO_RANGE_S)?;
+        let e = c.offset_s - tau;
+        println!("seed {seed}: τ {tau:+6.2} s, error {e:+.3} s, reported σ {:.3} s", c.sd_s);
+        errs.push(e.abs());
+    }
+    let k = errs.len().max(1) as f64;
+    println!(
+        "largest error {:.3} s, RMS {:.3} s, {} of {} within 0.1 s",
+        errs.iter().copied().fold(0.0, f64::max),
+        (errs.iter().map(|e| e * e).sum::<f64>() / k).sqrt(),
+        errs.iter().filter(|&&e| e <= 0.1).count(),
+        errs.len()
+    );
+    Ok(())
 }
