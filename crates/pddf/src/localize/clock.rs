@@ -211,27 +211,34 @@ mod tests {
     use crate::gps::TrackOptions;
     use crate::sim::survey::{SurveyScenario, simulate_survey};
 
+    /// The offset estimated on a 300 s figure-8 (40 m) whose bearings' clock runs `tau`
+    /// behind (their stamps `tau` early), searched within ±10 s.
+    fn figure8_offset(seed: u64, tau: f64, bearing_rate_hz: f64, gps_rate_hz: f64) -> ClockOffset {
+        // A figure-8: its turn rate changes sign, so a shift in time cannot be taken up by
+        // rotating the tag about a circle's centre, as it can on a circle at constant
+        // speed (where the offset is not observable).
+        let s = SurveyScenario {
+            duration_s: 300.0,
+            bearing_rate_hz,
+            seed,
+            path: crate::sim::survey::PathKind::Figure8,
+            path_size_m: 40.0,
+            gps_rate_hz,
+            ..Default::default()
+        };
+        let sv = simulate_survey(&s);
+        let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+        let late = shifted(&sv.bearings, -tau);
+        let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
+        let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
+        eprintln!("seed {seed}: error {:.3} s, σ {:.3} s", (c.offset_s - tau).abs(), c.sd_s);
+        c
+    }
+
     #[test]
     fn recovers_offsets_on_a_path_that_turns() {
         for (seed, tau) in [(1u64, 3.7f64), (2, -8.2), (4, 9.6)] {
-            // A figure-8: its turn rate changes sign, so a shift in time cannot be taken up
-            // by rotating the tag about a circle's centre, as it can on a circle at constant
-            // speed (where the offset is not observable).
-            let s = SurveyScenario {
-                duration_s: 300.0,
-                bearing_rate_hz: 20.0,
-                seed,
-                path: crate::sim::survey::PathKind::Figure8,
-                path_size_m: 40.0,
-                ..Default::default()
-            };
-            let sv = simulate_survey(&s);
-            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
-            // The bearings' clock runs `tau` behind: their stamps are `tau` early.
-            let late = shifted(&sv.bearings, -tau);
-            let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
-            let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
-
+            let c = figure8_offset(seed, tau, 20.0, 1.0);
             // Within three of its own σ, which is 0.17–0.34 s here (the bearings' 3 s
             // correlated error against a turn rate of about 2°/s sets it; at 20 Hz every
             // bearing counts, four to a 0.2 s bin, and the learned inflation has the
@@ -239,7 +246,6 @@ mod tests {
             // 0.01 s with the golden-section search; its σ 0.12–0.22 s from the
             // curvature over ±0.1 s, where the profile's bumps add to it).
             let err = (c.offset_s - tau).abs();
-            eprintln!("seed {seed}: error {err:.3} s, σ {:.3} s", c.sd_s);
             assert!(err < 3.0 * c.sd_s && c.sd_s < 0.4 && err < 0.25, "seed {seed}: {c:?} for {tau}");
             assert!(c.observable(10.0) && c.interval_s.1 - c.interval_s.0 <= 2.0, "seed {seed}: {c:?}");
         }
@@ -248,28 +254,14 @@ mod tests {
     /// Fixes at 10 Hz: the pose between two fixes is interpolated, its noise smaller
     /// between them than at one, and with bins as regular as the fixes the profile swung
     /// by ±10 with the fixes' 0.1 s period, more than its own rise over 0.5 s; the lowest
-    /// point a golden-section search found was 0.2–0.35 s off, its curvature claiming
-    /// 0.05 s. With irregular bins and a parabola fitted over the profile near its best:
-    /// within 0.15 s, each within three of its σ.
+    /// point a golden-section search found could lie in a bump (seed 4: 0.24 s off, its
+    /// curvature claiming σ 0.07 s). With irregular bins and a parabola fitted over the
+    /// profile near its best: errors 0.20, 0.01, 0.08, 0.14 s, each within three of its σ.
     #[test]
     fn fixes_at_ten_hertz_do_not_make_the_profile_bumpy() {
         for (seed, tau) in [(1u64, 8.83f64), (3, 0.91), (4, 5.11), (5, -7.47)] {
-            let s = SurveyScenario {
-                duration_s: 300.0,
-                bearing_rate_hz: 40.0,
-                seed,
-                path: crate::sim::survey::PathKind::Figure8,
-                path_size_m: 40.0,
-                gps_rate_hz: 10.0,
-                ..Default::default()
-            };
-            let sv = simulate_survey(&s);
-            let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
-            let late = shifted(&sv.bearings, -tau);
-            let bcfg = BatchConfig { center_en: poses.frame.en(52.0, 5.0), size_m: 600.0, ..Default::default() };
-            let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, 10.0).unwrap();
+            let c = figure8_offset(seed, tau, 40.0, 10.0);
             let err = (c.offset_s - tau).abs();
-            eprintln!("seed {seed}: error {err:.3} s, σ {:.3} s", c.sd_s);
             assert!(err < 0.25 && err < 3.0 * c.sd_s, "seed {seed}: {c:?} for {tau}");
         }
     }
