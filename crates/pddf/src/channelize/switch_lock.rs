@@ -24,7 +24,7 @@
 //! - **What cannot be seen.** Which dwell is antenna 0 is invisible blind (a whole-dwell
 //!   slip reads as a rotation of every bearing by 360°/M): the bearings are ambiguous by
 //!   `k·360°/M` unless a calibration says otherwise, and a drop of unknown size may add
-//!   such a rotation. [`SwitchLock::events`] says so each time.
+//!   such a rotation. `SwitchLock::events` says so each time.
 //!
 //! A drop late in a window may show only in the next one, so each window is held until
 //! the next is decided and a slip flags both: output is delayed by up to two windows

@@ -26,7 +26,7 @@ pub fn split_table(t: &[num_complex::Complex<f64>]) -> (Vec<f32>, Vec<f32>) {
     (tre, tim)
 }
 
-/// Result of [`cdot`]: `Σ x·t` and the plain sums of I and Q.
+/// Result of `cdot`: `Σ x·t` and the plain sums of I and Q.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Dot {
     /// Real part of `Σ x_k t_k`.

@@ -3,7 +3,7 @@
 //!
 //! Two kinds of kernel:
 //! - **Portable loops**, written in independent lanes so the compiler vectorises them,
-//!   compiled once for each target of the one list in [`vectorised!`] (AVX-512, AVX2+FMA,
+//!   compiled once for each target of the one list in `vectorised!` (AVX-512, AVX2+FMA,
 //!   NEON, and the baseline) by `multiversion`, which picks the best at the first call.
 //!   The particle filter's likelihood and resampling passes, the dot products of the
 //!   channelizers.
