@@ -150,3 +150,64 @@ pub fn against_reference(survey: &AlongTrack, label: &str, particles: usize, see
     let reference = err(&locate(&survey.world, &wposes, &refc, &mut |_, _, _| {})?)?;
     Ok((ours, reference))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gps::{Fix, HeadingSample};
+
+    /// A walk due north at 1.5 m/s, a fix a second, for `secs` seconds; with a heading
+    /// column of 90° (an array turned to face east) when `east_facing`.
+    fn north_walk(secs: usize, east_facing: bool) -> Track {
+        let frame = LocalFrame::new(LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        let mut t = Track::default();
+        for k in 0..secs {
+            let (lat_deg, lon_deg) = frame.latlon(0.0, 1.5 * k as f64);
+            let timestamp_us = 1_700_000_000_000_000 + k as i64 * 1_000_000;
+            t.fixes.push(Fix { timestamp_us, lat_deg, lon_deg, alt_m: None });
+            if east_facing {
+                t.headings.push(HeadingSample { timestamp_us, heading_deg: 90.0 });
+            }
+        }
+        t
+    }
+
+    /// The conventions: the tag lies `side_m` to the right of the path (east, walking
+    /// north); each world azimuth is its relative bearing plus the heading the array
+    /// faced (the file's or the path's, swaying within 6°), and scatters about the true
+    /// azimuth by the 4° white error alone, centred on it.
+    #[test]
+    fn the_tag_is_to_the_right_and_the_bearings_point_at_it() {
+        for (east_facing, heading_deg) in [(false, 0.0), (true, 90.0)] {
+            let s = survey_along(&north_walk(121, east_facing), 2.0, 40.0, 3).unwrap();
+            let (te, tn) = s.tag_en;
+            assert!((te - 40.0).abs() < 1e-6 && (tn - 90.0).abs() < 1e-6, "tag at {te:.3},{tn:.3}");
+            assert_eq!(s.relative.len(), s.world.len());
+            assert!(s.relative.len() >= 1190, "{} bearings", s.relative.len());
+            let (mut sum, mut sum2) = (0.0, 0.0);
+            for (r, w) in s.relative.iter().zip(&s.world) {
+                let turned = crate::angle::diff_deg(w.bearing_deg, r.bearing_deg);
+                // The heading faced: the file's (or the path's), and the sway within 6°.
+                assert!(crate::angle::diff_deg(turned, heading_deg).abs() <= 6.0 + 1e-6, "{r:?} {w:?}");
+                let k = (w.timestamp_us - s.track.fixes[0].timestamp_us) as f64 * 1e-6;
+                let az = (te - 0.0).atan2(tn - 1.5 * k).to_degrees();
+                let e = crate::angle::diff_deg(w.bearing_deg, az);
+                (sum, sum2) = (sum + e, sum2 + e * e);
+            }
+            let n = s.world.len() as f64;
+            let (mean, rms) = (sum / n, (sum2 / n).sqrt());
+            assert!(mean.abs() < 0.5 && (3.6..4.4).contains(&rms), "mean {mean:.2}°, RMS {rms:.2}°");
+        }
+    }
+
+    #[test]
+    fn a_track_too_short_or_standing_still_is_refused() {
+        assert!(survey_along(&north_walk(2, false), 2.0, 40.0, 1).is_err());
+        let mut still = north_walk(30, false);
+        for f in &mut still.fixes {
+            (f.lat_deg, f.lon_deg) = (52.0, 5.0);
+        }
+        assert!(survey_along(&still, 2.0, 40.0, 1).is_err());
+        assert!(survey_along(&Track::default(), 2.0, 40.0, 1).is_err());
+    }
+}
