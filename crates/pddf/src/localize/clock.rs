@@ -11,8 +11,9 @@
 //! then a window of its own, so the profile is smooth in `τ`); the noise model is
 //! learned once at the grid's best and held, so every `τ` is judged on the same scale.
 //! Its 1-σ is `1/√C''(τ)` from the fitted parabola's curvature (the cost is a tempered
-//! negative log-likelihood; on smooth paths this σ is about twice the errors measured). Only the bearings that
-//! have a pose for every `τ` in the range are used, so each is scored on the same set.
+//! negative log-likelihood; on smooth paths this σ is about twice the errors measured).
+//! Only the bearings that have a pose for every `τ` in the range are used, so each is
+//! scored on the same set.
 //! Not every path shows the offset: on a straight line at constant speed it only slides
 //! the platform along it, and on a circle at constant speed it is the same as rotating
 //! the tag about the circle's centre; a path whose turn rate changes (a figure-8, a
@@ -92,29 +93,10 @@ fn parabola(cost: &dyn Fn(f64) -> f64, center: f64, half: f64) -> Option<(f64, f
             r[a] += row[a] * y;
         }
     }
-    let [_, b, c] = solve3(m, r)?;
+    // The normal equations are symmetric: their inverse times the right-hand side.
+    let inv = super::linalg::inv3(&m)?;
+    let [b, c] = [1, 2].map(|i| (0..3).map(|j| inv[i][j] * r[j]).sum::<f64>());
     (c > 0.0).then(|| (center - b / (2.0 * c) * half, 2.0 * c / (half * half)))
-}
-
-/// `m x = r` by Cramer's rule; `None` when singular.
-fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    if d.abs() < 1e-300 {
-        return None;
-    }
-    let mut x = [0.0; 3];
-    for (j, xj) in x.iter_mut().enumerate() {
-        let mut a = m;
-        for i in 0..3 {
-            a[i][j] = r[i];
-        }
-        *xj = det(a) / d;
-    }
-    Some(x)
 }
 
 /// Estimates the offset within `±range_s` (see the module docs).

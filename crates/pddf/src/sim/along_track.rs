@@ -39,7 +39,8 @@ pub struct AlongTrack {
 
 /// A survey over the `minutes` of `track` centred on its middle fix, at [`RATE_HZ`], to a
 /// tag `side_m` to the right of the path there (left when negative), square to the leg
-/// through the middle fix's neighbours. Seeded: the same inputs give the same bearings.
+/// between the nearest fixes a metre or more away on either side of it. Seeded: the same
+/// inputs give the same bearings.
 ///
 /// Errors when that span holds fewer than three fixes, or when the path does not move
 /// around its middle fix (no leg to put the tag beside).
