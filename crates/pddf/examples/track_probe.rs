@@ -11,13 +11,8 @@
 //! `TP_CLOCK=1` instead puts the bearings' clock off by a random τ within ±10 s per seed
 //! and prints how closely `--time-offset auto`'s estimate recovers it on the track.
 
-use pddf::gps::{PoseTrack, TrackOptions, load_track};
-use pddf::localize::batch::BatchConfig;
-use pddf::localize::checks::search_region;
-use pddf::localize::clock::estimate_clock_offset;
-use pddf::localize::job::{AUTO_RANGE_S, shift_bearings};
-use pddf::localize::observe::WindowOptions;
-use pddf::sim::along_track::{against_reference, survey_along};
+use pddf::gps::load_track;
+use pddf::sim::along_track::{against_reference, clock_recovered, survey_along};
 use rand::{RngExt, SeedableRng};
 
 fn main() {
@@ -68,12 +63,7 @@ fn clock(track: &pddf::gps::Track, file: &str, minutes: f64, side: f64, seeds: u
     for seed in 1..=seeds {
         let survey = survey_along(track, minutes, side, seed)?;
         let tau = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed * 31 + 5).random_range(-10.0..10.0);
-        let poses = PoseTrack::new(&survey.track, &TrackOptions::default(), file)?;
-        let mut late = survey.relative.clone();
-        shift_bearings(&mut late, -tau);
-        let (center, size) = search_region(&poses);
-        let bcfg = BatchConfig { center_en: center, size_m: size, ..Default::default() };
-        let c = estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, AUTO_RANGE_S)?;
+        let c = clock_recovered(&survey, file, tau)?;
         let e = c.offset_s - tau;
         println!("seed {seed}: τ {tau:+6.2} s, error {e:+.3} s, reported σ {:.3} s", c.sd_s);
         errs.push(e.abs());

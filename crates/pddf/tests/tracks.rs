@@ -82,3 +82,21 @@ fn real_tracks_against_a_reference_given_the_true_heading() {
         }
     }
 }
+
+/// The clock bar on the real walk: the bearings' clock off by up to ±10 s, and
+/// `--time-offset auto` (the course over ground of the watch's fixes 1–12 s apart)
+/// recovers it within 0.15 s and its reported 3σ, on two seeds. (Its course once spread
+/// each turn over the legs beside it, and the walk's reversal alone put every estimate
+/// 0.4 s early.)
+#[test]
+fn a_clock_offset_is_recovered_on_the_real_walk() {
+    use pddf::sim::along_track::{clock_recovered, survey_along};
+    let t = load_track(&data("garmin-stroll-2017.gpx")).unwrap();
+    for (seed, tau) in [(1, 8.83), (2, -6.4)] {
+        let survey = survey_along(&t, 10.0, 40.0, seed).unwrap();
+        let c = clock_recovered(&survey, "walk", tau).unwrap();
+        let e = c.offset_s - tau;
+        eprintln!("seed {seed}: τ {tau:+.2} s, error {e:+.3} s, σ {:.3} s", c.sd_s);
+        assert!(e.abs() < 0.15 && e.abs() < 3.0 * c.sd_s, "seed {seed}: error {e:+.3} s, σ {:.3} s", c.sd_s);
+    }
+}

@@ -2,17 +2,19 @@
 //!
 //! Positions are interpolated linearly between fixes; headings circularly (unwrapped)
 //! between heading samples. Where the file has no heading, the heading is the course
-//! over ground: the direction of a least-squares velocity fitted to the fixes within
-//! `cog_window_s` of each fix, widened to reach its neighbours when the receiver wrote
-//! fixes further apart (a watch that thins them to one every 5–12 s), so the window is
-//! one of time, not of a count of fixes; and widened further, to three times that, along
-//! a leg whose fixes are noisy for their spacing ([`course_over_ground`]). While the
-//! platform moves slower than `min_speed_mps` its course means nothing, and bearings
-//! there get no pose (a boat at anchor, a hovering drone, a walker who stops): they are
-//! not fused, and counted. A
-//! bearing inside a gap of more than `max_gap_s` between fixes (or heading samples), or
-//! outside the track's span, gets no pose either: the localizer stops fusing there
-//! rather than guess where the platform was.
+//! over ground: the direction of a least-squares velocity over `cog_window_s` about each
+//! fix, fitted to the fixes in that window, or, where the receiver wrote them further
+//! apart (a watch that thins them to one every 5–12 s), to the path through them,
+//! straight between fixes. Along a leg longer than the window the course is also taken
+//! half a window inside each end, so the heading keeps the leg's direction along it and
+//! turns within half a window of the fix where the path bends. The window is one of
+//! time, not of a count of fixes; it widens, to three times that, along a leg whose
+//! fixes are noisy for their spacing ([`course_over_ground`]). While the platform moves
+//! slower than `min_speed_mps` its course means nothing, and bearings there get no pose
+//! (a boat at anchor, a hovering drone, a walker who stops): they are not fused, and
+//! counted. A bearing inside a gap of more than `max_gap_s` between fixes (or heading
+//! samples), or outside the track's span, gets no pose either: the localizer stops
+//! fusing there rather than guess where the platform was.
 
 use super::Track;
 use crate::error::{Error, Result};
@@ -144,7 +146,7 @@ impl PoseTrack {
             let src = track.heading_source.clone().unwrap_or_else(|| "the file".into());
             (t, h, format!("heading from {src}"), max_gap_us, Vec::new())
         } else {
-            let (h, moving, slow) = course_over_ground(&t_us, &e, &n, opts);
+            let Course { t_us: hd_t, rad: h, moving, slow } = course_over_ground(&t_us, &e, &n, opts);
             if moving == 0 {
                 return Err(Error::format(
                     name,
@@ -163,7 +165,7 @@ impl PoseTrack {
                 opts.min_speed_mps,
                 if moving < t_us.len() { "; bearings while slower are not used" } else { "" }
             );
-            (t_us.clone(), h, note, i64::MAX, slow)
+            (hd_t, h, note, i64::MAX, slow)
         };
         let hd = unwrap(&raw);
         let cog = !use_file && opts.heading != HeadingMode::North;
@@ -273,10 +275,31 @@ fn settled_until(t_us: &[i64], hd_t_us: &[i64], cog: bool, half_us: i64) -> i64 
 /// How far the course window may widen, as multiples of `cog_window_s` ([`course_over_ground`]).
 pub const COG_WIDENINGS: [f64; 3] = [1.0, 2.0, 3.0];
 
-/// Course over ground at each fix (radians clockwise from north) from a least-squares
-/// velocity over `cog_window_s` (widened to take in the neighbouring fixes when they lie
-/// further apart, up to `max_gap_s`), held where slower than `min_speed_mps`; also returns
-/// how many fixes were fast enough, and which were not.
+/// The course over ground as heading samples: at each fix, and, along a leg longer than
+/// `cog_window_s` (a watch that thins its fixes to one every 5–12 s), also half a window
+/// after the leg's first fix and half a window before its last.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Course {
+    /// Sample times, UNIX µs, increasing: those moving at least `min_speed_mps` (every
+    /// such fix's among them).
+    pub t_us: Vec<i64>,
+    /// Course at each sample, radians clockwise from north.
+    pub rad: Vec<f64>,
+    /// How many fixes were moving fast enough for their course to mean anything.
+    pub moving: usize,
+    /// Per fix: whether it was too slow.
+    pub slow: Vec<bool>,
+}
+
+/// Course over ground ([`Course`]) from a least-squares velocity over the fixes within
+/// `cog_window_s` of each sample time (or, where fixes lie further apart, to the path
+/// through them: [`window_velocity`]), none where slower than `min_speed_mps`.
+///
+/// Along a long leg the samples inside it are the leg's own direction, so the heading
+/// turns within half a window of the fix where the path bends, as the path through the
+/// fixes does; a course at the fixes alone, interpolated between them, would spread each
+/// turn over the two legs beside it (a reversal 8 s after the last fix would swing the
+/// heading through the whole 8 s before it).
 ///
 /// Where the fixes are noisy for their spacing (1 m of white noise on a walker's 1 s
 /// fixes: a 4 s course errs by 13°) the window widens, to two and three times
@@ -284,23 +307,36 @@ pub const COG_WIDENINGS: [f64; 3] = [1.0, 2.0, 3.0];
 /// narrower one within twice their noise (the intersection of confidence intervals,
 /// Katkovnik 1999): along a straight leg it widens, at a turn or a reversal it does not.
 /// The noise is the fixes' own, from their departures from the line through their
-/// neighbours ([`fix_noise_m`]: for fix i the median over every fix up to the end of its
-/// widest window, so that a growing track's course settles); a receiver whose errors
+/// neighbours ([`fix_noise_m`]: for a sample the median over every fix up to the end of
+/// its widest window, so that a growing track's course settles); a receiver whose errors
 /// drift slowly (most do) shows little of it, and its course keeps the narrow window.
 /// At 1 m of noise on 1 s fixes the wider windows agree with the narrow one right up to
 /// a sharp turn, and the course lags it for about 3 s.
-pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOptions) -> (Vec<f64>, usize, Vec<bool>) {
+pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOptions) -> Course {
     let reach = (opts.max_gap_s * 1e6) as i64;
+    let window_us = (opts.cog_window_s * 1e6) as i64;
     let widest = (opts.cog_window_s * COG_WIDENINGS[COG_WIDENINGS.len() - 1] * 0.5e6) as i64;
     let dep = departures(t_us, e, n, reach);
-    // The noise from every fix up to the end of fix i's widest window (each fix's
+    // The sample times: every fix (marked), and half a window inside each end of a long leg.
+    let mut at: Vec<(i64, bool)> = Vec::with_capacity(t_us.len());
+    for (i, &t) in t_us.iter().enumerate() {
+        at.push((t, true));
+        if let Some(&next) = t_us.get(i + 1)
+            && next - t > window_us
+            && next - t <= reach
+        {
+            at.push((t + window_us / 2, false));
+            at.push((next - window_us / 2, false));
+        }
+    }
+    // The noise from every fix up to the end of a sample's widest window (each fix's
     // departure needs its next neighbour): a growing track's course then settles as its
     // windows fill ([`PoseTrack::settled_until_us`]), and a long one's is its whole noise.
     let mut noise = RunningMedian::default();
     let mut added = 0;
-    let mut course: Vec<Option<f64>> = Vec::with_capacity(t_us.len());
-    for i in 0..t_us.len() {
-        let hi = t_us.partition_point(|&t| t <= t_us[i] + widest).saturating_sub(1);
+    let mut course: Vec<Option<f64>> = Vec::with_capacity(at.len());
+    for &(t, _) in &at {
+        let hi = t_us.partition_point(|&x| x <= t + widest).saturating_sub(1);
         while added < hi {
             for d in dep[added] {
                 if !d.is_nan() {
@@ -314,7 +350,7 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
         let (mut lo, mut hi) = ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]);
         let mut v = None;
         for k in COG_WIDENINGS {
-            let Some((vel, sd)) = window_velocity(t_us, e, n, i, (opts.cog_window_s * k * 0.5e6) as i64, reach, sigma)
+            let Some((vel, sd)) = window_velocity(t_us, e, n, t, (opts.cog_window_s * k * 0.5e6) as i64, reach, sigma)
             else {
                 break;
             };
@@ -333,53 +369,118 @@ pub fn course_over_ground(t_us: &[i64], e: &[f64], n: &[f64], opts: &TrackOption
         }
         course.push(v.and_then(|[ve, vn]| (ve.hypot(vn) >= opts.min_speed_mps).then(|| ve.atan2(vn))));
     }
-    let moving = course.iter().flatten().count();
-    let slow = course.iter().map(Option::is_none).collect();
-    let first = course.iter().flatten().next().copied().unwrap_or(0.0);
-    let mut last = first;
-    let out = course
-        .into_iter()
-        .map(|c| {
-            if let Some(c) = c {
-                last = c;
-            }
-            last
-        })
-        .collect();
-    (out, moving, slow)
+    let fixes = || at.iter().zip(&course).filter(|((_, fix), _)| *fix).map(|(_, c)| c);
+    let moving = fixes().flatten().count();
+    let slow = fixes().map(Option::is_none).collect();
+    // A sample too slow for its course (a reversal's fix, where the legs' mean velocity
+    // is near zero) is left out, and the heading turns between the samples either side
+    // of it, centred on it; held instead, the turn would wait until after the fix.
+    let (t_us, rad) = at.iter().zip(&course).filter_map(|(&(t, _), c)| c.map(|c| (t, c))).unzip();
+    Course { t_us, rad, moving, slow }
 }
 
-/// The least-squares velocity (east, north, m/s) over the fixes within ±`half_us` of
-/// fix `i` (at least its neighbours, when within `reach_us`), and its 1-σ per axis for
-/// fixes of white noise `sigma_m`; `None` for a window of one fix.
+/// The least-squares velocity (east, north, m/s) over ±`half_us` of `t`, and its 1-σ
+/// per axis for fixes of white noise `sigma_m`; `None` where there is no leg to fit.
+///
+/// Where the window holds a fix on either side of `t` (a fix at `t` counts for neither),
+/// the velocity is fitted to those fixes. Where one side holds none (fixes further apart
+/// than the window), it is fitted to the path through the fixes, straight between them,
+/// over the window ([`path_velocity`]): at a fix between two long legs that is the mean of
+/// their velocities, inside a long leg the leg's own. (A fit to the fixes the window
+/// would have to reach instead weighs the longer leg more, and moves each turn towards it.)
 fn window_velocity(
     t_us: &[i64],
     e: &[f64],
     n: &[f64],
-    i: usize,
+    t: i64,
     half_us: i64,
     reach_us: i64,
     sigma_m: f64,
 ) -> Option<([f64; 2], f64)> {
-    let mut lo = t_us[..i].partition_point(|&t| t < t_us[i] - half_us);
-    let mut hi = i + t_us[i..].partition_point(|&t| t <= t_us[i] + half_us) - 1;
-    // Sparse fixes: the window reaches at least the fix before and the fix after.
-    if lo == i && i > 0 && t_us[i] - t_us[i - 1] <= reach_us {
-        lo = i - 1;
+    let lo = t_us.partition_point(|&x| x < t - half_us);
+    let hi = t_us.partition_point(|&x| x <= t + half_us);
+    let before = t_us[lo..hi].iter().any(|&x| x < t);
+    let after = t_us[lo..hi].iter().any(|&x| x > t);
+    if !(before && after) {
+        return path_velocity(t_us, e, n, t, half_us, reach_us, sigma_m);
     }
-    if hi == i && i + 1 < t_us.len() && t_us[i + 1] - t_us[i] <= reach_us {
-        hi = i + 1;
-    }
-    let m = (hi + 1 - lo) as f64;
-    let tm = (lo..=hi).map(|j| (t_us[j] - t_us[i]) as f64 * 1e-6).sum::<f64>() / m;
+    let m = (hi - lo) as f64;
+    let tm = (lo..hi).map(|j| (t_us[j] - t) as f64 * 1e-6).sum::<f64>() / m;
     let (mut stt, mut ste, mut stn) = (0.0, 0.0, 0.0);
-    for j in lo..=hi {
-        let dt = (t_us[j] - t_us[i]) as f64 * 1e-6 - tm;
+    for j in lo..hi {
+        let dt = (t_us[j] - t) as f64 * 1e-6 - tm;
         stt += dt * dt;
         ste += dt * e[j];
         stn += dt * n[j];
     }
     (stt > 0.0).then(|| ([ste / stt, stn / stt], sigma_m / stt.sqrt()))
+}
+
+/// The least-squares velocity (east, north, m/s) of the path through the fixes (straight
+/// between each two, as [`PoseTrack::pose_at`] interpolates it) over `t` ± `half_us`, cut
+/// short at the track's ends and where a gap between fixes exceeds `reach_us`; with its
+/// 1-σ per axis for fixes of white noise `sigma_m` (the velocity is a linear combination
+/// of the fixes, whose squared weights give it). `None` where the window holds no leg.
+fn path_velocity(
+    t_us: &[i64],
+    e: &[f64],
+    n: &[f64],
+    t: i64,
+    half_us: i64,
+    reach_us: i64,
+    sigma_m: f64,
+) -> Option<([f64; 2], f64)> {
+    let k = t_us.len();
+    if k < 2 {
+        return None;
+    }
+    // The legs that hold `t`'s window: back from the fix at or before `t`, on from the
+    // one after it, stopping at a gap.
+    let split = t_us.partition_point(|&x| x <= t);
+    let mut first = split.saturating_sub(1);
+    while first > 0 && t_us[first] > t - half_us && t_us[first] - t_us[first - 1] <= reach_us {
+        first -= 1;
+    }
+    let mut last = split.min(k - 1);
+    if split > 0 && split < k && t_us[split] - t_us[split - 1] > reach_us {
+        last = split - 1;
+    }
+    while last + 1 < k && t_us[last] < t + half_us && t_us[last + 1] - t_us[last] <= reach_us {
+        last += 1;
+    }
+    let a = (t - half_us).max(t_us[first]);
+    let b = (t + half_us).min(t_us[last]);
+    if b <= a {
+        return None;
+    }
+    // Seconds from the window's middle.
+    let mid = a + (b - a) / 2;
+    let x = |u: i64| (u - mid) as f64 * 1e-6;
+    let denom = (x(b).powi(3) - x(a).powi(3)) / 3.0;
+    let (mut ve, mut vn, mut sumsq, mut pending) = (0.0, 0.0, 0.0, 0.0);
+    for j in first..last {
+        let (lo, hi) = (a.max(t_us[j]), b.min(t_us[j + 1]));
+        if hi <= lo {
+            sumsq += pending * pending;
+            pending = 0.0;
+            continue;
+        }
+        // On this leg p(s) = p_j + (p_j+1 − p_j)·(s − t_j)/Δ: the weight of each end in
+        // ∫ x·p(s) ds over [lo, hi], with s − t_j = x + d.
+        let span = (t_us[j + 1] - t_us[j]) as f64 * 1e-6;
+        let d = (mid - t_us[j]) as f64 * 1e-6;
+        let (xa, xb) = (x(lo), x(hi));
+        let i1 = (xb * xb - xa * xa) / 2.0;
+        let i2 = ((xb.powi(3) - xa.powi(3)) / 3.0 + d * i1) / span;
+        let (wj, wk) = (i1 - i2, i2);
+        ve += wj * e[j] + wk * e[j + 1];
+        vn += wj * n[j] + wk * n[j + 1];
+        let cj = pending + wj;
+        sumsq += cj * cj;
+        pending = wk;
+    }
+    sumsq += pending * pending;
+    (denom > 0.0).then(|| ([ve / denom, vn / denom], sigma_m * sumsq.sqrt() / denom))
 }
 
 /// The fixes' white position noise per axis, m: the median departure of each fix from
@@ -530,6 +631,43 @@ mod tests {
         assert!(pt.heading_note.contains("not used"), "{}", pt.heading_note);
     }
 
+    /// Sparse fixes without noise (a watch's): along a leg longer than the window the
+    /// heading is the leg's own, and each turn is centred on the fix where the path bends.
+    /// A reversal 8 s after one fix and 9 s before the next turns within 2 s either side
+    /// of its fix, as far before as after; a corner between a 1 s leg and a 9 s one is
+    /// halfway round at its fix, not pulled towards the longer leg.
+    #[test]
+    fn sparse_fixes_keep_each_leg_and_centre_each_turn_on_its_fix() {
+        let f = LocalFrame::new(LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        let track = |pts: &[(f64, f64, f64)]| {
+            let mut t = Track::default();
+            for &(s, e, n) in pts {
+                let (lat_deg, lon_deg) = f.latlon(e, n);
+                t.fixes.push(Fix { timestamp_us: (s * 1e6) as i64, lat_deg, lon_deg, alt_m: None });
+            }
+            PoseTrack::new(&t, &TrackOptions::default(), "w").unwrap()
+        };
+        let heading = |pt: &PoseTrack, s: f64| pt.pose_at((s * 1e6) as i64).unwrap().heading_rad.to_degrees();
+        // North at 1.5 m/s for 8 s, back south for 9 s, then on south.
+        let pt = track(&[(0.0, 0.0, 0.0), (8.0, 0.0, 12.0), (17.0, 0.0, -1.5), (26.0, 0.0, -15.0)]);
+        for s in [0.5, 3.0, 5.9] {
+            assert!(crate::angle::diff_deg(heading(&pt, s), 0.0).abs() < 1e-6, "{s} s: {}", heading(&pt, s));
+        }
+        for s in [10.1, 12.0, 14.9, 20.0] {
+            assert!(crate::angle::diff_deg(heading(&pt, s), 180.0).abs() < 1e-6, "{s} s: {}", heading(&pt, s));
+        }
+        for d in [0.5, 1.0, 1.5] {
+            let (early, late) = (heading(&pt, 8.0 - d), heading(&pt, 8.0 + d));
+            let (turned, to_go) = (crate::angle::diff_deg(early, 0.0).abs(), crate::angle::diff_deg(late, 180.0).abs());
+            assert!((turned - to_go).abs() < 1.0, "±{d} s: {early:.1}° then {late:.1}°");
+        }
+        // East for 1 s, then north for 9 s: halfway round (45°) at the corner.
+        let pt = track(&[(0.0, -15.0, 0.0), (9.0, -1.5, 0.0), (10.0, 0.0, 0.0), (19.0, 0.0, 13.5), (28.0, 0.0, 27.0)]);
+        let at = heading(&pt, 10.0);
+        assert!((at - 45.0).abs() < 2.0, "{at:.1}° at the corner");
+        assert!(crate::angle::diff_deg(heading(&pt, 14.0), 0.0).abs() < 0.01, "{}", heading(&pt, 14.0));
+    }
+
     /// An L-shaped walk at 1.4 m/s, 1 s fixes with 1 m of white noise (north 120 s, then
     /// east): the fixes' noise is measured (within 15 %) and the course widens along each
     /// leg (RMS error under 6°; the 4 s window alone: 11.9°). At that noise the wider
@@ -554,7 +692,9 @@ mod tests {
             }
             let sigma = fix_noise_m(&t_us, &e, &n, 15_000_000);
             assert!((sigma - noise).abs() <= 0.15 * noise.max(0.01), "seed {seed}: noise {sigma}");
-            let (c, _, _) = course_over_ground(&t_us, &e, &n, &TrackOptions::default());
+            let c = course_over_ground(&t_us, &e, &n, &TrackOptions::default());
+            assert_eq!(c.t_us, t_us, "1 s fixes: a sample at each fix, none between");
+            let c = c.rad;
             let legs: Vec<usize> = (10..110).chain(130..230).collect();
             let rms = (legs.iter().map(|&k| crate::angle::wrap_pi(c[k] - truth[k]).powi(2)).sum::<f64>()
                 / legs.len() as f64)

@@ -14,7 +14,11 @@ use crate::bearing::BearingRecord;
 use crate::geo::{LatLon, LocalFrame};
 use crate::gps::pose::HeadingMode;
 use crate::gps::{PoseTrack, Track, TrackOptions};
+use crate::localize::batch::BatchConfig;
+use crate::localize::clock::{ClockOffset, estimate_clock_offset};
+use crate::localize::job::{AUTO_RANGE_S, shift_bearings};
 use crate::localize::locate::{LocateConfig, LocateResult, Method, locate};
+use crate::localize::observe::WindowOptions;
 use crate::{Error, Result};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -150,6 +154,19 @@ pub fn against_reference(survey: &AlongTrack, label: &str, particles: usize, see
     let refc = LocateConfig { method: Method::Batch, heading_offset: false, ..cfg };
     let reference = err(&locate(&survey.world, &wposes, &refc, &mut |_, _, _| {})?)?;
     Ok((ours, reference))
+}
+
+/// The clock offset recovered on one [`survey_along`]: the bearings' stamps moved by
+/// `-tau_s` (a radio host whose clock is `tau_s` behind the track's), then estimated as
+/// `--time-offset auto` does, with the track read as a user's run would and the region
+/// `pddf locate` derives from it. The estimate should come back near `tau_s`.
+pub fn clock_recovered(survey: &AlongTrack, label: &str, tau_s: f64) -> Result<ClockOffset> {
+    let poses = PoseTrack::new(&survey.track, &TrackOptions::default(), label)?;
+    let mut late = survey.relative.clone();
+    shift_bearings(&mut late, -tau_s);
+    let (center, size) = crate::localize::checks::search_region(&poses);
+    let bcfg = BatchConfig { center_en: center, size_m: size, ..Default::default() };
+    estimate_clock_offset(&late, &poses, &WindowOptions::default(), &bcfg, AUTO_RANGE_S)
 }
 
 #[cfg(test)]
