@@ -200,6 +200,13 @@ impl PoseTrack {
         self.settled_us
     }
 
+    /// The times of the heading samples the pose's heading is interpolated between,
+    /// UNIX µs (the file's heading samples, or the course over ground's: every fix moving
+    /// fast enough, and half a window inside each end of a long leg).
+    pub fn heading_times_us(&self) -> &[i64] {
+        &self.hd_t_us
+    }
+
     /// Positions of the fixes (east, north), m.
     pub fn fixes_en(&self) -> impl Iterator<Item = (i64, f64, f64)> + '_ {
         self.t_us.iter().zip(self.e.iter().zip(&self.n)).map(|(&t, (&e, &n))| (t, e, n))

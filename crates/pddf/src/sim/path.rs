@@ -7,9 +7,11 @@ use crate::geo::{LatLon, LocalFrame};
 use crate::gps::{PoseTrack, Track, TrackOptions};
 use std::f64::consts::TAU;
 
-/// Position and heading (radians, the direction of travel) at time `t` on a timed path;
-/// the heading of a pause is that of the last movement (or the next, at the start).
-pub(super) fn on_timed_path(path: &[[f64; 4]], t: f64) -> (f64, f64, f64) {
+/// Position and heading (radians) at time `t` on a timed path: the heading from
+/// `headings` where given (`[t_s, heading_rad]`, interpolated the short way round), else
+/// the path's own column, else the direction of travel (a pause's that of the last
+/// movement, or of the next at the start).
+pub(super) fn on_timed_path(path: &[[f64; 4]], headings: &[[f64; 2]], t: f64) -> (f64, f64, f64) {
     let i = path.partition_point(|p| p[0] <= t).clamp(1, path.len().max(2) - 1);
     let (a, b) = (path[i - 1], path[i.min(path.len() - 1)]);
     let u = if b[0] > a[0] { ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0) } else { 0.0 };
@@ -18,6 +20,18 @@ pub(super) fn on_timed_path(path: &[[f64; 4]], t: f64) -> (f64, f64, f64) {
         let (p, q) = (path[j - 1], path[j]);
         ((q[1] - p[1]).hypot(q[2] - p[2]) > 0.05).then(|| (q[1] - p[1]).atan2(q[2] - p[2]))
     };
+    if let (Some(first), Some(last)) = (headings.first(), headings.last()) {
+        let k = headings.partition_point(|h| h[0] <= t);
+        let h = match (k.checked_sub(1).map(|j| headings[j]), headings.get(k)) {
+            (Some(a), Some(b)) if b[0] > a[0] => {
+                let u = (t - a[0]) / (b[0] - a[0]);
+                a[1] + u * crate::angle::wrap_pi(b[1] - a[1])
+            }
+            (Some(_), _) => last[1],
+            (None, _) => first[1],
+        };
+        return (e, n, h);
+    }
     if a[3].is_finite() && b[3].is_finite() {
         // The given heading, interpolated the short way round.
         let d = crate::angle::wrap_pi(b[3] - a[3]);
@@ -94,8 +108,8 @@ pub(super) fn along(pts: &[(f64, f64)], cum: &[f64], d: f64) -> (f64, f64, f64) 
 /// first fix, its start time, its span as the duration (or `duration_s`, if shorter),
 /// positions as they are (no GPS noise added: the file's own noise is in them), and the
 /// heading `pddf locate` will read from the same file (its heading sentences or column,
-/// else the course over ground) at each fix, interpolated between them; the written track
-/// has no heading column.
+/// else the course over ground), at every sample it interpolates between; the written
+/// track has no heading column.
 pub fn follow_track(s: &mut SurveyScenario, track: &Track, name: &str, duration_s: Option<f64>) -> Result<()> {
     let f0 = *track.fixes.first().ok_or_else(|| Error::format(name, "track has no fix"))?;
     let frame = LocalFrame::new(LatLon { lat_deg: f0.lat_deg, lon_deg: f0.lon_deg, alt_m: 0.0 });
@@ -117,6 +131,16 @@ pub fn follow_track(s: &mut SurveyScenario, track: &Track, name: &str, duration_
     s.origin_lon_deg = f0.lon_deg;
     s.start_us = f0.timestamp_us;
     s.timed_path = timed;
+    // Every heading sample pddf will interpolate between, inside the span.
+    s.timed_headings = poses
+        .heading_times_us()
+        .iter()
+        .filter_map(|&t| {
+            let p = poses.pose_at(t)?;
+            let s = (t - f0.timestamp_us) as f64 * 1e-6;
+            (0.0..=span).contains(&s).then_some([s, p.heading_rad])
+        })
+        .collect();
     s.duration_s = duration_s.map_or(span, |d| d.min(span));
     s.gps_noise_m = 0.0;
     s.heading_noise_deg = 0.0;

@@ -115,6 +115,11 @@ pub struct SurveyScenario {
     /// its direction of travel); GPS fixes are written at the track's own times. Empty:
     /// use `path`.
     pub timed_path: Vec<[f64; 4]>,
+    /// The heading along `timed_path` where the track gives it more often than at its
+    /// fixes: `[t_s, heading_rad]` from the start, in time order, interpolated the short
+    /// way round, as `pddf locate` reads the same file (the heading sentences at their own
+    /// times; a course over ground kept along a long leg). Empty: `timed_path`'s column.
+    pub timed_headings: Vec<[f64; 2]>,
 }
 
 impl SurveyScenario {
@@ -184,7 +189,10 @@ impl SurveyScenario {
             return Err(crate::Error::config("survey: a pulse must be shorter than its period, both positive"));
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() < 1e7);
-        if !self.waypoints.iter().all(|w| finite(&[w.0, w.1])) || !self.timed_path.iter().all(|p| finite(&p[..3])) {
+        if !self.waypoints.iter().all(|w| finite(&[w.0, w.1]))
+            || !self.timed_path.iter().all(|p| finite(&p[..3]))
+            || !self.timed_headings.iter().all(|h| finite(h))
+        {
             return Err(crate::Error::config("survey: waypoints and track points must be finite metres"));
         }
         Ok(())
@@ -225,6 +233,7 @@ impl Default for SurveyScenario {
             write_heading: true,
             heading_noise_deg: 1.0,
             timed_path: Vec::new(),
+            timed_headings: Vec::new(),
         }
     }
 }
@@ -319,7 +328,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         let t = k as f64 * dt;
         let t_us = s.start_us + (t * 1e6).round() as i64;
         let (pe, pn, heading) =
-            if timed { on_timed_path(&s.timed_path, t) } else { along(&pts, &cum, s.speed_mps * t) };
+            if timed { on_timed_path(&s.timed_path, &s.timed_headings, t) } else { along(&pts, &cum, s.speed_mps * t) };
         // GPS fixes: at the real track's own times, or at the GPS rate.
         let gps_due = if timed {
             let due = next_fix < s.timed_path.len() && s.timed_path[next_fix][0] <= t;
@@ -487,6 +496,51 @@ mod tests {
             let az = (tr.tag_east_m - tr.platform_east_m).atan2(tr.tag_north_m - tr.platform_north_m).to_degrees();
             assert!(crate::angle::diff_deg(h + b.bearing_deg, az).abs() < 4.0, "heading noise only");
         }
+    }
+
+    /// Along a real track without a heading whose fixes lie 1–9 s apart (a reversal and a
+    /// corner among them), the array faces exactly the heading `pddf locate` reads from
+    /// the same track, between fixes as well as at them: each error-free bearing plus
+    /// the pose's heading points from the pose to the tag.
+    #[test]
+    fn a_real_track_is_followed_facing_the_heading_pddf_reads() {
+        use crate::gps::{Fix, PoseTrack, TrackOptions};
+        let frame = LocalFrame::new(crate::geo::LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        let mut track = Track::default();
+        let pts = [(0.0, 0.0, 0.0), (8.0, 0.0, 12.0), (17.0, 0.0, -1.5), (18.0, 1.5, -1.5), (27.0, 15.0, -1.5)];
+        for (t, e, n) in pts {
+            let (lat_deg, lon_deg) = frame.latlon(e, n);
+            track.fixes.push(Fix {
+                timestamp_us: 1_765_000_000_000_000 + (t * 1e6) as i64,
+                lat_deg,
+                lon_deg,
+                alt_m: None,
+            });
+        }
+        let mut s = SurveyScenario {
+            white_deg: 0.0,
+            corr_deg: 0.0,
+            ripple_deg: 0.0,
+            outlier_rate: 0.0,
+            multipath_rate_hz: 0.0,
+            bias_deg: 0.0,
+            tag_east_m: 30.0,
+            tag_north_m: 20.0,
+            ..Default::default()
+        };
+        super::super::path::follow_track(&mut s, &track, "t", None).unwrap();
+        let sv = simulate_survey(&s);
+        let poses = PoseTrack::new(&track, &TrackOptions::default(), "t").unwrap();
+        assert!(poses.heading_times_us().len() > track.fixes.len(), "samples inside the long legs");
+        let mut checked = 0;
+        for b in &sv.bearings {
+            let Some(p) = poses.pose_at(b.timestamp_us) else { continue };
+            let az = (30.0 - p.east_m).atan2(20.0 - p.north_m).to_degrees();
+            let d = crate::angle::diff_deg(b.bearing_deg + p.heading_rad.to_degrees(), az);
+            assert!(d.abs() < 0.01, "{} s: {d}°", (b.timestamp_us - track.fixes[0].timestamp_us) as f64 * 1e-6);
+            checked += 1;
+        }
+        assert!(checked > sv.bearings.len() * 9 / 10, "{checked} of {}", sv.bearings.len());
     }
 
     #[test]
