@@ -10,9 +10,19 @@
 //!
 //! `TP_CLOCK=1` instead puts the bearings' clock off by a random τ within ±10 s per seed
 //! and prints how closely `--time-offset auto`'s estimate recovers it on the track.
+//!
+//! `TP_SPLIT=1` adds, per seed, pddf run twice more to tell apart where its error comes
+//! from when it is short of the reference: without the heading offset to learn
+//! (`--no-heading-offset`) on the same bearings, and on the world azimuths (given the
+//! heading the array truly faced, the offset still learned). The first isolates the
+//! offset's cost, the second the heading's (the course over ground where the file has no
+//! heading).
 
-use pddf::gps::load_track;
-use pddf::sim::along_track::{against_reference, clock_recovered, survey_along};
+use pddf::gps::pose::HeadingMode;
+use pddf::gps::{PoseTrack, TrackOptions, load_track};
+use pddf::localize::checks::search_region;
+use pddf::localize::locate::{LocateConfig, locate};
+use pddf::sim::along_track::{AlongTrack, against_reference, clock_recovered, survey_along};
 use rand::{RngExt, SeedableRng};
 
 fn main() {
@@ -28,6 +38,7 @@ fn main() {
         if std::env::var("TP_CLOCK").is_ok_and(|v| v == "1") {
             return clock(&track, file, minutes, side, seeds);
         }
+        let split = std::env::var("TP_SPLIT").is_ok_and(|v| v == "1");
         let (mut lo, mut lr, mut within) = (0.0, 0.0, 0);
         for seed in 1..=seeds {
             let survey = survey_along(&track, minutes, side, seed)?;
@@ -41,6 +52,12 @@ fn main() {
                 survey.relative.len(),
                 if ok { "" } else { "  OUTSIDE the bar" }
             );
+            if split {
+                let (no_offset, true_heading) = split_errors(&survey, file, particles, seed)?;
+                println!(
+                    "        pddf without the offset {no_offset:.2} m, pddf given the true heading {true_heading:.2} m"
+                );
+            }
         }
         let k = seeds as f64;
         println!(
@@ -54,6 +71,23 @@ fn main() {
         eprintln!("track_probe: {e}");
         std::process::exit(1);
     }
+}
+
+/// pddf's error on `survey` without the heading offset to learn, and on its world
+/// azimuths (the true heading given, the offset learned), metres.
+fn split_errors(survey: &AlongTrack, file: &str, particles: usize, seed: u64) -> pddf::Result<(f64, f64)> {
+    let poses = PoseTrack::new(&survey.track, &TrackOptions::default(), file)?;
+    let (center, size) = search_region(&poses);
+    let cfg = LocateConfig { particles, seed, grid_center_en: Some(center), grid_size_m: size, ..Default::default() };
+    let error = |bearings, poses: &PoseTrack, cfg: &LocateConfig| -> pddf::Result<f64> {
+        let r = locate(bearings, poses, cfg, &mut |_, _, _| {})?;
+        let e = r.last().ok_or_else(|| pddf::Error::config(format!("{file}: no estimate")))?;
+        Ok((e.east_m - survey.tag_en.0).hypot(e.north_m - survey.tag_en.1))
+    };
+    let no_offset = error(&survey.relative, &poses, &LocateConfig { heading_offset: false, ..cfg.clone() })?;
+    let north = TrackOptions { heading: HeadingMode::North, ..Default::default() };
+    let true_heading = error(&survey.world, &PoseTrack::new(&survey.track, &north, file)?, &cfg)?;
+    Ok((no_offset, true_heading))
 }
 
 /// The clock offset recovered on the track: per seed the error and the reported σ, then
