@@ -1,14 +1,14 @@
 //! How well `--time-offset auto` recovers a clock offset on paths that turn: per seed a
-//! survey (a figure-8, a lawnmower, a walk through random waypoints) whose bearings'
-//! clock is off by a random τ within ±10 s, estimated over `pddf locate`'s ±30 s range
-//! from the search square the track gives. Printed: per run the error and the reported
+//! survey (a figure-8, a lawnmower, a walk through random waypoints, back and forth along
+//! a line) whose bearings' clock is off by a random τ within ±10 s, estimated over
+//! `pddf locate`'s ±30 s range from the search square the track gives. Printed: per run the error and the reported
 //! 1-σ, then per path the largest and RMS error and the share within 0.1 s.
 //!
 //!     cargo run --release -p pddf --example clock_probe -- [seeds] [first_seed]
 //!
 //! `CP_GPS_HZ=10` writes the track (fixes and heading) at 10 Hz instead of 1 Hz: with
 //! the heading sampled once a second, an instant turn is placed only within its second,
-//! which sets the walk's limit; `CP_PATHS=walk` runs those paths alone.
+//! which sets the walk's limit; `CP_PATHS=walk,line` runs those paths alone.
 
 use pddf::gps::{PoseTrack, TrackOptions};
 use pddf::localize::batch::BatchConfig;
@@ -24,9 +24,12 @@ fn main() {
     let (n, first) = (args.first().copied().unwrap_or(8), args.get(1).copied().unwrap_or(1));
     let gps_hz: f64 = std::env::var("CP_GPS_HZ").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
     let only = std::env::var("CP_PATHS").unwrap_or_default();
-    for (name, path) in
-        [("figure8", PathKind::Figure8), ("lawnmower", PathKind::Lawnmower), ("walk", PathKind::Waypoints)]
-    {
+    for (name, path) in [
+        ("figure8", PathKind::Figure8),
+        ("lawnmower", PathKind::Lawnmower),
+        ("walk", PathKind::Waypoints),
+        ("line", PathKind::Line),
+    ] {
         if !only.is_empty() && !only.split(',').any(|p| p == name) {
             continue;
         }
@@ -40,7 +43,11 @@ fn main() {
                 duration_s: 300.0,
                 seed,
                 path,
-                path_size_m: if path == PathKind::Lawnmower { 120.0 } else { 40.0 },
+                path_size_m: match path {
+                    PathKind::Lawnmower => 120.0,
+                    PathKind::Line => 60.0,
+                    _ => 40.0,
+                },
                 waypoints,
                 gps_rate_hz: gps_hz,
                 ..Default::default()
