@@ -1,7 +1,8 @@
 //! Bearings shaped as other DF tools write them: a pulsed tag logged at the full rate,
 //! whose rows between pulses are noise at confidence 0.1–0.3 with no σ (where pddf's
 //! own estimator would give them near 0). The localizer must separate signal from noise
-//! itself and locate as well as the pulse rows alone would.
+//! itself and locate as well as the pulse rows alone would. Tracks as other receivers
+//! write them: a KrakenSDR's rows, an NMEA receiver's own course in place of a heading.
 
 use pddf::bearing::BearingRecord;
 use pddf::gps::{PoseTrack, TrackOptions};
@@ -116,4 +117,67 @@ fn a_krakensdr_csv_is_read_as_bearings_and_track() {
         assert!(ek <= (2.0 * en).max(en + 2.0), "seed {seed}: from the Kraken CSV {ek:.2} m, natively {en:.2} m");
         assert!(ek < 8.0, "seed {seed}: {ek:.2} m");
     }
+}
+
+/// A GPS receiver's own course over ground (NMEA RMC or VTG, measured from the
+/// satellites' Doppler shifts) where the track has no heading: on a phone-grade track (2 m
+/// of white noise on 1 s fixes) a walk between waypoints, its course 2° off at random
+/// each second, locates within twice the error with the exact heading given (geometric
+/// means over ten seeds: 1.10 against 0.62 m), and clearly better than from the course
+/// of the noisy fixes themselves (1.57 m).
+#[test]
+fn the_receivers_course_stands_in_for_a_missing_heading() {
+    use pddf::gps::CourseSample;
+    use pddf::sim::survey::PathKind;
+    use rand_distr::{Distribution, Normal};
+    let (mut given, mut receiver, mut fixes) = (0.0, 0.0, 0.0);
+    let seeds = 10;
+    for seed in 1..=seeds {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed * 7 + 1);
+        let waypoints = (0..5).map(|_| (rng.random_range(-80.0..80.0), rng.random_range(-80.0..80.0))).collect();
+        let s = SurveyScenario {
+            duration_s: 150.0,
+            seed,
+            path: PathKind::Waypoints,
+            waypoints,
+            gps_noise_m: 2.0,
+            bearing_rate_hz: 100.0,
+            ..Default::default()
+        };
+        let sv = simulate_survey(&s);
+        let (lat, lon) = sv.frame.latlon(s.tag_east_m, s.tag_north_m);
+        let run = |t: &pddf::gps::Track| {
+            let poses = PoseTrack::new(t, &TrackOptions::default(), "sim").unwrap();
+            // The tag in the poses' frame (whose origin is the first fix).
+            (error(&sv.bearings, &poses, poses.frame.en(lat, lon), Method::Filter, seed), poses.heading_note)
+        };
+        let (g, _) = run(&sv.track);
+        // The receiver's course: the heading the cart faced (the file's, 1° of noise) with
+        // 2° more, and its speed with 0.1 m/s of noise, as a receiver measures them.
+        let mut t = sv.track.clone();
+        let (course_noise, speed_noise) = (Normal::new(0.0, 2.0).unwrap(), Normal::new(0.0, 0.1).unwrap());
+        t.courses = t
+            .headings
+            .iter()
+            .map(|h| CourseSample {
+                timestamp_us: h.timestamp_us,
+                course_deg: Some((h.heading_deg + course_noise.sample(&mut rng)).rem_euclid(360.0)),
+                speed_mps: s.speed_mps + speed_noise.sample(&mut rng),
+            })
+            .collect();
+        t.headings.clear();
+        let (r, note) = run(&t);
+        assert!(note.contains("receiver's own course"), "{note}");
+        t.courses.clear();
+        let (f, _) = run(&t);
+        eprintln!("seed {seed}: heading given {g:.2} m, the receiver's course {r:.2} m, the fixes' course {f:.2} m");
+        (given, receiver, fixes) = (given + g.ln(), receiver + r.ln(), fixes + f.ln());
+    }
+    let k = seeds as f64;
+    let (given, receiver, fixes) = ((given / k).exp(), (receiver / k).exp(), (fixes / k).exp());
+    eprintln!(
+        "geometric means: heading given {given:.2} m, the receiver's course {receiver:.2} m, the fixes' course {fixes:.2} m"
+    );
+    assert!(receiver < 0.8 * fixes, "{receiver:.2} m against {fixes:.2} m from the fixes");
+    assert!(receiver <= 2.0 * given, "{receiver:.2} m against {given:.2} m with the heading");
 }

@@ -31,6 +31,10 @@ fn boat_log_from_a_chartplotter() {
         PoseTrack::new(&t, &TrackOptions { heading: pddf::gps::pose::HeadingMode::Cog, ..Default::default() }, "b")
             .unwrap();
     assert!(diff_deg(cog.pose_at(t0 + 25_000_000).unwrap().heading_rad.to_degrees(), course).abs() < 5.0);
+    // The course over ground is the receiver's own (RMC, 4.3–6.7 kn), at nearly every fix.
+    assert!(cog.heading_note.contains("receiver's own course"), "{}", cog.heading_note);
+    assert!(t.courses.len() * 10 >= t.fixes.len() * 9, "{} courses, {} fixes", t.courses.len(), t.fixes.len());
+    assert!(t.courses.iter().all(|c| (2.0..3.6).contains(&c.speed_mps)), "{:?}", t.courses.first());
 }
 
 fn t_again() -> pddf::gps::Track {

@@ -43,6 +43,21 @@ pub struct HeadingSample {
     pub heading_deg: f64,
 }
 
+/// The receiver's own course over ground at one instant (NMEA RMC or VTG): which way
+/// the platform was going and how fast. A receiver measures it from the satellites'
+/// Doppler shifts, so it is far steadier than a course from differenced fixes (a
+/// tenth of a metre per second against a metre of position noise per fix).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CourseSample {
+    /// UNIX time, µs.
+    pub timestamp_us: i64,
+    /// Course over ground, degrees clockwise from true north; `None` where the receiver
+    /// wrote a speed without a course (most do when standing still).
+    pub course_deg: Option<f64>,
+    /// Speed over ground, m/s.
+    pub speed_mps: f64,
+}
+
 /// What a track file held.
 #[derive(Debug, Clone, Default)]
 pub struct Track {
@@ -53,12 +68,16 @@ pub struct Track {
     pub headings: Vec<HeadingSample>,
     /// Where the headings came from, for messages ("HDT", "HDG + variation", "file").
     pub heading_source: Option<String>,
+    /// The receiver's course over ground (NMEA RMC, else VTG), in time order; empty when
+    /// the file has none. Where the file has no heading, the pose's course over ground
+    /// comes from these rather than from the fixes ([`pose`]).
+    pub courses: Vec<CourseSample>,
     /// Rows skipped or repaired while reading.
     pub warnings: Warnings,
 }
 
 impl Track {
-    /// Sorts fixes and headings by time (warning when they were not), drops duplicate
+    /// Sorts fixes, headings and courses by time (warning when fixes were not), drops duplicate
     /// times, and checks that a fix is left.
     pub fn finish(mut self, path: &Path) -> Result<Track> {
         let name = path.display();
@@ -75,6 +94,10 @@ impl Track {
             self.headings.sort_by_key(|h| h.timestamp_us);
         }
         self.headings.dedup_by_key(|h| h.timestamp_us);
+        if self.courses.windows(2).any(|w| w[1].timestamp_us < w[0].timestamp_us) {
+            self.courses.sort_by_key(|c| c.timestamp_us);
+        }
+        self.courses.dedup_by_key(|c| c.timestamp_us);
         if self.fixes.is_empty() {
             return Err(Error::format(path, "no usable position fix in the file"));
         }

@@ -1,5 +1,7 @@
 //! NMEA 0183 logs: positions from RMC/GGA (dated by RMC or ZDA), heading from HDT, or
-//! from HDG made true with its magnetic variation (or RMC's when HDG has none).
+//! from HDG made true with its magnetic variation (or RMC's when HDG has none), and the
+//! receiver's course and speed over ground from RMC (else VTG, stamped with the timed
+//! sentence of its epoch).
 //!
 //! Framing, checksums and the standard sentences are the `nmea` crate's; HDG, which the
 //! crate does not know, is read here from the crate's framed fields. Everything else a
@@ -11,7 +13,7 @@
 //! between two timed sentences (RMC, GGA, ZDA) evenly over that interval, which is right
 //! for a 10 Hz compass between 1 Hz fixes to within one compass period.
 
-use super::{Fix, HeadingSample, Track};
+use super::{CourseSample, Fix, HeadingSample, Track};
 use crate::error::Result;
 use chrono::{NaiveDate, NaiveTime, Timelike};
 use nmea::sentences::FixType;
@@ -43,6 +45,9 @@ struct State {
     hdt: Vec<HeadingSample>,
     hdg: Vec<HeadingSample>,
     variation_deg: Option<f64>,
+    /// The receiver's course from RMC, and from VTG (used where RMC gives none).
+    rmc_courses: Vec<CourseSample>,
+    vtg_courses: Vec<CourseSample>,
     hdg_without_variation: usize,
     void_fixes: usize,
 }
@@ -89,8 +94,10 @@ impl State {
             self.hdg_sentence(framed.data);
             return;
         }
-        let wanted =
-            matches!(framed.message_id, SentenceType::RMC | SentenceType::GGA | SentenceType::ZDA | SentenceType::HDT);
+        let wanted = matches!(
+            framed.message_id,
+            SentenceType::RMC | SentenceType::GGA | SentenceType::ZDA | SentenceType::HDT | SentenceType::VTG
+        );
         if !wanted {
             return;
         }
@@ -105,6 +112,20 @@ impl State {
                 }
                 let valid = r.status_of_fix != nmea::sentences::rmc::RmcStatusOfFix::Invalid;
                 self.position(path, lineno, t, valid.then_some((r.lat, r.lon)), None);
+                if valid
+                    && let Some(sample) = course(r.true_course, r.speed_over_ground)
+                    && let Some(t) = self.absolute(t)
+                {
+                    self.rmc_courses.push(CourseSample { timestamp_us: t, ..sample });
+                }
+            }
+            Ok(ParseResult::VTG(v)) => {
+                // VTG carries no time: it follows the timed sentences of its epoch.
+                if let (Some(_), Some(t)) = (self.date, self.last_time_us)
+                    && let Some(sample) = course(v.true_course, v.speed_over_ground)
+                {
+                    self.vtg_courses.push(CourseSample { timestamp_us: t, ..sample });
+                }
             }
             Ok(ParseResult::GGA(g)) => {
                 let Some(t) = g.fix_time.map(tod_us) else { return };
@@ -264,6 +285,7 @@ impl State {
         if self.void_fixes > 0 {
             self.track.warnings.push(format!("{name}: {} sentences without a valid fix skipped", self.void_fixes));
         }
+        self.track.courses = if self.rmc_courses.is_empty() { self.vtg_courses } else { self.rmc_courses };
         if !self.hdt.is_empty() {
             self.track.headings = self.hdt;
             self.track.heading_source = Some("NMEA HDT (true heading)".into());
@@ -280,6 +302,17 @@ impl State {
         Ok(self.track)
     }
 }
+
+/// A course sample (its time still to set) from a sentence's true course, degrees, and
+/// speed over ground, knots; `None` without a finite, non-negative speed.
+fn course(course_deg: Option<f32>, speed_kn: Option<f32>) -> Option<CourseSample> {
+    let speed = speed_kn.map(f64::from).filter(|v| v.is_finite() && *v >= 0.0)?;
+    let course_deg = course_deg.map(f64::from).filter(|c| c.is_finite()).map(crate::angle::wrap_360);
+    Some(CourseSample { timestamp_us: 0, course_deg, speed_mps: speed * KNOT_MPS })
+}
+
+/// One knot, m/s.
+const KNOT_MPS: f64 = 1852.0 / 3600.0;
 
 fn spread(pending: &mut Vec<f64>, out: &mut Vec<HeadingSample>, t0: i64, t1: i64) {
     let k = pending.len() as i64;
@@ -324,5 +357,32 @@ mod tests {
         let w = t.warnings.lines().join("\n");
         assert!(w.contains("b.nmea:8") && w.contains("checksum"), "{w}");
         assert!(w.contains("b.nmea:9"), "{w}");
+        // The receiver's course and speed from the two good RMC.
+        assert_eq!(t.courses.len(), 2, "{:?}", t.courses);
+        assert_eq!(t.courses[0].timestamp_us, t.fixes[1].timestamp_us);
+        assert_eq!(t.courses[0].course_deg, Some(230.5));
+        assert!((t.courses[0].speed_mps - 5.6 * 1852.0 / 3600.0).abs() < 1e-6);
+    }
+
+    /// GGA with VTG and no RMC (dated by ZDA): the course from VTG, stamped with its
+    /// epoch's fix; a VTG without a course keeps its speed; one before any date is dropped.
+    #[test]
+    fn vtg_gives_the_course_where_rmc_does_not() {
+        let lines = [
+            with_checksum("GPVTG,10.0,T,,M,3.0,N,5.6,K,A"),
+            with_checksum("GPZDA,120000.00,20,08,2018,00,00"),
+            with_checksum("GPGGA,120001,5251.0094,N,00518.8172,E,1,12,0.60,-4,M,46.8,M,,"),
+            with_checksum("GPVTG,90.0,T,,M,2.0,N,3.7,K,A"),
+            with_checksum("GPGGA,120002,5251.0094,N,00518.8272,E,1,12,0.60,-4,M,46.8,M,,"),
+            with_checksum("GPVTG,,T,,M,0.1,N,0.2,K,A"),
+        ];
+        let t = parse(Path::new("v.nmea"), lines.join("\n").as_bytes()).unwrap().finish(Path::new("v.nmea")).unwrap();
+        assert_eq!(t.fixes.len(), 2);
+        assert_eq!(t.courses.len(), 2, "{:?}", t.courses);
+        assert_eq!(t.courses[0].timestamp_us, t.fixes[0].timestamp_us);
+        assert_eq!(t.courses[0].course_deg, Some(90.0));
+        assert!((t.courses[0].speed_mps - 2.0 * 1852.0 / 3600.0).abs() < 1e-6);
+        assert_eq!(t.courses[1].course_deg, None);
+        assert_eq!(t.courses[1].timestamp_us, t.fixes[1].timestamp_us);
     }
 }

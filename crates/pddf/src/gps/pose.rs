@@ -12,7 +12,10 @@
 //! fixes are noisy for their spacing ([`course_over_ground`]). While the platform moves
 //! slower than `min_speed_mps` its course means nothing, and bearings there get no pose
 //! (a boat at anchor, a hovering drone, a walker who stops): they are not fused, and
-//! counted. A bearing inside a gap of more than `max_gap_s` between fixes (or heading
+//! counted. Where the file carries the receiver's own course and speed over ground (NMEA
+//! RMC or VTG, measured from the satellites' Doppler shifts), that is the course instead,
+//! and its speed says when the platform is too slow ([`receiver_course`]), unless it
+//! disagrees with the fixes. A bearing inside a gap of more than `max_gap_s` between fixes (or heading
 //! samples), or outside the track's span, gets no pose either: the localizer stops
 //! fusing there rather than guess where the platform was.
 
@@ -146,7 +149,13 @@ impl PoseTrack {
             let src = track.heading_source.clone().unwrap_or_else(|| "the file".into());
             (t, h, format!("heading from {src}"), max_gap_us, Vec::new())
         } else {
-            let Course { t_us: hd_t, rad: h, moving, slow } = course_over_ground(&t_us, &e, &n, opts);
+            let fixes_course = course_over_ground(&t_us, &e, &n, opts);
+            let (course, from) = match receiver_course(&t_us, &track.courses, opts, &fixes_course) {
+                Ok(c) => (c, "the receiver's own course over ground from NMEA RMC/VTG".to_string()),
+                Err(Some(why)) => (fixes_course, format!("the course over ground of the fixes ({why})")),
+                Err(None) => (fixes_course, "the course over ground".to_string()),
+            };
+            let Course { t_us: hd_t, rad: h, moving, slow } = course;
             if moving == 0 {
                 return Err(Error::format(
                     name,
@@ -160,7 +169,7 @@ impl PoseTrack {
             heading_use = HeadingUse::CourseOverGround { moving_fixes: moving };
             let why = if track.headings.is_empty() { "no heading in the file" } else { "asked for" };
             let note = format!(
-                "heading from the course over ground ({why}; {moving} of {} fixes moving faster than {} m/s{})",
+                "heading from {from} ({why}; {moving} of {} fixes moving faster than {} m/s{})",
                 t_us.len(),
                 opts.min_speed_mps,
                 if moving < t_us.len() { "; bearings while slower are not used" } else { "" }
@@ -277,6 +286,67 @@ fn settled_until(t_us: &[i64], hd_t_us: &[i64], cog: bool, half_us: i64) -> i64 
     let j = t_us.partition_point(|&t| t.saturating_add(half_us) < last);
     // `j` fixes have final windows; the pose between fixes j−1 and j needs both.
     if j == 0 { i64::MIN } else { t_us[j - 1] }
+}
+
+/// The course over ground from the receiver's own courses ([`super::CourseSample`]: NMEA
+/// RMC or VTG, which a receiver measures from the satellites' Doppler shifts), in the
+/// form [`course_over_ground`] gives it from the fixes: every sample moving at least
+/// `min_speed_mps` with a course, and per fix whether the receiver's speed there (its
+/// sample within half a second) was slower. `from_fixes` is that course from the fixes.
+///
+/// `Err(None)` where the file has no usable courses (fewer samples than half the fixes
+/// have, or none moving): the course is then the fixes'. `Err(Some(why))` where the
+/// receiver's course disagrees with its own fixes, a median of more than 30° at the
+/// fixes both call moving (a logger that writes a placeholder course): it is not trusted.
+pub fn receiver_course(
+    t_us: &[i64],
+    courses: &[super::CourseSample],
+    opts: &TrackOptions,
+    from_fixes: &Course,
+) -> std::result::Result<Course, Option<String>> {
+    const NEAR_US: i64 = 500_000;
+    let near = |t: i64| {
+        let k = courses.partition_point(|c| c.timestamp_us < t - NEAR_US);
+        courses.get(k).filter(|c| c.timestamp_us <= t + NEAR_US)
+    };
+    let at_fix: Vec<Option<&super::CourseSample>> = t_us.iter().map(|&t| near(t)).collect();
+    if at_fix.iter().flatten().count() * 2 < t_us.len() {
+        return Err(None);
+    }
+    let moving_course = |c: &super::CourseSample| c.course_deg.filter(|_| c.speed_mps >= opts.min_speed_mps);
+    let slow: Vec<bool> = at_fix.iter().map(|c| c.is_some_and(|c| moving_course(c).is_none())).collect();
+    // A fix without a sample of its own is not judged slow: the heading runs through it.
+    let moving = slow.iter().filter(|s| !**s).count();
+    if at_fix.iter().flatten().all(|c| moving_course(c).is_none()) {
+        return Err(None);
+    }
+    let (first, last) = (t_us[0] - NEAR_US, t_us[t_us.len() - 1] + NEAR_US);
+    let (hd_t, rad): (Vec<i64>, Vec<f64>) = courses
+        .iter()
+        .filter(|c| (first..=last).contains(&c.timestamp_us))
+        .filter_map(|c| moving_course(c).map(|d| (c.timestamp_us, d.to_radians())))
+        .unzip();
+    // Against the fixes' own course, at the fixes both call moving.
+    let mut diffs: Vec<f64> = Vec::new();
+    for (c, &t) in at_fix.iter().zip(t_us) {
+        let Some(deg) = c.and_then(moving_course) else { continue };
+        let k = from_fixes.t_us.partition_point(|&x| x < t);
+        if from_fixes.t_us.get(k) == Some(&t) {
+            let d =
+                (deg.to_radians() - from_fixes.rad[k] + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+            diffs.push(d.abs().to_degrees());
+        }
+    }
+    if !diffs.is_empty() {
+        diffs.sort_by(f64::total_cmp);
+        let median = diffs[diffs.len() / 2];
+        if median > 30.0 {
+            return Err(Some(format!(
+                "the receiver's own course disagrees with them by a median {median:.0}°, so it is not used"
+            )));
+        }
+    }
+    Ok(Course { t_us: hd_t, rad, moving, slow })
 }
 
 /// How far the course window may widen, as multiples of `cog_window_s` ([`course_over_ground`]).
@@ -587,6 +657,63 @@ mod tests {
         assert!((p.east_m - d).abs() < 1e-3 && (p.north_m - d).abs() < 1e-3);
         assert!(pt.pose_at(-2_000_000).is_none());
         assert!(pt.pose_at(40_000_000).is_none());
+    }
+
+    /// The receiver's course (NMEA RMC/VTG) stands in for the heading where the file has
+    /// none: on fixes with 2 m of white noise a second apart it is the course, where the
+    /// fixes' own course errs by degrees; its speed says when the walker stood, though the
+    /// noisy fixes seem to move; a placeholder course that disagrees with the fixes (a
+    /// logger writing 0°) is not trusted; and too few samples leave the fixes' course.
+    #[test]
+    fn the_receivers_course_stands_in_for_a_missing_heading() {
+        use crate::gps::CourseSample;
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let f = LocalFrame::new(LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+        let noise = Normal::new(0.0, 2.0).unwrap();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        // North-east at 1.5 m/s for 60 s, standing 30 s, then on for 60 s.
+        let mut t = Track::default();
+        for i in 0..150 {
+            let walked = 1.5 * (i.min(60) + (i.max(90) - 90)) as f64 / 2f64.sqrt();
+            let (lat, lon) = f.latlon(walked + noise.sample(&mut rng), walked + noise.sample(&mut rng));
+            let ts = 1_000_000 * i as i64;
+            t.fixes.push(Fix { timestamp_us: ts, lat_deg: lat, lon_deg: lon, alt_m: None });
+            let standing = (61..90).contains(&i);
+            t.courses.push(CourseSample {
+                timestamp_us: ts,
+                course_deg: (!standing).then_some(45.0),
+                speed_mps: if standing { 0.05 } else { 1.5 },
+            });
+        }
+        let err = |pt: &PoseTrack, ts: i64| {
+            pt.pose_at(ts).map(|p| ((p.heading_rad.to_degrees() - 45.0 + 180.0).rem_euclid(360.0) - 180.0).abs())
+        };
+        let pt = PoseTrack::new(&t, &TrackOptions::default(), "r.nmea").unwrap();
+        assert!(pt.heading_note.contains("receiver's own course"), "{}", pt.heading_note);
+        for ts in (2..58).chain(93..148).map(|s| s * 1_000_000 + 300_000) {
+            assert!(err(&pt, ts).unwrap() < 1e-6, "at {ts}: {:?}", pt.pose_at(ts));
+        }
+        assert!(pt.pose_at(75_000_000).is_none(), "standing, by the receiver's speed");
+        let mut fixes_only = t.clone();
+        fixes_only.courses.clear();
+        let pf = PoseTrack::new(&fixes_only, &TrackOptions::default(), "r.nmea").unwrap();
+        let worst = (5..55).filter_map(|s| err(&pf, s * 1_000_000)).fold(0.0, f64::max);
+        assert!(worst > 5.0, "the fixes' own course errs: {worst:.1}°");
+        // A placeholder course of 0° while moving north-east: the fixes' course, said why.
+        let mut placeholder = t.clone();
+        for c in &mut placeholder.courses {
+            c.course_deg = Some(0.0);
+            c.speed_mps = 1.5;
+        }
+        let pp = PoseTrack::new(&placeholder, &TrackOptions::default(), "r.nmea").unwrap();
+        assert!(pp.heading_note.contains("disagrees"), "{}", pp.heading_note);
+        assert!(err(&pp, 30_000_000).unwrap() < 30.0);
+        // Courses at fewer than half the fixes: the fixes' course.
+        let mut few = t.clone();
+        few.courses.retain(|c| c.timestamp_us < 40_000_000);
+        let pw = PoseTrack::new(&few, &TrackOptions::default(), "r.nmea").unwrap();
+        assert!(!pw.heading_note.contains("receiver"), "{}", pw.heading_note);
     }
 
     #[test]

@@ -110,6 +110,7 @@ mod tests {
         let mut t = track.clone();
         t.fixes.retain(|f| f.timestamp_us <= t_us);
         t.headings.retain(|h| h.timestamp_us <= t_us);
+        t.courses.retain(|c| c.timestamp_us <= t_us);
         t
     }
 

@@ -57,6 +57,7 @@ pub fn survey_along(track: &Track, minutes: f64, side_m: f64, seed: u64) -> Resu
     let mut sub = track.clone();
     sub.fixes.retain(|f| (f.timestamp_us - mid).abs() <= half);
     sub.headings.retain(|h| (h.timestamp_us - mid).abs() <= half);
+    sub.courses.retain(|c| (c.timestamp_us - mid).abs() <= half);
     if sub.fixes.len() < 3 {
         return Err(Error::config(format!(
             "{minutes} minutes around the track's middle hold {} fixes; a survey needs three",
