@@ -46,6 +46,8 @@ fn walk_from_a_watch() {
     let t = load_track(&data("garmin-stroll-2017.gpx")).unwrap();
     assert_eq!(t.fixes.len(), 988);
     assert!(t.headings.is_empty());
+    // Heart rate and cadence in its extensions, no speed: the course is the fixes'.
+    assert!(t.courses.is_empty(), "{:?}", t.courses.first());
     assert!(t.fixes[0].alt_m.is_some());
     let pt = PoseTrack::new(&t, &TrackOptions::default(), "walk").unwrap();
     assert!(pt.heading_note.contains("course over ground"), "{}", pt.heading_note);

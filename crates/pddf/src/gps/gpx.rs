@@ -5,10 +5,12 @@
 //! stops: a point with a bad position, a typo in its `<time>`, or no time is skipped and
 //! named (`file:line: point N`), and a document cut short or broken keeps the points
 //! before the break. Only a file with no usable point is refused. GPX carries no
-//! heading, so the heading comes from the course over ground. The parser expands no
+//! heading, so the heading comes from the course over ground: the receiver's own where
+//! the points carry a `<speed>` (m/s) and `<course>` (degrees true), as GPX 1.0 and
+//! Garmin's TrackPointExtension v2 write them, else the fixes'. The parser expands no
 //! entities beyond XML's five, so an "XML bomb" stays small.
 
-use super::{Fix, Track};
+use super::{CourseSample, Fix, Track};
 use crate::error::{Error, Result};
 use crate::iq::{TIME_RANGE_US, parse_start_time};
 use std::path::Path;
@@ -24,6 +26,8 @@ struct Pending {
     lon: Option<String>,
     ele: Option<String>,
     time: Option<String>,
+    course: Option<String>,
+    speed: Option<String>,
 }
 
 /// Parses a GPX document held in memory.
@@ -71,6 +75,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
                     match c {
                         "ele" => p.ele = Some(t),
                         "time" => p.time = Some(t),
+                        "course" => p.course = Some(t),
+                        "speed" => p.speed = Some(t),
                         _ => {}
                     }
                 }
@@ -135,6 +141,10 @@ fn point(name: &str, p: Pending, track: &mut Track, untimed: &mut usize) {
     };
     let alt = num(&p.ele);
     track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
+    if let Some(speed) = num(&p.speed).filter(|v| *v >= 0.0) {
+        let course_deg = num(&p.course).map(crate::angle::wrap_360);
+        track.courses.push(CourseSample { timestamp_us: t, course_deg, speed_mps: speed });
+    }
 }
 
 #[cfg(test)]
@@ -155,6 +165,25 @@ mod tests {
         assert_eq!(t.fixes[1].timestamp_us - t.fixes[0].timestamp_us, 1_500_000);
         assert_eq!(t.fixes[0].alt_m, Some(10.0));
         assert_eq!(t.warnings.len(), 1);
+    }
+
+    /// GPX 1.0's `<course>` and `<speed>`, and Garmin's TrackPointExtension v2 speed and
+    /// course, are the receiver's course; a point with a course and no speed gives none.
+    #[test]
+    fn the_receivers_course_and_speed_are_read() {
+        let doc = r#"<gpx version="1.0" xmlns:gpxtpx="http://www.garmin.com/xmlschemas/TrackPointExtension/v2">
+<trk><trkseg>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:35Z</time><course>361.5</course><speed>1.25</speed></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:36Z</time><extensions><gpxtpx:TrackPointExtension>
+<gpxtpx:speed>0.1</gpxtpx:speed></gpxtpx:TrackPointExtension></extensions></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:37Z</time><course>90</course></trkpt>
+</trkseg></trk></gpx>"#;
+        let t = parse(Path::new("w.gpx"), doc.as_bytes()).unwrap();
+        assert_eq!(t.fixes.len(), 3);
+        assert_eq!(t.courses.len(), 2, "{:?}", t.courses);
+        assert_eq!(t.courses[0].timestamp_us, t.fixes[0].timestamp_us);
+        assert!((t.courses[0].course_deg.unwrap() - 1.5).abs() < 1e-9 && t.courses[0].speed_mps == 1.25);
+        assert_eq!((t.courses[1].course_deg, t.courses[1].speed_mps), (None, 0.1));
     }
 
     #[test]

@@ -43,7 +43,7 @@ pub struct HeadingSample {
     pub heading_deg: f64,
 }
 
-/// The receiver's own course over ground at one instant (NMEA RMC or VTG): which way
+/// The receiver's own course over ground at one instant (NMEA RMC or VTG, GPX): which way
 /// the platform was going and how fast. A receiver measures it from the satellites'
 /// Doppler shifts, so it is far steadier than a course from differenced fixes (a
 /// tenth of a metre per second against a metre of position noise per fix).
@@ -68,7 +68,8 @@ pub struct Track {
     pub headings: Vec<HeadingSample>,
     /// Where the headings came from, for messages ("HDT", "HDG + variation", "file").
     pub heading_source: Option<String>,
-    /// The receiver's course over ground (NMEA RMC, else VTG), in time order; empty when
+    /// The receiver's course over ground (NMEA RMC, else VTG; GPX `<course>` and
+    /// `<speed>`), in time order; empty when
     /// the file has none. Where the file has no heading, the pose's course over ground
     /// comes from these rather than from the fixes ([`pose`]).
     pub courses: Vec<CourseSample>,

@@ -13,7 +13,7 @@
 //! slower than `min_speed_mps` its course means nothing, and bearings there get no pose
 //! (a boat at anchor, a hovering drone, a walker who stops): they are not fused, and
 //! counted. Where the file carries the receiver's own course and speed over ground (NMEA
-//! RMC or VTG, measured from the satellites' Doppler shifts), that is the course instead,
+//! RMC or VTG, GPX `<course>`/`<speed>`, measured from the satellites' Doppler shifts), that is the course instead,
 //! and its speed says when the platform is too slow ([`receiver_course`]), unless it
 //! disagrees with the fixes. A bearing inside a gap of more than `max_gap_s` between fixes (or heading
 //! samples), or outside the track's span, gets no pose either: the localizer stops
@@ -151,7 +151,7 @@ impl PoseTrack {
         } else {
             let fixes_course = course_over_ground(&t_us, &e, &n, opts);
             let (course, from) = match receiver_course(&t_us, &track.courses, opts, &fixes_course) {
-                Ok(c) => (c, "the receiver's own course over ground from NMEA RMC/VTG".to_string()),
+                Ok(c) => (c, "the receiver's own course over ground (its course and speed in the file)".to_string()),
                 Err(Some(why)) => (fixes_course, format!("the course over ground of the fixes ({why})")),
                 Err(None) => (fixes_course, "the course over ground".to_string()),
             };
@@ -289,7 +289,7 @@ fn settled_until(t_us: &[i64], hd_t_us: &[i64], cog: bool, half_us: i64) -> i64 
 }
 
 /// The course over ground from the receiver's own courses ([`super::CourseSample`]: NMEA
-/// RMC or VTG, which a receiver measures from the satellites' Doppler shifts), in the
+/// RMC or VTG, GPX, which a receiver measures from the satellites' Doppler shifts), in the
 /// form [`course_over_ground`] gives it from the fixes: every sample moving at least
 /// `min_speed_mps` with a course, and per fix whether the receiver's speed there (its
 /// sample within half a second) was slower. `from_fixes` is that course from the fixes.
