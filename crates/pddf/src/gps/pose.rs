@@ -13,11 +13,12 @@
 //! slower than `min_speed_mps` its course means nothing, and bearings there get no pose
 //! (a boat at anchor, a hovering drone, a walker who stops): they are not fused, and
 //! counted. Where the file carries the receiver's own course and speed over ground (NMEA
-//! RMC or VTG, GPX `<course>`/`<speed>`, measured from the satellites' Doppler shifts), that is the course instead,
-//! and its speed says when the platform is too slow ([`receiver_course`]), unless it
-//! disagrees with the fixes. A bearing inside a gap of more than `max_gap_s` between fixes (or heading
-//! samples), or outside the track's span, gets no pose either: the localizer stops
-//! fusing there rather than guess where the platform was.
+//! RMC or VTG, GPX `<course>`/`<speed>`, measured from the satellites' Doppler shifts),
+//! that is the course instead, and its speed says when the platform is too slow
+//! ([`receiver_course`]), unless it disagrees with the fixes. A bearing inside a gap of
+//! more than `max_gap_s` between fixes (or heading samples), or outside the track's span,
+//! gets no pose either: the localizer stops fusing there rather than guess where the
+//! platform was.
 
 use super::Track;
 use crate::error::{Error, Result};
@@ -151,7 +152,7 @@ impl PoseTrack {
         } else {
             let fixes_course = course_over_ground(&t_us, &e, &n, opts);
             let (course, from) = match receiver_course(&t_us, &track.courses, opts, &fixes_course) {
-                Ok(c) => (c, "the receiver's own course over ground (its course and speed in the file)".to_string()),
+                Ok(c) => (c, "the receiver's own course over ground, from the file's course and speed".to_string()),
                 Err(Some(why)) => (fixes_course, format!("the course over ground of the fixes ({why})")),
                 Err(None) => (fixes_course, "the course over ground".to_string()),
             };
@@ -332,9 +333,7 @@ pub fn receiver_course(
         let Some(deg) = c.and_then(moving_course) else { continue };
         let k = from_fixes.t_us.partition_point(|&x| x < t);
         if from_fixes.t_us.get(k) == Some(&t) {
-            let d =
-                (deg.to_radians() - from_fixes.rad[k] + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
-            diffs.push(d.abs().to_degrees());
+            diffs.push(crate::angle::wrap_pi(deg.to_radians() - from_fixes.rad[k]).abs().to_degrees());
         }
     }
     if !diffs.is_empty() {
