@@ -6,10 +6,15 @@
 //! - **throughput**: the same rows replayed as fast as they go (`--speed 0`), with no
 //!   client and with ten reading clients, alternating: rows/s and the ratio;
 //! - **memory**: an hour's run at 330 bearings/s replayed at 100× with a client
-//!   connected: the server's resident memory sampled every second.
+//!   connected: the server's resident memory sampled every second;
+//! - **events**: a minute's survey replayed at 20× (3 s) with three stalled clients
+//!   that never read and one that does: updates per second on the reader's stream
+//!   (the hub ticks every 100 ms: about 10), and how long the replay took against its
+//!   3 s (the stalled clients must not stretch it). The timing figures that the test
+//!   `the_stream_is_thinned_and_stalled_clients_hold_nothing_up` no longer holds.
 //!
 //! `cargo bench -p pddf-cli --bench serve` (about two minutes). Arguments `latency`,
-//! `throughput`, `memory` run one part.
+//! `throughput`, `memory`, `events` run one part.
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
@@ -192,6 +197,51 @@ fn memory(dir: &Path) {
     );
 }
 
+fn events(dir: &Path) {
+    let base = survey(dir, "events", 60);
+    let t0 = Instant::now();
+    let (mut child, addr, ended) = serve(&base, "20");
+    let stalled: Vec<TcpStream> = (0..3)
+        .map(|_| {
+            let mut c = TcpStream::connect(&addr).unwrap();
+            write!(c, "GET /events HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+            c
+        })
+        .collect();
+    let mut c = TcpStream::connect(&addr).unwrap();
+    write!(c, "GET /events HTTP/1.0\r\n\r\n").unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut r = BufReader::new(c);
+    let (mut line, mut times) = (String::new(), Vec::new());
+    while let Ok(n) = r.read_line(&mut line) {
+        if n == 0 {
+            break;
+        }
+        if line.starts_with("event: update") {
+            times.push(Instant::now());
+        }
+        if line.starts_with("data: ") && line.contains("\"ended\":true") {
+            break;
+        }
+        line.clear();
+    }
+    let end = ended.recv_timeout(Duration::from_secs(60)).expect("the replay ended");
+    let _ = child.kill();
+    let _ = child.wait();
+    drop(stalled);
+    let span = match (times.first(), times.last()) {
+        (Some(a), Some(b)) if times.len() > 1 => b.duration_since(*a).as_secs_f64(),
+        _ => 0.0,
+    };
+    println!(
+        "events, 60 s replayed at 20× with 3 stalled clients: {} updates, {:.1} a second; the replay took {:.2} s \
+         (3 s of data time)",
+        times.len(),
+        if span > 0.0 { (times.len() - 1) as f64 / span } else { 0.0 },
+        end.duration_since(t0).as_secs_f64()
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let want = |k: &str| args.is_empty() || args.iter().any(|a| a == k);
@@ -204,5 +254,8 @@ fn main() {
     }
     if want("memory") {
         memory(dir.path());
+    }
+    if want("events") {
+        events(dir.path());
     }
 }

@@ -37,14 +37,17 @@ fn ctrl_c_on_a_stalled_stream_keeps_every_row() {
     let mut stdin = child.stdin.take().unwrap();
     stdin.write_all(&data).unwrap();
     stdin.flush().unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Ctrl-C once its rows are on disk (however long a busy machine takes to get there).
+    let kept = || std::fs::read_to_string(&out).map(|t| rows(&t).len()).unwrap_or(0);
+    assert!(common::wait_for(300.0, || kept() >= 100), "{} rows in 300 s", kept());
     let _ = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status();
     let t0 = std::time::Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(t0.elapsed().as_secs() < 10, "still running 10 s after Ctrl-C");
+        // It ends by itself 3 s after the signal (docs/reference.md): a minute is a hang.
+        assert!(t0.elapsed().as_secs() < 60, "still running 60 s after Ctrl-C");
         std::thread::sleep(std::time::Duration::from_millis(50));
     };
     drop(stdin);
@@ -170,11 +173,12 @@ fn follow_fuses_rows_as_they_are_appended() {
         );
         write(&t_live, &tl[t0..t1], true);
         write(&b_live, &bl[b0..b1], true);
-        // Wait (at most 10 s) for estimates from this piece before the next one arrives.
+        // Wait for estimates from this piece before the next one arrives (the follower's
+        // timeout counts only its idle polls, not the time it spends fusing).
         let before = seen.last().copied().unwrap_or(0);
         let t = std::time::Instant::now();
         let mut now = before;
-        while now <= before && t.elapsed().as_secs() < 10 {
+        while now <= before && t.elapsed().as_secs() < 300 {
             std::thread::sleep(std::time::Duration::from_millis(100));
             now = std::fs::read_to_string(&out).map(|s| s.lines().count()).unwrap_or(0);
         }
@@ -257,23 +261,41 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    // What it says, as it says it: each step waits for the last to be seen, not for a time.
+    let mut child = child;
+    let said = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let reader = {
+        let (said, stderr) = (said.clone(), child.stderr.take().unwrap());
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                let mut s = said.lock().unwrap();
+                s.push_str(&l);
+                s.push('\n');
+            }
+        })
+    };
+    let heard = |what: &str| said.lock().unwrap().matches(what).count();
     let rows = || std::fs::read_to_string(&est).map(|s| s.lines().count()).unwrap_or(0);
-    assert!(wait_for(10.0, || rows() > 1));
+    assert!(wait_for(120.0, || rows() > 1));
     // A garbage line: the warning gives its line in the file.
     let mut f = std::fs::OpenOptions::new().append(true).open(&live).unwrap();
     writeln!(f, "garbage").unwrap();
     drop(f);
-    std::thread::sleep(Duration::from_millis(600));
+    let garbage = format!("live.csv:{}", half + 1);
+    assert!(wait_for(120.0, || heard(&garbage) > 0), "{}", said.lock().unwrap());
     // Truncated and written again from the top (a logger restarted in place).
     std::fs::write(&live, lines[..10].join("\n") + "\n").unwrap();
-    std::thread::sleep(Duration::from_millis(600));
+    assert!(wait_for(120.0, || heard("from the top") > 0), "{}", said.lock().unwrap());
     // Replaced by a new file (renamed over it).
     let tmp = p.join("new.csv");
     std::fs::write(&tmp, [&[lines[0]][..], &lines[half..]].concat().join("\n") + "\n").unwrap();
     std::fs::rename(&tmp, &live).unwrap();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
+    let status = child.wait().unwrap();
+    reader.join().unwrap();
+    let err = said.lock().unwrap().clone();
+    assert!(status.success(), "{err}");
+    assert_eq!(heard("from the top"), 2, "{err}");
     assert!(err.contains(&format!("live.csv:{}", half + 1)), "{err}");
     assert_whole_csv(&est, pddf::output::ESTIMATES_HEADER);
     // The file renamed over the first was read from its top, to its end.

@@ -9,7 +9,7 @@ use std::process::Stdio;
 use std::time::Duration;
 
 mod common;
-use common::{assert_whole_csv, fails_with_in};
+use common::{assert_whole_csv, fails_with_in, wait_for};
 
 /// [`fails_with_in`] `dir`.
 fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) -> String {
@@ -139,14 +139,14 @@ fn a_failed_run_leaves_the_earlier_result_as_it_was() {
     for f in ["est.csv", "b.csv", "cal.toml", "m.geojson"] {
         assert_eq!(std::fs::read_to_string(p.join(f)).unwrap(), "a good result\n", "{f}");
     }
-    // A map folder that does not exist is said before the work, not after.
-    let t = std::time::Instant::now();
-    fails_with(
-        &["locate", "--bearings", "s.bearings.csv", "--track", "s.track.csv", "--map", "nodir/m.png", "-o", "est.csv"],
+    // A map folder that does not exist is said before the work, not after: before even
+    // the inputs are read (a missing bearings file is not what is said).
+    let e = fails_with(
+        &["locate", "--bearings", "missing.csv", "--track", "s.track.csv", "--map", "nodir/m.png", "-o", "est.csv"],
         p,
         &["nodir"],
     );
-    assert!(t.elapsed() < Duration::from_secs(2));
+    assert!(!e.contains("missing.csv"), "{e}");
     // No temporary file is left behind by any of it.
     for e in std::fs::read_dir(p).unwrap() {
         let n = e.unwrap().file_name().to_string_lossy().to_string();
@@ -309,10 +309,16 @@ fn runs_killed_at_random_points_leave_whole_files() {
         match sig {
             9 => assert!(text == "previous\n" || text.starts_with(est_header), "{text}"),
             s => {
-                // Finished before the signal, or stopped by it: either way whole.
+                // Finished before the signal, or stopped by it: either way whole. Stopped
+                // before its first estimate (a busy machine may not have reached it), it
+                // has nothing to write and the earlier result stays as it was.
                 let code = out.status.code();
                 assert!(code == Some(128 + s) || code == Some(0), "signal {s}: {code:?} {err}");
-                assert_whole_csv(&est, est_header);
+                if text != "previous\n" {
+                    assert_whole_csv(&est, est_header);
+                } else {
+                    assert_eq!(code, Some(128 + s), "finished, yet the earlier file is kept: {err}");
+                }
             }
         }
         // bearings from a stream that is fed slowly, killed part-way.
@@ -332,13 +338,18 @@ fn runs_killed_at_random_points_leave_whole_files() {
         let mut stdin = child.stdin.take().unwrap();
         let feeder = std::thread::spawn(move || {
             use std::io::Write;
-            for c in data.chunks(40_000).cycle().take(400) {
+            // Until the run is killed (the pipe then breaks): never an end of input first.
+            for c in data.chunks(40_000).cycle() {
                 if stdin.write_all(c).is_err() {
                     break;
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
         });
+        // Killed part-way: once its first rows are on disk (however busy the machine),
+        // then at a random moment after.
+        let rows = || std::fs::read_to_string(&b).map(|t| t.lines().count()).unwrap_or(0);
+        assert!(wait_for(120.0, || rows() > 1), "no bearing row in 120 s");
         std::thread::sleep(Duration::from_millis(wait_ms));
         kill(&mut child, sig);
         let out = child.wait_with_output().unwrap();

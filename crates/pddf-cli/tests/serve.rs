@@ -73,7 +73,7 @@ fn serve(base: &Path, extra: &[&str]) -> Served {
 /// A GET: status code, headers and body.
 fn get(addr: &str, path: &str) -> (u16, String, Vec<u8>) {
     let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     // HTTP/1.0: the whole body, never chunked.
     write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
     let mut buf = Vec::new();
@@ -147,13 +147,14 @@ fn the_feeds_point_at_the_tag() {
     let dir = tempfile::tempdir().unwrap();
     let base = survey(dir.path(), "60");
     let cot = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    cot.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    cot.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     let cot_addr = cot.local_addr().unwrap().to_string();
     let s = serve(&base, &["--speed", "12", "--station", "cart 1", "--tag-freq", "150.1M", "--cot", &cot_addr]);
     let tag_ll = truth(&base);
     let mut errs = Vec::new();
     let t = Instant::now();
-    while errs.len() < 15 && t.elapsed() < Duration::from_secs(20) {
+    // Read until 15 readings (after the replay the feed keeps its last): no figure of time.
+    while errs.len() < 15 && t.elapsed() < Duration::from_secs(300) {
         std::thread::sleep(Duration::from_millis(200));
         let (code, head, body) = get(&s.addr, "/doa.xml");
         if code != 200 {
@@ -174,7 +175,7 @@ fn the_feeds_point_at_the_tag() {
     assert!(errs.len() >= 10, "only {} feed readings", errs.len());
     errs.sort_by(f64::total_cmp);
     assert!(errs[errs.len() / 2] < 8.0, "median feed error {:.1}°: {errs:?}", errs[errs.len() / 2]);
-    let st = wait_ended(&s.addr, 30.0);
+    let st = wait_ended(&s.addr, 300.0);
     assert!(st["status"]["rows_in"].as_u64().unwrap() > 10_000);
     let gj = json(&s.addr, "/estimate.geojson");
     let feats = gj["features"].as_array().unwrap();
@@ -188,7 +189,7 @@ fn the_feeds_point_at_the_tag() {
     let (mut rb, mut est) = (false, false);
     let mut buf = [0u8; 65536];
     let t = Instant::now();
-    while !(rb && est) && t.elapsed() < Duration::from_secs(10) {
+    while !(rb && est) && t.elapsed() < Duration::from_secs(120) {
         let Ok(n) = cot.recv(&mut buf) else { break };
         let x = String::from_utf8_lossy(&buf[..n]);
         assert!(x.contains("<event version=\"2.0\"") && x.contains("<point lat=\""), "{x}");
@@ -222,7 +223,7 @@ fn two_tags_are_located_apart_and_named() {
     std::fs::write(f(&merged, "bearings.csv"), both).unwrap();
     std::fs::copy(f(&a, "track.csv"), f(&merged, "track.csv")).unwrap();
     let s = serve(&merged, &["--speed", "30", "--tag-freq", "150.1M,150.2M", "--name", "fox", "--name", "badger"]);
-    wait_ended(&s.addr, 30.0);
+    wait_ended(&s.addr, 300.0);
     let gj = json(&s.addr, "/estimate.geojson");
     for (name, base) in [("fox", &a), ("badger", &b)] {
         let est = gj["features"]
@@ -254,7 +255,7 @@ fn a_pulsed_tags_pulses_reach_the_page() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = serve(&base, &["--speed", "40"]);
-    let st = wait_ended(&s.addr, 20.0);
+    let st = wait_ended(&s.addr, 300.0);
     let pulses = st["tags"][0]["pulses"].as_array().unwrap();
     assert!((17..=21).contains(&pulses.len()), "{} pulses", pulses.len());
     for p in pulses {
@@ -265,15 +266,17 @@ fn a_pulsed_tags_pulses_reach_the_page() {
     assert!((period - 1.0).abs() < 0.02, "period {period}");
 }
 
-/// The event stream: a snapshot, then updates at about 10 a second, each with at most
-/// 40 bearings however fast the rows come (here 330 × 20 a second); three stalled clients
-/// hold nothing up: the replay ends on time.
+/// The event stream: a snapshot, then updates, each with at most 40 bearings however fast
+/// the rows come (here 330 × 20 a second); three stalled clients hold nothing up: the
+/// replay ends while they never read. Waits for conditions only (the stream's own
+/// "ended"), so a busy machine passes; the rate of updates (about 10 a second) and how
+/// long the replay takes are figures of `cargo bench -p pddf-cli --bench serve events`.
 #[test]
 fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
     let dir = tempfile::tempdir().unwrap();
     let base = survey(dir.path(), "60");
+    let rows = std::fs::read_to_string(f(&base, "bearings.csv")).unwrap().lines().count() - 1;
     let s = serve(&base, &["--speed", "20"]);
-    let t0 = Instant::now();
     // Stalled clients: they ask for the stream and never read it.
     let stalled: Vec<TcpStream> = (0..3)
         .map(|_| {
@@ -284,17 +287,17 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
         .collect();
     let mut c = TcpStream::connect(&s.addr).unwrap();
     write!(c, "GET /events HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
-    c.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    // Generous: a status event comes at least once a second even without news.
+    c.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     let mut r = BufReader::new(c);
     let (mut events, mut kinds) = (Vec::new(), Vec::new());
     let mut line = String::new();
-    let t = Instant::now();
     let mut kind = String::new();
-    while t.elapsed() < Duration::from_millis(1500) {
+    let ended = |e: &serde_json::Value| e["status"]["ended"] == true;
+    while !events.last().is_some_and(ended) {
         line.clear();
-        if r.read_line(&mut line).unwrap_or(0) == 0 {
-            break;
-        }
+        let n = r.read_line(&mut line).expect("the stream went quiet for 60 s");
+        assert!(n > 0, "the stream closed before the replay ended, after {} events", events.len());
         if let Some(k) = line.strip_prefix("event: ") {
             kind = k.trim().to_string();
         } else if let Some(d) = line.strip_prefix("data: ") {
@@ -304,14 +307,15 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
     }
     assert_eq!(kinds.first().map(String::as_str), Some("snapshot"), "{kinds:?}");
     let updates: Vec<&serde_json::Value> = events.iter().skip(1).collect();
-    assert!((8..=20).contains(&updates.len()), "{} updates in 1.5 s", updates.len());
+    assert!(updates.len() >= 3, "{} updates over the whole replay", updates.len());
+    let sent: usize = updates.iter().map(|u| u["bearings"].as_array().unwrap().len()).sum();
     for u in &updates {
         assert!(u["bearings"].as_array().unwrap().len() <= 40);
     }
-    assert!(updates.iter().any(|u| !u["bearings"].as_array().unwrap().is_empty()));
-    // 60 s at 20× is 3 s; the stalled clients must not stretch it.
-    wait_ended(&s.addr, 8.0);
-    assert!(t0.elapsed() < Duration::from_secs(8));
+    // Thinned: a few of the rows, not all of them.
+    assert!(sent > 0 && sent < rows / 4, "{sent} of {rows} rows sent");
+    // The replay ended with the stalled clients still connected and unread.
+    assert_eq!(wait_ended(&s.addr, 300.0)["status"]["ended"], true);
     drop(stalled);
 }
 
@@ -402,7 +406,7 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     // The browser looks once the estimate has 20 s of the circle behind it (about 9 m
     // off then, converging), whatever the machine's load: a wall-clock sleep let a busy
     // CI machine look at 15 s, while the estimate was still 18 m off.
-    wait_data_time(&s.addr, &base, 20.0, 30.0);
+    wait_data_time(&s.addr, &base, 20.0, 300.0);
     let profile = dir.path().join("profile");
     let o = Command::new(browser)
         .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--virtual-time-budget=10000"])

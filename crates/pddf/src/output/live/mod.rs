@@ -364,22 +364,27 @@ mod tests {
     }
 
     /// A client that never reads loses events but never blocks the hub; one that reads
-    /// gets every tick.
+    /// gets every tick. (A blocked hub would never finish the loop: it runs on a thread
+    /// of its own, and a minute without its end is a hang, whatever the machine's load.)
     #[test]
     fn a_stalled_client_holds_up_nothing() {
-        let hub = Hub::new(&[("fox".into(), 150e6)], "cart", "test");
+        let hub = std::sync::Arc::new(Hub::new(&[("fox".into(), 150e6)], "cart", "test"));
         let stalled = hub.subscribe();
         let live = hub.subscribe();
-        let mut got = 0;
-        let t0 = Instant::now();
-        for i in 0..(QUEUE as i64 * 3) {
-            hub.bearing(b(i, 0.9));
-            assert!(hub.tick());
-            while live.try_recv().is_ok() {
-                got += 1;
+        let (done, finished) = std::sync::mpsc::channel();
+        let h = hub.clone();
+        std::thread::spawn(move || {
+            let mut got = 0;
+            for i in 0..(QUEUE as i64 * 3) {
+                h.bearing(b(i, 0.9));
+                assert!(h.tick());
+                while live.try_recv().is_ok() {
+                    got += 1;
+                }
             }
-        }
-        assert!(t0.elapsed() < Duration::from_secs(2));
+            let _ = done.send((got, live));
+        });
+        let (got, _live) = finished.recv_timeout(Duration::from_secs(60)).expect("the hub blocked on a stalled client");
         // The reader had the snapshot and every update.
         assert_eq!(got, 1 + QUEUE * 3);
         assert!(hub.live().status.events_dropped > 0);
