@@ -276,7 +276,7 @@ fn a_clock_offset_is_estimated_from_the_data() {
     assert!(error_m(&s) < 2.0, "{s}");
 }
 
-/// A heading from a compass file (`--heading FILE`, DESIGN.md's heading CSV) on a track
+/// A heading from a compass file (`--heading FILE`, docs/reference.md's heading CSV) on a track
 /// without one: the same estimate as from the track with its heading column.
 #[test]
 fn a_heading_file_stands_in_for_the_tracks_heading() {

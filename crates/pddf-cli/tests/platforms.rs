@@ -1,4 +1,4 @@
-//! Several platforms in one run, end to end (DESIGN.md: repeated `--bearings B --track T`
+//! Several platforms in one run, end to end (docs/reference.md: repeated `--bearings B --track T`
 //! pairs, in order, and `--stations` beside them): two vehicles, towers beside them, and
 //! towers alone through the filter with a walking animal; the bad inputs of such runs.
 
@@ -119,7 +119,7 @@ fn two_vehicles_and_towers_in_one_estimate() {
 }
 
 /// Towers alone, the animal walking: one run of the filter over every bearing gives its
-/// path as a series of fixes (DESIGN.md's fix rows: one per group of bearings, here two
+/// path as a series of fixes (docs/reference.md's fix rows: one per group of bearings, here two
 /// by `--fix-window`'s 60 s), near the truth.
 #[test]
 fn towers_alone_through_the_filter_give_a_path() {

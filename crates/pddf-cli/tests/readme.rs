@@ -76,3 +76,68 @@ fn every_readme_command_runs_as_written() {
         assert!(["crates", "pddf-out", "pddf-demo"].contains(&n.as_str()), "loose output: {n}");
     }
 }
+
+/// The README's Table I block: the rows after its header, each as (data set, grid,
+/// filter, x, y, total, paper) with the numbers in metres.
+fn readme_table_one(readme: &str) -> Vec<(String, String, String, [f64; 4])> {
+    let header = "| data set | grid | filter | x error | y error | total | paper |";
+    let start = readme.lines().position(|l| l == header).expect("README has Table I");
+    readme
+        .lines()
+        .skip(start + 2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            let f: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(f.len(), 7, "README Table I row '{l}'");
+            let m = |s: &str| s.trim_end_matches(" m").parse::<f64>().unwrap_or_else(|_| panic!("'{s}' in '{l}'"));
+            (f[0].to_string(), f[1].to_string(), f[2].to_string(), [m(f[3]), m(f[4]), m(f[5]), m(f[6])])
+        })
+        .collect()
+}
+
+/// README Table I is what `pddf demo` gives (`scripts/update-readme-tables.py` writes it
+/// from the demo's `results.csv`): pddf's rows at the table's two decimals (±0.01 m: the
+/// last digit, and its rounding); the paper preset's within its own randomness. Its
+/// multinomial resampling turns a last-bit difference (the portable kernels against
+/// AVX-512's) into another draw: over ten filter seeds data set 1 gave 3.3–4.5 m and
+/// data set 2 51.0–51.8 m, so its rows are held to max(1 m, 25 %). That pins them: a
+/// change to the paper preset's results fails here, and is explained in the README when
+/// the table is written again. The full demo (about a minute).
+#[test]
+fn readme_table_one_is_what_the_demo_prints() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let want = readme_table_one(&readme);
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(assert_cmd::cargo::cargo_bin("pddf"))
+        .arg("demo")
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{said}");
+    let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
+    let got: Vec<(String, String, String, [f64; 4])> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let n = |k: usize| f[k].parse::<f64>().unwrap();
+            (f[0].to_string(), f[1].to_string(), f[2].to_string(), [n(3), n(4), n(5), n(6)])
+        })
+        .collect();
+    assert_eq!(got.len(), want.len(), "demo rows {got:?}\nREADME rows {want:?}");
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!((&g.0, &g.1, &g.2), (&w.0, &w.1, &w.2), "row order");
+        let paper = w.2 == "paper-preset";
+        let tol = |b: f64| if paper { (0.25 * b).max(1.0) } else { 0.0101 };
+        let same = g.3.iter().zip(&w.3).all(|(a, b)| (a - b).abs() <= tol(*b));
+        assert!(
+            same,
+            "README Table I row {} / {} / {} says {:?}, the demo gives {:?}: run \
+             `python3 scripts/update-readme-tables.py` and explain the change in the README\n{said}",
+            w.0, w.1, w.2, w.3, g.3
+        );
+    }
+}

@@ -170,3 +170,248 @@ fn evaluate_towers_prints_every_case_and_method() {
         assert_eq!(text.lines().filter(|l| l.split_whitespace().any(|w| w == m)).count(), 6, "{text}");
     }
 }
+
+/// A small generator of tower readings of its own (not pddf's simulator): three towers
+/// in UTM zone 13N beside the central meridian (where grid north is true north to
+/// 0.01°), an animal at rest at a random place among them, each tower read `per_tower`
+/// times, 1–4 minutes apart, the towers visited in turn 2–10 minutes apart, with ISO 8601
+/// times; each reading its tower's compass bias (1-σ `bias_deg`) plus white noise (1-σ
+/// `noise_deg`), less `declination` (a magnetic compass). Writes PREFIX.stations.csv,
+/// PREFIX.bearings.csv and PREFIX.truth.csv (in UTM); returns the animal (E, N).
+struct Readings {
+    seed: u64,
+    per_tower: usize,
+    noise_deg: f64,
+    bias_deg: f64,
+    declination: f64,
+    /// Rounds of readings (each a visit to every tower), this many seconds apart.
+    rounds: usize,
+    round_gap_s: f64,
+}
+
+impl Readings {
+    fn write(&self, prefix: &std::path::Path) -> (f64, f64) {
+        let mut state = self.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0xd1b5_4a32_d192_ed03;
+        let mut unif = move || {
+            // splitmix64
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let gauss = move |u: &mut dyn FnMut() -> f64| {
+            let (a, b) = (u().max(1e-300), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let (e0, n0) = (500_000.0, 4_500_000.0);
+        let towers = [("T1", e0, n0), ("T2", e0 + 1200.0, n0 + 300.0), ("T3", e0 + 500.0, n0 + 1150.0)];
+        let animal = (e0 + 450.0 + 500.0 * (unif() - 0.5), n0 + 500.0 + 500.0 * (unif() - 0.5));
+        let bias: Vec<f64> = towers.iter().map(|_| self.bias_deg * gauss(&mut unif)).collect();
+        let mut t = 1_780_300_800.0; // 2026-06-01T08:00:00Z
+        let mut rows = String::from("timestamp_us,station,bearing_deg\n");
+        for round in 0..self.rounds {
+            if round > 0 {
+                t += self.round_gap_s;
+            }
+            for (k, (name, e, n)) in towers.iter().enumerate() {
+                t += 120.0 + 480.0 * unif();
+                for _ in 0..self.per_tower {
+                    t += 60.0 + 180.0 * unif();
+                    let az = (animal.0 - e).atan2(animal.1 - n).to_degrees();
+                    let b = az + bias[k] + self.noise_deg * gauss(&mut unif) - self.declination;
+                    let iso = iso8601(t as i64);
+                    rows.push_str(&format!("{iso},{name},{:.1}\n", b.rem_euclid(360.0)));
+                }
+            }
+        }
+        let p = |ext: &str| format!("{}.{ext}", prefix.display());
+        let st: String = towers.iter().map(|(s, e, n)| format!("{s},{e:.1},{n:.1}\n")).collect();
+        std::fs::write(p("stations.csv"), format!("station,easting_m,northing_m\n{st}")).unwrap();
+        std::fs::write(p("bearings.csv"), rows).unwrap();
+        std::fs::write(p("truth.csv"), format!("tag_easting_m,tag_northing_m\n{:.2},{:.2}\n", animal.0, animal.1))
+            .unwrap();
+        animal
+    }
+}
+
+/// UNIX seconds as ISO 8601 UTC (`2026-06-01T08:00:00Z`), by the civil calendar
+/// (Hinnant's days-to-date), written here rather than by a crate pddf uses.
+fn iso8601(t: i64) -> String {
+    let (days, secs) = (t.div_euclid(86_400), t.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", secs / 3600, secs / 60 % 60, secs % 60)
+}
+
+/// The fixes CSV's rows: (UTM E, UTM N, sd east, sd north, cov) of the located ones, and
+/// how many rows in all.
+fn utm_fixes(csv: &str) -> (Vec<[f64; 5]>, usize) {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|c| *c == n).unwrap_or_else(|| panic!("no {n} in {header:?}"));
+    let cols = ["utm_easting_m", "utm_northing_m", "sd_east_m", "sd_north_m", "cov_en_m2"].map(col);
+    let (st, mut n) = (col("status"), 0);
+    let mut out = Vec::new();
+    for l in lines {
+        n += 1;
+        let f: Vec<&str> = l.split(',').collect();
+        if f[st] == "ok" {
+            out.push(cols.map(|k| f[k].parse::<f64>().unwrap()));
+        }
+    }
+    (out, n)
+}
+
+/// The squared Mahalanobis distance of `truth` from a fix (its covariance).
+fn md2(f: &[f64; 5], truth: (f64, f64)) -> f64 {
+    let (de, dn) = (truth.0 - f[0], truth.1 - f[1]);
+    let (a, d, b) = (f[2] * f[2], f[3] * f[3], f[4]);
+    (d * de * de - 2.0 * b * de * dn + a * dn * dn) / (a * d - b * b)
+}
+
+/// Towers as a biologist runs them (issue 37): three towers in UTM, five readings each
+/// a few minutes apart of a resting animal, ISO 8601 times. One fix, found from the
+/// bearings' times (no `--fix-window`); it comes out in UTM too; `--truth` is used and
+/// said. Over 30 animals, pddf's series fit with the compasses' spread known
+/// (`--compass-sd 2`) has ellipses the size of its errors (mean squared Mahalanobis
+/// distance over 2 within 0.6–1.5, 1 when exact) and holds the animal in 90 % or more;
+/// Lenth's Huber, taking every compass as true, in about half.
+#[test]
+fn three_towers_read_minutes_apart_in_utm_give_one_honest_fix() {
+    assert_eq!(iso8601(1_780_300_800), "2026-06-01T08:00:00Z");
+    let dir = tempfile::tempdir().unwrap();
+    let (mut m_pddf, mut held_pddf, mut held_lenth, n) = (0.0, 0, 0, 30);
+    for seed in 0..n {
+        let base = dir.path().join(format!("r{seed}"));
+        let r = Readings {
+            seed,
+            per_tower: 5,
+            noise_deg: 3.0,
+            bias_deg: 2.0,
+            declination: 0.0,
+            rounds: 1,
+            round_gap_s: 0.0,
+        };
+        let animal = r.write(&base);
+        let f = |ext: &str| format!("{}.{ext}", base.display());
+        for (loss, extra) in [("pddf", vec!["--compass-sd", "2"]), ("huber", vec![])] {
+            let out = f(&format!("{loss}.csv"));
+            let o = pddf()
+                .args([
+                    "locate",
+                    "--stations",
+                    &f("stations.csv"),
+                    "--utm-zone",
+                    "13N",
+                    "--bearings",
+                    &f("bearings.csv"),
+                ])
+                .args(["--truth", &f("truth.csv"), "--loss", loss, "-o", &out])
+                .args(extra)
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(o.status.success(), "{err}");
+            assert!(err.contains("1 fix ") && err.contains("against the truth: 1 fix"), "{err}");
+            let (fixes, rows) = utm_fixes(&std::fs::read_to_string(&out).unwrap());
+            assert_eq!((fixes.len(), rows), (1, 1), "seed {seed} {loss}: {err}");
+            let d2 = md2(&fixes[0], animal);
+            let err_m = (fixes[0][0] - animal.0).hypot(fixes[0][1] - animal.1);
+            assert!(err_m < 300.0, "seed {seed} {loss}: {err_m:.0} m off");
+            if loss == "pddf" {
+                m_pddf += d2 / 2.0 / n as f64;
+                held_pddf += usize::from(d2 < 5.991);
+            } else {
+                held_lenth += usize::from(d2 < 5.991);
+            }
+        }
+    }
+    assert!((0.6..=1.5).contains(&m_pddf), "pddf's mean Mahalanobis²/2 {m_pddf:.2}");
+    assert!(held_pddf * 10 >= n as usize * 9, "pddf held {held_pddf} of {n}");
+    assert!(held_lenth * 10 <= n as usize * 8, "Lenth's held {held_lenth} of {n}: not the contrast documented");
+}
+
+/// Fixes found from the data: four rounds of readings two hours apart give four fixes
+/// with the default (`auto`), `--fix-window all` gives one, a short window many; a
+/// magnetic compass's readings with `--declination` land where true ones do; a file
+/// whose times cannot be read is an error, not "0 fixes".
+#[test]
+fn fix_windows_declination_and_unreadable_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("rounds");
+    let r = Readings {
+        seed: 7,
+        per_tower: 2,
+        noise_deg: 1.0,
+        bias_deg: 0.0,
+        declination: 0.0,
+        rounds: 4,
+        round_gap_s: 7200.0,
+    };
+    r.write(&base);
+    let f = |b: &std::path::Path, ext: &str| format!("{}.{ext}", b.display());
+    let run = |b: &std::path::Path, extra: &[&str]| {
+        let o = pddf()
+            .args([
+                "locate",
+                "--stations",
+                &f(b, "stations.csv"),
+                "--utm-zone",
+                "13N",
+                "--bearings",
+                &f(b, "bearings.csv"),
+            ])
+            .args(["-o", "-"])
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{extra:?}: {err}");
+        (utm_fixes(&String::from_utf8_lossy(&o.stdout)), err)
+    };
+    let ((fixes, rows), err) = run(&base, &[]);
+    assert_eq!((fixes.len(), rows), (4, 4), "{err}");
+    assert!(err.contains("a new fix after more than"), "{err}");
+    assert_eq!(run(&base, &["--fix-window", "all"]).0.1, 1);
+    assert_eq!(run(&base, &["--fix-window", "1h"]).0.1, 4);
+    assert!(run(&base, &["--fix-window", "60"]).0.1 > 4);
+    // A magnetic compass 8° east: off without the declination, where true ones are with it.
+    let (t, m) = (dir.path().join("true"), dir.path().join("mag"));
+    let mk = |declination| Readings {
+        seed: 3,
+        per_tower: 3,
+        noise_deg: 0.5,
+        bias_deg: 0.0,
+        declination,
+        rounds: 1,
+        round_gap_s: 0.0,
+    };
+    let animal = mk(0.0).write(&t);
+    mk(8.0).write(&m);
+    let at = |b: &std::path::Path, extra: &[&str]| {
+        let ((fx, _), _) = run(b, extra);
+        (fx[0][0] - animal.0).hypot(fx[0][1] - animal.1)
+    };
+    let (plain, magnetic, corrected) = (at(&t, &[]), at(&m, &[]), at(&m, &["--declination", "8"]));
+    assert!(magnetic > 5.0 * plain.max(5.0), "{plain:.1} / {magnetic:.1} m");
+    assert!(corrected < 2.0 * plain.max(5.0), "{plain:.1} / {corrected:.1} m");
+    // Times that are neither µs nor ISO 8601: an error naming the file, not 0 fixes.
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "timestamp_us,station,bearing_deg\nyesterday,T1,20\nnoon,T2,300\n").unwrap();
+    let o = pddf()
+        .args(["locate", "--stations", &f(&base, "stations.csv"), "--utm-zone", "13N", "--bearings"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.csv") && err.contains("no usable bearing") && err.contains("ISO 8601"), "{err}");
+}

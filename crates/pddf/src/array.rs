@@ -1,4 +1,4 @@
-//! The switched array: geometry and switching schedule (DESIGN.md, "Conventions").
+//! The switched array: geometry and switching schedule (docs/reference.md, "Conventions").
 //!
 //! `M` antennas on a circle of radius `R` metres, numbered clockwise seen from above,
 //! antenna 0 on the forward axis, so antenna `k` sits at position angle
@@ -112,7 +112,7 @@ mod tests {
 
     #[test]
     fn square_side_to_radius() {
-        // DESIGN.md: R = side/√2 for the square.
+        // docs/reference.md: R = side/√2 for the square.
         let r = radius_from_side(4, 0.44);
         assert!((r - 0.44 / 2f64.sqrt()).abs() < 1e-12);
     }

@@ -6,7 +6,7 @@
 //! chain after stage 1 a chunk behind on a second core (`DopplerConfig::threaded`).
 //! [`output::live`], the field station's state, is shared between the caller's threads
 //! (one lock, a bounded queue per client) but starts none.
-//! The modules follow the data flow of `DESIGN.md`:
+//! The modules follow the data flow of `docs/reference.md`:
 //!
 //! ```text
 //! iq (SigMF / raw files, stdin) → dsp primitives → channelize (tag to 0 Hz, per-dwell sums,
@@ -53,5 +53,6 @@ pub mod output;
 pub mod sim;
 pub mod simd;
 pub mod stage;
+pub mod units;
 
 pub use error::{Error, Result};

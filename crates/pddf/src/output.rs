@@ -1,4 +1,4 @@
-//! Outputs people open elsewhere: the estimates CSV (DESIGN.md), GeoJSON (QGIS) and KML
+//! Outputs people open elsewhere: the estimates CSV (docs/reference.md), GeoJSON (QGIS) and KML
 //! (Google Earth), all in WGS84 degrees.
 
 use crate::geo::LocalFrame;

@@ -1,6 +1,6 @@
-//! DESIGN.md's phase and bearing conventions checked against a plane wave computed by
+//! docs/reference.md's phase and bearing conventions checked against a plane wave computed by
 //! hand, with nothing from the simulator or the array module: antenna positions from the
-//! words of DESIGN.md ("numbered clockwise seen from above, antenna 0 on the forward
+//! words of docs/reference.md ("numbered clockwise seen from above, antenna 0 on the forward
 //! axis"), the path difference of a wave arriving from bearing α as a dot product of
 //! those positions with the direction it comes from, and the switching schedule written
 //! out. Both estimators must read the bearing back in every quadrant, with every switch

@@ -85,7 +85,7 @@ fn towers_through_the_filter_follow_a_walking_animal() {
             station_bearings: tv.bearings.clone(),
             frame: tv.frame,
             config: cfg,
-            fix_window_s: 60.0,
+            fix_window: pddf::localize::stations::FixWindow::Auto,
         };
         let r = locate_several(&p, &mut |_, _, _| {}, &|| false).unwrap();
         // The filter's last estimate before the next fix starts, against this fix's truth
@@ -97,7 +97,9 @@ fn towers_through_the_filter_follow_a_walking_animal() {
             ours.push((e.east_m - t.east_m).hypot(e.north_m - t.north_m));
         }
         // The series' fixes are in the frame of the first station.
-        let (sframe, fit) = series_fit(&tv.stations, &tv.bearings, 60.0, &SeriesConfig::default()).unwrap();
+        let (sframe, fit) =
+            series_fit(&tv.stations, &tv.bearings, pddf::localize::stations::FixWindow::Auto, &SeriesConfig::default())
+                .unwrap();
         for row in &fit.rows {
             let t = &tv.truth[row.fix.parse::<usize>().unwrap() - 1];
             if let Ok(f) = &row.result {

@@ -100,6 +100,30 @@ pub fn finite_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clo
     }
 }
 
+/// A value parser for a duration in `[lo, hi]` seconds: a bare number of seconds, or with
+/// a unit (`90s`, `5min`, `10m`, `2h`; [`pddf::units::parse_duration_s`]).
+pub fn duration_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |s: &str| {
+        let v = pddf::units::parse_duration_s(s)?;
+        if v < lo || v > hi {
+            return Err(format!("{s} is outside the range {lo}–{hi} s"));
+        }
+        Ok(v)
+    }
+}
+
+/// A value parser for a length in `[lo, hi]` metres: a bare number of metres, or with a
+/// unit (`200m`, `2km`; [`pddf::units::parse_length_m`]).
+pub fn length_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |s: &str| {
+        let v = pddf::units::parse_length_m(s)?;
+        if v < lo || v > hi {
+            return Err(format!("{s} is outside the range {lo}–{hi} m"));
+        }
+        Ok(v)
+    }
+}
+
 /// A number with an optional SI multiplier and unit: `150.1M`, `150.1 MHz`, `2.4G`,
 /// `500k`, `1.5e8`, `2e6Hz`, `2MS/s`. Returns the value in base units (Hz).
 pub fn parse_si(s: &str) -> Result<f64, String> {

@@ -6,7 +6,10 @@ use crate::outfile::{AtomicFile, check_outputs, write_atomic};
 use anyhow::{Context, Result};
 use pddf::localize::lenth::LenthLoss;
 use pddf::localize::series::{SeriesConfig, series_fit};
-use pddf::localize::stations::{UtmZone, fix_series, parse_station_bearings, parse_stations};
+use pddf::localize::stations::{
+    FixRow, FixWindow, StationBearing, UtmZone, apply_declination, burst_gap_s, fix_series, parse_station_bearings,
+    parse_stations,
+};
 use pddf::output::ESTIMATES_HEADER;
 use pddf::output::fixes::FixMap;
 use std::io::Write;
@@ -23,17 +26,43 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
             outs.push((p, what));
         }
     }
-    check_outputs(&[(stations, "stations"), (a.bearings(), "bearings")], &outs)?;
+    let mut inputs = vec![(stations, "stations"), (a.bearings(), "bearings")];
+    if let Some(t) = &a.truth {
+        inputs.push((t.as_path(), "truth"));
+    }
+    check_outputs(&inputs, &outs)?;
     if a.map.is_some() {
         anyhow::bail!("--map draws a track's run; with --stations give --geojson or --kml");
     }
     let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()));
     let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
-    let st = parse_stations(stations, &read(stations)?, utm)?;
-    let (bearings, warnings) = parse_station_bearings(a.bearings(), &read(a.bearings())?)?;
-    for w in &warnings {
+    let mut st = parse_stations(stations, &read(stations)?, utm)?;
+    // The truth first: a bad truth file is said before the fixes are made.
+    let truth = a.truth.as_deref().map(|t| pddf::sim::files::read_truth_rows(t, utm)).transpose()?;
+    let (mut bearings, warnings) = parse_station_bearings(a.bearings(), &read(a.bearings())?)?;
+    for w in warnings.iter().take(5) {
         eprintln!("pddf: warning: {w}");
     }
+    if warnings.len() > 5 {
+        eprintln!("pddf: warning: … and {} more rows skipped", warnings.len() - 5);
+    }
+    if bearings.is_empty() {
+        anyhow::bail!(
+            "{}: no usable bearing ({} rows could not be read{}); each row needs timestamp_us (UNIX µs or ISO 8601 \
+             such as 2026-06-01T10:03:00Z), station and bearing_deg",
+            a.bearings().display(),
+            warnings.len(),
+            warnings.first().map(|w| format!("; the first: {w}")).unwrap_or_default()
+        );
+    }
+    if a.declination != 0.0 {
+        apply_declination(&mut st, &mut bearings, a.declination);
+        eprintln!(
+            "pddf: magnetic bearings: {:+.2}° of declination added to every station's bearing (true north out)",
+            a.declination
+        );
+    }
+    say_grouping(&bearings, a.fix_window);
     let loss = match a.loss {
         LossArg::Mle => Some(LenthLoss::Mle),
         LossArg::Huber => Some(LenthLoss::Huber(1.5)),
@@ -43,7 +72,12 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
     let (frame, rows) = match loss {
         Some(l) => fix_series(&st, &bearings, a.fix_window, l)?,
         None => {
-            let (frame, fit) = series_fit(&st, &bearings, a.fix_window, &SeriesConfig::default())?;
+            let (frame, fit) = series_fit(
+                &st,
+                &bearings,
+                a.fix_window,
+                &SeriesConfig { bias_prior_deg: a.compass_sd, ..Default::default() },
+            )?;
             for (s, b) in st.iter().zip(&fit.biases_deg) {
                 eprintln!("pddf: station {}: compass bias {b:+.2}°", s.name);
             }
@@ -51,43 +85,114 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
             (frame, fit.rows)
         }
     };
-    let ok = write_series(a, &frame, &st, &rows)?;
+    let ok = write_series(a, &frame, &st, &rows, utm)?;
     eprintln!(
-        "pddf: {} stations, {} bearings → {} fixes ({ok} located by {}), in the frame of station {}",
+        "pddf: {} stations, {} bearings → {} ({ok} located by {}), {}",
         st.len(),
         bearings.len(),
-        rows.len(),
+        plural(rows.len(), "fix", "fixes"),
         match loss {
             Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
             Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
             Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
             None => "pddf's series fit",
         },
-        st[0].name
+        match utm {
+            Some(z) => format!(
+                "as lat/lon, UTM {}{} (utm_easting_m, utm_northing_m) and metres east/north of station {}",
+                z.number,
+                if z.north { 'N' } else { 'S' },
+                st[0].name
+            ),
+            None => format!("as lat/lon and metres east/north of station {}", st[0].name),
+        }
     );
+    if let Some(t) = &truth {
+        say_truth(&frame, &rows, t);
+    }
     Ok(())
 }
 
-/// Writes a series of fixes: the estimates CSV (DESIGN.md: one row per fix, then
+/// `n` and the noun in the number it needs.
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// Says how the bearings were grouped into fixes, where no `fix` column names them.
+fn say_grouping(bearings: &[StationBearing], window: FixWindow) {
+    if bearings.iter().any(|b| b.fix.is_some()) {
+        return;
+    }
+    match window {
+        FixWindow::Auto => match burst_gap_s(bearings) {
+            Some(g) => eprintln!(
+                "pddf: fixes found from the bearings' times: a new fix after more than {g:.0} s without a bearing \
+                 (--fix-window all for one fix, or a duration)"
+            ),
+            None => eprintln!(
+                "pddf: the bearings' times show no separate bursts: one fix from all {} (--fix-window DURATION to \
+                 split them)",
+                bearings.len()
+            ),
+        },
+        FixWindow::All => eprintln!("pddf: one fix from all {} bearings (--fix-window all)", bearings.len()),
+        FixWindow::Seconds(w) => eprintln!("pddf: a fix holds the bearings within {w} s of its first (--fix-window)"),
+    }
+}
+
+/// Prints each fix's error against the truth and how often its 95 % ellipse holds it.
+fn say_truth(frame: &pddf::geo::LocalFrame, rows: &[FixRow], truth: &[pddf::sim::files::TruthRow]) {
+    let mut errs = Vec::new();
+    let mut held = 0;
+    for r in rows {
+        let (Ok(f), Some(t)) = (&r.result, pddf::sim::files::truth_for(truth, &r.fix, r.t_us)) else { continue };
+        let (te, tn) = frame.en(t.lat_deg, t.lon_deg);
+        let (de, dn) = (te - f.x, tn - f.y);
+        errs.push(de.hypot(dn));
+        held += usize::from(pddf::localize::Ellipse::contains(&f.cov, 0.95, de, dn));
+    }
+    if errs.is_empty() {
+        eprintln!("pddf: against the truth: no fix has a truth row (by its fix name, or its time)");
+        return;
+    }
+    let n = errs.len();
+    errs.sort_by(f64::total_cmp);
+    let q = |p: f64| errs[((n - 1) as f64 * p).round() as usize];
+    eprintln!(
+        "pddf: against the truth: {}, error median {:.1} m, 90th percentile {:.1} m, largest {:.1} m; the 95 % \
+         ellipse holds the truth in {held} of {n} ({:.0} %)",
+        plural(n, "fix", "fixes"),
+        q(0.5),
+        q(0.9),
+        errs[n - 1],
+        100.0 * held as f64 / n as f64
+    );
+}
+
+/// Writes a series of fixes: the estimates CSV (docs/reference.md: one row per fix, then
 /// `fix,n_bearings,status`), and the `--geojson`/`--kml` maps of it; returns the fixes
 /// located.
 pub(super) fn write_series(
     a: &LocateArgs,
     frame: &pddf::geo::LocalFrame,
     st: &[pddf::localize::stations::Station],
-    rows: &[pddf::localize::stations::FixRow],
+    rows: &[FixRow],
+    utm: Option<UtmZone>,
 ) -> Result<usize> {
     let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
-    writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status")?;
+    // Stations given in UTM: the fixes in the same zone too, as two more columns.
+    let utm_cols = if utm.is_some() { ",utm_easting_m,utm_northing_m" } else { "" };
+    writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status{utm_cols}")?;
     let mut ok = 0;
     for r in rows {
         match &r.result {
             Ok(f) => {
                 ok += 1;
                 let (lat, lon) = frame.latlon(f.x, f.y);
+                let en = utm.map(|z| z.from_lat_lon(lat, lon)).map(|(e, n)| format!(",{e:.2},{n:.2}"));
                 writeln!(
                     out,
-                    "{},{lat:.8},{lon:.8},{:.3},{:.3},{:.3},{:.3},{:.4},,{},{},ok",
+                    "{},{lat:.8},{lon:.8},{:.3},{:.3},{:.3},{:.3},{:.4},,{},{},ok{}",
                     r.t_us,
                     f.x,
                     f.y,
@@ -95,10 +200,14 @@ pub(super) fn write_series(
                     f.cov[1][1].sqrt(),
                     f.cov[0][1],
                     r.fix,
-                    r.n_bearings
+                    r.n_bearings,
+                    en.unwrap_or_default()
                 )?;
             }
-            Err(why) => writeln!(out, "{},,,,,,,,,{},{},{why}", r.t_us, r.fix, r.n_bearings)?,
+            Err(why) => {
+                let blank = if utm.is_some() { ",," } else { "" };
+                writeln!(out, "{},,,,,,,,,{},{},{why}{blank}", r.t_us, r.fix, r.n_bearings)?
+            }
         }
     }
     let map = FixMap { frame, stations: st, rows };

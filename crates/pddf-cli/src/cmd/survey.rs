@@ -42,41 +42,42 @@ pub struct SurveyArgs {
     /// The tag's position "lat,lon" in degrees (instead of --tag).
     #[arg(long)]
     pub tag_at: Option<String>,
-    /// Path shape.
+    /// Path shape [default: circle].
     #[arg(long, value_enum)]
     pub path: Option<PathArg>,
-    /// Path size, m (line length, circle radius, figure-8 half-width, lawnmower side).
-    #[arg(long)]
+    /// Path size, m (line length, circle radius, figure-8 half-width, lawnmower side;
+    /// 60, 60m, 1.2km) [default: 60 m].
+    #[arg(long, value_parser = crate::cmd::length_in(0.0, 1e7))]
     pub path_size: Option<f64>,
     /// Waypoints "e1,n1;e2,n2;…" in metres from the origin.
     #[arg(long)]
     pub waypoints: Option<String>,
-    /// Platform speed, m/s.
+    /// Platform speed, m/s [default: 1.4].
     #[arg(long)]
     pub speed: Option<f64>,
-    /// Duration, s.
-    #[arg(long)]
+    /// Duration: seconds, or with a unit (300, 300s, 5min, 1h) [default: 300 s].
+    #[arg(long, value_parser = crate::cmd::duration_in(1e-3, 1e8))]
     pub duration: Option<f64>,
     /// Bearings per second [default: 330, the demo array's rotation rate; other DF tools
     /// log 1 Hz].
     #[arg(long)]
     pub rate: Option<f64>,
-    /// Tag position "east,north" in metres from the origin.
+    /// Tag position "east,north" in metres from the origin [default: 10,20].
     #[arg(long)]
     pub tag: Option<String>,
-    /// Tag random-walk speed scale, m/√s.
+    /// Tag random-walk speed scale, m/√s [default: 0, a tag at rest].
     #[arg(long)]
     pub tag_speed: Option<f64>,
-    /// White bearing error, degrees.
+    /// White bearing error, degrees (1-σ) [default: 5].
     #[arg(long)]
     pub white: Option<f64>,
-    /// Correlated bearing error, degrees.
+    /// Correlated bearing error, degrees (1-σ, over 3 s) [default: 1.5].
     #[arg(long)]
     pub corr: Option<f64>,
-    /// Mounting bias, degrees.
+    /// Mounting bias, degrees [default: 0].
     #[arg(long)]
     pub bias: Option<f64>,
-    /// Share of wild bearings.
+    /// Share of wild bearings [default: 0.01].
     #[arg(long)]
     pub outliers: Option<f64>,
     /// Signal off between these seconds "a,b".
@@ -88,7 +89,7 @@ pub struct SurveyArgs {
     /// Leave the heading column empty (course over ground).
     #[arg(long)]
     pub no_heading: bool,
-    /// Seed.
+    /// Seed [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
     /// A tower network instead of a moving platform: N towers on a circle of 800 m

@@ -1,5 +1,5 @@
 //! Classic Doppler DF audio: a receiver's audio carrying the rotation tone, and the
-//! antenna switcher's north (sync) pulse, as a stereo WAV (DESIGN.md, "Doppler audio").
+//! antenna switcher's north (sync) pulse, as a stereo WAV (docs/reference.md, "Doppler audio").
 //!
 //! ```text
 //! WAV (stereo) ─┬─ audio channel ─────────────────┐

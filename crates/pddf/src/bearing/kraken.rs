@@ -12,7 +12,7 @@
 //!
 //! **Angles.** KrakenSDR's DoA θ is counter-clockwise from the array's reference
 //! direction; this file holds `360 − θ`, which is clockwise from that direction, as
-//! pddf's relative bearing is (DESIGN.md). So field 1 reads as the bearing as it is,
+//! pddf's relative bearing is (docs/reference.md). So field 1 reads as the bearing as it is,
 //! wrapped to `[0, 360)`. The heading (field 10) is the array's, degrees clockwise from
 //! true north (its GPS course, or a fixed heading the user set).
 //!

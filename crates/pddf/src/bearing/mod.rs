@@ -1,6 +1,6 @@
 //! Bearing records: the CSV contract, calibration, and the recording → bearings run.
 //!
-//! The bearings CSV (DESIGN.md) has the header `timestamp_us,bearing_deg,confidence`
+//! The bearings CSV (docs/reference.md) has the header `timestamp_us,bearing_deg,confidence`
 //! followed by `sigma_deg` (predicted 1-σ error) and `snr_db_1khz` (estimated SNR in a
 //! 1 kHz band). Rows are written as they are computed and flushed after every chunk, so
 //! an interrupted run keeps every row already made.

@@ -14,7 +14,6 @@
 //! KrakenSDR's CSV ([`super::kraken`]), with its own angle convention and confidence.
 
 use crate::error::{Error, Result, Warnings};
-use crate::iq::TIME_RANGE_US;
 use std::io::BufRead;
 use std::path::Path;
 
@@ -105,7 +104,7 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
         }
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
-        let t = get(it).parse::<i64>().ok().filter(|t| (TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(t));
+        let t = crate::iq::parse_timestamp_us(get(it));
         let b = get(ib).parse::<f64>().ok().filter(|v| v.is_finite());
         let sigma = is.and_then(|k| get(k).parse::<f64>().ok()).filter(|s| s.is_finite() && *s > 0.0);
         let c = match ic {

@@ -2,7 +2,7 @@
 //!
 //! Input: a stretch of raw IQ (a chunk), the array's `M` antennas and dwell `N`, the
 //! sample rate and the tag's offset from the centre frequency. Output: the switch offset
-//! `o` in `[0, N)` (DESIGN.md: antenna `k = floor((n + o)/N) mod M`) and how clearly the
+//! `o` in `[0, N)` (docs/reference.md: antenna `k = floor((n + o)/N) mod M`) and how clearly the
 //! signal shows it.
 //!
 //! The identity used: mixed to 0 Hz, the tag's carrier is steady within a dwell and

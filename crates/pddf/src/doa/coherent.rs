@@ -17,7 +17,7 @@
 //! 3. The noise per sample comes from the two halves of each dwell (`h1 − h2` holds no
 //!    signal); the Fisher information
 //!    `I = (2|c|²/N_n)·κ²·[Σ_d sin²(α−β_d) − (Σ_d sin(α−β_d))²/W]` gives the Cramér–Rao
-//!    σ, which for whole rotations is DESIGN.md's `1/(S·γ·κ²)`. The fit residual above
+//!    σ, which for whole rotations is docs/reference.md's `1/(S·γ·κ²)`. The fit residual above
 //!    the noise measures what one plane wave cannot explain (multipath, interference,
 //!    pulse edges); it adds `σ_mp = ε/κ`, `ε²` the unexplained fraction of the signal.
 

@@ -1,4 +1,4 @@
-//! Track CSV: `timestamp_us,lat_deg,lon_deg,alt_m,heading_deg` (DESIGN.md).
+//! Track CSV: `timestamp_us,lat_deg,lon_deg,alt_m,heading_deg` (docs/reference.md).
 //!
 //! Columns are found by name, in any order; `alt_m` and `heading_deg` may be missing or
 //! empty. A row that cannot be read (garbage, a NaN, a latitude beyond ±90°) is skipped
@@ -11,7 +11,7 @@ use std::path::Path;
 /// The track CSV header.
 pub const TRACK_HEADER: &str = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg";
 
-/// The heading CSV header (DESIGN.md).
+/// The heading CSV header (docs/reference.md).
 pub const HEADING_HEADER: &str = "timestamp_us,heading_deg";
 
 /// Writes `track` as a track CSV ([`TRACK_HEADER`]): each fix with the heading sample at
@@ -54,10 +54,7 @@ pub fn parse_headings(path: &Path, bytes: &[u8]) -> Result<(Vec<HeadingSample>, 
     let mut out = Vec::new();
     for (i, line) in lines {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let t = f
-            .get(it)
-            .and_then(|s| s.parse::<i64>().ok())
-            .filter(|t| (crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(t));
+        let t = f.get(it).and_then(|s| crate::iq::parse_timestamp_us(s));
         let h = f.get(ih).and_then(|s| s.parse::<f64>().ok()).filter(|h| h.is_finite() && (-360.0..=720.0).contains(h));
         match (t, h) {
             (Some(t), Some(h)) => out.push(HeadingSample { timestamp_us: t, heading_deg: h }),
@@ -95,9 +92,7 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
         let num = |k: usize| get(k).parse::<f64>().ok().filter(|v| v.is_finite());
-        let t = get(it)
-            .parse::<i64>()
-            .ok()
+        let t = crate::iq::parse_timestamp_us(get(it))
             .or_else(|| num(it).filter(|v| v.abs() < 9e18).map(|v| v.round() as i64))
             .filter(|t| (crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(t));
         let (Some(t), Some(lat), Some(lon)) = (t, num(ilat), num(ilon)) else {

@@ -125,7 +125,7 @@ impl Track {
 /// Which parser reads a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TrackFormat {
-    /// Track CSV (DESIGN.md).
+    /// Track CSV (docs/reference.md).
     Csv,
     /// GPX 1.0/1.1.
     Gpx,

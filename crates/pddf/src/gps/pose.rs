@@ -58,6 +58,10 @@ pub struct TrackOptions {
     /// Origin of the local frame (default: the first fix).
     #[serde(skip)]
     pub origin: Option<LatLon>,
+    /// With [`HeadingMode::North`]: magnetic declination, degrees east of true north,
+    /// for world azimuths read off a magnetic compass (the pose's heading is then the
+    /// declination, so heading + bearing is a true azimuth). 0 for true azimuths.
+    pub declination_deg: f64,
 }
 
 impl Default for TrackOptions {
@@ -68,6 +72,7 @@ impl Default for TrackOptions {
             cog_window_s: 4.0,
             heading: HeadingMode::Auto,
             origin: None,
+            declination_deg: 0.0,
         }
     }
 }
@@ -141,9 +146,14 @@ impl PoseTrack {
         };
         let mut heading_use = HeadingUse::File;
         let (hd_t_us, raw, note, hd_gap, slow) = if opts.heading == HeadingMode::North {
-            let note = "bearings are world azimuths: no heading used".to_string();
+            let d = opts.declination_deg;
+            let note = if d == 0.0 {
+                "bearings are world azimuths: no heading used".to_string()
+            } else {
+                format!("bearings are magnetic world azimuths: {d:+.2}° of declination added, no heading used")
+            };
             heading_use = HeadingUse::World;
-            (t_us.clone(), vec![0.0; t_us.len()], note, i64::MAX, Vec::new())
+            (t_us.clone(), vec![d.to_radians(); t_us.len()], note, i64::MAX, Vec::new())
         } else if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
             let h: Vec<f64> = track.headings.iter().map(|h| h.heading_deg.to_radians()).collect();

@@ -241,6 +241,29 @@ pub fn parse_start_time(s: &str) -> Result<i64> {
     Ok(us)
 }
 
+/// Reads a CSV's time field (`timestamp_us`, wherever it is read): integer UNIX
+/// microseconds (`1765702800250000`), or an ISO 8601 time, RFC 3339 with its zone
+/// (`2026-12-14T09:00:00.25Z`, `2026-12-14T10:00:00+01:00`) or without one, then UTC
+/// (`2026-12-14T09:00:00`, `2026-12-14 09:00:00`). `None` outside 1970–2200 or when it is
+/// neither. The integer is tried first: ISO parsing costs only rows that are not µs.
+pub fn parse_timestamp_us(s: &str) -> Option<i64> {
+    let t = s.trim();
+    let us = match t.parse::<i64>() {
+        Ok(us) => us,
+        Err(_) if t.len() >= 19 && t.as_bytes()[4] == b'-' => {
+            if let Ok(dt) = chrono::DateTime::parse_from_rfc3339(t) {
+                dt.timestamp_micros()
+            } else {
+                let iso = t.replacen(' ', "T", 1);
+                let iso = iso.trim_end_matches(['Z', 'z']);
+                chrono::NaiveDateTime::parse_from_str(iso, "%Y-%m-%dT%H:%M:%S%.f").ok()?.and_utc().timestamp_micros()
+            }
+        }
+        Err(_) => return None,
+    };
+    (TIME_RANGE_US.0..=TIME_RANGE_US.1).contains(&us).then_some(us)
+}
+
 /// Formats UNIX microseconds as an RFC 3339 UTC time (SigMF `core:datetime`).
 pub fn format_time_us(us: i64) -> String {
     chrono::DateTime::from_timestamp_micros(us)

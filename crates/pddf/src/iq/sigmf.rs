@@ -3,7 +3,7 @@
 //! A recording is `NAME.sigmf-meta` (JSON) + `NAME.sigmf-data` (samples), or a raw file
 //! (`hackrf_transfer -r`, a GNU Radio file sink) whose parameters come from options. The
 //! array and switching live in the global object under the `pddf:` namespace
-//! (DESIGN.md, "File formats"). Options override the metadata.
+//! (docs/reference.md, "File formats"). Options override the metadata.
 
 use super::{Datatype, format_time_us, parse_start_time};
 use crate::array::{ArrayConfig, radius_from_side, wavelength_m};

@@ -10,7 +10,7 @@
 //!
 //! Within a window each bearing weighs `1/σᵢ²`, σᵢ from its `sigma_deg` or, without it,
 //! from its confidence ([`sigma_from_confidence`]); bearings below `min_confidence` are
-//! dropped (DESIGN.md: 0.5 is the line between use and don't; the default keeps weaker
+//! dropped (docs/reference.md: 0.5 is the line between use and don't; the default keeps weaker
 //! ones, which their weight already discounts). The mean is re-weighted by each row's
 //! probability of being the tag's rather than noise (EM on a mixture of the row's own
 //! error, scaled to the window's scatter, and a uniform), so neither a stray bearing nor

@@ -23,7 +23,7 @@
 
 use super::lenth::{LenthLoss, NoFix, lenth_fix};
 use super::linalg::invert;
-use super::stations::{FixGroup, FixRow, Station, StationBearing, fix_groups, in_front};
+use super::stations::{FixGroup, FixRow, FixWindow, Station, StationBearing, fix_groups, in_front};
 use crate::angle::wrap_pi;
 use crate::error::Result;
 use crate::geo::LocalFrame;
@@ -60,10 +60,10 @@ pub struct SeriesFit {
 pub fn series_fit(
     stations: &[Station],
     bearings: &[StationBearing],
-    window_s: f64,
+    window: FixWindow,
     cfg: &SeriesConfig,
 ) -> Result<(LocalFrame, SeriesFit)> {
-    let (frame, groups) = fix_groups(stations, bearings, window_s)?;
+    let (frame, groups) = fix_groups(stations, bearings, window)?;
     let s = stations.len();
     let mut bias = vec![0.0f64; s];
     let mut sigma = vec![5f64.to_radians(); s];
@@ -99,6 +99,11 @@ pub fn series_fit(
     let final_joint = Joint::at(&groups, &at, &bias, &sigma, cfg).or(joint);
     let m_inv = final_joint.as_ref().and_then(|j| invert(&j.reduced()));
     let mean_sigma = sigma.iter().sum::<f64>() / s.max(1) as f64;
+    // Each bias's remaining variance (radians²), for the fit test.
+    let bias_var: Vec<f64> = match &m_inv {
+        Some(mi) => (0..s).map(|k| mi[k][k]).collect(),
+        None => vec![cfg.bias_prior_deg.to_radians().powi(2); s],
+    };
     let rows = groups
         .iter()
         .enumerate()
@@ -112,17 +117,15 @@ pub fn series_fit(
                 // gross error pointing anywhere does not discard the fix.
                 (false, Some(p), Some(_)) if !in_front(&believed(g, p, &bias, &sigma), p.0, p.1) => Err("behind"),
                 (false, Some(p), Some(b)) => {
-                    let (q, rms_residual_deg) = fit_of(g, p, &bias, &sigma);
-                    let mut cov = b.covariance(m_inv.as_ref());
-                    let k = poor_fit_inflation(q, g.obs.len());
-                    cov.iter_mut().flatten().for_each(|c| *c *= k);
+                    let fit = fit_of(g, p, &bias);
+                    let cov = fit.covariance(b.a_inv, b.covariance(m_inv.as_ref()), &sigma, &bias_var);
                     Ok(super::lenth::LenthFix {
                         x: p.0,
                         y: p.1,
                         kappa: 1.0 / (mean_sigma * mean_sigma),
                         cov,
                         iterations: rounds,
-                        rms_residual_deg,
+                        rms_residual_deg: fit.rms_deg,
                     })
                 }
             };
@@ -317,16 +320,87 @@ fn inv2(a: &[[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
     (det.is_finite() && det > 1e-12 * scale).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
 }
 
-/// The fit of a fix at `p`: `Σ (rᵢ/σ)²` over its bearings, the biases applied, and the
-/// RMS residual, degrees.
-fn fit_of(g: &FixGroup, p: (f64, f64), bias: &[f64], sigma: &[f64]) -> (f64, f64) {
-    let (mut q, mut r2) = (0.0, 0.0);
+/// The residuals of a fix at `p` (its biases applied), tower by tower: what its
+/// covariance is checked against ([`FixFit::covariance`]).
+struct FixFit {
+    /// Per station: bearings, their residuals' sum and sum of squares (radians).
+    per: Vec<(usize, f64, f64)>,
+    /// RMS residual, degrees.
+    rms_deg: f64,
+}
+
+fn fit_of(g: &FixGroup, p: (f64, f64), bias: &[f64]) -> FixFit {
+    let mut per = vec![(0usize, 0.0f64, 0.0f64); bias.len()];
+    let mut r2 = 0.0;
     for o in &g.obs {
         let r = wrap_pi(o.3.to_radians() - bias[o.0] - (p.0 - o.1).atan2(p.1 - o.2));
-        q += (r / sigma[o.0]).powi(2);
+        per[o.0].0 += 1;
+        per[o.0].1 += r;
+        per[o.0].2 += r * r;
         r2 += r * r;
     }
-    (q, (r2 / g.obs.len().max(1) as f64).sqrt().to_degrees())
+    FixFit { per, rms_deg: (r2 / g.obs.len().max(1) as f64).sqrt().to_degrees() }
+}
+
+impl FixFit {
+    /// The fix's covariance `cov` (its noise part `a_inv`, the rest its towers' biases'
+    /// uncertainty) widened where its bearings disagree more than it says, in two parts:
+    ///
+    /// - **within towers**: where a tower gave several bearings (a resting animal read
+    ///   again and again), their scatter about their own mean against the network's σ
+    ///   (`W = Σ(r − r̄)²/σ²`, `n − towers` degrees of freedom) widens the noise part by
+    ///   `W/ν` when `W` exceeds χ²'s 95 % point: a noisy tower's mean is less sure, but the
+    ///   bias part, which one fix cannot learn, is not made larger by it;
+    /// - **between towers**: each tower's mean residual against its own variance,
+    ///   `σ²/nₛ` (widened as above) plus its bias's remaining variance `τₛ²`
+    ///   (`B = Σ r̄ₛ²/(σ²/nₛ + τₛ²)`, `towers − 2` degrees of freedom), widens the whole by
+    ///   [`poor_fit_inflation`]: a gross error three towers cannot single out.
+    ///
+    /// With one bearing a tower, as in a network's usual fix, `W` is 0 and `B` is
+    /// `Σ (rᵢ/σ)²` less what the biases' uncertainty explains. Counting a tower's bias
+    /// once: a resting animal's 15 bearings from three towers had their ellipse widened
+    /// 7.6× by its own bias, already in the covariance (88 × 140 m reported, 31 × 49 m the
+    /// covariance, 63 m off).
+    fn covariance(&self, a_inv: [[f64; 2]; 2], cov: [[f64; 2]; 2], sigma: &[f64], bias_var: &[f64]) -> [[f64; 2]; 2] {
+        let (mut within, mut nu_w, mut towers) = (0.0, 0usize, 0usize);
+        for &(n, sum, sum2) in self.per.iter().filter(|x| x.0 > 0) {
+            towers += 1;
+            nu_w += n - 1;
+            within += (sum2 - sum * sum / n as f64).max(0.0);
+        }
+        // One σ for the network (Joint::at), so the sum's scale is any tower's.
+        let v = sigma.first().map_or(1.0, |s| s * s);
+        let w = within / v;
+        let k_w = if nu_w > 0 { chi2_excess(w, nu_w) } else { 1.0 };
+        let between: f64 = self
+            .per
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.0 > 0)
+            .map(|(k, &(n, sum, _))| {
+                let mean = sum / n as f64;
+                mean * mean / (k_w * v / n as f64 + bias_var[k].max(0.0))
+            })
+            .sum();
+        let k_b = poor_fit_inflation(between, towers);
+        let mut out = cov;
+        for i in 0..2 {
+            for j in 0..2 {
+                out[i][j] = k_b * (cov[i][j] + (k_w - 1.0) * a_inv[i][j]);
+            }
+        }
+        out
+    }
+}
+
+/// `q/ν` when `q` exceeds χ²'s 95 % point for `ν` degrees of freedom, else 1.
+fn chi2_excess(q: f64, nu: usize) -> f64 {
+    let nu = nu as f64;
+    // Wilson–Hilferty: χ²_ν at 95 % ≈ ν (1 − 2/(9ν) + 1.645 √(2/(9ν)))³ (3.81 for ν = 1,
+    // exact 3.84).
+    let a = 2.0 / (9.0 * nu);
+    let q95 = nu * (1.0 - a + 1.645 * a.sqrt()).powi(3);
+    if q > q95 { q / nu } else { 1.0 }
 }
 
 /// How much wider a fix's covariance is made when its bearings disagree more than the
@@ -338,15 +412,7 @@ fn fit_of(g: &FixGroup, p: (f64, f64), bias: &[f64], sigma: &[f64]) -> (f64, f64
 /// 91.5 % (three towers) and from 89.2 % to 95.6 % (four); at the 99 % point, 91.1 % and
 /// 95.1 %.
 pub fn poor_fit_inflation(q: f64, n: usize) -> f64 {
-    if n < 3 {
-        return 1.0;
-    }
-    let nu = (n - 2) as f64;
-    // Wilson–Hilferty: χ²_ν at 95 % ≈ ν (1 − 2/(9ν) + 1.645 √(2/(9ν)))³ (3.81 for ν = 1,
-    // exact 3.84).
-    let a = 2.0 / (9.0 * nu);
-    let q95 = nu * (1.0 - a + 1.645 * a.sqrt()).powi(3);
-    if q > q95 { q / nu } else { 1.0 }
+    if n < 3 { 1.0 } else { chi2_excess(q, n - 2) }
 }
 
 /// The bearings of `g` within 3σ of the fix at `p` (its biases applied).
@@ -428,7 +494,7 @@ mod tests {
     fn learns_the_towers_biases_and_the_noise() {
         let sc = TowerScenario { towers: 4, fixes: 150, bias_sd_deg: 3.0, ..Default::default() };
         let sv = simulate_towers(&sc);
-        let (frame, fit) = series_fit(&sv.stations, &sv.bearings, 60.0, &SeriesConfig::default()).unwrap();
+        let (frame, fit) = series_fit(&sv.stations, &sv.bearings, FixWindow::Auto, &SeriesConfig::default()).unwrap();
         let mean_true = sv.biases_deg.iter().sum::<f64>() / 4.0;
         let mean_fit = fit.biases_deg.iter().sum::<f64>() / 4.0;
         // Biases are seen up to what the fixes' positions absorb: their spread, not each.
@@ -447,7 +513,7 @@ mod tests {
             .collect();
         errs.sort_by(f64::total_cmp);
         let (_, lenth) =
-            crate::localize::stations::fix_series(&sv.stations, &sv.bearings, 60.0, LenthLoss::Mle).unwrap();
+            crate::localize::stations::fix_series(&sv.stations, &sv.bearings, FixWindow::Auto, LenthLoss::Mle).unwrap();
         let mut le: Vec<f64> = lenth
             .iter()
             .zip(&sv.truth)

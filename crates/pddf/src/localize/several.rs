@@ -1,4 +1,4 @@
-//! One run over several platforms and fixed stations (DESIGN.md: `--bearings B --track T`
+//! One run over several platforms and fixed stations (docs/reference.md: `--bearings B --track T`
 //! pairs repeated, in order, and `--stations` beside them): each platform's inputs read
 //! and checked as one run's are ([`LocateJob::prepare`]: its own clock offset, its own
 //! heading source), all in the frame of the first track; every platform's bearings
@@ -19,7 +19,10 @@ use super::locate::{LocateConfig, LocateResult, Motion, Preset, batch_config, ch
 use super::observe::{Window, WindowStats, build_windows};
 use super::platforms::{Alignment, PlatformPrior, align, apply};
 use super::series::{SeriesConfig, series_fit};
-use super::stations::{FixRow, Station, StationBearing, UtmZone, fix_groups, parse_station_bearings, parse_stations};
+use super::stations::{
+    FixRow, FixWindow, Station, StationBearing, UtmZone, apply_declination, fix_groups, parse_station_bearings,
+    parse_stations,
+};
 use super::{Estimate, NoiseModel};
 use crate::error::{Error, Result};
 use crate::geo::{LatLon, LocalFrame};
@@ -34,9 +37,12 @@ pub struct StationInputs {
     pub bearings: PathBuf,
     /// The UTM zone of projected station coordinates.
     pub utm: Option<UtmZone>,
-    /// Without a `fix` column: bearings within this many seconds of a group's first form
-    /// one fix (for a walking animal's series fit).
-    pub fix_window_s: f64,
+    /// Without a `fix` column: how bearings group into fixes (for a walking animal's
+    /// series fit).
+    pub fix_window: FixWindow,
+    /// Magnetic declination added to the stations' world azimuths, degrees east
+    /// ([`apply_declination`]; 0 for true bearings).
+    pub declination_deg: f64,
 }
 
 /// Several platforms, stations, or both, in one run.
@@ -64,8 +70,8 @@ pub struct PreparedSeveral {
     pub frame: LocalFrame,
     /// The run's configuration, its search square covering every platform and station.
     pub config: LocateConfig,
-    /// How the stations' bearings group into fixes without a `fix` column, s.
-    pub fix_window_s: f64,
+    /// How the stations' bearings group into fixes without a `fix` column.
+    pub fix_window: FixWindow,
 }
 
 /// What a run of several gives.
@@ -96,8 +102,9 @@ impl SeveralJob {
         let (stations, station_bearings) = match &self.stations {
             Some(s) => {
                 let read = |p: &PathBuf| std::fs::read_to_string(p).map_err(|e| Error::io(p, e));
-                let st = parse_stations(&s.stations, &read(&s.stations)?, s.utm)?;
-                let (b, warns) = parse_station_bearings(&s.bearings, &read(&s.bearings)?)?;
+                let mut st = parse_stations(&s.stations, &read(&s.stations)?, s.utm)?;
+                let (mut b, warns) = parse_station_bearings(&s.bearings, &read(&s.bearings)?)?;
+                apply_declination(&mut st, &mut b, s.declination_deg);
                 warns.into_iter().for_each(|w| say(Said::Warning(w)));
                 if let Some(b) = b.iter().find(|b| !st.iter().any(|s| s.name == b.station)) {
                     return Err(Error::format(
@@ -120,8 +127,8 @@ impl SeveralJob {
             let (c, size) = union_square(&platforms, &stations, &frame);
             (config.grid_center_en, config.grid_size_m) = (Some(c), size);
         }
-        let fix_window_s = self.stations.as_ref().map_or(60.0, |s| s.fix_window_s);
-        Ok(PreparedSeveral { platforms, stations, station_bearings, frame, config, fix_window_s })
+        let fix_window = self.stations.as_ref().map_or(FixWindow::Auto, |s| s.fix_window);
+        Ok(PreparedSeveral { platforms, stations, station_bearings, frame, config, fix_window })
     }
 }
 
@@ -327,7 +334,7 @@ fn walking_noise(
     if p.stations.is_empty() {
         return Ok(notes);
     }
-    let (_, fit) = series_fit(&p.stations, &p.station_bearings, p.fix_window_s, &SeriesConfig::default())?;
+    let (_, fit) = series_fit(&p.stations, &p.station_bearings, p.fix_window, &SeriesConfig::default())?;
     let sigma = fit.sigma_deg.first().copied().unwrap_or(5.0).to_radians();
     let first = p.platforms.len();
     for w in windows.iter_mut().filter(|w| w.platform as usize >= first) {
@@ -381,7 +388,7 @@ fn alignment_notes(a: &Alignment, priors: &[PlatformPrior], names: &[String], us
 /// bearing, with the group's count and its bearings' RMS residual there (before the
 /// stations' biases). In the frame of the first station, as the series fit's.
 pub fn filter_fixes(p: &PreparedSeveral, r: &SeveralResult) -> Result<(LocalFrame, Vec<FixRow>)> {
-    let (frame, groups) = fix_groups(&p.stations, &p.station_bearings, p.fix_window_s)?;
+    let (frame, groups) = fix_groups(&p.stations, &p.station_bearings, p.fix_window)?;
     let rows = groups
         .into_iter()
         .map(|g| {

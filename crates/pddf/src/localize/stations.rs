@@ -1,6 +1,6 @@
 //! Fixes from fixed stations (towers): the stations CSV, bearings that name their
 //! station, bearings grouped into fixes, and one fix per group by Lenth's estimators
-//! ([`super::lenth`]), each with its reason where there is none (DESIGN.md, "Fixed
+//! ([`super::lenth`]), each with its reason where there is none (docs/reference.md, "Fixed
 //! stations").
 //!
 //! A station with a `heading_deg` has an array whose forward axis points there: its
@@ -98,6 +98,21 @@ impl UtmZone {
     }
 }
 
+impl UtmZone {
+    /// `(easting, northing)` in this zone (WGS84) of a latitude and longitude; the false
+    /// northing is this zone's hemisphere's, whatever side of the equator the point is.
+    pub fn from_lat_lon(&self, lat_deg: f64, lon_deg: f64) -> (f64, f64) {
+        let (mut northing, easting, _) = utm::to_utm_wgs84(lat_deg, lon_deg, self.number);
+        // The crate chooses the false northing by the point's own hemisphere.
+        if self.north && lat_deg <= 0.0 {
+            northing -= 10_000_000.0;
+        } else if !self.north && lat_deg > 0.0 {
+            northing += 10_000_000.0;
+        }
+        (easting, northing)
+    }
+}
+
 /// Reads a stations CSV: `station,lat_deg,lon_deg`, or `station,easting_m,northing_m`
 /// with `utm` (its zone), each with optional `alt_m`, `heading_deg`.
 pub fn parse_stations(path: &Path, text: &str, utm: Option<UtmZone>) -> Result<Vec<Station>> {
@@ -177,10 +192,7 @@ pub fn parse_station_bearings(path: &Path, text: &str) -> Result<(Vec<StationBea
     for (i, l) in lines {
         let f: Vec<&str> = l.split(',').map(str::trim).collect();
         let get = |k: usize| f.get(k).copied().unwrap_or("");
-        let t = get(it)
-            .parse::<i64>()
-            .ok()
-            .filter(|t| (crate::iq::TIME_RANGE_US.0..=crate::iq::TIME_RANGE_US.1).contains(t));
+        let t = crate::iq::parse_timestamp_us(get(it));
         let b = get(ib).parse::<f64>().ok().filter(|v| v.is_finite());
         match (t, b, get(is)) {
             (Some(t), Some(b), s) if !s.is_empty() => out.push(StationBearing {
@@ -200,6 +212,97 @@ pub fn parse_station_bearings(path: &Path, text: &str) -> Result<(Vec<StationBea
     Ok((out, warnings))
 }
 
+/// How bearings without a `fix` column are grouped into fixes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FixWindow {
+    /// Found from the data: a new fix after a gap between bursts of bearings
+    /// ([`burst_gap_s`]); one fix when the gaps show no bursts.
+    Auto,
+    /// One fix from every bearing (a resting animal).
+    All,
+    /// The bearings within this many seconds of a group's first.
+    Seconds(f64),
+}
+
+impl FixWindow {
+    /// Parses `auto`, `all`, or a duration: seconds (`90`), or with a unit (`90s`,
+    /// `5min`, `2h`; [`crate::units::parse_duration_s`]).
+    pub fn parse(s: &str) -> std::result::Result<FixWindow, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "auto" => Ok(FixWindow::Auto),
+            "all" => Ok(FixWindow::All),
+            t => match crate::units::parse_duration_s(t) {
+                Ok(v) if v > 0.0 && v <= 1e9 => Ok(FixWindow::Seconds(v)),
+                _ => Err(format!("'{s}': give auto, all, or a duration in seconds (90, 90s, 5min, 2h)")),
+            },
+        }
+    }
+}
+
+/// Ratio between the shortest gap that separates bursts of bearings and the longest gap
+/// within one, at the least, for [`FixWindow::Auto`] to split there.
+pub const BURST_RATIO: f64 = 4.0;
+
+/// The gap (s) after which a new fix begins, found from the data ([`FixWindow::Auto`]),
+/// or `None` when the bearings show no bursts (one fix). The gaps between consecutive
+/// bearings (each at least 1 s: a clock's resolution), sorted, are split at their widest
+/// jump in ratio, at least [`BURST_RATIO`]; the threshold is the geometric mean of the two
+/// gaps either side. A split that leaves more than a quarter of its groups with bearings
+/// from one station only is no split into fixes (a round of readings walked from tower to
+/// tower): the next widest jump is tried, then none.
+pub fn burst_gap_s(bearings: &[StationBearing]) -> Option<f64> {
+    let mut gaps: Vec<f64> =
+        bearings.windows(2).map(|w| ((w[1].timestamp_us - w[0].timestamp_us) as f64 * 1e-6).max(1.0)).collect();
+    gaps.sort_by(f64::total_cmp);
+    let mut jumps: Vec<(f64, f64)> =
+        gaps.windows(2).filter(|g| g[1] >= BURST_RATIO * g[0]).map(|g| (g[1] / g[0], (g[0] * g[1]).sqrt())).collect();
+    jumps.sort_by(|a, b| b.0.total_cmp(&a.0));
+    jumps.into_iter().map(|(_, gap)| gap).find(|&gap| {
+        let groups = split_at_gaps(bearings, gap);
+        let single = groups.iter().filter(|g| distinct_stations(g) < 2).count();
+        4 * single <= groups.len()
+    })
+}
+
+/// The bearings (in time order) split wherever two consecutive ones lie more than
+/// `gap_s` apart.
+fn split_at_gaps(bearings: &[StationBearing], gap_s: f64) -> Vec<&[StationBearing]> {
+    let gap_us = (gap_s * 1e6) as i64;
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..=bearings.len() {
+        if k == bearings.len() || bearings[k].timestamp_us - bearings[k - 1].timestamp_us > gap_us {
+            out.push(&bearings[start..k]);
+            start = k;
+        }
+    }
+    out
+}
+
+fn distinct_stations(g: &[StationBearing]) -> usize {
+    let mut names: Vec<&str> = g.iter().map(|b| b.station.as_str()).collect();
+    names.sort_unstable();
+    names.dedup();
+    names.len()
+}
+
+/// Magnetic bearings made true: the declination `d` (degrees east of true north,
+/// negative west) added to each bearing's world azimuth. A station with a heading has its
+/// heading turned (its array was set up by the compass), its relative bearings kept; one
+/// without has its bearings, world azimuths, turned.
+pub fn apply_declination(stations: &mut [Station], bearings: &mut [StationBearing], d: f64) {
+    for s in stations.iter_mut() {
+        if let Some(h) = s.heading_deg.as_mut() {
+            *h = (*h + d).rem_euclid(360.0);
+        }
+    }
+    for b in bearings.iter_mut() {
+        if stations.iter().any(|s| s.name == b.station && s.heading_deg.is_none()) {
+            b.bearing_deg = (b.bearing_deg + d).rem_euclid(360.0);
+        }
+    }
+}
+
 /// One group of bearings: the bearings of one fix.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FixGroup {
@@ -216,12 +319,12 @@ pub struct FixGroup {
 }
 
 /// The bearings in groups, one per fix, in time order: by their `fix` column, or else by
-/// time (a group holds the bearings within `window_s` of its first), in the frame of the
-/// first station. Bearings from unknown stations are an error naming the station.
+/// time as `window` says, in the frame of the first station. Bearings (in time order)
+/// from unknown stations are an error naming the station.
 pub fn fix_groups(
     stations: &[Station],
     bearings: &[StationBearing],
-    window_s: f64,
+    window: FixWindow,
 ) -> Result<(LocalFrame, Vec<FixGroup>)> {
     let s0 = &stations[0];
     let frame = LocalFrame::new(LatLon { lat_deg: s0.lat_deg, lon_deg: s0.lon_deg, alt_m: 0.0 });
@@ -241,13 +344,23 @@ pub fn fix_groups(
                 None => groups.push((name, vec![b])),
             }
         }
-    } else {
+    } else if let FixWindow::Seconds(window_s) = window {
         let w = (window_s * 1e6) as i64;
         for b in bearings {
             match groups.last_mut() {
                 Some(g) if b.timestamp_us - g.1[0].timestamp_us <= w => g.1.push(b),
                 _ => groups.push(((groups.len() + 1).to_string(), vec![b])),
             }
+        }
+    } else {
+        let gap = if window == FixWindow::Auto { burst_gap_s(bearings) } else { None };
+        let parts = match gap {
+            Some(gap) => split_at_gaps(bearings, gap),
+            None if bearings.is_empty() => Vec::new(),
+            None => vec![bearings],
+        };
+        for (k, part) in parts.into_iter().enumerate() {
+            groups.push(((k + 1).to_string(), part.iter().collect()));
         }
     }
     let out = groups
@@ -287,10 +400,10 @@ pub fn in_front(obs: &[(usize, f64, f64, f64)], x: f64, y: f64) -> bool {
 pub fn fix_series(
     stations: &[Station],
     bearings: &[StationBearing],
-    window_s: f64,
+    window: FixWindow,
     loss: LenthLoss,
 ) -> Result<(LocalFrame, Vec<FixRow>)> {
-    let (frame, groups) = fix_groups(stations, bearings, window_s)?;
+    let (frame, groups) = fix_groups(stations, bearings, window)?;
     let rows = groups
         .into_iter()
         .map(|g| {
@@ -347,7 +460,7 @@ mod tests {
             st.iter().enumerate().map(|(i, s)| mk(1000 + i as i64, s, brg(s), None)).collect();
         // A second group 100 s later from one tower only.
         bs.push(mk(100_000_000, &st[0], brg(&st[0]), None));
-        let (_, rows) = fix_series(&st, &bs, 60.0, LenthLoss::Mle).unwrap();
+        let (_, rows) = fix_series(&st, &bs, FixWindow::Seconds(60.0), LenthLoss::Mle).unwrap();
         assert_eq!(rows.len(), 2);
         let f = rows[0].result.unwrap();
         assert!((f.x - target.0).abs() < 1e-6 && (f.y - target.1).abs() < 1e-6, "{f:?}");
@@ -355,12 +468,73 @@ mod tests {
         assert_eq!(rows[1].result, Err("one_station"));
         // Bearings turned round point away: the crossing is behind the towers.
         let away: Vec<StationBearing> = st.iter().map(|s| mk(1, s, (brg(s) + 180.0) % 360.0, Some("x"))).collect();
-        let (_, rows) = fix_series(&st, &away, 60.0, LenthLoss::Mle).unwrap();
+        let (_, rows) = fix_series(&st, &away, FixWindow::Auto, LenthLoss::Mle).unwrap();
         assert_eq!(rows[0].result, Err("behind"));
         let bad = vec![mk(1, &Station { name: "Z".into(), ..st[0].clone() }, 10.0, None)];
-        assert!(fix_series(&st, &bad, 60.0, LenthLoss::Mle).unwrap_err().to_string().contains("'Z'"));
+        assert!(fix_series(&st, &bad, FixWindow::Auto, LenthLoss::Mle).unwrap_err().to_string().contains("'Z'"));
         let e = parse_stations(Path::new("s.csv"), "station,lat_deg\nA,1\n", None).unwrap_err();
         assert!(e.to_string().contains("s.csv"));
+    }
+
+    /// Fixes found from the bearings' times: bursts of readings an hour apart split
+    /// between the bursts; readings a few minutes apart throughout, or a split that would
+    /// leave fixes of one tower (a round walked from tower to tower), give none.
+    #[test]
+    fn bursts_and_rounds() {
+        let b = |t_s: f64, s: &str| StationBearing {
+            timestamp_us: (t_s * 1e6) as i64,
+            station: s.into(),
+            bearing_deg: 0.0,
+            fix: None,
+        };
+        let mut bursts = Vec::new();
+        for k in 0..5 {
+            let t0 = 3600.0 * k as f64;
+            bursts.extend([b(t0, "A"), b(t0 + 20.0, "B"), b(t0 + 45.0, "C")]);
+        }
+        let gap = burst_gap_s(&bursts).unwrap();
+        assert!((45.0..3600.0).contains(&gap), "{gap}");
+        assert_eq!(fix_groups(&towers_abc(), &bursts, FixWindow::Auto).unwrap().1.len(), 5);
+        assert_eq!(fix_groups(&towers_abc(), &bursts, FixWindow::All).unwrap().1.len(), 1);
+        // Minutes apart throughout, tower after tower, the walk between them longer.
+        let mut round = Vec::new();
+        for (k, s) in ["A", "B", "C"].iter().enumerate() {
+            for j in 0..5 {
+                round.push(b(1500.0 * k as f64 + 120.0 * j as f64, s));
+            }
+        }
+        assert_eq!(burst_gap_s(&round), None);
+        assert_eq!(fix_groups(&towers_abc(), &round, FixWindow::Auto).unwrap().1.len(), 1);
+        assert!(fix_groups(&towers_abc(), &round, FixWindow::Seconds(60.0)).unwrap().1.len() > 10);
+        assert_eq!(burst_gap_s(&round[..1]), None);
+        assert_eq!(FixWindow::parse("10min"), Ok(FixWindow::Seconds(600.0)));
+        assert_eq!(FixWindow::parse("ALL"), Ok(FixWindow::All));
+        assert!(FixWindow::parse("0").is_err() && FixWindow::parse("soon").is_err());
+    }
+
+    fn towers_abc() -> Vec<Station> {
+        parse_stations(Path::new("s.csv"), "station,lat_deg,lon_deg\nA,52.0,5.0\nB,52.01,5.0\nC,52.0,5.02\n", None)
+            .unwrap()
+    }
+
+    /// Times as µs or ISO 8601, with a zone, without one (UTC), with a space.
+    #[test]
+    fn csv_times_in_microseconds_or_iso_8601() {
+        use crate::iq::parse_timestamp_us;
+        let us = Some(1_780_300_800_000_000);
+        for t in [
+            "1780300800000000",
+            "2026-06-01T08:00:00Z",
+            "2026-06-01T10:00:00+02:00",
+            "2026-06-01T08:00:00",
+            "2026-06-01 08:00:00",
+        ] {
+            assert_eq!(parse_timestamp_us(t), us, "{t}");
+        }
+        assert_eq!(parse_timestamp_us("2026-06-01T08:00:00.25Z"), us.map(|u| u + 250_000));
+        for bad in ["", "noon", "2026-13-01T08:00:00Z", "1e6", "-5", "2300-01-01T00:00:00Z"] {
+            assert_eq!(parse_timestamp_us(bad), None, "{bad}");
+        }
     }
 
     /// UTM stations: a known point (zone 31N: 500000 E, 5761038.2 N is 52° N, 3° E: the
@@ -372,7 +546,12 @@ mod tests {
         let st =
             parse_stations(Path::new("u.csv"), "station,easting_m,northing_m\nA,500000,5761038.2\n", Some(z)).unwrap();
         assert!((st[0].lat_deg - 52.0).abs() < 1e-6 && (st[0].lon_deg - 3.0).abs() < 1e-6, "{:?}", st[0]);
+        let (e, n) = z.from_lat_lon(52.0, 3.0);
+        assert!((e - 500000.0).abs() < 0.01 && (n - 5761038.2).abs() < 0.1, "{e} {n}");
         let south = UtmZone::parse("33S").unwrap();
+        let (lat, lon) = south.to_lat_lon(512345.0, 6243186.0).unwrap();
+        let (e, n) = south.from_lat_lon(lat, lon);
+        assert!((e - 512345.0).abs() < 0.01 && (n - 6243186.0).abs() < 0.01, "{e} {n}");
         let (lat, _) = south.to_lat_lon(500000.0, 6243186.0).unwrap();
         assert!(lat < 0.0);
         assert!(UtmZone::parse("13X").is_err() && UtmZone::parse("61N").is_err());

@@ -177,7 +177,8 @@ mod tests {
             }
         }
         bs.push(StationBearing { timestamp_us: 9_000_000_000, station: "A".into(), bearing_deg: 10.0, fix: None });
-        let (fr, rows) = fix_series(&st, &bs, 60.0, LenthLoss::Mle).unwrap();
+        let (fr, rows) =
+            fix_series(&st, &bs, crate::localize::stations::FixWindow::Seconds(60.0), LenthLoss::Mle).unwrap();
         assert_eq!(rows.len(), 3);
         let m = FixMap { frame: &fr, stations: &st, rows: &rows };
         let g = m.geojson();

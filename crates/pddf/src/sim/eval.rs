@@ -128,7 +128,7 @@ pub fn confidence_bands<'a>(
         .collect()
 }
 
-/// The Cramér–Rao bound (DESIGN.md) in degrees for `samples` samples of the scenario's
+/// The Cramér–Rao bound (docs/reference.md) in degrees for `samples` samples of the scenario's
 /// per-sample SNR: `σ = 1/√(S·γ·κ²)`.
 pub fn crlb_deg(sc: &RecordingScenario, samples: f64) -> f64 {
     let kappa = sc.array().kappa(sc.tag_freq_hz);

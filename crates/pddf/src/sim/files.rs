@@ -1,4 +1,4 @@
-//! The simulator's outputs as files, in DESIGN.md's formats, and the truth read back.
+//! The simulator's outputs as files, in docs/reference.md's formats, and the truth read back.
 //!
 //! - A recording: its SigMF data (the generator's bytes, streamed), its metadata (with
 //!   the scenario under `pddf:scenario`) and its truth CSV (`timestamp_us,bearing_deg`,
@@ -69,7 +69,7 @@ pub fn recording_metadata(sc: &RecordingScenario, data_path: &Path) -> Result<St
     Ok(rec.meta_json("pddf simulated recording", extra))
 }
 
-/// A survey's bearings CSV (DESIGN.md; an unknown σ is an empty field).
+/// A survey's bearings CSV (docs/reference.md; an unknown σ is an empty field).
 pub fn write_survey_bearings(sv: &Survey, w: &mut dyn Write) -> std::io::Result<()> {
     let mut bw = crate::bearing::BearingWriter::new(w)?;
     for b in &sv.bearings {
@@ -109,6 +109,81 @@ pub fn read_truth_position(path: &Path) -> Result<(f64, f64)> {
         (Some(a), Some(b)) if a.abs() <= 90.0 && b.abs() <= 180.0 => Ok((a, b)),
         _ => Err(Error::format(path, "last row: unreadable tag position")),
     }
+}
+
+/// One row of a truth CSV read as a series: the tag's position at a fix or a time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruthRow {
+    /// The `fix` column, where the file has one (a tower network's truth).
+    pub fix: Option<String>,
+    /// The `timestamp_us` column (µs or ISO 8601), where the file has one.
+    pub t_us: Option<i64>,
+    /// The tag's latitude and longitude, degrees.
+    pub lat_deg: f64,
+    /// See `lat_deg`.
+    pub lon_deg: f64,
+}
+
+/// Every row of a truth CSV (`tag_lat_deg`, `tag_lon_deg`, or with `utm` its zone
+/// `tag_easting_m`, `tag_northing_m`; optionally `fix` and `timestamp_us`): a tower
+/// network's truth, a fix each, or a walking tag's. A row that cannot be read is an error
+/// naming its line: a truth is not guessed at.
+pub fn read_truth_rows(path: &Path, utm: Option<crate::localize::stations::UtmZone>) -> Result<Vec<TruthRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().map_or(Vec::new(), |(_, h)| h.split(',').map(str::trim).collect());
+    let col = |name: &str| header.iter().position(|c| *c == name);
+    let projected = utm.filter(|_| col("tag_lat_deg").is_none());
+    let (a, b) = if projected.is_some() { ("tag_easting_m", "tag_northing_m") } else { ("tag_lat_deg", "tag_lon_deg") };
+    let (Some(ilat), Some(ilon)) = (col(a), col(b)) else {
+        return Err(Error::format(
+            path,
+            "line 1: a truth CSV needs tag_lat_deg and tag_lon_deg columns (or tag_easting_m, tag_northing_m with \
+             --utm-zone)",
+        ));
+    };
+    let (ifix, it) = (col("fix"), col("timestamp_us"));
+    let mut out = Vec::new();
+    for (i, l) in lines {
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        let get = |k: usize| f.get(k).copied().unwrap_or("");
+        let num = |k: usize| get(k).parse::<f64>().ok().filter(|v| v.is_finite());
+        let (Some(lat), Some(lon)) = (num(ilat), num(ilon)) else {
+            return Err(Error::format(path, format!("line {}: cannot read the tag's position", i + 1)));
+        };
+        let (lat, lon) = match projected {
+            Some(z) => z.to_lat_lon(lat, lon).map_err(|e| Error::format(path, format!("line {}: {e}", i + 1)))?,
+            None => (lat, lon),
+        };
+        if lat.abs() > 90.0 || lon.abs() > 180.0 {
+            return Err(Error::format(path, format!("line {}: latitude {lat} or longitude {lon} out of range", i + 1)));
+        }
+        let t_us = match it.map(get) {
+            None | Some("") => None,
+            Some(t) => Some(
+                crate::iq::parse_timestamp_us(t)
+                    .ok_or_else(|| Error::format(path, format!("line {}: cannot read the time '{t}'", i + 1)))?,
+            ),
+        };
+        let fix = ifix.map(get).filter(|v| !v.is_empty()).map(String::from);
+        out.push(TruthRow { fix, t_us, lat_deg: lat, lon_deg: lon });
+    }
+    if out.is_empty() {
+        return Err(Error::format(path, "no truth rows"));
+    }
+    Ok(out)
+}
+
+/// The truth row for a fix: the one of its name, else the one nearest its time, else
+/// (a truth without either) the last row.
+pub fn truth_for<'a>(rows: &'a [TruthRow], fix: &str, t_us: i64) -> Option<&'a TruthRow> {
+    if rows.iter().any(|r| r.fix.is_some()) {
+        return rows.iter().find(|r| r.fix.as_deref() == Some(fix));
+    }
+    if rows.iter().any(|r| r.t_us.is_some()) {
+        return rows.iter().filter(|r| r.t_us.is_some()).min_by_key(|r| r.t_us.map_or(i64::MAX, |t| (t - t_us).abs()));
+    }
+    rows.last()
 }
 
 #[cfg(test)]

@@ -120,7 +120,7 @@ pub fn run_platform_case(case: &PlatformCase, seed: u64, cfg: &LocateConfig) -> 
                 station_bearings: tv.bearings.clone(),
                 frame,
                 config: cfg.clone(),
-                fix_window_s: 60.0,
+                fix_window: crate::localize::stations::FixWindow::Auto,
             };
             let r = locate_several(&only, &mut |_, _, _| {}, &|| false);
             alone_m.push(r.ok().and_then(|r| r.result.last().map(err)).unwrap_or(f64::NAN));
@@ -128,7 +128,14 @@ pub fn run_platform_case(case: &PlatformCase, seed: u64, cfg: &LocateConfig) -> 
         }
         None => (Vec::new(), Vec::new()),
     };
-    let all = PreparedSeveral { platforms, stations, station_bearings, frame, config: cfg, fix_window_s: 60.0 };
+    let all = PreparedSeveral {
+        platforms,
+        stations,
+        station_bearings,
+        frame,
+        config: cfg,
+        fix_window: crate::localize::stations::FixWindow::Auto,
+    };
     let r = locate_several(&all, &mut |_, _, _| {}, &|| false)?;
     let e = *r.result.last().ok_or_else(|| crate::Error::config("no estimate"))?;
     let (dx, dy) = (e.east_m - truth.0, e.north_m - truth.1);

@@ -4,7 +4,7 @@
 //! `x[n] = s·( A·p(t)·g_k(t)·e^{jθ(n)} + w[n] )`, then IQ imbalance, DC offset and
 //! quantisation, where
 //! - `A = √γ`, `γ = 10^{(SNR_1kHz − 10·log10(Fs/1 kHz))/10}` the per-sample SNR, `w` unit
-//!   complex white Gaussian noise (DESIGN.md, "Signal-to-noise");
+//!   complex white Gaussian noise (docs/reference.md, "Signal-to-noise");
 //! - `g_k = e^{jκcos(α(t)−β_k)} + b·e^{jψ}·e^{jκcos(α(t)+Δ−β_k)}` the array response
 //!   (direct wave plus an optional multipath wave), blended from the previous antenna's
 //!   over a switching transient `e^{−(m+1)/τ}` (`m` = 0 the dwell's first sample);

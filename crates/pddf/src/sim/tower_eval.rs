@@ -6,7 +6,7 @@
 use super::towers::{TowerScenario, simulate_towers};
 use crate::localize::lenth::LenthLoss;
 use crate::localize::series::{SeriesConfig, series_fit};
-use crate::localize::stations::{FixRow, fix_series};
+use crate::localize::stations::{FixRow, FixWindow, fix_series};
 use crate::localize::{CHI2_2DOF_95, mahalanobis2};
 
 /// A tower estimator by name.
@@ -104,10 +104,12 @@ pub fn evaluate_towers(
         let sv = simulate_towers(&TowerScenario { seed, ..sc.clone() });
         for (m, a) in methods.iter().zip(all.iter_mut()) {
             let (frame, rows): (_, Vec<FixRow>) = match m {
-                TowerMethod::LenthMle => fix_series(&sv.stations, &sv.bearings, 60.0, LenthLoss::Mle)?,
-                TowerMethod::LenthAndrews => fix_series(&sv.stations, &sv.bearings, 60.0, LenthLoss::Andrews(1.5))?,
+                TowerMethod::LenthMle => fix_series(&sv.stations, &sv.bearings, FixWindow::Auto, LenthLoss::Mle)?,
+                TowerMethod::LenthAndrews => {
+                    fix_series(&sv.stations, &sv.bearings, FixWindow::Auto, LenthLoss::Andrews(1.5))?
+                }
                 TowerMethod::Series => {
-                    let (f, fit) = series_fit(&sv.stations, &sv.bearings, 60.0, &SeriesConfig::default())?;
+                    let (f, fit) = series_fit(&sv.stations, &sv.bearings, FixWindow::Auto, &SeriesConfig::default())?;
                     (f, fit.rows)
                 }
             };

@@ -1,9 +1,10 @@
 //! The options of `pddf locate`.
 
-use crate::cmd::finite_in;
+use crate::cmd::{finite_in, length_in};
 use clap::builder::TypedValueParser as _;
 use clap::{Args, ValueEnum};
 use pddf::localize::job::TimeOffset;
+use pddf::localize::stations::FixWindow;
 use std::path::{Path, PathBuf};
 
 fn time_offset_arg(s: &str) -> Result<TimeOffset, String> {
@@ -122,14 +123,16 @@ pub struct LocateArgs {
     /// e.g. 13N.
     #[arg(long)]
     pub utm_zone: Option<String>,
-    /// With --stations and no `fix` column: bearings within this many seconds of a
-    /// group's first one form one fix.
-    #[arg(long, default_value_t = 60.0, value_parser = finite_in(1e-3, 1e7))]
-    pub fix_window: f64,
+    /// With --stations and no `fix` column, how bearings group into fixes: `auto` (a new
+    /// fix after a gap far longer than the gaps within bursts of readings; one fix when
+    /// there are no bursts), `all` (one fix from every bearing: a resting animal), or a
+    /// duration (the bearings within it of a group's first: 60, 90s, 10min).
+    #[arg(long, default_value = "auto", value_parser = FixWindow::parse)]
+    pub fix_window: FixWindow,
     /// Estimates CSV (default: standard output).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
-    /// Estimates as CSV (DESIGN.md) or JSON lines, one per filter step as it is made.
+    /// Estimates as CSV (docs/reference.md) or JSON lines, one per filter step as it is made.
     #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
     pub format: FormatArg,
     /// Follow growing bearings and track files (a live run): fuse new rows as they arrive,
@@ -155,10 +158,10 @@ pub struct LocateArgs {
     /// metres in the first second, ten times as far in a hundred seconds).
     #[arg(long, default_value_t = 0.1, value_parser = finite_in(0.0, 100.0))]
     pub speed_scale: f64,
-    /// Side of the starting square, m, inside which the tag is looked for (the paper used
+    /// Side of the starting square (200, 200m, 2km), inside which the tag is looked for (the paper used
     /// 200 and 2000). Default: the track's extent with 1.5 km of reach on every side
     /// (with --center or --preset paper: 2000 m).
-    #[arg(long, value_parser = finite_in(1.0, 1e6))]
+    #[arg(long, value_parser = length_in(1.0, 1e6))]
     pub grid_size: Option<f64>,
     /// Centre of the starting square "lat,lon" (default: the middle of the track's
     /// extent; with --grid-size or --preset paper: the first fix).
@@ -185,7 +188,7 @@ pub struct LocateArgs {
     #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
     pub bearing_frame: FrameArg,
     /// Seconds added to every bearing's timestamp, when the bearings' clock differs from
-    /// the track's (DESIGN.md, "Time"), or `auto` to estimate it (within ±30 s) from how
+    /// the track's (docs/reference.md, "Time"), or `auto` to estimate it (within ±30 s) from how
     /// well the bearings meet; needs a path whose turn rate changes (not a straight line or
     /// a plain circle).
     #[arg(long, value_parser = time_offset_arg, allow_hyphen_values = true)]
@@ -218,8 +221,24 @@ pub struct LocateArgs {
     #[arg(long)]
     pub crlb: bool,
     /// Truth CSV (from `pddf simulate survey`): prints the error, adds an error plot.
+    /// With --stations, each fix against its truth row (by the `fix` column, else the
+    /// nearest `timestamp_us`, else the last row): the errors and how often the 95 %
+    /// ellipse holds the truth.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// With --stations --loss pddf: the 1-σ of each tower's compass error, degrees, as
+    /// assumed before the data (the prior of its bias). A series of fixes learns each
+    /// bias; one fix (a resting animal) cannot, and its ellipse is as wide as this says:
+    /// give what is known of the compasses (a tower aligned on a landmark: 1; a hand-held
+    /// compass: 3–5).
+    #[arg(long, default_value_t = 3.0, value_parser = finite_in(0.01, 45.0))]
+    pub compass_sd: f64,
+    /// Magnetic declination, degrees east of true north (negative west), added to
+    /// every bearing that is a world azimuth (--bearing-frame world, and the stations'
+    /// bearings and headings): give it when those bearings were read off a magnetic
+    /// compass. Relative bearings and a track's heading are taken as true.
+    #[arg(long, default_value_t = 0.0, value_parser = finite_in(-180.0, 180.0), allow_hyphen_values = true)]
+    pub declination: f64,
     /// GeoJSON output: the track, rays, estimate and ellipse; with --stations, the
     /// stations, every fix with its ellipse (and those without one, with the reason), and
     /// the animal's path through the fixes.

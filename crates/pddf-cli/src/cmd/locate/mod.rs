@@ -116,7 +116,8 @@ pub(super) fn track_options(a: &LocateArgs) -> TrackOptions {
         None if a.preset == PresetArg::Paper => HeadingMode::Cog,
         None => HeadingMode::Auto,
     };
-    TrackOptions { max_gap_s: a.max_gap, heading, ..Default::default() }
+    let declination_deg = if heading == HeadingMode::North { a.declination } else { 0.0 };
+    TrackOptions { max_gap_s: a.max_gap, heading, declination_deg, ..Default::default() }
 }
 
 /// The files the options name.
@@ -147,6 +148,12 @@ pub fn run(a: LocateArgs) -> Result<()> {
     }
     if a.follow {
         return super::follow::follow(&a);
+    }
+    if a.declination != 0.0 && a.bearing_frame != FrameArg::World {
+        bail!(
+            "--declination turns world azimuths read off a magnetic compass (--bearing-frame world, or --stations); \
+             relative bearings and a track's heading are taken as true"
+        );
     }
     if a.track().to_string_lossy().starts_with("tcp://") {
         bail!("a live NMEA track ({}) needs --follow", a.track().display());

@@ -73,7 +73,13 @@ pub fn run(a: &LocateArgs) -> Result<()> {
         .collect();
     let utm = a.utm_zone.as_deref().map(UtmZone::parse).transpose()?;
     let stations = match (&a.stations, station) {
-        (Some(s), Some(b)) => Some(StationInputs { stations: s.clone(), bearings: b, utm, fix_window_s: a.fix_window }),
+        (Some(s), Some(b)) => Some(StationInputs {
+            stations: s.clone(),
+            bearings: b,
+            utm,
+            fix_window: a.fix_window,
+            declination_deg: a.declination,
+        }),
         _ => None,
     };
     let sj = SeveralJob { platforms, stations, config: locate_config(a)? };
@@ -128,7 +134,13 @@ fn walking_series(
     let r = locate_several(p, &mut |_, _, _| {}, &crate::interrupted)?;
     let elapsed_s = t0.elapsed().as_secs_f64();
     let (frame, rows) = filter_fixes(p, &r)?;
-    let ok = crate::cmd::stations::write_series(a, &frame, &p.stations, &rows)?;
+    let ok = crate::cmd::stations::write_series(
+        a,
+        &frame,
+        &p.stations,
+        &rows,
+        a.utm_zone.as_deref().map(UtmZone::parse).transpose()?,
+    )?;
     eprintln!(
         "pddf: {} stations, {} bearings → {} fixes ({ok} located by the particle filter, the animal walking)",
         p.stations.len(),

@@ -67,8 +67,8 @@ pub struct RecordingArgs {
     /// starts, counted back from sample 0 [default: 0].
     #[arg(long)]
     pub switch_offset: Option<u64>,
-    /// Duration, seconds [default: 2].
-    #[arg(long)]
+    /// Duration: seconds, or with a unit (2, 2s, 1.5min) [default: 2 s].
+    #[arg(long, value_parser = crate::cmd::duration_in(1e-3, 1e7))]
     pub duration: Option<f64>,
     /// Signal-to-noise ratio in a 1 kHz band, dB [default: 30].
     #[arg(long)]
