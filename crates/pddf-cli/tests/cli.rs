@@ -473,3 +473,34 @@ fn doppler_audio_gives_the_bearings_csv() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mono.wav"));
 }
+
+/// A tag on another frequency than `--tag-freq`: no confident bearing, and the run says
+/// where the strongest carrier in the band is (within a bin, 244 Hz, of the truth) and
+/// what to give; a band with no signal at all says that nothing stands out.
+#[test]
+fn a_tag_off_its_frequency_is_pointed_at() {
+    let dir = tempfile::tempdir().unwrap();
+    for (tag, asked) in [("150.1M", "150.03M"), ("149.93M", "150.05M")] {
+        let base = dir.path().join("r");
+        let o = pddf()
+            .args(["simulate", "recording", "--duration", "1", "--snr", "18", "--tag-freq", tag, "--out"])
+            .arg(&base)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = pddf()
+            .arg("bearings")
+            .arg(format!("{}.sigmf-meta", base.display()))
+            .args(["--tag-freq", asked, "-o"])
+            .arg(dir.path().join("b.csv"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        let at = err.split("strongest carrier in the band is at ").nth(1).unwrap_or_else(|| panic!("{err}"));
+        let mhz: f64 = at.split(' ').next().unwrap().parse().unwrap();
+        let want = tag.trim_end_matches('M').parse::<f64>().unwrap();
+        assert!((mhz - want).abs() < 0.000_25, "{mhz} MHz for a tag at {want}: {err}");
+        assert!(err.contains("give --tag-freq 1"), "{err}");
+    }
+}

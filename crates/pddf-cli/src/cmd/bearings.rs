@@ -2,6 +2,7 @@
 
 use super::RecordingArgs;
 use super::rows::RowSinks;
+use pddf::channelize::band::BandSurvey;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{Calibration, run_bearings_multi};
@@ -211,8 +212,10 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     let pb = crate::progress::bytes_bar(total, "bearings");
     let mut refs: Vec<&mut dyn pddf::doa::BearingEstimator> =
         ests.iter_mut().map(|e| &mut **e as &mut dyn pddf::doa::BearingEstimator).collect();
+    // The whole band looked at beside the estimators, for the hint below.
+    let mut src = Tapped { inner: src, survey: BandSurvey::new(rec.sample_rate_hz) };
     let summary = run_bearings_multi(
-        src,
+        &mut src,
         &mut refs,
         cal,
         &mut |b, k| sinks.borrow_mut().row(b, k, None),
@@ -249,5 +252,68 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     if summary.samples == 0 {
         anyhow::bail!("{}: no samples", rec.data_path.display());
     }
+    if summary.confident * 100 < summary.bearings.max(1) {
+        eprintln!("pddf: warning: {}", no_tag_hint(&src.survey, rec, &tags));
+    }
     Ok(())
+}
+
+/// What to say when (almost) no bearing is confident: the strongest carrier in the band
+/// and how far it is from the tag frequencies asked for, or that nothing stands out.
+fn no_tag_hint(survey: &BandSurvey, rec: &Recording, tags: &[f64]) -> String {
+    let mhz = |f: f64| format!("{:.4} MHz", f / 1e6);
+    match survey.strongest() {
+        Some(c) => {
+            let f = rec.center_freq_hz + c.offset_hz;
+            let near = tags.iter().copied().min_by(|a, b| (a - f).abs().total_cmp(&(b - f).abs())).unwrap_or(f);
+            format!(
+                "almost no bearing is confident. The strongest carrier in the band is at {} ({:.0} dB above the \
+                 noise floor), {:+.1} kHz from --tag-freq {}: if that is the tag, give --tag-freq {:.4}M (a crystal \
+                 a few hundred Hz off: --track-carrier)",
+                mhz(f),
+                c.above_median_db,
+                (f - near) / 1e3,
+                mhz(near),
+                f / 1e6
+            )
+        }
+        None => format!(
+            "almost no bearing is confident, and no carrier stands out of the noise anywhere in the band ({} ± {:.0} \
+             kHz): is the tag on and in range, the antenna connected, the gain high enough?",
+            mhz(rec.center_freq_hz),
+            rec.sample_rate_hz / 2e3
+        ),
+    }
+}
+
+/// A source whose chunks the band survey sees on their way to the estimators.
+struct Tapped<'a> {
+    inner: &'a mut dyn IqSource,
+    survey: BandSurvey,
+}
+
+impl IqSource for Tapped<'_> {
+    fn clock(&self) -> pddf::iq::StreamClock {
+        self.inner.clock()
+    }
+
+    fn read_chunk(&mut self, chunk: &mut pddf::iq::IqChunk) -> pddf::error::Result<bool> {
+        let more = self.inner.read_chunk(chunk)?;
+        if more {
+            self.survey.process(chunk);
+        }
+        Ok(more)
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        self.inner.take_warnings()
+    }
+
+    fn take_notes(&mut self) -> Vec<String> {
+        self.inner.take_notes()
+    }
+
+    fn progress(&self) -> (u64, Option<u64>) {
+        self.inner.progress()
+    }
 }

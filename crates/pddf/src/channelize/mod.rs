@@ -8,6 +8,7 @@
 //! [`find_switch_phase`] finds where the dwells start from the signal itself, and
 //! [`SwitchLock`] keeps finding it in a stream that may drop samples.
 
+pub mod band;
 pub mod carrier;
 pub mod dwell;
 pub mod switch_lock;
