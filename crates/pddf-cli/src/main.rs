@@ -22,6 +22,13 @@ enum Command {
     #[command(subcommand)]
     Simulate(cmd::simulate::SimulateCommand),
     /// Bearings CSV from a recording or a stream.
+    ///
+    /// A bearing is degrees in [0, 360), clockwise from the array's forward axis (antenna
+    /// 0, the direction the vehicle faces) to the transmitter: 90 is to the right. Its
+    /// time is the centre of the samples it came from (UNIX µs, UTC). Add the heading
+    /// (true north) for a world azimuth; `pddf locate` does. Each row's confidence is the
+    /// predicted probability of being within 10° of the truth. docs/reference.md,
+    /// "Conventions", has the rest.
     Bearings(cmd::bearings::BearingsArgs),
     /// The tag's position from bearings and the platform's track.
     Locate(Box<cmd::locate::LocateArgs>),

@@ -367,3 +367,46 @@ fn several_tags_in_one_file_are_located_one_at_a_time() {
     assert!(de.hypot(dn) < 10.0, "{:.2} m from the tag", de.hypot(dn));
     assert_eq!(run(&["--tag-freq", "151M"]).status.code(), Some(1));
 }
+
+/// World azimuths given as relative bearings on a track without a heading (the course
+/// over ground): a warning names `--bearing-frame world`; relative bearings on the same
+/// track get no such warning.
+#[test]
+fn world_azimuths_read_as_relative_say_bearing_frame_world() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let run = |args: &[&str]| {
+        let o = pddf().current_dir(p).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{args:?}: {err}");
+        err
+    };
+    for (seed, path) in [("1", "figure8"), ("2", "lawnmower")] {
+        let common = ["--path", path, "--path-size", "40", "--duration", "240", "--rate", "10", "--seed", seed];
+        run(&[&["simulate", "survey", "--out", "bare", "--no-heading"][..], &common].concat());
+        run(&[&["simulate", "survey", "--out", "head"][..], &common].concat());
+        // The same bearings turned into world azimuths with the true heading.
+        let track = std::fs::read_to_string(p.join("head.track.csv")).unwrap();
+        let heading: Vec<(i64, f64)> = track
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (f[0].parse().unwrap(), f[4].parse().unwrap())
+            })
+            .collect();
+        let mut world = String::from("timestamp_us,bearing_deg\n");
+        for l in std::fs::read_to_string(p.join("head.bearings.csv")).unwrap().lines().skip(1) {
+            let f: Vec<&str> = l.split(',').collect();
+            let (t, b): (i64, f64) = (f[0].parse().unwrap(), f[1].parse().unwrap());
+            let h = heading[heading.partition_point(|x| x.0 <= t).saturating_sub(1)].1;
+            world.push_str(&format!("{t},{:.2}\n", (b + h).rem_euclid(360.0)));
+        }
+        std::fs::write(p.join("world.csv"), world).unwrap();
+        let base = ["--track", "bare.track.csv", "--particles", "5000", "-o", "e.csv"];
+        let err = run(&[&["locate", "--bearings", "world.csv"][..], &base].concat());
+        assert!(err.contains("give --bearing-frame world"), "{path}: {err}");
+        let err = run(&[&["locate", "--bearings", "bare.bearings.csv"][..], &base].concat());
+        assert!(!err.contains("--bearing-frame world"), "{path}: {err}");
+    }
+}

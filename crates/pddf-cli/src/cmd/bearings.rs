@@ -2,10 +2,10 @@
 
 use super::RecordingArgs;
 use super::rows::RowSinks;
-use pddf::channelize::band::BandSurvey;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use pddf::bearing::{Calibration, run_bearings_multi};
+use pddf::channelize::band::BandSurvey;
 use pddf::channelize::{FrontEnd, front_end};
 use pddf::doa::BearingEstimator;
 use pddf::iq::{FileSource, IqSource, ReadAhead, Recording};

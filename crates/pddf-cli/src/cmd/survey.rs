@@ -179,6 +179,14 @@ fn follow_real_track(s: &mut SurveyScenario, path: &Path, duration_s: Option<f64
         eprintln!("pddf: warning: {w}");
     }
     pddf::sim::path::follow_track(s, &track, &path.display().to_string(), duration_s)?;
+    if let Some(d) = duration_s.filter(|&d| d > s.duration_s + 1e-6) {
+        eprintln!(
+            "pddf: warning: --duration {d} s is longer than {}, which spans {:.1} s: the survey lasts {:.1} s",
+            path.display(),
+            s.duration_s,
+            s.duration_s
+        );
+    }
     Ok(())
 }
 

@@ -58,9 +58,8 @@ impl BandSurvey {
     pub fn new(sample_rate_hz: f64) -> Self {
         let fft = FftPlanner::new().plan_fft_forward(BLOCK);
         let scratch = vec![Complex32::default(); fft.get_inplace_scratch_len()];
-        let window = (0..BLOCK)
-            .map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / BLOCK as f64).cos()) as f32)
-            .collect();
+        let window =
+            (0..BLOCK).map(|i| (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / BLOCK as f64).cos()) as f32).collect();
         BandSurvey {
             fft,
             fs: sample_rate_hz,
@@ -141,7 +140,7 @@ impl BandSurvey {
         let db = |x: f32| 10.0 * (x.max(1e-30) as f64).log10();
         let above = db(*p) - 10.0 * median.max(1e-30).log10();
         let noise_max_db = 10.0 * ((BLOCK as f64 * self.blocks as f64).ln() / std::f64::consts::LN_2).log10();
-        if !(above >= noise_max_db + MIN_ABOVE_DB) {
+        if above.is_nan() || above < noise_max_db + MIN_ABOVE_DB {
             return None;
         }
         let (l, r) = (self.hold[(k + BLOCK - 1) % BLOCK], self.hold[(k + 1) % BLOCK]);

@@ -77,6 +77,18 @@ pub fn disagreement(
     if Ellipse::contains(&f.cov_en().map(|row| row.map(|c| c * widening)), 0.95, de, dn) {
         return None;
     }
+    // A batch fit that ran off beyond the search square is no estimate to recommend: the
+    // bearings do not fix a position as they were read.
+    let (bx, by) = (f.east_m - cfg.center_en.0, f.north_m - cfg.center_en.1);
+    let off = bx.abs().max(by.abs());
+    if off.is_nan() || off > cfg.size_m {
+        return Some(format!(
+            "the batch fit ran off {:.0} km from the search square's centre: these bearings do not fix a position as \
+             they were read; check their frame (--bearing-frame world for azimuths from north), the clocks \
+             (--time-offset) and the track",
+            bx.hypot(by) / 1e3
+        ));
+    }
     let cf = batch::cost(windows, noise, cfg, [e.east_m, e.north_m, e.heading_offset_rad]);
     let cb = batch::cost(windows, noise, cfg, [f.east_m, f.north_m, f.heading_offset_rad]);
     Some(format!(
@@ -119,5 +131,9 @@ mod tests {
         assert!(disagreement(&at(0.5 * sd), &f, r.region_widening, &r.windows, &r.noise, &bcfg).is_none());
         let n = disagreement(&at(20.0 * sd), &f, r.region_widening, &r.windows, &r.noise, &bcfg).unwrap();
         assert!(n.contains("outside the batch fit's 95 % ellipse") && n.contains("batch fit's (robust"), "{n}");
+        // A batch fit far beyond the search square is not recommended.
+        let far = BatchFit { east_m: f.east_m + 1e7, ..f };
+        let n = disagreement(&at(0.0), &far, r.region_widening, &r.windows, &r.noise, &bcfg).unwrap();
+        assert!(n.contains("ran off") && n.contains("--bearing-frame world") && !n.contains("try --method"), "{n}");
     }
 }

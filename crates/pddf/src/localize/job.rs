@@ -142,8 +142,13 @@ impl LocateJob {
                 if c.observable(AUTO_RANGE_S) {
                     say(Said::Note(format!(
                         "time offset (estimated): {:+.2} s ± {:.2} s added to the bearings' times (95 % within \
-                         {:+.0} to {:+.0} s)",
-                        c.offset_s, c.sd_s, c.interval_s.0, c.interval_s.1
+                         {lo:+.prec$} to {hi:+.prec$} s)",
+                        c.offset_s,
+                        c.sd_s,
+                        lo = c.interval_s.0,
+                        hi = c.interval_s.1,
+                        // As many decimals as the interval's width needs: never "+4 to +4 s".
+                        prec = interval_decimals(c.interval_s)
                     )));
                     shift_bearings(&mut bearings, c.offset_s);
                     time_offset = Some((c.offset_s, Some(c.sd_s)));
@@ -159,6 +164,14 @@ impl LocateJob {
         }
         if let Some(w) = self.check_overlap(&bearings, &track)? {
             say(Said::Warning(w));
+        }
+        if matches!(poses.heading_use, crate::gps::pose::HeadingUse::CourseOverGround { .. }) {
+            let north = TrackOptions { heading: crate::gps::pose::HeadingMode::North, ..self.track_options.clone() };
+            if let Ok(np) = PoseTrack::new(&track, &north, &self.track.display().to_string())
+                && let Some(h) = super::locate::world_frame_hint(&bearings, &poses, &np, &config)
+            {
+                say(Said::Warning(h));
+            }
         }
         Ok(Prepared { bearings, track, poses, config, time_offset, name: self.bearings.display().to_string() })
     }
@@ -205,4 +218,17 @@ fn warn_all(say: &mut dyn FnMut(Said), w: &crate::error::Warnings) {
 pub fn shift_bearings(bearings: &mut [BearingRecord], dt_s: f64) {
     let us = (dt_s * 1e6).round() as i64;
     bearings.iter_mut().for_each(|b| b.timestamp_us += us);
+}
+
+/// Decimals that show an interval's two ends apart: 0 for 10 s or wider, 1 down to 1 s,
+/// 2 below.
+fn interval_decimals((a, b): (f64, f64)) -> usize {
+    let w = (b - a).abs();
+    if w >= 10.0 {
+        0
+    } else if w >= 1.0 {
+        1
+    } else {
+        2
+    }
 }

@@ -277,6 +277,8 @@ pub(crate) fn fuse(
     if !stopped {
         check_estimate(last, center, cfg.grid_size_m, "the particle filter")?;
         if let Some(f) = &fit
+            // A batch fit of a walking tag is its path's mean, not an estimate to compare.
+            && cfg.motion == Motion::Stationary
             && let Some(note) = disagreement(last, f, region, &windows, &noise, &bcfg)
         {
             notes.push(note);
@@ -355,6 +357,46 @@ fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseMo
         }
     }
     (noise, fit, region)
+}
+
+/// How much better the bearings must fit as world azimuths than as bearings relative to
+/// the course over ground for [`world_frame_hint`] to say so: their learned noise floors'
+/// ratio.
+pub const WORLD_FRAME_RATIO: f64 = 2.0;
+
+/// A hint for bearings that look like world azimuths given as relative ones: where the
+/// heading is the course over ground (the track has none) and the platform turns, relative
+/// bearings to a tag turn the other way as it does, world azimuths do not. Both readings
+/// are fitted (the batch fit's learned noise floor, the bearings' scatter about the best
+/// position); when the world reading's floor is [`WORLD_FRAME_RATIO`] times smaller and the
+/// relative one's above 5°, the note names `--bearing-frame world`. `None` otherwise, or
+/// when either fit fails (too few windows).
+pub fn world_frame_hint(
+    bearings: &[BearingRecord],
+    relative: &PoseTrack,
+    north: &PoseTrack,
+    cfg: &LocateConfig,
+) -> Option<String> {
+    if cfg.preset == Preset::Paper
+        || !matches!(relative.heading_use, crate::gps::pose::HeadingUse::CourseOverGround { .. })
+    {
+        return None;
+    }
+    let cfg = LocateConfig { heading_offset: true, ..cfg.clone() };
+    let floor = |poses: &PoseTrack| -> Option<f64> {
+        let (w, _) = observe(bearings, poses, &cfg).ok()?;
+        let center = cfg.grid_center_en.unwrap_or((0.0, 0.0));
+        let (noise, fit, _) = learn(&w, &cfg, &batch_config(&cfg, center));
+        fit.map(|_| noise.floor_rad.to_degrees())
+    };
+    let (rel, world) = (floor(relative)?, floor(north)?);
+    (rel > 5.0 && world * WORLD_FRAME_RATIO < rel).then(|| {
+        format!(
+            "the bearings fit far better as world azimuths (scatter {world:.1}° about the best position) than as \
+             bearings relative to the course over ground ({rel:.1}°): they do not turn with the platform. If they \
+             are azimuths from north (a hand-held unit's compass, a tower, most DF tools), give --bearing-frame world"
+        )
+    })
 }
 
 /// The batch fit as the final estimate. For a walking tag its covariance grows by the

@@ -37,7 +37,8 @@ pub struct DemoArgs {
     /// Output folder (reused; nothing of yours in it is deleted).
     #[arg(long, default_value = "pddf-demo")]
     pub out: PathBuf,
-    /// Shorter runs and fewer particles (for tests).
+    /// Shorter runs and fewer particles: a check for tests (60 s surveys), not Table I;
+    /// its ellipses are not expected to hold.
     #[arg(long)]
     pub quick: bool,
     /// Also write the data sets' IQ as SigMF recordings (about 560 MB each).
@@ -202,7 +203,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
 /// Table I as the demo measured it, and how often pddf's ellipse held the truth.
 fn print_table(outcomes: &[Outcome], quick: bool) {
     println!();
-    println!("Table I, simulated (x = east, y = north; errors of the final estimate against the true tag)");
+    if quick {
+        println!(
+            "A --quick check, for tests (60 s surveys, fewer particles): not Table I, and its ellipses are not \
+             expected to hold; run `pddf demo` for the table"
+        );
+    } else {
+        println!("Table I, simulated (x = east, y = north; errors of the final estimate against the true tag)");
+    }
     println!(
         "{:<8} {:<6} {:<13} {:>9} {:>9} {:>9} {:>9} {:>8} {:>7}",
         "data set", "grid", "filter", "x error", "y error", "total", "paper", "ellipse", "time"
