@@ -3,6 +3,8 @@
 
 use assert_cmd::Command;
 
+mod common;
+
 fn pddf() -> Command {
     Command::cargo_bin("pddf").unwrap()
 }
@@ -236,18 +238,10 @@ impl Readings {
 }
 
 /// UNIX seconds as ISO 8601 UTC (`2026-06-01T08:00:00Z`), by the civil calendar
-/// (Hinnant's days-to-date), written here rather than by a crate pddf uses.
+/// ([`common::civil_date`]), written here rather than by a crate pddf uses.
 fn iso8601(t: i64) -> String {
     let (days, secs) = (t.div_euclid(86_400), t.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
+    let (y, m, d) = common::civil_date(days);
     format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", secs / 3600, secs / 60 % 60, secs % 60)
 }
 

@@ -103,22 +103,26 @@ pub fn finite_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clo
 /// A value parser for a duration in `[lo, hi]` seconds: a bare number of seconds, or with
 /// a unit (`90s`, `5min`, `10m`, `2h`; [`pddf::units::parse_duration_s`]).
 pub fn duration_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
-    move |s: &str| {
-        let v = pddf::units::parse_duration_s(s)?;
-        if v < lo || v > hi {
-            return Err(format!("{s} is outside the range {lo}–{hi} s"));
-        }
-        Ok(v)
-    }
+    in_range(pddf::units::parse_duration_s, lo, hi, "s")
 }
 
 /// A value parser for a length in `[lo, hi]` metres: a bare number of metres, or with a
 /// unit (`200m`, `2km`; [`pddf::units::parse_length_m`]).
 pub fn length_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    in_range(pddf::units::parse_length_m, lo, hi, "m")
+}
+
+/// `parse`, then the value checked to lie in `[lo, hi]` (`unit` for the message).
+fn in_range(
+    parse: fn(&str) -> Result<f64, String>,
+    lo: f64,
+    hi: f64,
+    unit: &'static str,
+) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
     move |s: &str| {
-        let v = pddf::units::parse_length_m(s)?;
+        let v = parse(s)?;
         if v < lo || v > hi {
-            return Err(format!("{s} is outside the range {lo}–{hi} m"));
+            return Err(format!("{s} is outside the range {lo}–{hi} {unit}"));
         }
         Ok(v)
     }

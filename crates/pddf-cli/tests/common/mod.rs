@@ -13,16 +13,7 @@ pub fn nmea_from_track_csv(csv: &str) -> Vec<String> {
         let (lat, lon): (f64, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
         let secs = t_us.div_euclid(1_000_000);
         let (day, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-        // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-        let z = day + 719_468;
-        let era = z.div_euclid(146_097);
-        let doe = z - era * 146_097;
-        let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-        let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-        let mp = (5 * doy + 2) / 153;
-        let d = doy - (153 * mp + 2) / 5 + 1;
-        let m = if mp < 10 { mp + 3 } else { mp - 9 };
-        let y = yoe + era * 400 + (m <= 2) as i64;
+        let (y, m, d) = civil_date(day);
         let frac = (t_us.rem_euclid(1_000_000)) as f64 / 1e6;
         let hms = format!("{:02}{:02}{:05.2}", sod / 3600, sod / 60 % 60, (sod % 60) as f64 + frac);
         let dm = |v: f64, w: usize| format!("{:0w$}{:08.5}", v.abs().trunc() as i64, v.abs().fract() * 60.0, w = w);
@@ -178,4 +169,18 @@ pub fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
         .assert()
         .success();
     base
+}
+
+/// The civil date (year, month, day) of a day number since 1970-01-01 (Howard Hinnant's
+/// algorithm), written here rather than taken from a crate pddf uses.
+pub fn civil_date(day: i64) -> (i64, i64, i64) {
+    let z = day + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
