@@ -3,7 +3,8 @@
 README are the program's, not typed by hand.
 
     python3 scripts/update-readme-tables.py              # Table I: runs the demo (~1 min)
-    python3 scripts/update-readme-tables.py DIR          # Table I from DIR/results.csv
+    python3 scripts/update-readme-tables.py DIR          # Table I from DIR/table-i.md (the demo
+                                                         # writes it, rounded as it prints it)
     python3 scripts/update-readme-tables.py --evaluate   # the localizer's evaluation table:
                                                          # pddf evaluate --runs 20 --first-seed 1000 (~5 min)
     python3 scripts/update-readme-tables.py --evaluate FILE   # ... from that command's saved output
@@ -11,7 +12,6 @@ README are the program's, not typed by hand.
 Each table is the block of lines starting with its header row in README.md; it is
 replaced in place (README.md is rewritten through a temporary file).
 """
-import csv
 import os
 import subprocess
 import sys
@@ -21,20 +21,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HEADER = "| data set | grid | filter | x error | y error | total | paper |"
 
 
-def results(dir_):
-    with open(os.path.join(dir_, "results.csv"), newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def table(rows):
-    out = [HEADER, "| --- | --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        out.append(
-            "| {} | {} | {} | {:.2f} m | {:.2f} m | {:.2f} m | {:.2f} m |".format(
-                r["data_set"], r["grid"], r["filter"], float(r["x_error_m"]), float(r["y_error_m"]),
-                float(r["total_error_m"]), float(r["paper_total_error_m"]))
-        )
-    return out
+def table_i(dir_):
+    """The demo's own Table I rows (table-i.md), rounded as the demo prints them."""
+    return open(os.path.join(dir_, "table-i.md")).read().rstrip("\n").split("\n")
 
 
 EVAL_HEADER = "| case | filter median | p90 | RMS / CRLB | coverage | batch median | p90 | RMS / CRLB | coverage |"
@@ -95,18 +84,21 @@ def main():
         print("README.md: the evaluation table regenerated")
         return
     if len(sys.argv) > 1:
-        rows = results(sys.argv[1])
+        block = table_i(sys.argv[1])
     else:
         with tempfile.TemporaryDirectory() as d:
             subprocess.run(["cargo", "run", "--release", "--", "demo", "--out", d], cwd=ROOT, check=True)
-            rows = results(d)
+            block = table_i(d)
+    if block[0] != HEADER:
+        sys.exit(f"table-i.md does not start with the header {HEADER}")
+    rows = block[2:]
     path = os.path.join(ROOT, "README.md")
     lines = open(path).read().split("\n")
     start = next(i for i, l in enumerate(lines) if l.startswith(HEADER))
     end = start
     while end < len(lines) and lines[end].startswith("|"):
         end += 1
-    lines[start:end] = table(rows)
+    lines[start:end] = block
     tmp = path + ".tmp"
     with open(tmp, "w") as f:
         f.write("\n".join(lines))

@@ -95,9 +95,9 @@ fn readme_table_one(readme: &str) -> Vec<(String, String, String, [f64; 4])> {
         .collect()
 }
 
-/// README Table I is what `pddf demo` gives (`scripts/update-readme-tables.py` writes it
-/// from the demo's `results.csv`): pddf's rows at the table's two decimals (±0.01 m: the
-/// last digit, and its rounding); the paper preset's within its own randomness. Its
+/// README Table I is what `pddf demo` prints (`scripts/update-readme-tables.py` copies the
+/// demo's `table-i.md`, rounded as its printed table): pddf's rows digit for digit; the
+/// paper preset's within its own randomness. Its
 /// multinomial resampling turns a last-bit difference (the portable kernels against
 /// AVX-512's) into another draw: over ten filter seeds data set 1 gave 3.3–4.5 m and
 /// data set 2 51.0–51.8 m, so its rows are held to max(1 m, 25 %). That pins them: a
@@ -117,21 +117,27 @@ fn readme_table_one_is_what_the_demo_prints() {
         .unwrap();
     let said = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{said}");
-    let csv = std::fs::read_to_string(dir.path().join("results.csv")).unwrap();
-    let got: Vec<(String, String, String, [f64; 4])> = csv
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            let n = |k: usize| f[k].parse::<f64>().unwrap();
-            (f[0].to_string(), f[1].to_string(), f[2].to_string(), [n(3), n(4), n(5), n(6)])
-        })
-        .collect();
+    // The demo's own Table I (table-i.md), rounded as it prints the table.
+    let got = readme_table_one(&std::fs::read_to_string(dir.path().join("table-i.md")).unwrap());
     assert_eq!(got.len(), want.len(), "demo rows {got:?}\nREADME rows {want:?}");
+    // The table it printed says the same, number for number.
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let printed: Vec<Vec<&str>> = stdout
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<&str>>())
+        .filter(|t| t.iter().any(|x| *x == "pddf" || *x == "paper-preset") && t.last() == Some(&"s"))
+        .collect();
+    assert_eq!(printed.len(), got.len(), "{stdout}");
+    for (p, g) in printed.iter().zip(&got) {
+        let at = p.iter().position(|x| *x == "pddf" || *x == "paper-preset").unwrap();
+        let nums: Vec<f64> = [1, 3, 5, 7].iter().map(|k| p[at + k].parse().unwrap()).collect();
+        assert_eq!(nums, g.3.to_vec(), "printed {p:?} against table-i.md {g:?}");
+    }
     for (g, w) in got.iter().zip(&want) {
         assert_eq!((&g.0, &g.1, &g.2), (&w.0, &w.1, &w.2), "row order");
         let paper = w.2 == "paper-preset";
-        let tol = |b: f64| if paper { (0.25 * b).max(1.0) } else { 0.0101 };
+        // pddf's rows to the last digit; the paper preset's within its own randomness.
+        let tol = |b: f64| if paper { (0.25 * b).max(1.0) } else { 1e-9 };
         let same = g.3.iter().zip(&w.3).all(|(a, b)| (a - b).abs() <= tol(*b));
         assert!(
             same,

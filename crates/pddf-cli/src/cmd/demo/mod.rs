@@ -191,9 +191,29 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
         Ok(())
     })?;
+    // README Table I, rounded as the table below is printed (not again from results.csv's
+    // three decimals, which rounded 0.6254 to 0.625 and then to 0.62).
+    write_with(&a.out.join("table-i.md"), &|w| {
+        writeln!(w, "| data set | grid | filter | x error | y error | total | paper |")?;
+        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
+        for o in &outcomes {
+            writeln!(
+                w,
+                "| {} | {} | {} | {:.2} m | {:.2} m | {:.2} m | {:.2} m |",
+                o.data_set,
+                o.grid,
+                o.filter,
+                o.dx.abs(),
+                o.dy.abs(),
+                o.dx.hypot(o.dy),
+                o.paper_total_m
+            )?;
+        }
+        Ok(())
+    })?;
     print_table(&outcomes, a.quick);
     eprintln!(
-        "pddf demo: done in {:.0} s; results in {} (results.csv, commands.txt, *.png)",
+        "pddf demo: done in {:.0} s; results in {} (results.csv, table-i.md, commands.txt, *.png)",
         t_start.elapsed().as_secs_f64(),
         a.out.display()
     );
