@@ -134,15 +134,24 @@ fn draw_map_to(path: &Path, m: &Map) -> Result<()> {
 }
 
 /// A line plot of several series (x, y) with a legend.
+/// How [`draw_lines`] draws its series.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Style {
+    /// Points instead of lines.
+    pub points: bool,
+    /// A logarithmic y axis (values at or below 0 are left out).
+    pub log_y: bool,
+}
+
 pub fn draw_lines(
     dest: &Path,
     title: &str,
     xlabel: &str,
     ylabel: &str,
     series: &[(&str, Vec<(f64, f64)>)],
-    points: bool,
+    style: Style,
 ) -> Result<()> {
-    crate::outfile::replace_with(dest, |path| draw_lines_to(path, title, xlabel, ylabel, series, points))
+    crate::outfile::replace_with(dest, |path| draw_lines_to(path, title, xlabel, ylabel, series, style))
 }
 
 fn draw_lines_to(
@@ -151,8 +160,20 @@ fn draw_lines_to(
     xlabel: &str,
     ylabel: &str,
     series: &[(&str, Vec<(f64, f64)>)],
-    points: bool,
+    style: Style,
 ) -> Result<()> {
+    let points = style.points;
+    // A log axis as log10 of the values on a linear one, labelled with the values.
+    let logged: Vec<(&str, Vec<(f64, f64)>)>;
+    let series = if style.log_y {
+        logged = series
+            .iter()
+            .map(|(n, pts)| (*n, pts.iter().filter(|p| p.1 > 0.0).map(|&(x, y)| (x, y.log10())).collect()))
+            .collect();
+        &logged[..]
+    } else {
+        series
+    };
     init_font();
     let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err(path))?;
@@ -179,7 +200,26 @@ fn draw_lines_to(
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1 + 0.05 * (y1 - y0))
         .map_err(err(path))?;
-    chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 14)).draw().map_err(err(path))?;
+    let unlog = |v: &f64| {
+        let x = 10f64.powf(*v);
+        if x >= 10.0 {
+            format!("{x:.0}")
+        } else if x >= 0.1 {
+            format!("{x:.2}")
+        } else {
+            format!("{x:.1e}")
+        }
+    };
+    let plain = |v: &f64| format!("{v}");
+    let ylabels: &dyn Fn(&f64) -> String = if style.log_y { &unlog } else { &plain };
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .y_label_formatter(ylabels)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err(path))?;
     let colors = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
     for (k, (name, pts)) in series.iter().enumerate() {
         let c = colors[k % colors.len()];

@@ -77,7 +77,7 @@ pub(super) fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<(f64, f64)>
         "time, s",
         "bearing, degrees",
         &[("confidence ≥ 0.5", conf), ("confidence < 0.5", low), ("truth", truth.clone())],
-        true,
+        plot::Style { points: true, log_y: false },
     )?;
     let one_hz: Vec<(f64, f64)> =
         pddf::bearing::first_each_second(&all, |_| true).map(|b| (secs(b), b.bearing_deg)).collect();
@@ -87,7 +87,7 @@ pub(super) fn field_bearings(a: &DemoArgs, set: &FieldSet) -> Result<(f64, f64)>
         "time, s",
         "bearing, degrees",
         &[("1 Hz", one_hz), ("truth", truth)],
-        true,
+        plot::Style { points: true, log_y: false },
     )?;
     let f = &sv.track.fixes;
     let mid = |v: &mut dyn Iterator<Item = f64>| {

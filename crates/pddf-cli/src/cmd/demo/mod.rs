@@ -105,6 +105,13 @@ fn row_job(dir: &Path, row: &TableRow, paper: bool, particles: usize, center: (f
         map: Some(p(format!("{stem}-map.png"))),
         truth: Some(p(format!("{}.truth.csv", row.key))),
         summary: None,
+        // Which Table I row a plot is: the maps of one data set differ only in this.
+        title: Some(format!(
+            "Table I: data set {}, {} grid, {}",
+            row.data_set,
+            row.grid,
+            if paper { "the paper's preset" } else { "pddf" }
+        )),
     };
     let show = |p: &Option<PathBuf>| p.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     let mut cmd = format!(

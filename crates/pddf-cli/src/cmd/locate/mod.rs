@@ -39,6 +39,8 @@ pub struct Outputs {
     pub truth: Option<PathBuf>,
     /// The run summary, JSON (docs/reference.md, "Run summary").
     pub summary: Option<PathBuf>,
+    /// The plots' title (default: "pddf locate: " and the bearings file's name).
+    pub title: Option<String>,
 }
 
 /// What a run of the localizer produced, for callers that go on with it (the demo).
@@ -130,6 +132,7 @@ pub(super) fn outputs(a: &LocateArgs) -> Outputs {
         map: a.map.clone(),
         truth: a.truth.clone(),
         summary: a.summary.clone(),
+        title: None,
     }
 }
 

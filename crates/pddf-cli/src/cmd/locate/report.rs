@@ -177,8 +177,15 @@ pub fn write_maps(
     }
     if let Some(p) = &a.map {
         let ring = ellipse_ring(e, &e.ellipse95(), 72);
+        let title = a.title.clone().unwrap_or_else(|| format!("pddf locate: {name}"));
+        // With a truth, the final error in the title: which run a plot is, and how it did.
+        let final_err = truth.map(|(te, tn)| (e.east_m - te).hypot(e.north_m - tn));
+        let with_err = |t: &str| match final_err {
+            Some(d) => format!("{t}: final error {d:.2} m"),
+            None => t.to_string(),
+        };
         let map = plot::Map {
-            title: format!("pddf locate: {name}"),
+            title: with_err(&title),
             paths,
             rays: &rays,
             cloud: &r.cloud,
@@ -200,13 +207,15 @@ pub fn write_maps(
                 .map(|x| ((x.t_us - t0) as f64 * 1e-6, (x.cov[0][0] + x.cov[1][1]).max(0.0).sqrt()))
                 .collect();
             let ep = map_error_path(p);
+            // A log axis: the first estimates are kilometres off, the last centimetres to
+            // metres, and both must show.
             plot::draw_lines(
                 &ep,
-                "error against truth",
+                &with_err(&format!("{title}, error against truth")),
                 "time, s",
-                "m",
+                "m (log)",
                 &[("error", err), ("predicted RMS", sd)],
-                false,
+                plot::Style { points: false, log_y: true },
             )?;
         }
     }
