@@ -78,8 +78,14 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
                 a.fix_window,
                 &SeriesConfig { bias_prior_deg: a.compass_sd, ..Default::default() },
             )?;
-            for (s, b) in st.iter().zip(&fit.biases_deg) {
-                eprintln!("pddf: station {}: compass bias {b:+.2}°", s.name);
+            for ((s, b), sd) in st.iter().zip(&fit.biases_deg).zip(&fit.bias_sd_deg) {
+                // A bias the fixes could not teach keeps the prior's spread: say so.
+                let unlearned = *sd >= 0.95 * a.compass_sd;
+                eprintln!(
+                    "pddf: station {}: compass bias {b:+.2}° ± {sd:.2}°{}",
+                    s.name,
+                    if unlearned { " (not learned from these fixes: the --compass-sd prior)" } else { "" }
+                );
             }
             eprintln!("pddf: bearing noise of the network: {:.2}° (1-σ)", fit.sigma_deg[0]);
             (frame, fit.rows)

@@ -50,6 +50,9 @@ impl Default for SeriesConfig {
 pub struct SeriesFit {
     /// Each station's compass bias, degrees (in the stations' order).
     pub biases_deg: Vec<f64>,
+    /// Each bias's 1-σ after the fit, degrees: the prior's (`bias_prior_deg`) where the
+    /// fixes could not teach it (a single fix, a resting animal).
+    pub bias_sd_deg: Vec<f64>,
     /// Each station's bearing noise (1-σ), degrees.
     pub sigma_deg: Vec<f64>,
     /// One row per fix, as [`super::stations::fix_series`] gives them.
@@ -134,7 +137,8 @@ pub fn series_fit(
         .collect();
     let biases_deg = bias.iter().map(|b| b.to_degrees()).collect();
     let sigma_deg = sigma.iter().map(|v| v.to_degrees()).collect();
-    Ok((frame, SeriesFit { biases_deg, sigma_deg, rows }))
+    let bias_sd_deg = bias_var.iter().map(|v| v.max(0.0).sqrt().to_degrees()).collect();
+    Ok((frame, SeriesFit { biases_deg, bias_sd_deg, sigma_deg, rows }))
 }
 
 /// One fix's part of the joint normal equations: `A = Σ w g gᵀ`, `C = Σ w g e_sᵀ`,
