@@ -120,7 +120,8 @@ fn two_vehicles_and_towers_in_one_estimate() {
 
 /// Towers alone, the animal walking: one run of the filter over every bearing gives its
 /// path as a series of fixes (docs/reference.md's fix rows: one per group of bearings, here two
-/// by `--fix-window`'s 60 s), near the truth.
+/// by `--fix-window 60`: readings every 9 s show no bursts, so `auto` would make one), near
+/// the truth.
 #[test]
 fn towers_alone_through_the_filter_give_a_path() {
     let dir = tempfile::tempdir().unwrap();
@@ -128,7 +129,7 @@ fn towers_alone_through_the_filter_give_a_path() {
     let (a, _, st, tb) = inputs(d);
     let truth = f(&a, "truth.csv");
     let args = [Path::new("--stations"), &st, Path::new("--bearings"), &tb, Path::new("--truth"), &truth];
-    let s = locate(d, "walk", &args, &["--motion", "random-walk", "--speed-scale", "0.5"]);
+    let s = locate(d, "walk", &args, &["--motion", "random-walk", "--speed-scale", "0.5", "--fix-window", "60"]);
     let text = std::fs::read_to_string(d.join("walk.csv")).unwrap();
     assert!(text.lines().next().unwrap().ends_with(",fix,n_bearings,status"), "{text}");
     let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
