@@ -361,10 +361,10 @@ impl FixFit {
     ///   [`poor_fit_inflation`]: a gross error three towers cannot single out.
     ///
     /// With one bearing a tower, as in a network's usual fix, `W` is 0 and `B` is
-    /// `Σ (rᵢ/σ)²` less what the biases' uncertainty explains. Counting a tower's bias
-    /// once: a resting animal's 15 bearings from three towers had their ellipse widened
-    /// 7.6× by its own bias, already in the covariance (88 × 140 m reported, 31 × 49 m the
-    /// covariance, 63 m off).
+    /// `Σ (rᵢ/σ)²` less what the biases' uncertainty explains. One sum over every bearing,
+    /// as before, widened a resting animal's whole ellipse (15 bearings from three towers,
+    /// one tower scattering more than the network's σ) 7.6×: 88 × 140 m reported where
+    /// the covariance was 31 × 49 m, for a fix 63 m off.
     fn covariance(&self, a_inv: [[f64; 2]; 2], cov: [[f64; 2]; 2], sigma: &[f64], bias_var: &[f64]) -> [[f64; 2]; 2] {
         let (mut within, mut nu_w, mut towers) = (0.0, 0usize, 0usize);
         for &(n, sum, sum2) in self.per.iter().filter(|x| x.0 > 0) {

@@ -64,6 +64,13 @@ struct Outcome {
     secs: f64,
 }
 
+impl Outcome {
+    /// x, y and total error and the paper's total for the row, m.
+    fn errors_m(&self) -> [f64; 4] {
+        [self.dx.abs(), self.dy.abs(), self.dx.hypot(self.dy), self.paper_total_m]
+    }
+}
+
 /// One Table I row as a library job: the files it reads and writes, and the filter (our
 /// default or the paper's preset) with the row's grid; the `pddf locate` command line
 /// that does the same goes to `commands.txt`.
@@ -180,44 +187,21 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
     }
     write_with(&a.out.join("commands.txt"), &|w| w.write_all(commands.as_bytes()))?;
-    let results = a.out.join("results.csv");
-    write_with(&results, &|w| {
-        writeln!(w, "data_set,grid,filter,x_error_m,y_error_m,total_error_m,paper_total_error_m")?;
-        for o in &outcomes {
-            writeln!(
-                w,
-                "{},{},{},{:.3},{:.3},{:.3},{:.2}",
-                o.data_set,
-                o.grid,
-                o.filter,
-                o.dx.abs(),
-                o.dy.abs(),
-                o.dx.hypot(o.dy),
-                o.paper_total_m
-            )?;
-        }
-        Ok(())
-    })?;
-    // README Table I, rounded as the table below is printed (not again from results.csv's
-    // three decimals, which rounded 0.6254 to 0.625 and then to 0.62).
-    write_with(&a.out.join("table-i.md"), &|w| {
-        writeln!(w, "| data set | grid | filter | x error | y error | total | paper |")?;
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- |")?;
-        for o in &outcomes {
-            writeln!(
-                w,
-                "| {} | {} | {} | {:.2} m | {:.2} m | {:.2} m | {:.2} m |",
-                o.data_set,
-                o.grid,
-                o.filter,
-                o.dx.abs(),
-                o.dy.abs(),
-                o.dx.hypot(o.dy),
-                o.paper_total_m
-            )?;
-        }
-        Ok(())
-    })?;
+    // results.csv (three decimals) and README Table I (table-i.md), the latter rounded as
+    // the table below is printed, not again from results.csv's three decimals (which
+    // rounded 0.6254 to 0.625 and then to 0.62).
+    let mut csv = String::from("data_set,grid,filter,x_error_m,y_error_m,total_error_m,paper_total_error_m\n");
+    let mut md = String::from(
+        "| data set | grid | filter | x error | y error | total | paper |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for o in &outcomes {
+        use std::fmt::Write as _;
+        let ([x, y, t, p], (d, g, f)) = (o.errors_m(), (o.data_set, o.grid, o.filter));
+        let _ = writeln!(csv, "{d},{g},{f},{x:.3},{y:.3},{t:.3},{p:.2}");
+        let _ = writeln!(md, "| {d} | {g} | {f} | {x:.2} m | {y:.2} m | {t:.2} m | {p:.2} m |");
+    }
+    write_with(&a.out.join("results.csv"), &|w| w.write_all(csv.as_bytes()))?;
+    write_with(&a.out.join("table-i.md"), &|w| w.write_all(md.as_bytes()))?;
     print_table(&outcomes, a.quick);
     eprintln!(
         "pddf demo: done in {:.0} s; results in {} (results.csv, table-i.md, commands.txt, *.png)",
@@ -243,15 +227,12 @@ fn print_table(outcomes: &[Outcome], quick: bool) {
         "data set", "grid", "filter", "x error", "y error", "total", "paper", "ellipse", "time"
     );
     for o in outcomes {
+        let [x, y, t, p] = o.errors_m();
         println!(
-            "{:<8} {:<6} {:<13} {:>7.2} m {:>7.2} m {:>7.2} m {:>7.2} m {:>8} {:>5.1} s",
+            "{:<8} {:<6} {:<13} {x:>7.2} m {y:>7.2} m {t:>7.2} m {p:>7.2} m {:>8} {:>5.1} s",
             o.data_set,
             o.grid,
             o.filter,
-            o.dx.abs(),
-            o.dy.abs(),
-            o.dx.hypot(o.dy),
-            o.paper_total_m,
             if o.inside { "holds" } else { "misses" },
             o.secs
         );
