@@ -503,3 +503,205 @@ fn bad_input_is_named() {
         assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// One malformed (or odd) request of the HTTP fuzz, from `rng`: what to send, and
+/// whether a complete head went out (so an answer is owed).
+fn odd_request(rng: &mut rand_xoshiro::Xoshiro256PlusPlus) -> (Vec<u8>, bool) {
+    use rand::RngExt;
+    let paths = ["/", "/doa.json", "/doa.xml?tag=0", "/events", "/state.json", "/tiles/1/2/3.png", "/x?tag=-1"];
+    let path = paths[rng.random_range(0..paths.len())];
+    let methods = ["GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "BREW", "get", "OPTIONS", "CONNECT"];
+    let method = methods[rng.random_range(0..methods.len())];
+    let junk = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus, n: usize| -> Vec<u8> {
+        (0..n).map(|_| rng.random::<u8>()).collect()
+    };
+    let mut v = Vec::new();
+    let complete = match rng.random_range(0..10) {
+        // The request that ended tiny_http: a huge declared body, never sent.
+        0 => {
+            let len = ["99999999999", "18446744073709551615", "99999999999999999999999", "-5", "0x10", "1, 2"]
+                [rng.random_range(0..6)];
+            write!(v, "{method} {path} HTTP/1.1\r\nHost: x\r\nContent-Length: {len}\r\n\r\n").unwrap();
+            true
+        }
+        1 => {
+            write!(v, "{method} {path} HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\nffffffff\r\n").unwrap();
+            true
+        }
+        // Binary junk, then a blank line.
+        2 => {
+            let n = rng.random_range(1..3000);
+            v = junk(rng, n);
+            v.extend_from_slice(b"\r\n\r\n");
+            true
+        }
+        // Versions that are not HTTP/1.x.
+        3 => {
+            let ver = ["HTTP/2.0", "HTTP/0.9", "HTTP/9.9", "HTCPCP/1.0", ""][rng.random_range(0..5)];
+            write!(v, "{method} {path} {ver}\r\n\r\n").unwrap();
+            true
+        }
+        // A head too large, or too many headers.
+        4 => {
+            let n = rng.random_range(10_000..40_000);
+            write!(v, "GET {path} HTTP/1.1\r\nX-Big: {}\r\n\r\n", "a".repeat(n)).unwrap();
+            true
+        }
+        5 => {
+            write!(v, "GET {path} HTTP/1.1\r\n").unwrap();
+            for i in 0..rng.random_range(60..500) {
+                write!(v, "X-{i}: y\r\n").unwrap();
+            }
+            v.extend_from_slice(b"\r\n");
+            true
+        }
+        // A head cut short, the connection closed.
+        6 => {
+            let full = format!("{method} {path} HTTP/1.1\r\nHost: x\r\n\r\n");
+            let cut = rng.random_range(0..full.len() - 1);
+            v.extend_from_slice(&full.as_bytes()[..cut]);
+            false
+        }
+        // Odd targets and queries.
+        7 => {
+            let t = ["*", "http://evil/", "//x", "/%00", "/?tag=999", "/doa.xml?tag=abc", "/\u{1F98A}", ""]
+                [rng.random_range(0..8)];
+            write!(v, "{method} {t} HTTP/1.1\r\n\r\n").unwrap();
+            true
+        }
+        // A well-formed request with random bytes in a header value.
+        8 => {
+            write!(v, "{method} {path} HTTP/1.1\r\nX-J: ").unwrap();
+            let n = rng.random_range(1..200);
+            v.extend(junk(rng, n).into_iter().filter(|b| *b != b'\n' && *b != b'\r'));
+            v.extend_from_slice(b"\r\n\r\n");
+            true
+        }
+        _ => {
+            write!(v, "{method} {path} HTTP/1.0\r\n\r\n").unwrap();
+            true
+        }
+    };
+    (v, complete)
+}
+
+/// Reads what the server answers on `s` (at most 64 KiB, for at most 30 s): its status
+/// code, `None` when it closed without one.
+fn answer(s: &mut TcpStream) -> Option<u16> {
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut buf = Vec::new();
+    let mut chunk = [0u8; 4096];
+    while buf.len() < 65536 && !buf.windows(4).any(|w| w == b"\r\n\r\n") {
+        match s.read(&mut chunk) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+        }
+    }
+    let line = String::from_utf8_lossy(&buf[..buf.len().min(64)]).to_string();
+    line.strip_prefix("HTTP/1.1 ").and_then(|r| r.get(..3)).and_then(|c| c.parse().ok())
+}
+
+/// The server's peak resident memory so far, KiB (Linux).
+fn peak_kib(pid: u32) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// No request ends the server: thousands of malformed ones on loopback (the huge
+/// `Content-Length` that made tiny_http allocate it, junk, other HTTP versions, heads too
+/// large, bodies, odd methods and targets, heads cut short), from 4 clients at once.
+/// Every complete head is answered with a status (and a refused one with 4xx/5xx), the
+/// server stays up, answers the page after, and its memory stays bounded.
+#[test]
+fn no_request_ends_the_server() {
+    use rand::SeedableRng;
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "30");
+    let mut s = serve(&base, &["--speed", "2"]);
+    let pid = s.child.id();
+    let before = peak_kib(pid);
+    const EACH: usize = 750;
+    let workers: Vec<_> = (0..4u64)
+        .map(|w| {
+            let addr = s.addr.clone();
+            std::thread::spawn(move || {
+                let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(w);
+                let mut codes = std::collections::BTreeMap::<u16, usize>::new();
+                for _ in 0..EACH {
+                    let (req, complete) = odd_request(&mut rng);
+                    let mut c = TcpStream::connect(&addr).expect("the server is gone");
+                    let _ = c.write_all(&req);
+                    if !complete {
+                        drop(c);
+                        continue;
+                    }
+                    let code = answer(&mut c);
+                    let text = String::from_utf8_lossy(&req[..req.len().min(80)]).to_string();
+                    let code = code.unwrap_or_else(|| panic!("no answer to {text:?}"));
+                    // What the server must refuse, it refuses.
+                    if text.contains("Content-Length: 9") || text.contains("HTTP/2.0") || text.starts_with("POST") {
+                        assert!(code >= 400, "{code} to {text:?}");
+                    }
+                    *codes.entry(code).or_default() += 1;
+                }
+                codes
+            })
+        })
+        .collect();
+    let mut codes = std::collections::BTreeMap::<u16, usize>::new();
+    for w in workers {
+        for (k, v) in w.join().unwrap() {
+            *codes.entry(k).or_default() += v;
+        }
+    }
+    let answered: usize = codes.values().sum();
+    eprintln!("HTTP fuzz: {} requests sent, {answered} answered: {codes:?}", 4 * EACH);
+    assert!(codes.keys().all(|c| [200, 204, 400, 404, 405, 413, 431, 503, 505].contains(c)), "{codes:?}");
+    assert!(codes.get(&413).is_some_and(|n| *n > 50) && codes.get(&505).is_some_and(|n| *n > 10), "{codes:?}");
+    // Alive, and answering.
+    assert!(s.child.try_wait().is_ok_and(|st| st.is_none()), "the server ended");
+    assert_eq!(get(&s.addr, "/").0, 200);
+    assert_eq!(get(&s.addr, "/state.json").0, 200);
+    let (code, head, _) = get(&s.addr, "/doa.xml?tag=1");
+    assert_eq!(code, 404, "{head}");
+    let peak = peak_kib(pid);
+    eprintln!("HTTP fuzz: server peak memory {before} KiB before, {peak} KiB after");
+    assert!(peak < 400 * 1024, "the server's peak memory reached {peak} KiB");
+}
+
+/// The methods and heads a client may send: 405 with `Allow`, HEAD without a body,
+/// `HEAD /events` without a stream, bad `?tag=` answered 400 and an unknown tag 404.
+#[test]
+fn methods_and_queries_are_answered_by_the_book() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "20");
+    let s = serve(&base, &["--speed", "5"]);
+    let raw = |req: &str| -> String {
+        let mut c = TcpStream::connect(&s.addr).unwrap();
+        c.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        c.write_all(req.as_bytes()).unwrap();
+        let mut out = Vec::new();
+        let _ = c.read_to_end(&mut out);
+        String::from_utf8_lossy(&out).to_string()
+    };
+    let r = raw("DELETE /state.json HTTP/1.1\r\n\r\n");
+    assert!(r.starts_with("HTTP/1.1 405") && r.contains("\r\nAllow: GET, HEAD\r\n"), "{r}");
+    let r = raw("POST /events HTTP/1.1\r\nContent-Length: 0\r\n\r\n");
+    assert!(r.starts_with("HTTP/1.1 405"), "{r}");
+    let r = raw("HEAD / HTTP/1.1\r\n\r\n");
+    let (head, body) = r.split_once("\r\n\r\n").unwrap();
+    assert!(head.starts_with("HTTP/1.1 200") && body.is_empty(), "{r}");
+    let len: usize = head.lines().find_map(|l| l.strip_prefix("Content-Length: ")).unwrap().parse().unwrap();
+    assert_eq!(len, get(&s.addr, "/").2.len(), "HEAD's length is GET's");
+    let r = raw("HEAD /events HTTP/1.1\r\n\r\n");
+    assert!(r.starts_with("HTTP/1.1 200") && r.contains("text/event-stream") && r.ends_with("\r\n\r\n"), "{r}");
+    for (q, code) in [("tag=-1", 400), ("tag=abc", 400), ("tag=999", 404), ("tag=0", 200)] {
+        wait_data_time(&s.addr, &base, 1.0, 300.0);
+        assert_eq!(get(&s.addr, &format!("/doa.json?{q}")).0, code, "{q}");
+    }
+    let r = raw("GET / HTTP/2.0\r\n\r\n");
+    assert!(r.starts_with("HTTP/1.1 505"), "{r}");
+}

@@ -12,12 +12,12 @@
 //! | `/tiles/Z/X/Y.png` | a tile of `--tiles` (a folder in the XYZ layout, or an MBTiles file), where given |
 
 use super::hub::Hub;
+use super::wire::{Request, Response, send};
 use pddf::output::feeds::{doa_json, doa_xml};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use tiny_http::{Header, Request, Response, Server};
 
 /// The page, with its script and style inline: it needs nothing from outside.
 const PAGE: &str = include_str!("page.html");
@@ -90,78 +90,79 @@ impl Site {
     }
 }
 
-fn header(k: &str, v: &str) -> Header {
-    Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("a valid header")
-}
-
 /// Headers on everything: no caching of live data, and a policy that lets the page load
 /// nothing from outside this server.
-fn common(r: Response<std::io::Cursor<Vec<u8>>>, ctype: &str) -> Response<std::io::Cursor<Vec<u8>>> {
-    r.with_header(header("Content-Type", ctype))
-        .with_header(header("Cache-Control", "no-store"))
-        .with_header(header("X-Content-Type-Options", "nosniff"))
-        .with_header(header(
-            "Content-Security-Policy",
-            "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data:",
-        ))
+fn common(r: Response) -> Response {
+    r.with("Cache-Control", "no-store").with("X-Content-Type-Options", "nosniff").with(
+        "Content-Security-Policy",
+        "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data:",
+    )
 }
 
-/// Serves until `site.stop` is set.
-pub fn serve(server: Server, site: Arc<Site>) {
-    while !site.stop.load(Ordering::Relaxed) {
-        let req = match server.recv_timeout(std::time::Duration::from_millis(200)) {
-            Ok(Some(r)) => r,
-            Ok(None) => continue,
-            Err(_) => break,
-        };
-        let url = req.url().to_string();
-        if url.split('?').next() == Some("/events") {
-            if site.streams.load(Ordering::Relaxed) >= MAX_STREAMS {
-                let _ = req.respond(Response::from_string("too many streams").with_status_code(503));
-                continue;
-            }
-            let s = site.clone();
-            site.streams.fetch_add(1, Ordering::Relaxed);
-            std::thread::spawn(move || {
-                stream(req, &s);
-                s.streams.fetch_sub(1, Ordering::Relaxed);
-            });
-            continue;
+/// Serves until `site.stop` is set (the wire's limits in [`super::wire`]).
+pub fn serve(server: super::wire::Server, site: Arc<Site>) {
+    let stop = site.stop.clone();
+    server.run(stop, Arc::new(move |req| handle(req, &site)));
+}
+
+/// One request, checked by the wire: the event stream, or an answer.
+fn handle(mut req: Request, site: &Site) {
+    if req.path == "/events" {
+        if req.head_only {
+            let _ = send(&mut req.stream, &common(Response::new(200, "text/event-stream", Vec::new())), true);
+            return;
         }
-        let _ = respond(req, &url, &site);
+        if site.streams.fetch_add(1, Ordering::Relaxed) >= MAX_STREAMS {
+            let _ = send(&mut req.stream, &Response::text(503, "too many streams").with("Retry-After", "5"), false);
+        } else {
+            stream(req.stream, site);
+        }
+        site.streams.fetch_sub(1, Ordering::Relaxed);
+        return;
     }
+    let resp = common(respond(&req, site));
+    let _ = send(&mut req.stream, &resp, req.head_only);
 }
 
-/// One request that is not the event stream.
-fn respond(req: Request, full: &str, site: &Site) -> std::io::Result<()> {
-    let (url, query) = full.split_once('?').unwrap_or((full, ""));
-    // `?tag=K`: the K-th tag's feed (the first by default).
-    let k = query.split('&').find_map(|kv| kv.strip_prefix("tag=")).and_then(|v| v.parse().ok()).unwrap_or(0);
-    if req.method() != &tiny_http::Method::Get && req.method() != &tiny_http::Method::Head {
-        return req.respond(Response::from_string("only GET").with_status_code(405));
+/// Which tag a query names: `tag=K` (from 0), the first by default. An error answer for
+/// a `K` that is not a number (400) or not a tag (404).
+fn tag_of(query: &str, site: &Site) -> Result<usize, Response> {
+    let Some(v) = query.split('&').find_map(|kv| kv.strip_prefix("tag=")) else { return Ok(0) };
+    let k: usize = v.parse().map_err(|_| Response::text(400, "tag= takes a tag's number, from 0"))?;
+    let n = site.hub.live().tags.len();
+    if k >= n {
+        return Err(Response::text(404, &format!("no tag {k}: this station has {n} (from 0)")));
     }
-    let ok = |body: String, ctype: &str| common(Response::from_string(body), ctype);
+    Ok(k)
+}
+
+/// The answer to one request that is not the event stream.
+fn respond(req: &Request, site: &Site) -> Response {
     let hub = &site.hub;
-    let resp = match url {
-        "/" | "/index.html" => ok(PAGE.to_string(), "text/html; charset=utf-8"),
-        "/state.json" => ok(hub.snapshot_json(), "application/json"),
-        "/doa.xml" => match hub.live().station_report(k) {
-            Some(r) => ok(doa_xml(&r), "application/xml"),
-            None => ok("no bearing yet".into(), "text/plain").with_status_code(503),
-        },
-        "/doa.json" => match hub.live().station_report(k) {
-            Some(r) => ok(doa_json(&r).to_string(), "application/json"),
-            None => ok("{}".into(), "application/json").with_status_code(503),
-        },
-        "/estimate.geojson" => ok(estimate_geojson(hub).to_string(), "application/geo+json"),
-        u if u.starts_with("/tiles/") => return tile(req, u, site),
-        _ => ok("not found".into(), "text/plain").with_status_code(404),
-    };
-    req.respond(resp)
+    let feed =
+        |f: &dyn Fn(&pddf::output::feeds::StationReport) -> (String, &'static str)| match tag_of(&req.query, site) {
+            Err(r) => r,
+            Ok(k) => match hub.live().station_report(k) {
+                Some(r) => {
+                    let (body, ctype) = f(&r);
+                    Response::new(200, ctype, body)
+                }
+                None => Response::text(503, "no bearing yet").with("Retry-After", "1"),
+            },
+        };
+    match req.path.as_str() {
+        "/" | "/index.html" => Response::new(200, "text/html; charset=utf-8", PAGE),
+        "/state.json" => Response::new(200, "application/json", hub.snapshot_json()),
+        "/doa.xml" => feed(&|r| (doa_xml(r), "application/xml")),
+        "/doa.json" => feed(&|r| (doa_json(r).to_string(), "application/json")),
+        "/estimate.geojson" => Response::new(200, "application/geo+json", estimate_geojson(hub).to_string()),
+        u if u.starts_with("/tiles/") => tile(u, site),
+        _ => Response::text(404, "not found"),
+    }
 }
 
 /// A tile of `--tiles`; the path is parsed as numbers, never joined as given.
-fn tile(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
+fn tile(url: &str, site: &Site) -> Response {
     let nums: Vec<u32> = url
         .trim_start_matches("/tiles/")
         .trim_end_matches(".png")
@@ -174,8 +175,8 @@ fn tile(req: Request, url: &str, site: &Site) -> std::io::Result<()> {
         _ => None,
     };
     match found {
-        Some((bytes, mime)) => req.respond(common(Response::from_data(bytes), mime)),
-        None => req.respond(Response::from_string("no tile").with_status_code(404)),
+        Some((bytes, mime)) => Response::new(200, mime, bytes),
+        None => Response::text(404, "no tile"),
     }
 }
 
@@ -221,9 +222,8 @@ fn estimate_geojson(hub: &Hub) -> serde_json::Value {
 /// The event stream: headers, then every event the hub queues for this client, flushed
 /// at once; a comment every 10 s keeps proxies from closing it. Ends when the client
 /// goes or the server stops.
-fn stream(req: Request, site: &Site) {
+fn stream(mut w: std::net::TcpStream, site: &Site) {
     let rx = site.hub.subscribe();
-    let mut w = req.into_writer();
     let head = "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n\
                 Connection: close\r\nX-Accel-Buffering: no\r\n\r\nretry: 1000\n\n";
     if w.write_all(head.as_bytes()).and_then(|_| w.flush()).is_err() {

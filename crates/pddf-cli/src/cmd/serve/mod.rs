@@ -10,6 +10,7 @@
 
 mod http;
 mod pipeline;
+mod wire;
 
 use crate::cmd::locate::FrameArg;
 use anyhow::{Context, Result};
@@ -75,8 +76,8 @@ pub struct ServeArgs {
 
 /// Runs `pddf serve`.
 pub fn run(a: ServeArgs) -> Result<()> {
-    let server = tiny_http::Server::http(&a.listen).map_err(|e| anyhow::anyhow!("--listen {}: {e}", a.listen))?;
-    let addr = server.server_addr().to_ip().context("--listen: not an IP address")?;
+    let server = wire::Server::bind(&a.listen).map_err(|e| anyhow::anyhow!("--listen {}: {e}", a.listen))?;
+    let addr = server.local_addr().context("--listen: not an IP address")?;
     let source = match (&a.replay, &a.bearings) {
         (Some(p), _) => format!("replay of {} at {}×", p.display(), a.speed),
         (_, Some(p)) => format!("following {}", p.display()),
