@@ -294,9 +294,13 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
     let mut line = String::new();
     let mut kind = String::new();
     let ended = |e: &serde_json::Value| e["status"]["ended"] == true;
+    let mut update_bytes = Vec::new();
     while !events.last().is_some_and(ended) {
         line.clear();
         let n = r.read_line(&mut line).expect("the stream went quiet for 60 s");
+        if kind == "update" && line.starts_with("data: ") {
+            update_bytes.push(n + "event: update\n\n".len());
+        }
         assert!(n > 0, "the stream closed before the replay ended, after {} events", events.len());
         if let Some(k) = line.strip_prefix("event: ") {
             kind = k.trim().to_string();
@@ -310,10 +314,21 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
     assert!(updates.len() >= 3, "{} updates over the whole replay", updates.len());
     let sent: usize = updates.iter().map(|u| u["bearings"].as_array().unwrap().len()).sum();
     for u in &updates {
-        assert!(u["bearings"].as_array().unwrap().len() <= 40);
+        assert!(u["bearings"].as_array().unwrap().len() <= 6);
     }
     // Thinned: a few of the rows, not all of them.
     assert!(sent > 0 && sent < rows / 4, "{sent} of {rows} rows sent");
+    // One viewer's bytes a second in the steady state (after the first 10 updates), at
+    // the broadcaster's 10 updates a second: the shapes (cloud, ellipse) go at most once
+    // a second of the host's clock whatever the replay's speed, so an update's mean size
+    // here is an update's mean size at 1×.
+    let steady = &update_bytes[update_bytes.len().min(10)..];
+    let mean = steady.iter().sum::<usize>() as f64 / steady.len().max(1) as f64;
+    eprintln!("one viewer: {:.0} bytes an update, {:.1} KB/s at 10 updates/s", mean, mean * 10.0 / 1e3);
+    assert!(mean * 10.0 <= 30e3, "{mean:.0} bytes an update: {:.1} KB/s", mean * 10.0 / 1e3);
+    // The shapes are not in every update.
+    let with_shapes = updates.iter().filter(|u| u.get("shapes").is_some()).count();
+    assert!(with_shapes > 0 && with_shapes < updates.len(), "{with_shapes} of {} updates had shapes", updates.len());
     // The replay ended with the stalled clients still connected and unread.
     assert_eq!(wait_ended(&s.addr, 300.0)["status"]["ended"], true);
     drop(stalled);
@@ -403,10 +418,10 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     let name = "fox <script>alert(1)</script> & co";
     // 60 s at 5×: still replaying while the browser looks (8 updates, 0.8 s, each time).
     let s = serve(&base, &["--speed", "5", "--name", name]);
-    // The browser looks once the estimate has 20 s of the circle behind it (about 9 m
-    // off then, converging), whatever the machine's load: a wall-clock sleep let a busy
-    // CI machine look at 15 s, while the estimate was still 18 m off.
-    wait_data_time(&s.addr, &base, 20.0, 300.0);
+    // The browser looks once the estimate has 30 s of the circle behind it, whatever the
+    // machine's load: a wall-clock sleep let a busy CI machine look at 15 s, while the
+    // estimate was still 18 m off.
+    wait_data_time(&s.addr, &base, 30.0, 300.0);
     let profile = dir.path().join("profile");
     let o = Command::new(browser)
         .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--virtual-time-budget=10000"])
@@ -435,7 +450,11 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     assert!(d < 15.0, "the page's estimate is {d:.1} m from the tag ({est})");
     let el = text("ellipse");
     assert!(el.ends_with(" m") && el.contains(" m × "), "{el}");
-    assert!(text("go").starts_with("go "), "{}", text("go"));
+    // The instruction: "go …" once the ellipse deserves it, "not yet" while its
+    // semi-major axis is above 20 m (and half the distance).
+    let go = text("go");
+    let major: f64 = el.split(" m × ").next().unwrap().parse().unwrap();
+    assert!(go.starts_with("go ") || go.starts_with("not yet: ") && major > 20.0, "{go} with the ellipse {el}");
     // What is drawn: a screenshot of the same page, read back. The map panel (the right
     // column's upper part) holds the estimate's cross and ellipse in the tag's red and
     // the rays in blue; the compass (the left column) its blue needle.
@@ -704,4 +723,121 @@ fn methods_and_queries_are_answered_by_the_book() {
     }
     let r = raw("GET / HTTP/2.0\r\n\r\n");
     assert!(r.starts_with("HTTP/1.1 505"), "{r}");
+}
+
+/// Rows appended after a pause longer than any timeout are read; the status says how long
+/// since the last row, goes stale, and its rate drops to 0 while nothing comes; a file
+/// replaced by another is read from the top.
+#[test]
+fn following_never_gives_up_on_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "30");
+    let all = std::fs::read_to_string(f(&base, "bearings.csv")).unwrap();
+    let lines: Vec<&str> = all.lines().collect();
+    let live = dir.path().join("live.csv");
+    let half = lines.len() / 2;
+    std::fs::write(&live, lines[..half].join("\n") + "\n").unwrap();
+    let mut child = Command::new(bin())
+        .args(["serve", "--bearings"])
+        .arg(&live)
+        .arg("--track")
+        .arg(f(&base, "track.csv"))
+        .args(["--listen", "127.0.0.1:0", "--particles", "2000"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    let addr = line.split("http://").nth(1).and_then(|s| s.split('/').next()).unwrap().to_string();
+    std::thread::spawn(move || for _ in err.lines() {});
+    let s = Served { child, addr };
+    let wait = |what: &str, ok: &dyn Fn(&serde_json::Value) -> bool| -> serde_json::Value {
+        let t = Instant::now();
+        loop {
+            let st = json(&s.addr, "/state.json");
+            if ok(&st["status"]) {
+                return st;
+            }
+            assert!(t.elapsed().as_secs() < 300, "{what}: {}", st["status"]);
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    };
+    let first = (half - 1) as u64;
+    wait("the first half", &|st| st["rows_in"] == first);
+    // Nothing new: stale, and the rate falls to 0.
+    let st = wait("stale", &|st| st["stale"] == true && st["rate_hz"] == 0.0);
+    assert!(st["status"]["last_row_s_ago"].as_f64().unwrap() >= 3.0, "{}", st["status"]);
+    // Past the old 10 s give-up, the rest arrives, and is read.
+    wait("12 s since the last row", &|st| st["last_row_s_ago"].as_f64().is_some_and(|a| a >= 12.0));
+    let mut fh = std::fs::OpenOptions::new().append(true).open(&live).unwrap();
+    writeln!(fh, "{}", lines[half..].join("\n")).unwrap();
+    drop(fh);
+    let total = (lines.len() - 1) as u64;
+    let st = wait("the rest", &|st| st["rows_in"] == total);
+    assert_eq!(st["status"]["stale"], false, "{}", st["status"]);
+    // Replaced by a new file (a new inode): read again from the top.
+    let tmp = dir.path().join("new.csv");
+    std::fs::write(&tmp, lines[..100].join("\n") + "\n").unwrap();
+    std::fs::rename(&tmp, &live).unwrap();
+    wait("the replaced file", &|st| st["rows_in"] == total + 99);
+}
+
+/// The page at phone size (412×915) and at a laptop's (1280×800), in the browser: one
+/// column on the phone with the map at least 60 % of the width, the instruction on two
+/// lines at most, and no sideways scroll at either size. The page's `?measure=1` bars
+/// say it in the screenshot (green over the map's share, red for a sideways scroll or a
+/// long instruction). `PDDF_SCREENSHOTS=DIR` keeps the plain screenshots (docs/).
+#[test]
+fn the_page_fits_a_phone_and_a_laptop() {
+    let Some(browser) = ["chromium", "chromium-browser"]
+        .into_iter()
+        .find(|b| Command::new(b).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok())
+    else {
+        assert!(std::env::var_os("PDDF_REQUIRE_BROWSER").is_none(), "NO BROWSER: chromium not found");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let base = survey(dir.path(), "60");
+    let s = serve(&base, &["--speed", "2", "--name", "fox"]);
+    wait_data_time(&s.addr, &base, 40.0, 300.0);
+    let profile = dir.path().join("profile");
+    let shoot = |w: u32, h: u32, query: &str, out: &Path| {
+        let o = Command::new(browser)
+            .args(["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--hide-scrollbars"])
+            .arg("--virtual-time-budget=10000")
+            .arg(format!("--window-size={w},{h}"))
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .arg(format!("--screenshot={}", out.display()))
+            .arg(format!("http://{}/?updates=8{query}", s.addr))
+            .output()
+            .unwrap();
+        assert!(out.exists(), "no screenshot: {}", String::from_utf8_lossy(&o.stderr));
+        let mut reader = png::Decoder::new(std::fs::File::open(out).unwrap()).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        (info.width as usize, info.color_type.samples(), buf)
+    };
+    let keep = std::env::var_os("PDDF_SCREENSHOTS").map(PathBuf::from);
+    for (w, h, name) in [(412u32, 915u32, "phone"), (1280, 800, "desktop")] {
+        let (pw, ch, px) = shoot(w, h, "&measure=1", &dir.path().join(format!("{name}-m.png")));
+        let at = |x: usize, y: usize| {
+            let i = (y * pw + x) * ch;
+            (px[i], px[i + 1], px[i + 2])
+        };
+        let green = |p: (u8, u8, u8)| p.0 < 40 && p.1 > 200 && p.2 < 40;
+        let red = |p: (u8, u8, u8)| p.0 > 200 && p.1 < 40 && p.2 < 40;
+        let row: Vec<(u8, u8, u8)> = (0..pw).map(|x| at(x, 5)).collect();
+        assert!(!row.iter().any(|p| red(*p)), "{name}: the page scrolls sideways");
+        let share = row.iter().filter(|p| green(**p)).count() as f64 / pw as f64;
+        assert!(green(at(pw / 2, 17)) || green(at(5, 17)), "{name}: the instruction takes more than two lines");
+        if name == "phone" {
+            assert!(share >= 0.6, "phone: the map is {:.0} % of the width", 100.0 * share);
+        }
+        eprintln!("{name} {w}x{h}: the map {:.0} % of the width", 100.0 * share);
+        if let Some(d) = &keep {
+            std::fs::create_dir_all(d).unwrap();
+            shoot(w, h, "", &d.join(format!("serve-{name}.png")));
+        }
+    }
 }

@@ -49,6 +49,18 @@ pub fn circular_mean_deg(angles: impl IntoIterator<Item = f64>) -> Option<f64> {
     Some(wrap_360(s.atan2(c).to_degrees()))
 }
 
+/// Weighted circular median of `(angle in degrees, weight ≥ 0)` pairs, in `[0, 360)`: the
+/// angle that minimises the weighted sum of arc distances to them. The minimum is taken
+/// at one of the angles themselves (the sum is piecewise linear in between), so each is
+/// tried: O(n²), for the short sets of a live summary (a second of bearings). Unlike the
+/// mean, a minority of wild angles cannot move it far: it stays inside the majority.
+/// `None` when there is no angle of positive weight (non-finite pairs are skipped).
+pub fn weighted_circular_median_deg(pairs: &[(f64, f64)]) -> Option<f64> {
+    let ok = |&&(a, w): &&(f64, f64)| a.is_finite() && w.is_finite() && w > 0.0;
+    let cost = |m: f64| -> f64 { pairs.iter().filter(ok).map(|&(a, w)| w * diff_deg(a, m).abs()).sum() };
+    pairs.iter().filter(ok).map(|&(a, _)| (wrap_360(a), cost(a))).min_by(|x, y| x.1.total_cmp(&y.1)).map(|(a, _)| a)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -70,5 +82,23 @@ mod tests {
         assert!(diff_deg(m, 0.0).abs() < 1e-9);
         assert!(circular_mean_deg([0.0, 180.0]).is_none());
         assert!(circular_mean_deg([]).is_none());
+    }
+
+    /// A median across north, a minority of wild angles that leave it inside the
+    /// majority (where the mean is dragged off), the weights, and the empty cases.
+    #[test]
+    fn weighted_circular_median() {
+        let m = weighted_circular_median_deg(&[(355.0, 1.0), (2.0, 1.0), (5.0, 1.0)]).unwrap();
+        assert!(diff_deg(m, 2.0).abs() < 1e-9, "{m}");
+        let mut v: Vec<(f64, f64)> = (0..19).map(|i| (108.0 + 0.2 * i as f64, 1.0)).collect();
+        v.push((334.0, 1.0));
+        v.push((250.0, 1.0));
+        let m = weighted_circular_median_deg(&v).unwrap();
+        assert!((108.0..=111.8).contains(&m), "{m}");
+        // The weight decides: a heavy angle wins over two light ones.
+        let m = weighted_circular_median_deg(&[(10.0, 5.0), (200.0, 1.0), (210.0, 1.0)]).unwrap();
+        assert_eq!(m, 10.0);
+        assert!(weighted_circular_median_deg(&[]).is_none());
+        assert!(weighted_circular_median_deg(&[(10.0, 0.0), (f64::NAN, 1.0)]).is_none());
     }
 }

@@ -273,6 +273,24 @@ impl ParticleFilter {
         Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, ..*est })
     }
 
+    /// [`ParticleFilter::at_mode`] over the filter's own history (its pooled groups), for
+    /// an estimate while the input still grows: no window need be kept.
+    pub fn at_mode_of_history(&self, est: &Estimate) -> Option<Estimate> {
+        let walking = matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
+        if !self.moves() || walking || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+            return None;
+        }
+        let t = self.target(None);
+        let (m, _) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
+        let (de, dn) = (m[0] - est.east_m, m[1] - est.north_m);
+        if !m.iter().all(|x| x.is_finite()) || !super::Ellipse::contains(&est.cov, 0.95, de, dn) {
+            return None;
+        }
+        let c = est.cov;
+        let cov = [[c[0][0] + de * de, c[0][1] + de * dn], [c[1][0] + de * dn, c[1][1] + dn * dn]];
+        Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, ..*est })
+    }
+
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.
     pub fn step(&mut self, win: &Window) -> Estimate {
         if let Some(t0) = self.last_t_us {

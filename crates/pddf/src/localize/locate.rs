@@ -333,7 +333,7 @@ pub(crate) fn too_few_windows(windows: usize, stats: &WindowStats, cfg: &LocateC
 /// gives one. The paper's preset has neither (no floor, no tempering, no outliers).
 /// Third, the factor the reported covariances take ([`batch::region_widening`]; 1 when
 /// `cfg` gives the noise model).
-fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>, f64) {
+pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>, f64) {
     if cfg.preset == Preset::Paper {
         return (PAPER_NOISE, None, 1.0);
     }
@@ -402,7 +402,7 @@ pub fn world_frame_hint(
 /// The batch fit as the final estimate. For a walking tag its covariance grows by the
 /// walk since: one position fitted to a walking tag is the information-weighted mean of
 /// its path, and where it is at the end has wandered from that.
-fn batch_estimate(f: &BatchFit, windows: &[Window], noise: &NoiseModel, motion: Motion) -> Estimate {
+pub(crate) fn batch_estimate(f: &BatchFit, windows: &[Window], noise: &NoiseModel, motion: Motion) -> Estimate {
     let mut cov = f.cov_en();
     if let Motion::RandomWalk(q) = motion {
         let spread = walk_spread_m2(windows, noise, [f.east_m, f.north_m], q);

@@ -1,6 +1,6 @@
 //! The localizer for inputs that are still growing (`pddf locate --follow`).
 
-use super::locate::{LocateConfig, Preset, filter_setup, paper_windows};
+use super::locate::{LocateConfig, Preset, batch_config, batch_estimate, filter_setup, learn, paper_windows};
 use super::model::Prior;
 use super::observe::{Window, pool_windows};
 use super::{Estimate, NoiseModel, ParticleFilter};
@@ -12,25 +12,85 @@ use crate::gps::PoseTrack;
 /// ([`PoseTrack::settled_until_us`]) and no later bearing can join their window, and each
 /// window steps the filter at once. The windows, and so the estimates, are those of the
 /// whole input however its rows arrive; [`Online::finish`] closes the last window when
-/// the input ends. There is no batch fit to learn the noise from, so a cautious fixed
-/// model stands in ([`Online::NOISE`]: a 2° floor, tempering 0.3, 2 % outliers); the
-/// rest is the filter [`locate`](super::locate::locate) would run ([`filter_setup`]).
+/// the input ends.
+///
+/// It starts from what the first bearings say, as [`locate`](super::locate::locate) does:
+/// the filter waits for [`Online::START_S`] of windows, then the batch fit of those learns
+/// the noise model and the region's widening, and the filter runs from the search square
+/// over them and on ([`filter_setup`]), every covariance widened as `locate` widens it.
+/// Before that there is no estimate: a cautious guess from a few bearings is a confident
+/// wrong instruction on a field station's page. Should the first seconds not fix a
+/// position (the fit fails, or lands outside the square), it waits on, and after
+/// [`Online::START_MAX_S`] starts anyway with a cautious fixed model ([`Online::NOISE`]:
+/// a 2° floor, tempering 0.3, 2 % outliers). The paper's preset starts at once, with its
+/// own fixed model.
+///
+/// Ten seconds teach the noise model less than a minute does, so it is learned again
+/// from every window so far at [`Online::RELEARN_FACTOR`] times the span each time (15,
+/// 22.5, 34, … up to
+/// [`Online::RELEARN_MAX_S`]), and the filter run again over them: at those times the
+/// estimate is the one `locate` would give on the same rows (before its final polish).
+/// Only the newest estimate of such a run is handed on (the earlier ones were).
 pub struct Online {
     cfg: LocateConfig,
     pf: Option<ParticleFilter>,
     /// Bearings not yet in a closed window, in time order.
     pending: Vec<BearingRecord>,
+    /// The windows closed before the filter started.
+    early: Vec<Window>,
+    /// The noise model the filter runs with, once it has started.
+    noise: Option<NoiseModel>,
+    /// The factor every covariance is widened by (the batch fit's region widening).
+    region: f64,
+    /// Every window since the start, while the noise model is still to be learned again.
+    kept: Vec<Window>,
+    /// The data span (s) at which it is learned next.
+    next_learn_s: f64,
 }
 
 impl Online {
     /// The noise model of a run that cannot learn its own.
     pub const NOISE: NoiseModel =
         NoiseModel { floor_rad: 2.0 * std::f64::consts::PI / 180.0, temper: 0.3, outlier: 0.02 };
+    /// Data seconds of windows the filter waits for before its start is tried.
+    pub const START_S: f64 = 10.0;
+    /// After this many data seconds it starts whatever the fit says.
+    pub const START_MAX_S: f64 = 60.0;
+    /// Each learning after the first comes at this many times the span of the last.
+    pub const RELEARN_FACTOR: f64 = 1.5;
+    /// The noise model is learned again up to this data span, s (the windows are kept
+    /// till then: a few thousand).
+    pub const RELEARN_MAX_S: f64 = 320.0;
 
     /// An online localizer with `cfg`'s particles, seed, grid, preset, motion and
     /// heading-offset prior.
     pub fn new(cfg: &LocateConfig) -> Self {
-        Online { cfg: cfg.clone(), pf: None, pending: Vec::new() }
+        Online {
+            cfg: cfg.clone(),
+            pf: None,
+            pending: Vec::new(),
+            early: Vec::new(),
+            noise: None,
+            region: 1.0,
+            kept: Vec::new(),
+            next_learn_s: Self::RELEARN_FACTOR * Self::START_S,
+        }
+    }
+
+    /// The noise model the filter runs with (`None` before it has started), and whether it
+    /// was learned from the data (not the fixed fallback).
+    pub fn noise(&self) -> Option<(NoiseModel, bool)> {
+        let fixed = if self.cfg.preset == Preset::Paper { super::locate::PAPER_NOISE } else { Self::NOISE };
+        self.noise.map(|n| (n, n != fixed || self.region != 1.0))
+    }
+
+    /// Windows waiting for the filter's start, and their data span, s.
+    pub fn waiting(&self) -> (usize, f64) {
+        let span = match (self.early.first(), self.early.last()) {
+            (Some(a), Some(b)) => (b.t_us - a.t_us) as f64 * 1e-6,
+            _ => 0.0,
+        };
+        (self.early.len(), span)
     }
 
     /// About `max` particles of the cloud now (east, north, m), for a map; empty before
@@ -44,6 +104,11 @@ impl Online {
     pub fn reset(&mut self) {
         self.pf = None;
         self.pending.clear();
+        self.early.clear();
+        self.noise = None;
+        self.region = 1.0;
+        self.kept.clear();
+        self.next_learn_s = Self::RELEARN_FACTOR * Self::START_S;
     }
 
     /// Takes newly arrived bearings (any order), and steps the filter on every window that
@@ -83,18 +148,117 @@ impl Online {
         };
         self.pending.drain(..used);
         let mut out = Vec::with_capacity(windows.len());
-        for w in &windows {
-            let pf = self.pf.get_or_insert_with(|| {
-                let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
-                let (ce, cn) = self.cfg.grid_center_en.unwrap_or((fe, fn_));
-                let prior = Prior::Grid { east_m: ce, north_m: cn, size_m: self.cfg.grid_size_m };
-                let (fcfg, motion) = filter_setup(&self.cfg, prior);
-                let noise = if self.cfg.preset == Preset::Paper { super::locate::PAPER_NOISE } else { Self::NOISE };
-                ParticleFilter::new(fcfg, noise, motion)
-            });
-            out.push(pf.step(w));
+        for w in windows {
+            if self.pf.is_some() {
+                out.extend(self.step_kept(w, poses));
+                continue;
+            }
+            self.early.push(w);
+            if self.try_start(poses, false) {
+                for w in std::mem::take(&mut self.early) {
+                    out.push(self.step(&w));
+                    self.keep(w);
+                }
+            }
+        }
+        // The input has ended before the start: start now, on what there is.
+        if close && self.pf.is_none() && !self.early.is_empty() && self.try_start(poses, true) {
+            for w in std::mem::take(&mut self.early) {
+                out.push(self.step(&w));
+            }
         }
         out
+    }
+
+    /// Keeps window `w` for the next learning, while there is one to come.
+    fn keep(&mut self, w: Window) {
+        if self.next_learn_s <= Self::RELEARN_MAX_S && self.cfg.preset != Preset::Paper {
+            self.kept.push(w);
+        }
+    }
+
+    /// Steps the filter on `w`; when the windows kept span the next learning's time, the
+    /// noise model is learned again from all of them and the filter run again over them.
+    /// The estimate for `w`.
+    fn step_kept(&mut self, w: Window, poses: &PoseTrack) -> Option<Estimate> {
+        if self.next_learn_s > Self::RELEARN_MAX_S || self.cfg.preset == Preset::Paper {
+            return Some(self.step(&w));
+        }
+        self.kept.push(w);
+        let span = (self.kept[self.kept.len() - 1].t_us - self.kept[0].t_us) as f64 * 1e-6;
+        if span < self.next_learn_s {
+            return Some(self.step(&w));
+        }
+        self.next_learn_s *= Self::RELEARN_FACTOR;
+        let kept = std::mem::take(&mut self.kept);
+        let last =
+            if self.start(&kept, poses, true) { kept.iter().map(|w| self.step(w)).last() } else { Some(self.step(&w)) };
+        if self.next_learn_s <= Self::RELEARN_MAX_S {
+            self.kept = kept;
+        }
+        last
+    }
+
+    /// The estimate to show now, from the newest of `made` (this localizer's, widened): at
+    /// the posterior's mode where the filter's history has one inside the cloud's 95 %
+    /// ellipse, as `locate`'s final estimate is ([`ParticleFilter::at_mode`]); a tempered
+    /// cloud bent along the range has its mean off to one side. The estimate as it is
+    /// otherwise.
+    pub fn shown(&self, newest: &Estimate) -> Estimate {
+        let Some(pf) = &self.pf else { return *newest };
+        let raw = Estimate { cov: newest.cov.map(|row| row.map(|c| c / self.region)), ..*newest };
+        match pf.at_mode_of_history(&raw) {
+            Some(m) => Estimate { cov: m.cov.map(|row| row.map(|c| c * self.region)), ..m },
+            None => *newest,
+        }
+    }
+
+    /// One filter step, its covariance widened by the region's factor.
+    fn step(&mut self, w: &Window) -> Estimate {
+        let e = self.pf.as_mut().expect("started").step(w);
+        Estimate { cov: e.cov.map(|row| row.map(|c| c * self.region)), ..e }
+    }
+
+    /// Starts the filter when the windows so far allow (see [`Online`]), or at once when
+    /// `now` (the input has ended); whether it did.
+    fn try_start(&mut self, poses: &PoseTrack, now: bool) -> bool {
+        let (_, span) = self.waiting();
+        if self.cfg.preset != Preset::Paper && !now && (span < Self::START_S || self.early.len() < 2) {
+            return false;
+        }
+        let early = std::mem::take(&mut self.early);
+        let started = self.start(&early, poses, now || span >= Self::START_MAX_S);
+        self.early = early;
+        started
+    }
+
+    /// A new filter, its noise model learned from `windows` (the batch fit, as `locate`
+    /// learns it), from the search square; `fallback`: with [`Online::NOISE`] where the fit
+    /// does not fix a position inside the square, else no start. Whether it started.
+    fn start(&mut self, windows: &[Window], poses: &PoseTrack, fallback: bool) -> bool {
+        let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
+        let center = self.cfg.grid_center_en.unwrap_or((fe, fn_));
+        let (noise, region) = if self.cfg.preset == Preset::Paper {
+            (super::locate::PAPER_NOISE, 1.0)
+        } else {
+            let bcfg = batch_config(&self.cfg, center);
+            let (noise, fit, region) = learn(windows, &self.cfg, &bcfg);
+            let fits = fit.is_some_and(|f| {
+                let e = batch_estimate(&f, windows, &noise, self.cfg.motion);
+                super::checks::check_estimate(&e, center, self.cfg.grid_size_m, "").is_ok()
+            });
+            match (fits, fallback) {
+                (true, _) => (noise, region.max(1.0)),
+                (false, true) => (Self::NOISE, 1.0),
+                (false, false) => return false,
+            }
+        };
+        let prior = Prior::Grid { east_m: center.0, north_m: center.1, size_m: self.cfg.grid_size_m };
+        let (fcfg, motion) = filter_setup(&self.cfg, prior);
+        self.pf = Some(ParticleFilter::new(fcfg, noise, motion));
+        self.noise = Some(noise);
+        self.region = region;
+        true
     }
 }
 
@@ -156,5 +320,86 @@ mod tests {
                 assert_eq!(a, b, "seed {seed}");
             }
         }
+    }
+
+    /// The start from the first seconds: on circles, figure-8s and lines (five seeds
+    /// each, the search square a field station would use), no estimate before the filter
+    /// has [`Online::START_S`] of windows; from 15 s on, at every 5 s, the online estimate
+    /// within 3× (+1 m) the error of `locate` on the same rows, and within 2× (+0.5 m, the
+    /// Monte-Carlo noise of two filters' means) at 98 % of the sampled times (measured:
+    /// all but two of 150, both on a line before 25 s, at 2.2×, where the range is barely
+    /// observed yet); its 95 % ellipse holding the truth at 90–98 % of them (145 of 150).
+    #[test]
+    fn the_online_estimate_keeps_up_with_locate_from_15_s() {
+        use crate::localize::job::Search;
+        use crate::localize::locate::locate;
+        use crate::sim::survey::PathKind;
+        let cases = [
+            (PathKind::Circle, 40.0, (10.0, 20.0)),
+            (PathKind::Figure8, 40.0, (30.0, -10.0)),
+            (PathKind::Line, 100.0, (20.0, 40.0)),
+        ];
+        let times = [15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0];
+        let (mut inside, mut n, mut worst) = (0, 0, 0.0f64);
+        let (mut bad, mut over) = (Vec::new(), Vec::new());
+        for (path, size, (te, tn)) in cases {
+            for seed in 1..=5 {
+                let s = SurveyScenario {
+                    duration_s: 62.0,
+                    seed,
+                    path,
+                    path_size_m: size,
+                    tag_east_m: te,
+                    tag_north_m: tn,
+                    ..Default::default()
+                };
+                let sv = simulate_survey(&s);
+                let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
+                let cfg = Search::default()
+                    .apply(&LocateConfig { particles: 5000, seed, ..Default::default() }, &poses)
+                    .unwrap();
+                let (lat, lon) = sv.frame.latlon(te, tn);
+                let truth = poses.frame.en(lat, lon);
+                let t0 = sv.bearings[0].timestamp_us;
+                let mut on = Online::new(&cfg);
+                let cut = sv.bearings.partition_point(|b| b.timestamp_us < t0 + 9_000_000);
+                let early = on.push(&sv.bearings[..cut], &poses);
+                assert!(early.is_empty(), "{path:?} seed {seed}: {} estimates from the first 9 s", early.len());
+                let mut from = cut;
+                let mut newest = None;
+                for t in times {
+                    let at = t0 + (t * 1e6) as i64;
+                    let to = sv.bearings.partition_point(|b| b.timestamp_us <= at);
+                    newest = on.push(&sv.bearings[from..to], &poses).last().copied().or(newest);
+                    from = to;
+                    let e = &on.shown(newest.as_ref().unwrap());
+                    let err = (e.east_m - truth.0).hypot(e.north_m - truth.1);
+                    let rows: Vec<BearingRecord> =
+                        sv.bearings.iter().filter(|b| b.timestamp_us <= at).cloned().collect();
+                    let l = locate(&rows, &poses, &cfg, &mut |_, _, _| {}).unwrap();
+                    let le = l.last().unwrap();
+                    let lerr = (le.east_m - truth.0).hypot(le.north_m - truth.1);
+                    worst = worst.max(err / (lerr + 0.25));
+                    if err > 2.0 * lerr + 0.5 {
+                        over.push(format!("{path:?} seed {seed} at {t} s: online {err:.2} m, locate {lerr:.2} m"));
+                    }
+                    if err > 3.0 * lerr + 1.0 {
+                        bad.push(format!("{path:?} seed {seed} at {t} s: online {err:.2} m, locate {lerr:.2} m"));
+                    }
+                    let [[a, b], [_, c]] = e.cov;
+                    let (dx, dy) = (e.east_m - truth.0, e.north_m - truth.1);
+                    let det = a * c - b * b;
+                    let d2 = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det;
+                    inside += (d2 <= 5.991) as usize;
+                    n += 1;
+                }
+            }
+        }
+        let cover = inside as f64 / n as f64;
+        eprintln!("online: 95 % ellipse held the truth at {inside} of {n} sampled times; worst error ratio {worst:.2}");
+        eprintln!("online: past 2x locate's error (+0.5 m) at {} of {n}: {over:#?}", over.len());
+        assert!(bad.is_empty(), "{bad:#?}");
+        assert!(over.len() * 50 <= n, "{over:#?}");
+        assert!((0.90..=0.98).contains(&cover), "coverage {cover:.3} ({inside}/{n})");
     }
 }

@@ -8,7 +8,9 @@
 //!   vehicle's heading clockwise from true north, `CONF` an integer (100 × pddf's
 //!   confidence), `TIME` UNIX milliseconds, `FREQUENCY` MHz.
 //! - [`cot_bearing`] and [`cot_estimate`]: Cursor-on-Target events (TAK) for a bearing
-//!   line and the estimate with its 95 % ellipse.
+//!   line and the estimate with its 95 % ellipse. Their `time` and `start` are when they
+//!   are sent (a TAK client drops an event already stale by its own clock, which a replay's
+//!   data time always is); the data's time is in the remarks.
 //!
 //! Every name from the input is escaped.
 
@@ -35,9 +37,20 @@ pub struct StationReport {
     pub bearing_deg: f64,
     /// pddf's confidence, 0–1.
     pub confidence: f64,
-    /// SNR in 1 kHz, dB (Kraken's `PWR`).
+    /// SNR in 1 kHz, dB (Kraken's `PWR`); NaN when the bearings carry none, and then the
+    /// feed says [`NEUTRAL_PWR`].
     pub snr_db: f64,
 }
+
+/// `PWR` when the bearings carry no SNR: a value above any default threshold of the
+/// tools that poll the feed (df-aggregator drops lines below `-p`, 10 by default), so
+/// that "no SNR" does not read as "no signal". Documented in docs/reference.md.
+pub const NEUTRAL_PWR: f64 = 50.0;
+
+/// How long a CoT bearing line stays valid after it is sent, s.
+pub const COT_BEARING_STALE_S: f64 = 10.0;
+/// How long a CoT estimate stays valid after it is sent, s.
+pub const COT_ESTIMATE_STALE_S: f64 = 60.0;
 
 impl StationReport {
     /// The bearing in Kraken's convention: degrees counter-clockwise from the forward
@@ -49,6 +62,11 @@ impl StationReport {
     /// Kraken's integer confidence: 100 × pddf's, rounded, 0–100.
     pub fn kraken_conf(&self) -> i64 {
         (self.confidence.clamp(0.0, 1.0) * 100.0).round() as i64
+    }
+
+    /// Kraken's `PWR`: the SNR, or [`NEUTRAL_PWR`] when there is none.
+    pub fn pwr(&self) -> f64 {
+        if self.snr_db.is_finite() { self.snr_db } else { NEUTRAL_PWR }
     }
 
     /// The world azimuth of the bearing, degrees clockwise from true north.
@@ -76,7 +94,7 @@ pub fn doa_xml(r: &StationReport) -> String {
         num(wrap_360(r.heading_deg), 2),
         num(r.kraken_doa_deg(), 2),
         r.kraken_conf(),
-        num(r.snr_db, 1)
+        num(r.pwr(), 1)
     )
 }
 
@@ -93,7 +111,7 @@ pub fn doa_json(r: &StationReport) -> serde_json::Value {
         "heading": f(wrap_360(r.heading_deg)),
         "doa": f(r.kraken_doa_deg()),
         "conf": r.kraken_conf(),
-        "pwr": f(r.snr_db),
+        "pwr": f(r.pwr()),
         "pddf_bearing_deg": f(r.bearing_deg),
         "pddf_world_deg": f(r.world_deg()),
         "pddf_confidence": f(r.confidence),
@@ -107,17 +125,29 @@ fn cot_time(us: i64) -> String {
         .unwrap_or_else(|| "1970-01-01T00:00:00.000Z".into())
 }
 
+/// A CoT uid from names: only letters, digits, `.`, `_` and `-` (others become `-`), so
+/// that TAK clients that split or index on it take it whole.
+pub fn cot_uid(parts: &[&str]) -> String {
+    let mut u: String = parts
+        .iter()
+        .flat_map(|p| p.chars().chain(std::iter::once('-')))
+        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') { c } else { '-' })
+        .collect();
+    u.pop();
+    u
+}
+
 /// A Cursor-on-Target event with `uid`, `kind`, a point `(lat, lon, circular error m)`
-/// and `detail`, valid for `stale_s` seconds from `t_us`.
+/// and `detail`, sent at `sent_us` (its `time` and `start`) and stale `stale_s` later.
 fn cot_event(
     uid: &str,
     kind: &str,
-    t_us: i64,
+    sent_us: i64,
     stale_s: f64,
     (lat, lon, ce_m): (f64, f64, f64),
     detail: &str,
 ) -> String {
-    let (t, stale) = (cot_time(t_us), cot_time(t_us + (stale_s * 1e6) as i64));
+    let (t, stale) = (cot_time(sent_us), cot_time(sent_us + (stale_s * 1e6) as i64));
     format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<event version=\"2.0\" uid=\"{}\" type=\"{kind}\" how=\"m-g\" \
          time=\"{t}\" start=\"{t}\" stale=\"{stale}\"><point lat=\"{}\" lon=\"{}\" hae=\"0\" ce=\"{}\" le=\"9999999\"/>\
@@ -129,33 +159,52 @@ fn cot_event(
     )
 }
 
-/// A bearing line from the station as a CoT event (a `u-rb-a` range-and-bearing line of
-/// `length_m`, its world azimuth in degrees).
-pub fn cot_bearing(r: &StationReport, tag: &str, length_m: f64) -> String {
+/// A bearing line from the station as a CoT event, sent at `sent_us`: a `u-rb-a`
+/// range-and-bearing line of `length_m`, its bearing the world azimuth in degrees from
+/// true north (`northRef` 0 true, `bearingUnits` 0 degrees, `rangeUnits` 0 metric; the
+/// range is in metres), stale [`COT_BEARING_STALE_S`] after sending.
+pub fn cot_bearing(r: &StationReport, tag: &str, length_m: f64, sent_us: i64) -> String {
     let detail = format!(
-        "<contact callsign=\"{}\"/><range value=\"{}\"/><bearing value=\"{}\"/><remarks>{} bearing, confidence {}</remarks>",
-        xml_escape(&format!("{} → {tag}", r.station)),
+        "<range value=\"{}\"/><bearing value=\"{}\"/><inclination value=\"0\"/><rangeUnits value=\"0\"/>\
+         <bearingUnits value=\"0\"/><northRef value=\"0\"/><contact callsign=\"{}\"/>\
+         <remarks>{} bearing, confidence {}, data time {}</remarks>",
         num(length_m, 0),
         num(r.world_deg(), 2),
+        xml_escape(&format!("{} → {tag}", r.station)),
         xml_escape(tag),
-        num(r.confidence, 2)
+        num(r.confidence, 2),
+        cot_time(r.t_us)
     );
-    let uid = format!("pddf-{}-{tag}-bearing", r.station);
-    cot_event(&uid, "u-rb-a", r.t_us, 10.0, (r.lat_deg, r.lon_deg, 10.0), &detail)
+    let uid = cot_uid(&["pddf", &r.station, tag, "bearing"]);
+    cot_event(&uid, "u-rb-a", sent_us, COT_BEARING_STALE_S, (r.lat_deg, r.lon_deg, 10.0), &detail)
 }
 
-/// The estimate of `tag` as a CoT event: a point with its 95 % ellipse (semi-axes, m, and
-/// the major axis's azimuth, degrees from north) and `ce` the semi-major axis.
-pub fn cot_estimate(tag: &str, t_us: i64, lat: f64, lon: f64, major_m: f64, minor_m: f64, azimuth_deg: f64) -> String {
+/// The estimate of `tag` (made at data time `t_us`) as a CoT event sent at `sent_us`: a
+/// point with its 95 % ellipse in `<shape>` as TAK reads it (`major` and `minor` the
+/// semi-axes, m; `angle` the major axis's azimuth, degrees from true north) and `ce` the
+/// semi-major axis; stale [`COT_ESTIMATE_STALE_S`] after sending.
+#[allow(clippy::too_many_arguments)]
+pub fn cot_estimate(
+    tag: &str,
+    t_us: i64,
+    lat: f64,
+    lon: f64,
+    major_m: f64,
+    minor_m: f64,
+    azimuth_deg: f64,
+    sent_us: i64,
+) -> String {
     let detail = format!(
         "<contact callsign=\"{}\"/><shape><ellipse major=\"{}\" minor=\"{}\" angle=\"{}\"/></shape>\
-         <remarks>pddf estimate, 95 % ellipse</remarks>",
+         <remarks>pddf estimate, 95 % ellipse (semi-axes), data time {}</remarks>",
         xml_escape(tag),
-        num(2.0 * major_m, 1),
-        num(2.0 * minor_m, 1),
-        num(azimuth_deg, 1)
+        num(major_m, 1),
+        num(minor_m, 1),
+        num(azimuth_deg, 1),
+        cot_time(t_us)
     );
-    cot_event(&format!("pddf-{tag}-estimate"), "a-u-G", t_us, 60.0, (lat, lon, major_m), &detail)
+    let uid = cot_uid(&["pddf", tag, "estimate"]);
+    cot_event(&uid, "a-u-G", sent_us, COT_ESTIMATE_STALE_S, (lat, lon, major_m), &detail)
 }
 
 #[cfg(test)]
@@ -206,17 +255,42 @@ mod tests {
         let r = StationReport { bearing_deg: f64::NAN, snr_db: f64::INFINITY, ..report() };
         let x = doa_xml(&r);
         assert!(!x.contains("NaN") && !x.contains("inf"), "{x}");
-        assert!(doa_json(&r)["pwr"].is_null());
+        assert!(doa_json(&r)["doa"].is_null());
     }
 
+    /// No SNR is not "no signal": PWR is the neutral value, above df-aggregator's
+    /// default threshold of 10.
+    #[test]
+    fn no_snr_gives_a_neutral_power() {
+        let r = StationReport { snr_db: f64::NAN, ..report() };
+        let x = doa_xml(&r);
+        let pwr: f64 = x.split("<PWR>").nth(1).unwrap().split("</PWR>").next().unwrap().parse().unwrap();
+        assert_eq!(pwr, NEUTRAL_PWR);
+        assert!(pwr > 10.0);
+        assert_eq!(doa_json(&r)["pwr"], NEUTRAL_PWR);
+        assert_eq!(doa_json(&report())["pwr"], 21.3);
+    }
+
+    /// The bearing line and the estimate: sent-time stamps with their stale intervals, the
+    /// data time in the remarks, true north, semi-axes, and uids without spaces.
     #[test]
     fn cot_events_carry_the_bearing_and_the_ellipse() {
         let r = report();
-        let b = cot_bearing(&r, "fox <1>", 2000.0);
+        let sent = r.t_us + 3_600_000_000;
+        let b = cot_bearing(&r, "fox <1>", 2000.0, sent);
         assert!(b.contains("type=\"u-rb-a\"") && b.contains("<bearing value=\"120.00\"/>"), "{b}");
+        assert!(b.contains("<northRef value=\"0\"/>") && b.contains("<range value=\"2000\"/>"), "{b}");
         assert!(b.contains("fox &lt;1&gt;") && !b.contains("fox <1>"), "{b}");
-        assert!(b.contains("time=\"2025-12-06T05:46:40.123Z\""), "{b}");
-        let e = cot_estimate("fox", r.t_us, 52.001, 5.002, 30.0, 10.0, 45.0);
-        assert!(e.contains("lat=\"52.0010000\"") && e.contains("ce=\"30.0\"") && e.contains("major=\"60.0\""), "{e}");
+        assert!(
+            b.contains("time=\"2025-12-06T06:46:40.123Z\"") && b.contains("stale=\"2025-12-06T06:46:50.123Z\""),
+            "{b}"
+        );
+        assert!(b.contains("data time 2025-12-06T05:46:40.123Z"), "{b}");
+        let uid = b.split("uid=\"").nth(1).unwrap().split('"').next().unwrap();
+        assert_eq!(uid, "pddf-cart--1-----2--fox--1--bearing");
+        let e = cot_estimate("fox cub", r.t_us, 52.001, 5.002, 30.0, 10.0, 45.0, sent);
+        assert!(e.contains("lat=\"52.0010000\"") && e.contains("ce=\"30.0\""), "{e}");
+        assert!(e.contains("<ellipse major=\"30.0\" minor=\"10.0\" angle=\"45.0\"/>"), "{e}");
+        assert!(e.contains("uid=\"pddf-fox-cub-estimate\"") && e.contains("stale=\"2025-12-06T06:47:40.123Z\""), "{e}");
     }
 }

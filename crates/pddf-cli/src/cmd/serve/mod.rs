@@ -69,6 +69,10 @@ pub struct ServeArgs {
     /// Seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// With --bearings: end after this many seconds without a new row (default: follow
+    /// until Ctrl-C, through any pause, and from the top when the file is replaced).
+    #[arg(long, value_parser = super::duration_in(0.0, 1e7))]
+    pub follow_timeout: Option<f64>,
     /// Seconds to go on serving once the input has ended (default: until Ctrl-C).
     #[arg(long, value_parser = super::finite_in(0.0, 1e7))]
     pub linger: Option<f64>,

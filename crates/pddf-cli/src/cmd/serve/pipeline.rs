@@ -35,14 +35,20 @@ pub(super) struct Pipeline<'a> {
     cot: Option<Cot>,
     /// Each tag's localizer, queue and pulse detector, by the hub's tag index.
     tags: Vec<TagRun>,
-    /// Times of the last CoT estimate and bearing sent (at most one of each a second).
-    last_cot: i64,
-    last_cot_bearing: i64,
+    /// When the last CoT estimate and bearing went out (the host's clock: at most one of
+    /// each a second, at any replay speed).
+    last_cot: Option<Instant>,
+    last_cot_bearing: Option<Instant>,
+}
+
+/// Whether a CoT event of a kind last sent at `last` may go now (one a second at most).
+fn cot_due(last: Option<Instant>) -> bool {
+    last.is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
 }
 
 impl<'a> Pipeline<'a> {
     pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>) -> Self {
-        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: 0, last_cot_bearing: 0 }
+        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: None, last_cot_bearing: None }
     }
 
     fn track_options(&self) -> TrackOptions {
@@ -136,7 +142,8 @@ impl<'a> Pipeline<'a> {
     }
 
     /// Records row `r` of tag `k` into the hub, with the platform's pose where the track
-    /// has one; a confident one goes out as a CoT bearing line, once a second at most.
+    /// has one; the needle (the robust summary of the last second, not the row) goes out
+    /// as a CoT bearing line once a second at most, when it is confident.
     fn record(&mut self, k: usize, r: &BearingRecord, poses: Option<&PoseTrack>) {
         self.hub.bearing(BearingEvent::of(k, r, poses, self.a.bearing_frame == FrameArg::World));
         if let Some(p) = poses
@@ -145,35 +152,43 @@ impl<'a> Pipeline<'a> {
             let (lat, lon) = p.frame.latlon(q.east_m, q.north_m);
             self.hub.pose(PoseEvent { t_us: r.timestamp_us, lat, lon, heading_deg: q.heading_rad.to_degrees() });
         }
-        if self.cot.is_some() && r.confidence >= 0.5 && r.timestamp_us - self.last_cot_bearing >= 1_000_000 {
+        if self.cot.is_some() && cot_due(self.last_cot_bearing) {
             // One lock, released before sending (the hub's lock is not re-entrant).
             let (rep, name) = {
                 let l = self.hub.live();
                 (l.station_report(k), l.tags.get(k).map(|t| t.name.clone()).unwrap_or_default())
             };
-            if let (Some(cot), Some(rep)) = (&self.cot, rep) {
-                cot.send(&pddf::output::feeds::cot_bearing(&rep, &name, 2000.0));
-                self.last_cot_bearing = r.timestamp_us;
+            if let (Some(cot), Some(rep)) = (&self.cot, rep.filter(|r| r.confidence >= 0.5)) {
+                cot.send(&pddf::output::feeds::cot_bearing(&rep, &name, 2000.0, hub::now_us()));
+                self.last_cot_bearing = Some(Instant::now());
             }
         }
     }
 
-    /// Publishes the newest of tag `k`'s `made` (estimates in time order) with its cloud.
+    /// Publishes the newest of tag `k`'s `made` (estimates in time order) with its cloud:
+    /// at the posterior's mode where it has one ([`Online::shown`]).
     fn publish(&mut self, k: usize, made: &[Estimate], poses: &PoseTrack) {
         let Some(e) = made.iter().rev().find(|e| pddf::output::is_finite_estimate(e)) else { return };
+        let online = self.tags.get(k).and_then(|t| t.online.as_ref());
+        let e = &online.map_or(*e, |o| o.shown(e));
+        if !pddf::output::is_finite_estimate(e) {
+            return;
+        }
         let (ev, ring) = EstimateEvent::of(e, &poses.frame);
-        let cloud = self.tags.get(k).and_then(|t| t.online.as_ref()).map(|o| o.cloud(800)).unwrap_or_default();
+        let cloud = online.map(|o| o.cloud(hub::CLOUD_POINTS)).unwrap_or_default();
         let cloud = cloud.into_iter().map(|p| hub::lonlat(&poses.frame, p)).collect();
-        let n = Online::NOISE;
-        let noise = format!(
-            "floor {:.1}°, λ {:.2}, outliers {:.0} % (fixed while live)",
-            n.floor_rad.to_degrees(),
-            n.temper,
-            100.0 * n.outlier
-        );
+        let noise = match online.and_then(|o| o.noise()) {
+            Some((n, learned)) => format!(
+                "bearing error at least {:.1}°, {:.0} % wild ({})",
+                n.floor_rad.to_degrees(),
+                100.0 * n.outlier,
+                if learned { "learned from the bearings so far" } else { "a cautious fixed model" }
+            ),
+            None => "no estimate yet".into(),
+        };
         self.hub.estimate(k, ev, ring, cloud, noise);
         if let Some(cot) = &self.cot
-            && e.t_us - self.last_cot >= 1_000_000
+            && cot_due(self.last_cot)
         {
             let name = self.hub.live().tags.get(k).map(|t| t.name.clone()).unwrap_or_default();
             cot.send(&pddf::output::feeds::cot_estimate(
@@ -184,8 +199,9 @@ impl<'a> Pipeline<'a> {
                 ev.major_m,
                 ev.minor_m,
                 ev.orientation_deg,
+                hub::now_us(),
             ));
-            self.last_cot = e.t_us;
+            self.last_cot = Some(Instant::now());
         }
     }
 
@@ -238,14 +254,16 @@ impl<'a> Pipeline<'a> {
         Ok(())
     }
 
-    /// A bearings file that grows, with a track file or a live NMEA source; ends at
-    /// Ctrl-C, or after 10 s of nothing new once the input has started.
+    /// A bearings file that grows, with a track file or a live NMEA source: read on
+    /// after any pause, and from the top again when the file is replaced or truncated
+    /// ([`pddf::bearing::tail::BearingsTail`]); ends at Ctrl-C, or after
+    /// `--follow-timeout` s without a new row where that is given.
     pub(super) fn follow(&mut self, path: &std::path::Path) -> Result<()> {
         let name = self.a.track.display().to_string();
         let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
         let mut tail = pddf::bearing::tail::BearingsTail::new(path);
-        let mut idle = 0.0;
-        let poll = 0.1;
+        let mut last_row = Instant::now();
+        let poll = Duration::from_millis(100);
         while !crate::interrupted() {
             let track = match &feed {
                 Some(f) => f.track(&self.a.track).ok(),
@@ -256,12 +274,14 @@ impl<'a> Pipeline<'a> {
             for w in warns.lines() {
                 eprintln!("pddf: warning: {w}");
             }
-            idle = if rows.is_empty() { idle + poll } else { 0.0 };
+            if !rows.is_empty() {
+                last_row = Instant::now();
+            }
             self.take(rows, poses.as_ref(), true)?;
-            if tail.started() && idle >= 10.0 {
+            if self.a.follow_timeout.is_some_and(|t| last_row.elapsed().as_secs_f64() >= t) {
                 break;
             }
-            std::thread::sleep(Duration::from_secs_f64(poll));
+            std::thread::sleep(poll);
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! What the live state is made of, as the page receives it (JSON): a bearing, a pose,
 //! an estimate, a pulse, a tag, the status.
 
-use super::now_us;
+use super::{now_us, round7};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -19,8 +19,32 @@ pub struct BearingEvent {
     /// World azimuth, degrees clockwise from true north (`None` without a pose).
     pub world_deg: Option<f64>,
     pub confidence: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub snr_db: Option<f64>,
     /// The platform at the bearing, WGS84 degrees.
+    pub lat: Option<f64>,
+    pub lon: Option<f64>,
+}
+
+/// The needle of a tag: what its newest bearings say, robustly (a confidence-weighted
+/// circular median over [`super::NEEDLE_US`]), for the compass, `/doa.xml` and CoT.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Needle {
+    /// Time of the newest bearing summarised, UNIX µs.
+    pub t_us: i64,
+    /// Relative to the vehicle's newest heading, degrees clockwise from its forward axis.
+    pub rel_deg: f64,
+    /// World azimuth, degrees clockwise from true north (`None` without a world frame).
+    pub world_deg: Option<f64>,
+    /// The vehicle's newest heading, degrees clockwise from true north (0 without one).
+    pub heading_deg: f64,
+    /// The mean confidence of the rows summarised.
+    pub confidence: f64,
+    /// Their median SNR in 1 kHz, dB, where they have one.
+    pub snr_db: Option<f64>,
+    /// How many rows it summarises.
+    pub rows: usize,
+    /// The newest position, WGS84 degrees.
     pub lat: Option<f64>,
     pub lon: Option<f64>,
 }
@@ -56,16 +80,18 @@ impl BearingEvent {
             tag: k,
             t_us: r.timestamp_us,
             recv_us: now_us(),
-            rel_deg: r.bearing_deg,
+            rel_deg: round2(r.bearing_deg),
             world_deg: match (&pose, world) {
-                (_, true) => Some(r.bearing_deg),
-                (Some((_, q)), false) => Some(crate::angle::wrap_360(q.heading_rad.to_degrees() + r.bearing_deg)),
+                (_, true) => Some(round2(r.bearing_deg)),
+                (Some((_, q)), false) => {
+                    Some(round2(crate::angle::wrap_360(q.heading_rad.to_degrees() + r.bearing_deg)))
+                }
                 _ => None,
             },
-            confidence: r.confidence,
-            snr_db: r.snr_db,
-            lat: pose.as_ref().map(|p| p.0.0),
-            lon: pose.as_ref().map(|p| p.0.1),
+            confidence: (r.confidence * 1e3).round() / 1e3,
+            snr_db: r.snr_db.map(|v| (v * 10.0).round() / 10.0),
+            lat: pose.as_ref().map(|p| round7(p.0.0)),
+            lon: pose.as_ref().map(|p| round7(p.0.1)),
         }
     }
 }
@@ -78,22 +104,27 @@ impl EstimateEvent {
         let ring = crate::output::ellipse_ring(e, &el, 72).into_iter().map(|p| lonlat(frame, p)).collect();
         let ev = EstimateEvent {
             t_us: e.t_us,
-            lat,
-            lon,
-            sd_east_m: e.cov[0][0].max(0.0).sqrt(),
-            sd_north_m: e.cov[1][1].max(0.0).sqrt(),
-            major_m: el.major_m,
-            minor_m: el.minor_m,
-            orientation_deg: el.orientation_deg,
+            lat: round7(lat),
+            lon: round7(lon),
+            sd_east_m: round2(e.cov[0][0].max(0.0).sqrt()),
+            sd_north_m: round2(e.cov[1][1].max(0.0).sqrt()),
+            major_m: round2(el.major_m),
+            minor_m: round2(el.minor_m),
+            orientation_deg: round2(el.orientation_deg),
         };
         (ev, ring)
     }
 }
 
-/// A point of `frame` (east, north m) as [lon, lat].
+/// A point of `frame` (east, north m) as [lon, lat], to 7 decimals (1 cm).
 pub fn lonlat(frame: &crate::geo::LocalFrame, (e, n): (f64, f64)) -> [f64; 2] {
     let (lat, lon) = frame.latlon(e, n);
-    [lon, lat]
+    [round7(lon), round7(lat)]
+}
+
+/// `x` to 2 decimals: angles and metres on the page.
+fn round2(x: f64) -> f64 {
+    (x * 100.0).round() / 100.0
 }
 
 /// Counters and descriptions for the status panel.
@@ -105,8 +136,13 @@ pub struct Status {
     pub rows_without_pose: u64,
     /// Rows whose time was before the last one's.
     pub rows_late: u64,
-    /// Input rate over the last seconds, rows/s.
+    /// Input rate: rows that arrived over the last 5 s (the host's clock), per second; 0
+    /// once they stop.
     pub rate_hz: f64,
+    /// Seconds since the last row arrived (`None` before the first).
+    pub last_row_s_ago: Option<f64>,
+    /// No row for [`super::STALE_AFTER`] or more (or none yet): the page greys the compass.
+    pub stale: bool,
     pub noise_model: String,
     pub clients: usize,
     /// Events not delivered to slow clients (they got a snapshot instead).
@@ -128,6 +164,65 @@ pub struct TagLive {
     pub cloud: Vec<[f64; 2]>,
     /// The last pulses heard (a pulsed tag), oldest first.
     pub pulses: VecDeque<PulseEvent>,
+    /// What its newest bearings say (refreshed every tick).
+    pub needle: Option<Needle>,
+    /// Where to go, and whether the estimate deserves it yet (refreshed every tick).
+    pub guidance: Option<Guidance>,
+    /// Its rows so far.
+    pub rows: u64,
+}
+
+/// The instruction the page gives: the way to the estimate from the platform, and
+/// whether the estimate is good enough to follow ([`Guidance::of`]).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Guidance {
+    /// Whether to show "go …": the 95 % ellipse's semi-major axis is at most
+    /// [`Guidance::READY_M`] or half the distance (then the way is known to within about
+    /// 30°). Before that the page says "not yet".
+    pub ready: bool,
+    /// Distance to the estimate, m.
+    pub distance_m: f64,
+    /// Its azimuth, degrees clockwise from true north.
+    pub toward_deg: f64,
+    /// The same from the platform's heading, degrees clockwise.
+    pub from_bow_deg: f64,
+    /// The 95 % ellipse's semi-major axis, m.
+    pub major_m: f64,
+}
+
+impl Guidance {
+    /// A semi-major axis this small (m) is always good enough to go by.
+    pub const READY_M: f64 = 20.0;
+
+    /// The way from `pose` to estimate `e`.
+    pub fn of(e: &EstimateEvent, pose: &PoseEvent) -> Guidance {
+        let k = std::f64::consts::PI / 180.0;
+        let (dn, de) =
+            ((e.lat - pose.lat) * k * 6_371_008.8, (e.lon - pose.lon) * k * 6_371_008.8 * (pose.lat * k).cos());
+        let d = de.hypot(dn);
+        let az = crate::angle::wrap_360(de.atan2(dn).to_degrees());
+        let r2 = |x: f64| (x * 10.0).round() / 10.0;
+        Guidance {
+            ready: e.major_m.is_finite() && (e.major_m <= Self::READY_M || e.major_m <= 0.5 * d),
+            distance_m: r2(d),
+            toward_deg: r2(az),
+            from_bow_deg: r2(crate::angle::wrap_360(az - pose.heading_deg)),
+            major_m: e.major_m,
+        }
+    }
+}
+
+impl TagLive {
+    /// The tag without its shapes (what every update carries).
+    pub fn light_json(&self) -> serde_json::Value {
+        serde_json::json!({"name": self.name, "freq_hz": self.freq_hz, "estimate": self.estimate,
+            "needle": self.needle, "guidance": self.guidance, "rows": self.rows})
+    }
+
+    /// Its shapes: ellipse, cloud, pulses (sent when they change, at most once a second).
+    pub fn shapes_json(&self) -> serde_json::Value {
+        serde_json::json!({"ellipse": self.ellipse, "cloud": self.cloud, "pulses": self.pulses})
+    }
 }
 
 /// One pulse of a pulsed tag.
