@@ -13,8 +13,14 @@
 //!   3 s (the stalled clients must not stretch it). The timing figures that the test
 //!   `the_stream_is_thinned_and_stalled_clients_hold_nothing_up` no longer holds.
 //!
-//! `cargo bench -p pddf-cli --bench serve` (about two minutes). Arguments `latency`,
-//! `throughput`, `memory`, `events` run one part.
+//! - **viewer**: the bytes a second one viewer's `/events` stream takes at 1×, after
+//!   its first snapshot (30 s of a survey's steady state);
+//! - **online**: a minute's survey (a 40 m circle, the tag 10,20 m from its centre)
+//!   replayed at 1×: every second, the page's estimate's error from the truth, against
+//!   `pddf locate`'s on the rows up to the same time.
+//!
+//! `cargo bench -p pddf-cli --bench serve` (about four minutes). Arguments `latency`,
+//! `throughput`, `memory`, `events`, `viewer`, `online` run one part.
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
@@ -242,6 +248,114 @@ fn events(dir: &Path) {
     );
 }
 
+fn viewer(dir: &Path) {
+    let base = survey(dir, "viewer", 60);
+    let (mut child, addr, _) = serve(&base, "1");
+    std::thread::sleep(Duration::from_secs(15));
+    let mut c = TcpStream::connect(&addr).unwrap();
+    write!(c, "GET /events HTTP/1.0\r\n\r\n").unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut r = BufReader::new(c);
+    let (mut line, mut snapshot, mut bytes, mut start) = (String::new(), 0usize, 0usize, None);
+    while start.is_none_or(|t: Instant| t.elapsed() < Duration::from_secs(30)) {
+        line.clear();
+        let Ok(n) = r.read_line(&mut line) else { break };
+        if n == 0 {
+            break;
+        }
+        match start {
+            None => {
+                snapshot += n;
+                if line.starts_with("data: ") {
+                    start = Some(Instant::now());
+                }
+            }
+            Some(_) => bytes += n,
+        }
+    }
+    let secs = start.map_or(1.0, |t| t.elapsed().as_secs_f64());
+    let _ = child.kill();
+    let _ = child.wait();
+    println!(
+        "viewer, one /events stream at 1×: snapshot {:.0} KB, then {:.1} KB/s over {secs:.0} s",
+        snapshot as f64 / 1e3,
+        bytes as f64 / secs / 1e3
+    );
+}
+
+/// Distance in metres between two (lat, lon) points (flat earth).
+fn metres(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let k = std::f64::consts::PI / 180.0;
+    let (dn, de) = ((b.0 - a.0) * k * 6_371_008.8, (b.1 - a.1) * k * 6_371_008.8 * (a.0 * k).cos());
+    de.hypot(dn)
+}
+
+fn online(dir: &Path) {
+    let base = dir.join("online");
+    let o = Command::new(BIN)
+        .args(["simulate", "survey", "--path-size", "40", "--duration", "60", "--seed", "3", "--tag=10,20", "--out"])
+        .arg(&base)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let truth = std::fs::read_to_string(format!("{}.truth.csv", base.display())).unwrap();
+    let row: Vec<&str> = truth.lines().nth(1).unwrap().split(',').collect();
+    let (t0, tag): (i64, (f64, f64)) = (row[0].parse().unwrap(), (row[1].parse().unwrap(), row[2].parse().unwrap()));
+    let (mut child, addr, ended) = serve(&base, "1");
+    let mut seen: Vec<(f64, Option<f64>, f64)> = Vec::new();
+    let start = Instant::now();
+    while ended.try_recv().is_err() && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_secs(1));
+        let mut c = TcpStream::connect(&addr).unwrap();
+        write!(c, "GET /state.json HTTP/1.0\r\n\r\n").unwrap();
+        let mut body = String::new();
+        let _ = std::io::Read::read_to_string(&mut c, &mut body);
+        let Some(v) = body.split_once("\r\n\r\n").and_then(|(_, b)| serde_json::from_str::<serde_json::Value>(b).ok())
+        else {
+            continue;
+        };
+        let newest = v["bearings"].as_array().and_then(|b| b.last()).and_then(|b| b["t_us"].as_i64());
+        let Some(at) = newest else { continue };
+        let e = &v["tags"][0]["estimate"];
+        let err = e["lat"].as_f64().zip(e["lon"].as_f64()).map(|p| metres(p, tag));
+        seen.push(((at - t0) as f64 * 1e-6, err, e["major_m"].as_f64().unwrap_or(f64::NAN)));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let rows = std::fs::read_to_string(format!("{}.bearings.csv", base.display())).unwrap();
+    let header = rows.lines().next().unwrap().to_string();
+    println!("online, 1× replay of a 60 s survey: data time, the page's error, locate's on the same rows (m)");
+    for (t, err, major) in seen.iter().filter(|s| s.0 >= 5.0).step_by(5) {
+        let cut = t0 + (t * 1e6) as i64;
+        let part = dir.join("part.csv");
+        let mut text = header.clone() + "\n";
+        for l in rows.lines().skip(1) {
+            if l.split(',').next().and_then(|v| v.parse::<i64>().ok()).is_some_and(|ts| ts <= cut) {
+                text.push_str(l);
+                text.push('\n');
+            }
+        }
+        std::fs::write(&part, text).unwrap();
+        let out = dir.join("part.jsonl");
+        let o = Command::new(BIN)
+            .args(["locate", "--particles", "20000", "--format", "jsonl", "--bearings"])
+            .arg(&part)
+            .arg("--track")
+            .arg(format!("{}.track.csv", base.display()))
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let last = std::fs::read_to_string(&out).ok().and_then(|s| s.lines().last().map(String::from));
+        let lerr = o.status.success().then_some(()).and(last).and_then(|l| {
+            let v: serde_json::Value = serde_json::from_str(&l).ok()?;
+            Some(metres((v["lat_deg"].as_f64()?, v["lon_deg"].as_f64()?), tag))
+        });
+        let show = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.1}"));
+        println!("  {t:5.1} s: page {:>6} (ellipse ±{major:.0} m), locate {:>6}", show(*err), show(lerr));
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let want = |k: &str| args.is_empty() || args.iter().any(|a| a == k);
@@ -257,5 +371,11 @@ fn main() {
     }
     if want("events") {
         events(dir.path());
+    }
+    if want("viewer") {
+        viewer(dir.path());
+    }
+    if want("online") {
+        online(dir.path());
     }
 }

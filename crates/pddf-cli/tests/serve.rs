@@ -449,11 +449,11 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     let (d, _) = towards((ll[0], ll[1]), truth(&base));
     assert!(d < 15.0, "the page's estimate is {d:.1} m from the tag ({est})");
     let el = text("ellipse");
-    assert!(el.ends_with(" m") && el.contains(" m × "), "{el}");
+    assert!(el.starts_with("±") && el.ends_with(" m (semi-axes)") && el.contains(" m × ±"), "{el}");
     // The instruction: "go …" once the ellipse deserves it, "not yet" while its
     // semi-major axis is above 20 m (and half the distance).
     let go = text("go");
-    let major: f64 = el.split(" m × ").next().unwrap().parse().unwrap();
+    let major: f64 = el.trim_start_matches('±').split(" m × ").next().unwrap().parse().unwrap();
     assert!(go.starts_with("go ") || go.starts_with("not yet: ") && major > 20.0, "{go} with the ellipse {el}");
     // What is drawn: a screenshot of the same page, read back. The map panel (the right
     // column's upper part) holds the estimate's cross and ellipse in the tag's red and
