@@ -185,18 +185,35 @@ fn the_feeds_point_at_the_tag() {
     assert!(d < 10.0, "estimate {d:.1} m from the tag");
     assert!(feats.iter().any(|f| f["properties"]["kind"] == "ellipse95"));
     assert!(feats.iter().any(|f| f["properties"]["kind"] == "ray" && f["properties"]["station"] == "cart 1"));
-    // CoT: both kinds of event, well-formed enough to name their type and a point.
-    let (mut rb, mut est) = (false, false);
+    // CoT: both kinds of event, well-formed enough to name their type and a point; each
+    // stamped with when it was sent (the host's clock, not the replay's data time), stale
+    // after that, at most one of a kind a second at 12×, uids without spaces.
+    let (mut rb, mut est) = (Vec::new(), Vec::new());
     let mut buf = [0u8; 65536];
     let t = Instant::now();
-    while !(rb && est) && t.elapsed() < Duration::from_secs(120) {
+    let attr =
+        |x: &str, k: &str| x.split(&format!(" {k}=\"")).nth(1).and_then(|v| v.split('"').next()).map(String::from);
+    let when = |v: &str| chrono::DateTime::parse_from_rfc3339(v).unwrap().timestamp_millis();
+    let now_ms = || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_millis() as i64;
+    cot.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    while t.elapsed() < Duration::from_secs(120) {
         let Ok(n) = cot.recv(&mut buf) else { break };
-        let x = String::from_utf8_lossy(&buf[..n]);
+        let x = String::from_utf8_lossy(&buf[..n]).to_string();
         assert!(x.contains("<event version=\"2.0\"") && x.contains("<point lat=\""), "{x}");
-        rb |= x.contains("type=\"u-rb-a\"");
-        est |= x.contains("type=\"a-u-G\"");
+        let (sent, stale) = (when(&attr(&x, "time").unwrap()), when(&attr(&x, "stale").unwrap()));
+        assert!((now_ms() - sent).abs() < 120_000 && stale > sent, "{x}");
+        assert!(!attr(&x, "uid").unwrap().contains(' '), "{x}");
+        if x.contains("type=\"u-rb-a\"") {
+            assert!(x.contains("<northRef value=\"0\"/>"), "{x}");
+            rb.push(sent);
+        } else if x.contains("type=\"a-u-G\"") {
+            est.push(sent);
+        }
     }
-    assert!(rb && est, "CoT bearing {rb}, estimate {est}");
+    assert!(!rb.is_empty() && !est.is_empty(), "CoT bearings {}, estimates {}", rb.len(), est.len());
+    for v in [&rb, &est] {
+        assert!(v.windows(2).all(|w| w[1] - w[0] >= 990), "more than one a second: {v:?}");
+    }
 }
 
 /// Two tags in one bearings file (a `tag_hz` column), each named, each its own
@@ -680,6 +697,15 @@ fn no_request_ends_the_server() {
     eprintln!("HTTP fuzz: {} requests sent, {answered} answered: {codes:?}", 4 * EACH);
     assert!(codes.keys().all(|c| [200, 204, 400, 404, 405, 413, 431, 503, 505].contains(c)), "{codes:?}");
     assert!(codes.get(&413).is_some_and(|n| *n > 50) && codes.get(&505).is_some_and(|n| *n > 10), "{codes:?}");
+    // Idle connections that never send a byte (more than the server serves at once):
+    // a request meanwhile is answered (503 when every place is taken), never left hanging.
+    let idle: Vec<TcpStream> = (0..300).filter_map(|_| TcpStream::connect(&s.addr).ok()).collect();
+    std::thread::sleep(Duration::from_millis(300));
+    let mut c = TcpStream::connect(&s.addr).unwrap();
+    c.write_all(b"GET / HTTP/1.0\r\n\r\n").unwrap();
+    let code = answer(&mut c).expect("no answer while idle connections hold the server");
+    assert!(code == 200 || code == 503, "{code}");
+    drop(idle);
     // Alive, and answering.
     assert!(s.child.try_wait().is_ok_and(|st| st.is_none()), "the server ended");
     assert_eq!(get(&s.addr, "/").0, 200);
@@ -723,6 +749,16 @@ fn methods_and_queries_are_answered_by_the_book() {
     }
     let r = raw("GET / HTTP/2.0\r\n\r\n");
     assert!(r.starts_with("HTTP/1.1 505"), "{r}");
+    // Binary junk with no end of head is answered at once, not after the 10 s deadline
+    // (the read above waits a minute at most).
+    let t = Instant::now();
+    let mut c = TcpStream::connect(&s.addr).unwrap();
+    c.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    c.write_all(b"\x16\x03\x01\x02\x00\x01\x00\x01\xfc\x03\x03").unwrap();
+    let mut out = Vec::new();
+    let _ = c.read_to_end(&mut out);
+    assert!(out.starts_with(b"HTTP/1.1 400"), "{}", String::from_utf8_lossy(&out));
+    eprintln!("a TLS hello on the plain port: 400 after {:.2} s", t.elapsed().as_secs_f64());
 }
 
 /// Rows appended after a pause longer than any timeout are read; the status says how long

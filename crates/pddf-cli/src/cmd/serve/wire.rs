@@ -163,6 +163,18 @@ fn head_end(buf: &[u8], from: usize) -> Option<usize> {
     })
 }
 
+/// What an incomplete head already shows to be wrong (bytes no request line can hold, a
+/// version other than HTTP/1.x), so that junk is answered at once.
+fn early_refusal(buf: &[u8]) -> Result<(), Refused> {
+    let mut headers = [httparse::EMPTY_HEADER; MAX_HEADERS];
+    match httparse::Request::new(&mut headers).parse(buf) {
+        Ok(_) => Ok(()),
+        Err(httparse::Error::Version) => Err(Refused(505, "only HTTP/1.0 and HTTP/1.1")),
+        Err(httparse::Error::TooManyHeaders) => Err(Refused(431, "too many headers")),
+        Err(_) => Err(Refused(400, "a malformed request")),
+    }
+}
+
 /// Reads a head from `stream`: up to its blank line, at most [`MAX_HEAD`] bytes, within
 /// [`HEAD_DEADLINE`]. `Ok(None)` when the client closed (or sent nothing) before one.
 fn read_head(stream: &mut TcpStream) -> Result<Option<Vec<u8>>, Refused> {
@@ -186,6 +198,8 @@ fn read_head(stream: &mut TcpStream) -> Result<Option<Vec<u8>>, Refused> {
                 if buf.len() > MAX_HEAD {
                     return Err(Refused(431, "the request head is too large"));
                 }
+                // Junk is known before its end: answered now, not at the deadline.
+                early_refusal(&buf)?;
             }
             Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
@@ -309,6 +323,10 @@ mod tests {
         ] {
             assert_eq!(parse_head(req).map_err(|r| r.0), Err(code), "{}", String::from_utf8_lossy(req));
         }
+        // Junk is refused before its blank line.
+        assert_eq!(early_refusal(b"\x00\x01 binary"), Err(Refused(400, "a malformed request")));
+        assert_eq!(early_refusal(b"GET / HTTP/2.0\r\n").map_err(|r| r.0), Err(505));
+        assert_eq!(early_refusal(b"GET /doa.x"), Ok(()));
         let many: String = (0..MAX_HEADERS + 1).map(|i| format!("X-{i}: y\r\n")).collect();
         assert_eq!(parse_head(format!("GET / HTTP/1.1\r\n{many}\r\n").as_bytes()).map_err(|r| r.0), Err(431));
     }
