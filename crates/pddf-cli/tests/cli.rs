@@ -362,6 +362,20 @@ fn survey_along_a_real_track_places_the_tag_and_keeps_the_track_clock() {
         assert!((g.timestamp_us - f.timestamp_us).abs() < 5_000);
         assert!((g.lat_deg - f.lat_deg).abs() < 1e-6 && (g.lon_deg - f.lon_deg).abs() < 1e-6);
     }
+    // Following its own output back in: `--track z.track.csv --out z` would write the new
+    // track over the one it reads. Refused before anything is written; the file intact.
+    let before = std::fs::read(dir.path().join("z.track.csv")).unwrap();
+    let o = pddf()
+        .args(["simulate", "survey", "--track"])
+        .arg(dir.path().join("z.track.csv"))
+        .args(["--tag-at", "52.8,5.4", "--duration", "60", "--out"])
+        .arg(&base)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("z.track.csv") && err.contains("refusing to overwrite an input"), "{err}");
+    assert_eq!(std::fs::read(dir.path().join("z.track.csv")).unwrap(), before);
 }
 
 #[test]

@@ -200,10 +200,16 @@ pub fn write_truth(sv: &Survey, path: &Path) -> Result<()> {
     write_with(path, &|w| files::write_survey_truth(sv, w))
 }
 
-/// Writes the three CSVs of a survey: `PREFIX.track.csv`, `.bearings.csv`, `.truth.csv`.
-pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
+/// The three CSVs of a survey at `prefix`: `PREFIX.track.csv`, `.bearings.csv`,
+/// `.truth.csv`.
+pub fn survey_paths(prefix: &Path) -> [PathBuf; 3] {
     let name = |ext: &str| PathBuf::from(format!("{}.{ext}", prefix.display()));
-    let paths = [name("track.csv"), name("bearings.csv"), name("truth.csv")];
+    [name("track.csv"), name("bearings.csv"), name("truth.csv")]
+}
+
+/// Writes the three CSVs of a survey ([`survey_paths`]).
+pub fn write_survey(sv: &Survey, prefix: &Path) -> Result<[PathBuf; 3]> {
+    let paths = survey_paths(prefix);
     write_track(sv, &paths[0])?;
     write_with(&paths[1], &|w| files::write_survey_bearings(sv, w))?;
     write_truth(sv, &paths[2])?;
@@ -218,6 +224,11 @@ pub fn run(a: SurveyArgs) -> Result<()> {
     if let Some(n) = a.towers {
         return towers(&a, n as usize);
     }
+    // A real track followed is an input: no output may be it (`--track X.track.csv --out
+    // X` would write over it).
+    let outs = survey_paths(&a.out);
+    let inputs: Vec<(&Path, &str)> = a.track.iter().map(|t| (t.as_path(), "--track")).collect();
+    crate::outfile::check_outputs(&inputs, &[(&outs[0], "--out"), (&outs[1], "--out"), (&outs[2], "--out")])?;
     let s = scenario(&a)?;
     let sv = simulate_survey(&s);
     let paths = write_survey(&sv, &a.out)?;

@@ -44,8 +44,9 @@ pub struct KrakenRow {
     pub freq_hz: f64,
     /// The station's latitude and longitude, degrees (`None` without a GPS position).
     pub lat_lon_deg: Option<(f64, f64)>,
-    /// The array's heading, degrees clockwise from true north.
-    pub heading_deg: f64,
+    /// The array's heading, degrees clockwise from true north (`None` where the field is
+    /// empty or not a number: never read as 0°, north).
+    pub heading_deg: Option<f64>,
 }
 
 /// Whether `line` looks like a KrakenSDR CSV row (a millisecond epoch first, at least
@@ -82,7 +83,7 @@ pub fn parse_row(line: &str) -> Option<KrakenRow> {
         confidence_db: conf,
         freq_hz: freq,
         lat_lon_deg,
-        heading_deg: heading.unwrap_or(0.0).rem_euclid(360.0),
+        heading_deg: heading.map(|h| h.rem_euclid(360.0)),
     })
 }
 
@@ -127,10 +128,25 @@ pub fn read_rows(path: &Path, text: &str) -> (Vec<KrakenRow>, Warnings) {
 /// position it has, so a position repeats over the rows until the next fix: a fix is
 /// taken where the position changes (at the first row that has it), and the last row
 /// closes a final stretch without a new fix (a fixed station: its first and last rows).
-/// The heading is the array's at each row's time. An error when no row has a position
-/// (Kraken had no GPS).
+/// The heading is the array's at each row's time, where the row has one: a row whose
+/// heading is empty or `nan` gives none (the track's heading there comes from its
+/// neighbours, or from the course over ground when no row has one), with a warning that
+/// counts them and names the first. An error when no row has a position (Kraken had no
+/// GPS).
 pub fn track(path: &Path, text: &str) -> Result<Track> {
-    let (rows, warnings) = read_rows(path, text);
+    let (rows, mut warnings) = read_rows(path, text);
+    let no_heading: Vec<&KrakenRow> = rows.iter().filter(|r| r.heading_deg.is_none()).collect();
+    if let Some(first) = no_heading.first() {
+        let line = text.lines().position(|l| parse_row(l).as_ref() == Some(*first)).map_or(0, |i| i + 1);
+        warnings.push(format!(
+            "{}:{line}: {} of {} KrakenSDR rows have no heading (empty or not a number): not read as north; the \
+             heading there is {}",
+            path.display(),
+            no_heading.len(),
+            rows.len(),
+            if no_heading.len() == rows.len() { "the course over ground" } else { "the neighbouring rows'" }
+        ));
+    }
     let mut t = Track { warnings, heading_source: Some("the KrakenSDR rows".into()), ..Default::default() };
     let mut rows: Vec<&KrakenRow> = rows.iter().filter(|r| r.lat_lon_deg.is_some()).collect();
     rows.sort_by_key(|r| r.timestamp_us);
@@ -145,8 +161,10 @@ pub fn track(path: &Path, text: &str) -> Result<Track> {
             t.fixes.push(fix(r));
         }
         // One row per channel at each update: one heading per time.
-        if t.headings.last().is_none_or(|h| h.timestamp_us < r.timestamp_us) {
-            t.headings.push(HeadingSample { timestamp_us: r.timestamp_us, heading_deg: r.heading_deg });
+        if let Some(h) = r.heading_deg
+            && t.headings.last().is_none_or(|p| p.timestamp_us < r.timestamp_us)
+        {
+            t.headings.push(HeadingSample { timestamp_us: r.timestamp_us, heading_deg: h });
         }
     }
     if t.fixes.is_empty() {
@@ -189,7 +207,7 @@ mod tests {
         assert!((r.bearing().confidence - 0.9).abs() < 1e-12);
         assert_eq!(r.bearing().tag_hz, Some(150_100_000.0));
         assert_eq!(r.lat_lon_deg, Some((52.1, 5.2)));
-        assert_eq!(r.heading_deg, 271.0);
+        assert_eq!(r.heading_deg, Some(271.0));
         // θ = 0 is written as 360: straight ahead.
         assert_eq!(parse_row(&row(1_765_000_000_000, 0.0, 3.0, 1.0, 0.0, 0.0, 0.0)).unwrap().bearing_deg, 0.0);
         assert!(!looks_like_kraken("timestamp_us,bearing_deg,confidence"));
@@ -228,5 +246,28 @@ mod tests {
             t.fixes.iter().map(|f| f.timestamp_us).collect::<Vec<_>>(),
             [1_765_000_000_000_000, 1_765_000_004_000_000]
         );
+    }
+
+    /// An empty or `nan` heading is no heading, never north: the track takes its heading
+    /// from the rows that have one (or, with none, from the course over ground), and says
+    /// so, naming the first such line.
+    #[test]
+    fn a_missing_heading_is_not_north() {
+        let with = |t_ms: i64, lat: f64, hd: &str| {
+            row(t_ms, 10.0, 5.0, 1e8, lat, 5.0, 45.0).replacen(", 45, 45, GPS", &format!(", {hd}, {hd}, GPS"), 1)
+        };
+        let text = [with(1_765_000_000_000, 52.0, "45"), with(1_765_000_001_000, 52.0001, ""), with(1_765_000_002_000, 52.0002, "nan")]
+            .join("\n");
+        let rows = read_rows(Path::new("k.csv"), &text).0;
+        assert_eq!(rows.iter().map(|r| r.heading_deg).collect::<Vec<_>>(), [Some(45.0), None, None]);
+        let t = track(Path::new("k.csv"), &text).unwrap();
+        assert_eq!(t.headings.len(), 1);
+        assert_eq!(t.fixes.len(), 3, "the rows still place the station");
+        let w = t.warnings.lines().join("\n");
+        assert!(w.contains("k.csv:2") && w.contains("2 of 3") && w.contains("not read as north"), "{w}");
+        let none = [with(1_765_000_000_000, 52.0, ""), with(1_765_000_001_000, 52.0001, "nan")].join("\n");
+        let t = track(Path::new("k.csv"), &none).unwrap();
+        assert!(t.headings.is_empty());
+        assert!(t.warnings.lines().join(" ").contains("course over ground"), "{:?}", t.warnings.lines());
     }
 }
