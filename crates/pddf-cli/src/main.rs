@@ -88,8 +88,21 @@ fn install_signal_policy() {
     });
 }
 
+/// The command line with negative numbers taken as values everywhere (`--sample-rate -1`
+/// is a bad value, said as such, not an unknown option `-1`): clap's setting is per
+/// command, so it is set on every subcommand.
+fn command() -> clap::Command {
+    fn negatives(c: clap::Command) -> clap::Command {
+        c.allow_negative_numbers(true).mut_subcommands(negatives)
+    }
+    negatives(<Cli as clap::CommandFactory>::command())
+}
+
 fn main() {
-    let cli = Cli::parse();
+    let cli = match <Cli as clap::FromArgMatches>::from_arg_matches(&command().get_matches()) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
     install_signal_policy();
     let result = match cli.command {
         Command::Simulate(c) => cmd::simulate::run(c),

@@ -142,6 +142,17 @@ fn bad_input_gives_clear_errors() {
     fails_with(&["bearings", &meta, "--output", "/nonexistent-dir/x.csv"], &["/nonexistent-dir/x.csv"]);
     fails_with(&["bearings", &meta, "--tag-freq", "160e6"], &["160"]);
     fails_with(&["calibrate", &meta, "--bearing", "nan"], &["--bearing", "nan"]);
+    // A negative number is a bad value, said as such, not an unknown option "-1".
+    for args in [vec!["bearings", &meta, "--sample-rate", "-1"], vec!["simulate", "recording", "--sample-rate", "-2e6"]]
+    {
+        let o = pddf().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("invalid value") && err.contains("--sample-rate") && !err.contains("unexpected argument"),
+            "{err}"
+        );
+    }
 }
 
 #[test]

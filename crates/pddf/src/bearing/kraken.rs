@@ -256,8 +256,12 @@ mod tests {
         let with = |t_ms: i64, lat: f64, hd: &str| {
             row(t_ms, 10.0, 5.0, 1e8, lat, 5.0, 45.0).replacen(", 45, 45, GPS", &format!(", {hd}, {hd}, GPS"), 1)
         };
-        let text = [with(1_765_000_000_000, 52.0, "45"), with(1_765_000_001_000, 52.0001, ""), with(1_765_000_002_000, 52.0002, "nan")]
-            .join("\n");
+        let text = [
+            with(1_765_000_000_000, 52.0, "45"),
+            with(1_765_000_001_000, 52.0001, ""),
+            with(1_765_000_002_000, 52.0002, "nan"),
+        ]
+        .join("\n");
         let rows = read_rows(Path::new("k.csv"), &text).0;
         assert_eq!(rows.iter().map(|r| r.heading_deg).collect::<Vec<_>>(), [Some(45.0), None, None]);
         let t = track(Path::new("k.csv"), &text).unwrap();
