@@ -125,9 +125,21 @@ fn a_simulated_tower_network_located_by_the_series_fit() {
         .arg(file("bearings.csv"))
         .args(["--loss", "pddf", "-o"])
         .arg(&out)
+        .arg("--truth")
+        .arg(file("truth.csv"))
+        .arg("--summary")
+        .arg(file("summary.json"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The run summary is written with --stations too, and says what the messages say.
+    let sm: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file("summary.json")).unwrap()).unwrap();
+    assert_eq!(sm["kind"], "stations");
+    assert_eq!(sm["stations"], 4);
+    assert_eq!(sm["compass_biases"].as_array().unwrap().len(), 4);
+    let fixes = std::fs::read_to_string(&out).unwrap().lines().count() as u64 - 1;
+    assert_eq!(sm["fixes"].as_u64(), Some(fixes));
+    assert!(sm["truth"]["error_median_m"].as_f64().is_some_and(|e| e < 80.0), "{sm}");
     let truth = std::fs::read_to_string(file("truth.csv")).unwrap();
     let truth: Vec<(f64, f64)> = truth
         .lines()

@@ -21,7 +21,8 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
         anyhow::bail!("--stations without a track reads one --bearings file (the stations' bearings)");
     }
     let mut outs: Vec<(&Path, &str)> = Vec::new();
-    for (p, what) in [(&a.output, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml")] {
+    for (p, what) in [(&a.output, "--output"), (&a.geojson, "--geojson"), (&a.kml, "--kml"), (&a.summary, "--summary")]
+    {
         if let Some(p) = p {
             outs.push((p, what));
         }
@@ -69,6 +70,9 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
         LossArg::Andrews => Some(LenthLoss::Andrews(1.5)),
         LossArg::Pddf => None,
     };
+    let started = std::time::Instant::now();
+    let mut biases = Vec::new();
+    let mut noise_deg = None;
     let (frame, rows) = match loss {
         Some(l) => fix_series(&st, &bearings, a.fix_window, l)?,
         None => {
@@ -86,23 +90,49 @@ pub fn run(a: &LocateArgs, stations: &Path) -> Result<()> {
                     s.name,
                     if unlearned { " (not learned from these fixes: the --compass-sd prior)" } else { "" }
                 );
+                biases.push(serde_json::json!({"station": s.name, "bias_deg": b, "sd_deg": sd, "learned": !unlearned}));
             }
             eprintln!("pddf: bearing noise of the network: {:.2}° (1-σ)", fit.sigma_deg[0]);
+            noise_deg = Some(fit.sigma_deg[0]);
             (frame, fit.rows)
         }
     };
     let ok = write_series(a, &frame, &st, &rows, utm)?;
+    let estimator = match loss {
+        Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
+        Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
+        Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
+        None => "pddf's series fit",
+    };
+    let against_truth = truth.as_ref().map(|t| truth_stats(&frame, &rows, t));
+    if let Some(p) = &a.summary {
+        let j = serde_json::json!({
+            "kind": "stations",
+            "estimator": estimator,
+            "stations": st.len(),
+            "bearings": {"read": bearings.len(), "skipped": warnings.len()},
+            "fixes": rows.len(),
+            "located": ok,
+            "failed": rows.iter().filter_map(|r| r.result.as_ref().err().map(|why| serde_json::json!({"fix": r.fix, "why": why}))).collect::<Vec<_>>(),
+            "compass_biases": biases,
+            "noise_sd_deg": noise_deg,
+            "declination_deg": a.declination,
+            "utm_zone": utm.map(|z| format!("{}{}", z.number, if z.north { 'N' } else { 'S' })),
+            "truth": against_truth.as_ref().map(|(errs, held)| serde_json::json!({
+                "fixes": errs.len(),
+                "error_median_m": median(errs),
+                "error_max_m": errs.last(),
+                "inside_ellipse95": held,
+            })),
+            "elapsed_s": started.elapsed().as_secs_f64(),
+        });
+        write_atomic(p, serde_json::to_string_pretty(&j)?.as_bytes())?;
+    }
     eprintln!(
-        "pddf: {} stations, {} bearings → {} ({ok} located by {}), {}",
+        "pddf: {} stations, {} bearings → {} ({ok} located by {estimator}), {}",
         st.len(),
         bearings.len(),
         plural(rows.len(), "fix", "fixes"),
-        match loss {
-            Some(LenthLoss::Mle) => "Lenth's maximum likelihood",
-            Some(LenthLoss::Huber(_)) => "Lenth's Huber (1.5)",
-            Some(LenthLoss::Andrews(_)) => "Lenth's Andrews (1.5)",
-            None => "pddf's series fit",
-        },
         match utm {
             Some(z) => format!(
                 "as lat/lon, UTM {}{} (utm_easting_m, utm_northing_m) and metres east/north of station {}",
@@ -146,8 +176,13 @@ fn say_grouping(bearings: &[StationBearing], window: FixWindow) {
     }
 }
 
-/// Prints each fix's error against the truth and how often its 95 % ellipse holds it.
-fn say_truth(frame: &pddf::geo::LocalFrame, rows: &[FixRow], truth: &[pddf::sim::files::TruthRow]) {
+/// Each located fix's error against the truth (sorted, m), and how many of their 95 %
+/// ellipses hold it.
+fn truth_stats(
+    frame: &pddf::geo::LocalFrame,
+    rows: &[FixRow],
+    truth: &[pddf::sim::files::TruthRow],
+) -> (Vec<f64>, usize) {
     let mut errs = Vec::new();
     let mut held = 0;
     for r in rows {
@@ -157,12 +192,23 @@ fn say_truth(frame: &pddf::geo::LocalFrame, rows: &[FixRow], truth: &[pddf::sim:
         errs.push(de.hypot(dn));
         held += usize::from(pddf::localize::Ellipse::contains(&f.cov, 0.95, de, dn));
     }
+    errs.sort_by(f64::total_cmp);
+    (errs, held)
+}
+
+/// The median of sorted `v` (`None` when empty).
+fn median(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
+}
+
+/// Prints each fix's error against the truth and how often its 95 % ellipse holds it.
+fn say_truth(frame: &pddf::geo::LocalFrame, rows: &[FixRow], truth: &[pddf::sim::files::TruthRow]) {
+    let (errs, held) = truth_stats(frame, rows, truth);
     if errs.is_empty() {
         eprintln!("pddf: against the truth: no fix has a truth row (by its fix name, or its time)");
         return;
     }
     let n = errs.len();
-    errs.sort_by(f64::total_cmp);
     let q = |p: f64| errs[((n - 1) as f64 * p).round() as usize];
     eprintln!(
         "pddf: against the truth: {}, error median {:.1} m, 90th percentile {:.1} m, largest {:.1} m; the 95 % \
