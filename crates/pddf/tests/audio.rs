@@ -200,3 +200,28 @@ fn audio_made_elsewhere_reads_its_bearings() {
         assert!(within * 10 >= conf.len() * 9, "case {i}: {within} of {} within 10°", conf.len());
     }
 }
+
+/// A WAV whose header does not say its data's size (0, as a recorder stopped before it
+/// wrote it leaves it; 0xFFFFFFFF, as one that streams to a pipe writes) is read to the
+/// end of the file, with a note, and gives the bearings of the whole file.
+#[test]
+fn a_wav_header_without_its_size_is_read_to_the_end() {
+    let real = data("doppler-test-2023-04-10-ft-70d.wav");
+    let bytes = std::fs::read(&real).unwrap();
+    let at = bytes.windows(4).position(|w| w == b"data").expect("a data chunk") + 4;
+    let (want, _) = bearings(&real, AudioChannel::Left, &ToneConfig::default());
+    let frames = WavSource::open(&real, AudioChannel::Left).unwrap().frames;
+    assert!(WavSource::open(&real, AudioChannel::Left).unwrap().note.is_none());
+    let dir = tempfile::tempdir().unwrap();
+    for size in [0u32, u32::MAX] {
+        let mut b = bytes.clone();
+        b[at..at + 4].copy_from_slice(&size.to_le_bytes());
+        let p = dir.path().join(format!("size-{size}.wav"));
+        std::fs::write(&p, &b).unwrap();
+        let src = WavSource::open(&p, AudioChannel::Left).unwrap();
+        assert_eq!(src.frames, frames, "size {size}");
+        assert!(src.note.as_deref().is_some_and(|n| n.contains("read to its end")), "{:?}", src.note);
+        let (got, _) = bearings(&p, AudioChannel::Left, &ToneConfig::default());
+        assert_eq!(got.len(), want.len(), "size {size}");
+    }
+}

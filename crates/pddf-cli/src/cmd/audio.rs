@@ -34,6 +34,9 @@ pub fn run(a: &BearingsArgs, cal: &Calibration) -> Result<()> {
         AudioChannelArg::Right => AudioChannel::Right,
     };
     let mut src = WavSource::open(&a.recording, channel)?;
+    if let Some(n) = &src.note {
+        eprintln!("pddf: warning: {n}");
+    }
     let dflt = ToneConfig::default();
     let cfg = ToneConfig {
         integration_s: a.pipe.integration.unwrap_or(dflt.integration_s),

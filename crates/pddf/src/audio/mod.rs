@@ -35,10 +35,13 @@ pub enum AudioChannel {
     Right,
 }
 
+/// hound's reader over the file (its head perhaps mended: [`open_wav`]).
+type Wav = hound::WavReader<Box<dyn std::io::Read + Send>>;
+
 /// A stereo WAV read in blocks of frames, in bounded memory.
 pub struct WavSource {
     path: PathBuf,
-    reader: hound::WavReader<std::io::BufReader<std::fs::File>>,
+    reader: Wav,
     /// Sample rate, Hz.
     pub sample_rate_hz: f64,
     /// Frames in the file.
@@ -47,12 +50,70 @@ pub struct WavSource {
     float: bool,
     audio: AudioChannel,
     read: u64,
+    /// What was made of a header that did not say the data's size (`None` when it did).
+    pub note: Option<String>,
+}
+
+/// Where a WAV's data chunk starts, what its header says of its size, and a frame's
+/// bytes, from the RIFF chunks before it (`None` when the head is not a WAV's that can be
+/// walked: hound then says why).
+fn data_chunk(head: &[u8]) -> Option<(usize, u32, u64)> {
+    let u16_at = |i: usize| Some(u16::from_le_bytes(head.get(i..i + 2)?.try_into().ok()?));
+    let u32_at = |i: usize| Some(u32::from_le_bytes(head.get(i..i + 4)?.try_into().ok()?));
+    if head.get(0..4)? != b"RIFF" || head.get(8..12)? != b"WAVE" {
+        return None;
+    }
+    let (mut i, mut frame) = (12usize, None);
+    loop {
+        let (id, size) = (head.get(i..i + 4)?, u32_at(i + 4)?);
+        if id == b"data" {
+            return Some((i + 8, size, frame?));
+        }
+        if id == b"fmt " {
+            let (channels, bits) = (u16_at(i + 10)? as u64, u16_at(i + 22)? as u64);
+            frame = Some(bits.div_ceil(8) * channels).filter(|f| *f > 0);
+        }
+        i = i.checked_add(8 + size as usize + (size as usize & 1))?;
+    }
+}
+
+/// Opens a WAV with hound; where the header's data size is 0 or past the end of the
+/// file, its size field is set to what the file holds (whole frames) first.
+fn open_wav(path: &Path) -> Result<(Wav, Option<String>)> {
+    use std::io::Read;
+    let bad = |e: hound::Error| Error::format(path, format!("not a WAV file: {e}"));
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let mut head = Vec::new();
+    file.by_ref().take(1 << 16).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
+    let rest = std::io::BufReader::new(file);
+    let whole = |head: Vec<u8>, rest| -> Box<dyn Read + Send> { Box::new(std::io::Cursor::new(head).chain(rest)) };
+    let Some((start, declared, frame)) = data_chunk(&head) else {
+        return Ok((hound::WavReader::new(whole(head, rest)).map_err(bad)?, None));
+    };
+    let held = len.saturating_sub(start as u64);
+    if (declared > 0 && declared as u64 <= held) || held < frame {
+        return Ok((hound::WavReader::new(whole(head, rest)).map_err(bad)?, None));
+    }
+    let data = (held - held % frame).min(u32::MAX as u64 - held % frame);
+    head[start - 4..start].copy_from_slice(&(data as u32).to_le_bytes());
+    let note = format!(
+        "{}: the WAV header says {declared} data bytes, the file holds {held} after the header: read to its end \
+         ({} frames; a recorder stopped before it wrote the size, or one that streamed)",
+        path.display(),
+        data / frame
+    );
+    let r: Box<dyn Read + Send> = Box::new(std::io::Cursor::new(head).chain(rest).take(start as u64 + data));
+    Ok((hound::WavReader::new(r).map_err(bad)?, Some(note)))
 }
 
 impl WavSource {
-    /// Opens `path`: a stereo WAV of 8–32-bit integer or 32-bit float samples.
+    /// Opens `path`: a stereo WAV of 8–32-bit integer or 32-bit float samples. A header
+    /// whose data size is 0 or runs past the end of the file (a recorder that streamed,
+    /// or was stopped before it wrote the size: `arecord` killed, `sox -t wav -` to a
+    /// pipe) is read to the end of the file instead, with a warning ([`WavSource::note`]).
     pub fn open(path: &Path, audio: AudioChannel) -> Result<WavSource> {
-        let reader = hound::WavReader::open(path).map_err(|e| Error::format(path, format!("not a WAV file: {e}")))?;
+        let (reader, note) = open_wav(path)?;
         let spec = reader.spec();
         if spec.channels != 2 {
             return Err(Error::format(
@@ -72,6 +133,7 @@ impl WavSource {
         }
         let scale = if float { 1.0 } else { 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f32 };
         Ok(WavSource {
+            note,
             path: path.to_path_buf(),
             frames: reader.duration() as u64,
             reader,
