@@ -59,8 +59,42 @@ pub struct SeriesFit {
     pub rows: Vec<FixRow>,
 }
 
-/// Fits the series (see the module docs); groups as [`fix_groups`].
+/// Fits the series (see the module docs); groups as [`fix_groups`]. Stations without a
+/// bearing take no part (their bias is the prior's, 0 ± `bias_prior_deg`; their noise
+/// the mean of the others'): the joint system is as large as the stations heard, not as
+/// the file (1,000 listed, 20 heard, was minutes; now the 20's time). The first station
+/// stays in, unheard or not: the frame's origin is its.
 pub fn series_fit(
+    stations: &[Station],
+    bearings: &[StationBearing],
+    window: FixWindow,
+    cfg: &SeriesConfig,
+) -> Result<(LocalFrame, SeriesFit)> {
+    let heard: std::collections::HashSet<&str> = bearings.iter().map(|b| b.station.as_str()).collect();
+    let keep: Vec<usize> =
+        (0..stations.len()).filter(|&k| k == 0 || heard.contains(stations[k].name.as_str())).collect();
+    if keep.len() == stations.len() {
+        return series_fit_all(stations, bearings, window, cfg);
+    }
+    let some: Vec<Station> = keep.iter().map(|&k| stations[k].clone()).collect();
+    let (frame, fit) = series_fit_all(&some, bearings, window, cfg)?;
+    let mean_sigma = fit.sigma_deg.iter().sum::<f64>() / fit.sigma_deg.len().max(1) as f64;
+    let mut out = SeriesFit {
+        biases_deg: vec![0.0; stations.len()],
+        bias_sd_deg: vec![cfg.bias_prior_deg; stations.len()],
+        sigma_deg: vec![mean_sigma; stations.len()],
+        rows: fit.rows,
+    };
+    for (i, &k) in keep.iter().enumerate() {
+        out.biases_deg[k] = fit.biases_deg[i];
+        out.bias_sd_deg[k] = fit.bias_sd_deg[i];
+        out.sigma_deg[k] = fit.sigma_deg[i];
+    }
+    Ok((frame, out))
+}
+
+/// [`series_fit`] with every station in the joint system.
+fn series_fit_all(
     stations: &[Station],
     bearings: &[StationBearing],
     window: FixWindow,
@@ -491,6 +525,32 @@ fn huber_or_drop(t: f64, c: f64, spare: bool) -> f64 {
 mod tests {
     use super::*;
     use crate::sim::towers::{TowerScenario, simulate_towers};
+
+    /// Stations listed but never heard change nothing: the same fixes and the heard
+    /// stations' biases as without them, theirs the prior's (0 ± its sd). (With 1,000 of
+    /// them the fit took minutes; now it is the heard stations' size.)
+    #[test]
+    fn unheard_stations_take_no_part() {
+        let sc = TowerScenario { towers: 4, fixes: 40, bias_sd_deg: 3.0, ..Default::default() };
+        let sv = simulate_towers(&sc);
+        let cfg = SeriesConfig::default();
+        let (_, base) = series_fit(&sv.stations, &sv.bearings, FixWindow::Auto, &cfg).unwrap();
+        let mut more = sv.stations.clone();
+        for k in 0..1000 {
+            let mut s = sv.stations[1].clone();
+            s.name = format!("silent-{k}");
+            s.lat_deg += 1e-4 * k as f64;
+            more.insert(1 + k % 3, s);
+        }
+        let (_, fit) = series_fit(&more, &sv.bearings, FixWindow::Auto, &cfg).unwrap();
+        assert_eq!(fit.rows, base.rows);
+        for (k, s) in more.iter().enumerate() {
+            match sv.stations.iter().position(|t| t.name == s.name) {
+                Some(i) => assert_eq!(fit.biases_deg[k], base.biases_deg[i], "{}", s.name),
+                None => assert!(fit.biases_deg[k] == 0.0 && fit.bias_sd_deg[k] == cfg.bias_prior_deg, "{}", s.name),
+            }
+        }
+    }
 
     /// A simulated network of four towers: the spread of the biases and the noise are
     /// learned, and the fixes are closer to the truth than Lenth's MLE puts them.
