@@ -60,6 +60,15 @@ pub fn looks_like_kraken(line: &str) -> bool {
         && f[4].parse::<f64>().is_ok()
 }
 
+/// Whether `line` begins a KrakenSDR file: a whole row ([`looks_like_kraken`]), or one
+/// cut short (a millisecond epoch first and fewer fields than a row has: a recording
+/// whose first line was cut, as a copy from the middle of a file or a log rotated mid-
+/// line leaves it). No header of another format starts with a 12-digit number.
+pub fn starts_like_kraken(line: &str) -> bool {
+    let f: Vec<&str> = line.split(',').map(str::trim).collect();
+    looks_like_kraken(line) || (f.len() < FIXED_FIELDS && f[0].len() >= 12 && f[0].bytes().all(|b| b.is_ascii_digit()))
+}
+
 /// Parses one row; `None` when it cannot be read (too few fields, a field that is not
 /// a number where one must be, a time outside 1970–2200).
 pub fn parse_row(line: &str) -> Option<KrakenRow> {
@@ -273,5 +282,27 @@ mod tests {
         let t = track(Path::new("k.csv"), &none).unwrap();
         assert!(t.headings.is_empty());
         assert!(t.warnings.lines().join(" ").contains("course over ground"), "{:?}", t.warnings.lines());
+    }
+
+    /// A file whose first line is a row cut short (copied from the middle, or a log
+    /// rotated mid-line) is still a KrakenSDR file: that line is skipped with a warning,
+    /// the rest read, as bearings and as a track.
+    #[test]
+    fn a_first_line_cut_short_is_still_kraken() {
+        let rows: Vec<String> = (0..6)
+            .map(|k| row(1_765_000_000_000 + 100 * k, 10.0, 5.0, 1e8, 52.0 + 1e-5 * k as f64, 5.0, 90.0))
+            .collect();
+        let cut = &rows[0][..40];
+        assert!(!looks_like_kraken(cut) && starts_like_kraken(cut));
+        assert!(!starts_like_kraken("timestamp_us,bearing_deg") && !starts_like_kraken("1765000000,1,2"));
+        let text = format!("{cut}\n{}\n", rows[1..].join("\n"));
+        let (b, w) = crate::bearing::read_bearings(Path::new("k.csv"), std::io::Cursor::new(text.clone())).unwrap();
+        assert_eq!(b.len(), 5);
+        assert_eq!(w.lines().len(), 1, "{:?}", w.lines());
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("k.csv");
+        std::fs::write(&p, &text).unwrap();
+        let t = crate::gps::load_track(&p).unwrap();
+        assert_eq!(t.fixes.len(), 5);
     }
 }

@@ -74,7 +74,7 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
         )
     });
     let header = read_header(path, &mut lines, line_offset)?;
-    if super::kraken::looks_like_kraken(&header) {
+    if super::kraken::starts_like_kraken(&header) {
         return Ok(read_kraken(path, header, lines, line_offset, warnings));
     }
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();

@@ -6,7 +6,7 @@
 //! each time. Warnings carry the file's own line numbers. A KrakenSDR file has no header:
 //! its first line is already a row.
 
-use super::kraken::looks_like_kraken;
+use super::kraken::starts_like_kraken as looks_like_kraken;
 use super::reader::{BearingRecord, read_bearings_at};
 use crate::error::{Error, Result, Warnings};
 use std::path::{Path, PathBuf};

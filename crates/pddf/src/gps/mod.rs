@@ -141,7 +141,7 @@ impl TrackFormat {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         let text = String::from_utf8_lossy(head);
         let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
-        let kraken = crate::bearing::kraken::looks_like_kraken(first);
+        let kraken = crate::bearing::kraken::starts_like_kraken(first);
         match ext.as_str() {
             "gpx" => return TrackFormat::Gpx,
             "nmea" | "nma" | "log" => return TrackFormat::Nmea,
