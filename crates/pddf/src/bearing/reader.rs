@@ -61,18 +61,10 @@ pub fn read_bearings(path: &Path, r: impl BufRead) -> Result<(Vec<BearingRecord>
 pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Result<(Vec<BearingRecord>, Warnings)> {
     let name = path.display();
     let mut warnings = Warnings::default();
-    // Lines as bytes: one bad byte (a line that is not UTF-8) skips that line, not the file.
-    let mut lines = r.split(b'\n').enumerate().map(|(i, l)| {
-        (
-            i,
-            l.map(|mut b| {
-                if b.last() == Some(&b'\r') {
-                    b.pop();
-                }
-                String::from_utf8(b).map_err(|_| ())
-            }),
-        )
-    });
+    // Lines as bytes, each at most MAX_LINE long: one bad byte (a line that is not
+    // UTF-8) skips that line, not the file; a "line" of gigabytes (a file of NULs) is
+    // skipped without being held.
+    let mut lines = BoundedLines { r, index: 0, done: false };
     let header = read_header(path, &mut lines, line_offset)?;
     if super::kraken::starts_like_kraken(&header) {
         return Ok(read_kraken(path, header, lines, line_offset, warnings));
@@ -94,8 +86,8 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
         let lineno = i + 1 + line_offset;
         let line = match line.map_err(|e| Error::io(path, e))? {
             Ok(l) => l,
-            Err(()) => {
-                warnings.push(format!("{name}:{lineno}: not text (a byte that is not UTF-8); row skipped"));
+            Err(bad) => {
+                warnings.push(format!("{name}:{lineno}: {}; row skipped", bad.what()));
                 continue;
             }
         };
@@ -127,10 +119,95 @@ pub fn read_bearings_at(path: &Path, r: impl BufRead, line_offset: usize) -> Res
     Ok((out, warnings))
 }
 
+/// The longest line a bearings file may have, bytes: far beyond any row (a KrakenSDR row
+/// with its 360-point spectrum is about 2 KiB), so that a "line" of gigabytes is not held.
+pub const MAX_LINE: usize = 1 << 20;
+
+/// What is wrong with a line that is not read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BadLine {
+    /// A byte that is not UTF-8.
+    NotUtf8,
+    /// Longer than [`MAX_LINE`]: its length in bytes.
+    TooLong(u64),
+}
+
+impl BadLine {
+    /// For a message.
+    fn what(self) -> String {
+        match self {
+            BadLine::NotUtf8 => "not text (a byte that is not UTF-8)".into(),
+            BadLine::TooLong(n) => format!("a line of {n} bytes, longer than any row ({} bytes at most)", MAX_LINE),
+        }
+    }
+}
+
+/// The lines of a reader (without `\n` or `\r\n`), numbered from 0, each in at most
+/// [`MAX_LINE`] bytes of memory: a longer one is read through and given as
+/// [`BadLine::TooLong`].
+struct BoundedLines<R> {
+    r: R,
+    index: usize,
+    done: bool,
+}
+
+impl<R: BufRead> Iterator for BoundedLines<R> {
+    type Item = (usize, std::io::Result<std::result::Result<String, BadLine>>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let (mut buf, mut len, mut any) = (Vec::new(), 0u64, false);
+        loop {
+            let avail = match self.r.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => {
+                    self.done = true;
+                    return Some((self.index, Err(e)));
+                }
+            };
+            if avail.is_empty() {
+                self.done = true;
+                if !any {
+                    return None;
+                }
+                break;
+            }
+            any = true;
+            let (chunk, found) = match avail.iter().position(|&b| b == b'\n') {
+                Some(p) => (&avail[..p], true),
+                None => (avail, false),
+            };
+            len += chunk.len() as u64;
+            if len <= MAX_LINE as u64 {
+                buf.extend_from_slice(chunk);
+            } else if !buf.is_empty() {
+                buf = Vec::new();
+            }
+            let used = chunk.len() + usize::from(found);
+            self.r.consume(used);
+            if found {
+                break;
+            }
+        }
+        let i = self.index;
+        self.index += 1;
+        if len > MAX_LINE as u64 {
+            return Some((i, Ok(Err(BadLine::TooLong(len)))));
+        }
+        if buf.last() == Some(&b'\r') {
+            buf.pop();
+        }
+        Some((i, Ok(String::from_utf8(buf).map_err(|_| BadLine::NotUtf8))))
+    }
+}
+
 /// The first line that is not blank or a comment: the header.
 fn read_header(
     path: &Path,
-    lines: &mut impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, ()>>)>,
+    lines: &mut impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, BadLine>>)>,
     line_offset: usize,
 ) -> Result<String> {
     loop {
@@ -142,11 +219,8 @@ fn read_header(
                 ));
             }
             Some((_, Err(e))) => return Err(Error::io(path, e)),
-            Some((i, Ok(Err(())))) => {
-                return Err(Error::format(
-                    path,
-                    format!("line {}: the header is not text (not UTF-8)", i + 1 + line_offset),
-                ));
+            Some((i, Ok(Err(bad)))) => {
+                return Err(Error::format(path, format!("line {}: the header is {}", i + 1 + line_offset, bad.what())));
             }
             Some((_, Ok(Ok(l)))) if l.trim().is_empty() || l.starts_with('#') => continue,
             Some((_, Ok(Ok(l)))) => return Ok(l),
@@ -166,7 +240,7 @@ fn sort_rows(path: &Path, out: &mut [BearingRecord], warnings: &mut Warnings) {
 fn read_kraken(
     path: &Path,
     first: String,
-    lines: impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, ()>>)>,
+    lines: impl Iterator<Item = (usize, std::io::Result<std::result::Result<String, BadLine>>)>,
     line_offset: usize,
     mut warnings: Warnings,
 ) -> (Vec<BearingRecord>, Warnings) {
@@ -184,7 +258,7 @@ fn read_kraken(
         match line {
             Ok(Ok(l)) if l.trim().is_empty() || l.starts_with('#') => {}
             Ok(Ok(l)) => take(Some(lineno), &l, &mut warnings),
-            Ok(Err(())) => warnings.push(format!("{}:{lineno}: not text (not UTF-8); row skipped", path.display())),
+            Ok(Err(bad)) => warnings.push(format!("{}:{lineno}: {}; row skipped", path.display(), bad.what())),
             Err(e) => {
                 warnings.push(format!("{}: read failed at line {lineno}: {e}", path.display()));
                 break;
@@ -230,6 +304,23 @@ pub fn select_tag(rows: Vec<BearingRecord>, tag_hz: Option<f64>, path: &Path) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A "line" of megabytes (a file of NULs, a binary dumped into a CSV) is read through
+    /// without being held and skipped with a warning that gives its length; the rows
+    /// around it are read. As the header, it is an error naming it.
+    #[test]
+    fn a_huge_line_is_skipped_not_held() {
+        let big = vec![0u8; 3 * MAX_LINE];
+        let mut text = b"timestamp_us,bearing_deg\n1765000000000000,10\n".to_vec();
+        text.extend_from_slice(&big);
+        text.extend_from_slice(b"\n1765000000100000,20\r\n1765000000200000,30");
+        let (rows, w) = read_bearings(Path::new("b.csv"), std::io::Cursor::new(text)).unwrap();
+        assert_eq!(rows.iter().map(|r| r.bearing_deg).collect::<Vec<_>>(), [10.0, 20.0, 30.0]);
+        let w = w.lines().join(" ");
+        assert!(w.contains("b.csv:3") && w.contains(&format!("{} bytes", 3 * MAX_LINE)), "{w}");
+        let e = read_bearings(Path::new("b.csv"), std::io::Cursor::new(big)).unwrap_err().to_string();
+        assert!(e.contains("b.csv") && e.contains("line 1") && e.contains("longer than any row"), "{e}");
+    }
 
     #[test]
     fn reads_and_skips_bad_rows() {
