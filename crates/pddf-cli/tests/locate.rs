@@ -410,3 +410,117 @@ fn world_azimuths_read_as_relative_say_bearing_frame_world() {
         assert!(!err.contains("--bearing-frame world"), "{path}: {err}");
     }
 }
+
+/// Stray fixes, each at the start, the middle and the end of a track, in CSV, GPX and
+/// NMEA: a receiver's `0,0` (before its first fix, 1000 s before the survey at the
+/// start), a sign flip of the longitude (a `W` for an `E`), a jump of 5° in latitude.
+/// Each is left out with a warning naming the file and its line, and the estimate moves
+/// by less than 2 m from the clean track's, with the same seed.
+#[test]
+fn stray_fixes_are_left_out_in_every_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("s");
+    let o = pddf()
+        .args(["simulate", "survey", "--path-size", "40", "--duration", "60", "--seed", "5", "--tag=25,10", "--out"])
+        .arg(&base)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let track = std::fs::read_to_string(f(&base, "track.csv")).unwrap();
+    let header = track.lines().next().unwrap().to_string();
+    let rows: Vec<Vec<String>> = track.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect();
+    let locate = |track: &Path| -> (f64, f64, String) {
+        let out = dir.path().join("est.csv");
+        let o = pddf()
+            .args(["locate", "--particles", "5000", "--seed", "3", "--bearings"])
+            .arg(f(&base, "bearings.csv"))
+            .arg("--track")
+            .arg(track)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{}: {err}", track.display());
+        let est = std::fs::read_to_string(&out).unwrap();
+        let last: Vec<f64> =
+            est.lines().last().unwrap().split(',').skip(1).take(2).map(|v| v.parse().unwrap()).collect();
+        (last[0], last[1], err)
+    };
+    let write = |name: &str, rows: &[Vec<String>], fmt: &str| -> PathBuf {
+        let csv =
+            std::iter::once(header.clone()).chain(rows.iter().map(|r| r.join(","))).collect::<Vec<_>>().join("\n");
+        let p = dir.path().join(format!("{name}.{fmt}"));
+        let text = match fmt {
+            "csv" => csv,
+            "nmea" => common::nmea_from_track_csv(&csv).concat(),
+            _ => {
+                let mut g =
+                    String::from("<?xml version=\"1.0\"?>\n<gpx version=\"1.1\" creator=\"test\"><trk><trkseg>\n");
+                for r in rows {
+                    let t: i64 = r[0].parse().unwrap();
+                    let when = chrono::DateTime::from_timestamp_micros(t)
+                        .unwrap()
+                        .to_rfc3339_opts(chrono::SecondsFormat::Micros, true);
+                    g.push_str(&format!("<trkpt lat=\"{}\" lon=\"{}\"><time>{when}</time></trkpt>\n", r[1], r[2]));
+                }
+                g + "</trkseg></trk></gpx>\n"
+            }
+        };
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let dist = |a: (f64, f64), b: (f64, f64)| {
+        let k = std::f64::consts::PI / 180.0;
+        ((b.0 - a.0) * k * 6_371_008.8).hypot((b.1 - a.1) * k * 6_371_008.8 * (a.0 * k).cos())
+    };
+    for fmt in ["csv", "gpx", "nmea"] {
+        // GPX and NMEA carry no heading column: the clean run of the same format is the
+        // reference (the heading then comes from the course over ground).
+        let clean = locate(&write("clean", &rows, fmt));
+        let n = rows.len();
+        for (kind, at) in [
+            ("zero", 0),
+            ("zero", n / 2),
+            ("zero", n),
+            ("flip", 0),
+            ("flip", n / 2),
+            ("flip", n - 1),
+            ("jump", 0),
+            ("jump", n / 2),
+            ("jump", n - 1),
+        ] {
+            let mut r = rows.clone();
+            let line = match kind {
+                "zero" => {
+                    let t: i64 = if at == 0 {
+                        r[0][0].parse::<i64>().unwrap() - 1_000_000_000
+                    } else {
+                        (r[at - 1][0].parse::<i64>().unwrap() + r[at.min(n - 1)][0].parse::<i64>().unwrap()) / 2 + 1
+                    };
+                    let t = if at == n { r[n - 1][0].parse::<i64>().unwrap() + 500_000 } else { t };
+                    let mut z = r[0].clone();
+                    (z[0], z[1], z[2]) = (t.to_string(), "0.0".into(), "0.0".into());
+                    r.insert(at, z);
+                    at
+                }
+                "flip" => {
+                    let lon: f64 = r[at][2].parse().unwrap();
+                    r[at][2] = format!("{}", -lon);
+                    at
+                }
+                _ => {
+                    let lat: f64 = r[at][1].parse().unwrap();
+                    r[at][1] = format!("{}", lat + 5.0);
+                    at
+                }
+            };
+            let p = write(&format!("{kind}{at}"), &r, fmt);
+            let (lat, lon, err) = locate(&p);
+            let moved = dist((clean.0, clean.1), (lat, lon));
+            assert!(moved < 2.0, "{fmt} {kind} at fix {at}: the estimate moved {moved:.1} m; {err}");
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            assert!(err.contains(&name) && err.contains("left out"), "{fmt} {kind} at {line}: no warning: {err}");
+        }
+    }
+}

@@ -140,7 +140,10 @@ impl ToneEstimator {
         let a = mt - b * mk;
         let rot = (k1 - k0) as f64;
         let (s0, s1) = (a, a + b * rot);
-        let (i0, i1) = (s0.ceil().max(self.buf_start as f64) as u64, s1.floor() as u64);
+        // Within the samples held: with irregular pulses (a damaged recording) the fitted
+        // line can end past the last one.
+        let held_end = (self.buf_start + self.buf.len() as u64).saturating_sub(1);
+        let (i0, i1) = (s0.ceil().max(self.buf_start as f64) as u64, (s1.floor().max(0.0) as u64).min(held_end));
         let center = 0.5 * (s0 + s1);
         let mut x = [Complex64::new(0.0, 0.0); 1 + NOISE_BINS.len()];
         let mut len = 0usize;

@@ -105,6 +105,7 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         }
         let alt = ialt.and_then(num);
         track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
+        track.fix_lines.push((t, lineno));
         if let Some(k) = ihdg {
             match (get(k), num(k)) {
                 ("", _) => {}

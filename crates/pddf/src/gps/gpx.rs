@@ -141,6 +141,7 @@ fn point(name: &str, p: Pending, track: &mut Track, untimed: &mut usize) {
     };
     let alt = num(&p.ele);
     track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
+    track.fix_lines.push((t, p.line as usize));
     if let Some(speed) = num(&p.speed).filter(|v| *v >= 0.0) {
         let course_deg = num(&p.course).map(crate::angle::wrap_360);
         track.courses.push(CourseSample { timestamp_us: t, course_deg, speed_mps: speed });

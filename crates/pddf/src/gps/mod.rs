@@ -75,6 +75,112 @@ pub struct Track {
     pub courses: Vec<CourseSample>,
     /// Rows skipped or repaired while reading.
     pub warnings: Warnings,
+    /// The file's line of each fix, by its time (where the reader knows it), for the
+    /// warnings about fixes left out.
+    pub fix_lines: Vec<(i64, usize)>,
+}
+
+/// The fastest a platform is taken to move between two fixes, m/s (540 km/h: faster than
+/// any drone, car or boat that carries an array). A fix that only a faster one could have
+/// reached is a stray.
+pub const MAX_SPEED_MPS: f64 = 150.0;
+/// A jump smaller than this (m) is never a stray, whatever the speed: fixes at 10 Hz with
+/// metres of noise have high apparent speeds.
+pub const MIN_STRAY_M: f64 = 200.0;
+
+/// The distance between two fixes, m (haversine on the mean earth radius).
+fn fix_distance_m(a: &Fix, b: &Fix) -> f64 {
+    let k = std::f64::consts::PI / 180.0;
+    let (p1, p2) = (a.lat_deg * k, b.lat_deg * k);
+    let (dp, dl) = (p2 - p1, (b.lon_deg - a.lon_deg) * k);
+    let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
+    2.0 * 6_371_008.8 * h.sqrt().min(1.0).asin()
+}
+
+/// Which of `fixes` (in time order) are strays, with why: `0,0` (a receiver before its
+/// first fix), or a fix that the platform cannot have reached from its neighbours
+/// (faster than [`MAX_SPEED_MPS`] over more than [`MIN_STRAY_M`]: a jump, a sign flip, a
+/// hemisphere's `W` for `E`). The walk starts at the fix nearest the fixes' median (so a
+/// stray at the start cannot anchor it) and goes both ways, each fix checked against the
+/// last one kept.
+pub fn stray_fixes(fixes: &[Fix]) -> Vec<(usize, String)> {
+    let mut out: Vec<(usize, String)> = Vec::new();
+    let zero = |f: &Fix| f.lat_deg.abs() < 1e-7 && f.lon_deg.abs() < 1e-7;
+    let ok: Vec<usize> = (0..fixes.len()).filter(|&i| !zero(&fixes[i])).collect();
+    for i in (0..fixes.len()).filter(|&i| zero(&fixes[i])) {
+        out.push((i, "at 0,0 (a receiver before its first fix)".into()));
+    }
+    if ok.is_empty() {
+        return Vec::new();
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mlat = median(&mut ok.iter().map(|&i| fixes[i].lat_deg).collect());
+    let mlon = median(&mut ok.iter().map(|&i| fixes[i].lon_deg).collect());
+    let mid = Fix { timestamp_us: 0, lat_deg: mlat, lon_deg: mlon, alt_m: None };
+    let start = (0..ok.len())
+        .min_by(|&a, &b| fix_distance_m(&fixes[ok[a]], &mid).total_cmp(&fix_distance_m(&fixes[ok[b]], &mid)));
+    let Some(start) = start else { return out };
+    let mut walk = |order: &mut dyn Iterator<Item = usize>| {
+        let mut last = ok[start];
+        for k in order {
+            let i = ok[k];
+            let (a, b) = (&fixes[last], &fixes[i]);
+            let d = fix_distance_m(a, b);
+            let dt = ((b.timestamp_us - a.timestamp_us).abs() as f64 * 1e-6).max(1e-3);
+            if d > MIN_STRAY_M && d / dt > MAX_SPEED_MPS {
+                out.push((
+                    i,
+                    format!(
+                        "{:.0} km from its neighbours in {dt:.0} s ({:.0} m/s): a jump no platform makes",
+                        d / 1e3,
+                        d / dt
+                    ),
+                ));
+            } else {
+                last = i;
+            }
+        }
+    };
+    walk(&mut (start + 1..ok.len()));
+    walk(&mut (0..start).rev());
+    out.sort_by_key(|x| x.0);
+    out
+}
+
+impl Track {
+    /// Leaves out the stray fixes ([`stray_fixes`]), each said with the file's line
+    /// where the reader knows it (the first five, then a count).
+    fn drop_strays(&mut self, path: &Path) {
+        let strays = stray_fixes(&self.fixes);
+        if strays.is_empty() {
+            return;
+        }
+        self.fix_lines.sort_by_key(|l| l.0);
+        let line_of = |t: i64| {
+            let k = self.fix_lines.partition_point(|l| l.0 < t);
+            self.fix_lines.get(k).filter(|l| l.0 == t).map(|l| l.1)
+        };
+        for (i, why) in strays.iter().take(5) {
+            let f = &self.fixes[*i];
+            let at = match line_of(f.timestamp_us) {
+                Some(l) => format!("{}:{l}", path.display()),
+                None => format!("{} (fix at {} µs)", path.display(), f.timestamp_us),
+            };
+            self.warnings.push(format!("{at}: fix {:.6}, {:.6} left out: {why}", f.lat_deg, f.lon_deg));
+        }
+        if strays.len() > 5 {
+            self.warnings.push(format!("{}: … and {} more stray fixes left out", path.display(), strays.len() - 5));
+        }
+        let drop: std::collections::HashSet<usize> = strays.iter().map(|s| s.0).collect();
+        let mut k = 0;
+        self.fixes.retain(|_| {
+            k += 1;
+            !drop.contains(&(k - 1))
+        });
+    }
 }
 
 impl Track {
@@ -99,6 +205,7 @@ impl Track {
             self.courses.sort_by_key(|c| c.timestamp_us);
         }
         self.courses.dedup_by_key(|c| c.timestamp_us);
+        self.drop_strays(path);
         if self.fixes.is_empty() {
             return Err(Error::format(path, "no usable position fix in the file"));
         }
@@ -196,5 +303,42 @@ mod tests {
         assert_eq!(t.warnings.len(), 2);
         let e = Track::default().finish(Path::new("t.csv")).unwrap_err().to_string();
         assert!(e.contains("t.csv") && e.contains("no usable"), "{e}");
+    }
+
+    /// Strays: a wrong first fix cannot anchor the walk, a run of sign-flipped fixes is
+    /// left out whole, and a genuine fast drive (40 m/s), a long gap and 10 Hz fixes
+    /// with metres of noise are kept.
+    #[test]
+    fn stray_fixes_are_found_and_real_motion_is_kept() {
+        let at = |t: i64, north_m: f64| Fix {
+            timestamp_us: t * 1_000_000,
+            lat_deg: 52.0 + north_m / 111_195.0,
+            lon_deg: 5.0,
+            alt_m: None,
+        };
+        // A drive north at 40 m/s, one fix a second, a 10-minute gap, on again.
+        let mut v: Vec<Fix> = (0..60).map(|t| at(t, 40.0 * t as f64)).collect();
+        v.extend((660..700).map(|t| at(t, 40.0 * t as f64)));
+        assert!(stray_fixes(&v).is_empty());
+        // 10 Hz with ±3 m of noise, standing still.
+        let noisy: Vec<Fix> = (0..100)
+            .map(|k| Fix {
+                timestamp_us: k * 100_000,
+                lat_deg: 52.0 + ((k * 7919) % 7) as f64 * 5e-6,
+                lon_deg: 5.0,
+                alt_m: None,
+            })
+            .collect();
+        assert!(stray_fixes(&noisy).is_empty());
+        // The first fix 5° off; fixes 20–24 with the longitude's sign flipped; a 0,0.
+        let mut bad = v.clone();
+        bad[0].lat_deg += 5.0;
+        for f in &mut bad[20..25] {
+            f.lon_deg = -f.lon_deg;
+        }
+        bad[40].lat_deg = 0.0;
+        bad[40].lon_deg = 0.0;
+        let found: Vec<usize> = stray_fixes(&bad).into_iter().map(|x| x.0).collect();
+        assert_eq!(found, [0, 20, 21, 22, 23, 24, 40]);
     }
 }

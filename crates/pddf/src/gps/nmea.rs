@@ -166,7 +166,7 @@ impl State {
     ) {
         match latlon {
             Some((Some(lat), Some(lon))) if !in_range(lat, lon) => self.out_of_range(path, lineno, lat, lon),
-            Some((Some(lat), Some(lon))) => self.fix(t, lat, lon, alt),
+            Some((Some(lat), Some(lon))) => self.fix(t, lat, lon, alt, lineno),
             _ => {
                 self.void_fixes += 1;
                 self.timed(t);
@@ -252,10 +252,13 @@ impl State {
         }
     }
 
-    fn fix(&mut self, tod: i64, lat: f64, lon: f64, alt: Option<f64>) {
+    fn fix(&mut self, tod: i64, lat: f64, lon: f64, alt: Option<f64>, lineno: usize) {
         let fix = Fix { timestamp_us: 0, lat_deg: lat, lon_deg: lon, alt_m: alt };
         match self.absolute(tod) {
-            Some(t) => self.track.fixes.push(Fix { timestamp_us: t, ..fix }),
+            Some(t) => {
+                self.track.fixes.push(Fix { timestamp_us: t, ..fix });
+                self.track.fix_lines.push((t, lineno));
+            }
             None => self.undated.push((tod, fix)),
         }
         self.timed(tod);
