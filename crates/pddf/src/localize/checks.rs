@@ -17,8 +17,20 @@ pub const SEARCH_REACH_M: f64 = 1500.0;
 /// way, so that a tag beside the middle of a 5 km transect, or 1 km from a short track,
 /// lies well inside it. Returns (centre east/north, side), m.
 pub fn search_region(poses: &PoseTrack) -> ((f64, f64), f64) {
+    search_region_within(poses, None)
+}
+
+/// [`search_region`] from the fixes the bearings use: those within a minute of the
+/// bearings' span `(first, last)` µs (a day's drive before the survey does not widen the
+/// square), all of them where none is.
+pub fn search_region_within(poses: &PoseTrack, span_us: Option<(i64, i64)>) -> ((f64, f64), f64) {
+    const MARGIN_US: i64 = 60_000_000;
+    let near = |t: i64| span_us.is_none_or(|(a, b)| t >= a - MARGIN_US && t <= b + MARGIN_US);
+    if span_us.is_some() && !poses.fixes_en().any(|(t, _, _)| near(t)) {
+        return search_region_within(poses, None);
+    }
     let (mut e0, mut e1, mut n0, mut n1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (_, e, n) in poses.fixes_en() {
+    for (_, e, n) in poses.fixes_en().filter(|&(t, _, _)| near(t)) {
         (e0, e1, n0, n1) = (e0.min(e), e1.max(e), n0.min(n), n1.max(n));
     }
     if !(e0.is_finite() && n0.is_finite()) {
@@ -105,6 +117,29 @@ pub fn disagreement(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A drive of 10 km before a survey of a few hundred metres: the default square is
+    /// the survey's, from the fixes near the bearings, not the whole day's.
+    #[test]
+    fn the_search_square_is_where_the_bearings_were() {
+        use crate::gps::{Fix, PoseTrack, Track, TrackOptions};
+        let fix = |t: i64, e: f64| Fix {
+            timestamp_us: t * 1_000_000,
+            lat_deg: 52.0,
+            lon_deg: 5.0 + e / 68_600.0,
+            alt_m: None,
+        };
+        // 10 km east in 500 s, then 300 s back and forth over 200 m.
+        let mut fixes: Vec<Fix> = (0..500).map(|t| fix(t, 20.0 * t as f64)).collect();
+        fixes.extend((500..800).map(|t| fix(t, 10_000.0 + 200.0 * ((t - 500) as f64 / 30.0).sin())));
+        let poses = PoseTrack::new(&Track { fixes, ..Default::default() }, &TrackOptions::default(), "t").unwrap();
+        let (_, whole) = search_region(&poses);
+        let ((ce, _), side) = search_region_within(&poses, Some((560_000_000, 780_000_000)));
+        assert!(whole > 12_000.0, "{whole}");
+        assert!((ce - 10_000.0).abs() < 300.0 && side < 2.0 * SEARCH_REACH_M + 1200.0, "centre {ce}, side {side}");
+        // No fix near the bearings: the whole track's square.
+        assert_eq!(search_region_within(&poses, Some((5_000_000_000, 5_100_000_000))).1, whole);
+    }
     use crate::gps::TrackOptions;
     use crate::localize::locate::{LocateConfig, Method, locate};
     use crate::sim::survey::{SurveyScenario, simulate_survey};

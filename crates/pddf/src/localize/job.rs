@@ -38,6 +38,17 @@ pub struct Search {
 impl Search {
     /// `cfg` with its search square set for `poses` (its centre in their frame).
     pub fn apply(&self, cfg: &LocateConfig, poses: &PoseTrack) -> Result<LocateConfig> {
+        self.apply_within(cfg, poses, None)
+    }
+
+    /// [`Search::apply`] with the default square from the fixes within a minute of the
+    /// bearings' span `(first, last)` µs ([`super::checks::search_region_within`]).
+    pub fn apply_within(
+        &self,
+        cfg: &LocateConfig,
+        poses: &PoseTrack,
+        span_us: Option<(i64, i64)>,
+    ) -> Result<LocateConfig> {
         let center = match self.center_latlon {
             Some((lat, lon)) if lat.abs() > 90.0 || lon.abs() > 180.0 || !lat.is_finite() || !lon.is_finite() => {
                 return Err(Error::config(format!(
@@ -49,7 +60,7 @@ impl Search {
         };
         let (grid_size_m, grid_center_en) = match (self.grid_size_m, center) {
             (None, None) if cfg.preset != Preset::Paper => {
-                let (c, size) = super::checks::search_region(poses);
+                let (c, size) = super::checks::search_region_within(poses, span_us);
                 (size, Some(c))
             }
             (g, c) => (g.unwrap_or(2000.0), c),
@@ -125,7 +136,8 @@ impl LocateJob {
         let (bearings, warns) = read_bearings(&self.bearings, std::io::BufReader::new(file))?;
         warn_all(say, &warns);
         let mut bearings = select_tag(bearings, self.tag_freq_hz, &self.bearings)?;
-        let config = self.search.apply(&self.config, &poses)?;
+        let span = bearings.first().zip(bearings.last()).map(|(a, b)| (a.timestamp_us, b.timestamp_us));
+        let config = self.search.apply_within(&self.config, &poses, span)?;
         let mut time_offset = None;
         match self.time_offset {
             Some(TimeOffset::Seconds(dt)) => {
