@@ -50,14 +50,19 @@ impl Drop for Served {
 
 /// Starts `pddf serve --replay` of the survey on a free loopback port.
 fn serve(base: &Path, extra: &[&str]) -> Served {
+    let mut args: Vec<std::ffi::OsString> = vec!["--replay".into(), f(base, "bearings.csv").into()];
+    args.extend(["--track".into(), f(base, "track.csv").into()]);
+    args.extend(["--linger", "60", "--particles", "5000"].map(Into::into));
+    args.extend(extra.iter().map(Into::into));
+    serve_with(&args)
+}
+
+/// Starts `pddf serve ARGS` on a free loopback port; its address from its first line.
+fn serve_with(args: &[std::ffi::OsString]) -> Served {
     let mut child = Command::new(bin())
         .arg("serve")
-        .arg("--replay")
-        .arg(f(base, "bearings.csv"))
-        .arg("--track")
-        .arg(f(base, "track.csv"))
-        .args(["--listen", "127.0.0.1:0", "--linger", "60", "--particles", "5000"])
-        .args(extra)
+        .args(["--listen", "127.0.0.1:0"])
+        .args(args)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -773,21 +778,14 @@ fn following_never_gives_up_on_its_own() {
     let live = dir.path().join("live.csv");
     let half = lines.len() / 2;
     std::fs::write(&live, lines[..half].join("\n") + "\n").unwrap();
-    let mut child = Command::new(bin())
-        .args(["serve", "--bearings"])
-        .arg(&live)
-        .arg("--track")
-        .arg(f(&base, "track.csv"))
-        .args(["--listen", "127.0.0.1:0", "--particles", "2000"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    err.read_line(&mut line).unwrap();
-    let addr = line.split("http://").nth(1).and_then(|s| s.split('/').next()).unwrap().to_string();
-    std::thread::spawn(move || for _ in err.lines() {});
-    let s = Served { child, addr };
+    let s = serve_with(&[
+        "--bearings".into(),
+        live.clone().into(),
+        "--track".into(),
+        f(&base, "track.csv").into(),
+        "--particles".into(),
+        "2000".into(),
+    ]);
     let wait = |what: &str, ok: &dyn Fn(&serde_json::Value) -> bool| -> serde_json::Value {
         let t = Instant::now();
         loop {

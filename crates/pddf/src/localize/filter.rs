@@ -254,33 +254,34 @@ impl ParticleFilter {
     /// moves, or where the climb fails or ends outside the cloud's 95 % ellipse about
     /// `est` (another mode than the cloud's).
     pub fn at_mode(&self, windows: &[Window], est: &Estimate) -> Option<Estimate> {
-        let walking = matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
-        if !self.moves() || walking || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+        if !self.climbs() {
             return None;
         }
         let mut all = History::default();
         for w in windows {
             all.push(w, window_lik(w, &self.noise).sigma_rad, self.noise.outlier, usize::MAX);
         }
-        let t = Target { groups: &all.groups, ..self.target(None) };
-        let (m, _) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
-        let (de, dn) = (m[0] - est.east_m, m[1] - est.north_m);
-        if !m.iter().all(|x| x.is_finite()) || !super::Ellipse::contains(&est.cov, 0.95, de, dn) {
-            return None;
-        }
-        let c = est.cov;
-        let cov = [[c[0][0] + de * de, c[0][1] + de * dn], [c[1][0] + de * dn, c[1][1] + dn * dn]];
-        Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, ..*est })
+        self.mode_of(&Target { groups: &all.groups, ..self.target(None) }, est)
     }
 
     /// [`ParticleFilter::at_mode`] over the filter's own history (its pooled groups), for
     /// an estimate while the input still grows: no window need be kept.
     pub fn at_mode_of_history(&self, est: &Estimate) -> Option<Estimate> {
-        let walking = matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
-        if !self.moves() || walking || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
+        if !self.climbs() {
             return None;
         }
-        let t = self.target(None);
+        self.mode_of(&self.target(None), est)
+    }
+
+    /// Whether the posterior's mode is an estimate: a stationary tag, moves, von Mises.
+    fn climbs(&self) -> bool {
+        let walking = matches!(self.cfg.moves, Moves::ResampleMove { walk_speed_mps } if walk_speed_mps > 0.0);
+        self.moves() && !walking && matches!(self.cfg.likelihood, Likelihood::VonMises)
+    }
+
+    /// The mode of `t` climbed from `est`, with `est`'s covariance about it; `None` where
+    /// the climb fails or ends outside `est`'s 95 % ellipse.
+    fn mode_of(&self, t: &Target, est: &Estimate) -> Option<Estimate> {
         let (m, _) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
         let (de, dn) = (m[0] - est.east_m, m[1] - est.north_m);
         if !m.iter().all(|x| x.is_finite()) || !super::Ellipse::contains(&est.cov, 0.95, de, dn) {
