@@ -321,7 +321,7 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
         line.clear();
         let n = r.read_line(&mut line).expect("the stream went quiet for 60 s");
         if kind == "update" && line.starts_with("data: ") {
-            update_bytes.push(n + "event: update\n\n".len());
+            update_bytes.push((n + "event: update\n\n".len(), line.contains("\"shapes\":")));
         }
         assert!(n > 0, "the stream closed before the replay ended, after {} events", events.len());
         if let Some(k) = line.strip_prefix("event: ") {
@@ -341,13 +341,22 @@ fn the_stream_is_thinned_and_stalled_clients_hold_nothing_up() {
     // Thinned: a few of the rows, not all of them.
     assert!(sent > 0 && sent < rows / 4, "{sent} of {rows} rows sent");
     // One viewer's bytes a second in the steady state (after the first 10 updates), at
-    // the broadcaster's 10 updates a second: the shapes (cloud, ellipse) go at most once
-    // a second of the host's clock whatever the replay's speed, so an update's mean size
-    // here is an update's mean size at 1×.
-    let steady = &update_bytes[update_bytes.len().min(10)..];
-    let mean = steady.iter().sum::<usize>() as f64 / steady.len().max(1) as f64;
-    eprintln!("one viewer: {:.0} bytes an update, {:.1} KB/s at 10 updates/s", mean, mean * 10.0 / 1e3);
-    assert!(mean * 10.0 <= 30e3, "{mean:.0} bytes an update: {:.1} KB/s", mean * 10.0 / 1e3);
+    // most: ten updates a second (the broadcaster's tick) and the shapes (cloud,
+    // ellipse) at most once a second of the host's clock, whatever the replay's speed
+    // or the machine's load. So the bound is 9 updates without shapes and 1 with.
+    let steady: Vec<(usize, bool)> = update_bytes.iter().copied().skip(10).collect();
+    let mean = |shapes: bool| {
+        let v: Vec<usize> = steady.iter().filter(|s| s.1 == shapes).map(|s| s.0).collect();
+        v.iter().sum::<usize>() as f64 / v.len().max(1) as f64
+    };
+    let per_s = 9.0 * mean(false) + mean(true);
+    eprintln!(
+        "one viewer: {:.0} B an update, {:.0} B with the shapes: at most {:.1} KB/s",
+        mean(false),
+        mean(true),
+        per_s / 1e3
+    );
+    assert!(per_s <= 30e3, "{:.1} KB/s", per_s / 1e3);
     // The shapes are not in every update.
     let with_shapes = updates.iter().filter(|u| u.get("shapes").is_some()).count();
     assert!(with_shapes > 0 && with_shapes < updates.len(), "{with_shapes} of {} updates had shapes", updates.len());
