@@ -95,7 +95,8 @@ fn open_wav(path: &Path) -> Result<(Wav, Option<String>)> {
     if (declared > 0 && declared as u64 <= held) || held < frame {
         return Ok((hound::WavReader::new(whole(head, rest)).map_err(bad)?, None));
     }
-    let data = (held - held % frame).min(u32::MAX as u64 - held % frame);
+    // Whole frames, and no more than a size field holds.
+    let data = (held - held % frame).min(u32::MAX as u64 / frame * frame);
     head[start - 4..start].copy_from_slice(&(data as u32).to_le_bytes());
     let note = format!(
         "{}: the WAV header says {declared} data bytes, the file holds {held} after the header: read to its end \

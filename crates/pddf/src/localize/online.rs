@@ -38,8 +38,9 @@ pub struct Online {
     pending: Vec<BearingRecord>,
     /// The windows closed before the filter started.
     early: Vec<Window>,
-    /// The noise model the filter runs with, once it has started.
-    noise: Option<NoiseModel>,
+    /// The noise model the filter runs with, once it has started, and whether it was
+    /// learned from the bearings (not a fixed model).
+    noise: Option<(NoiseModel, bool)>,
     /// The factor every covariance is widened by (the batch fit's region widening).
     region: f64,
     /// Every window since the start, while the noise model is still to be learned again.
@@ -80,8 +81,7 @@ impl Online {
     /// The noise model the filter runs with (`None` before it has started), and whether it
     /// was learned from the data (not the fixed fallback).
     pub fn noise(&self) -> Option<(NoiseModel, bool)> {
-        let fixed = if self.cfg.preset == Preset::Paper { super::locate::PAPER_NOISE } else { Self::NOISE };
-        self.noise.map(|n| (n, n != fixed || self.region != 1.0))
+        self.noise
     }
 
     /// Windows waiting for the filter's start, and their data span, s.
@@ -238,8 +238,8 @@ impl Online {
     fn start(&mut self, windows: &[Window], poses: &PoseTrack, fallback: bool) -> bool {
         let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
         let center = self.cfg.grid_center_en.unwrap_or((fe, fn_));
-        let (noise, region) = if self.cfg.preset == Preset::Paper {
-            (super::locate::PAPER_NOISE, 1.0)
+        let (noise, region, learned) = if self.cfg.preset == Preset::Paper {
+            (super::locate::PAPER_NOISE, 1.0, false)
         } else {
             let bcfg = batch_config(&self.cfg, center);
             let (noise, fit, region) = learn(windows, &self.cfg, &bcfg);
@@ -248,15 +248,15 @@ impl Online {
                 super::checks::check_estimate(&e, center, self.cfg.grid_size_m, "").is_ok()
             });
             match (fits, fallback) {
-                (true, _) => (noise, region.max(1.0)),
-                (false, true) => (Self::NOISE, 1.0),
+                (true, _) => (noise, region.max(1.0), true),
+                (false, true) => (Self::NOISE, 1.0, false),
                 (false, false) => return false,
             }
         };
         let prior = Prior::Grid { east_m: center.0, north_m: center.1, size_m: self.cfg.grid_size_m };
         let (fcfg, motion) = filter_setup(&self.cfg, prior);
         self.pf = Some(ParticleFilter::new(fcfg, noise, motion));
-        self.noise = Some(noise);
+        self.noise = Some((noise, learned));
         self.region = region;
         true
     }

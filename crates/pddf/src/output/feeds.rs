@@ -179,32 +179,22 @@ pub fn cot_bearing(r: &StationReport, tag: &str, length_m: f64, sent_us: i64) ->
     cot_event(&uid, "u-rb-a", sent_us, COT_BEARING_STALE_S, (r.lat_deg, r.lon_deg, 10.0), &detail)
 }
 
-/// The estimate of `tag` (made at data time `t_us`) as a CoT event sent at `sent_us`: a
-/// point with its 95 % ellipse in `<shape>` as TAK reads it (`major` and `minor` the
-/// semi-axes, m; `angle` the major axis's azimuth, degrees from true north) and `ce` the
-/// semi-major axis; stale [`COT_ESTIMATE_STALE_S`] after sending.
-#[allow(clippy::too_many_arguments)]
-pub fn cot_estimate(
-    tag: &str,
-    t_us: i64,
-    lat: f64,
-    lon: f64,
-    major_m: f64,
-    minor_m: f64,
-    azimuth_deg: f64,
-    sent_us: i64,
-) -> String {
+/// The estimate `e` of `tag` as a CoT event sent at `sent_us`: a point with its 95 %
+/// ellipse in `<shape>` as TAK reads it (`major` and `minor` the semi-axes, m; `angle`
+/// the major axis's azimuth, degrees from true north) and `ce` the semi-major axis;
+/// stale [`COT_ESTIMATE_STALE_S`] after sending.
+pub fn cot_estimate(tag: &str, e: &super::live::EstimateEvent, sent_us: i64) -> String {
     let detail = format!(
         "<contact callsign=\"{}\"/><shape><ellipse major=\"{}\" minor=\"{}\" angle=\"{}\"/></shape>\
          <remarks>pddf estimate, 95 % ellipse (semi-axes), data time {}</remarks>",
         xml_escape(tag),
-        num(major_m, 1),
-        num(minor_m, 1),
-        num(azimuth_deg, 1),
-        cot_time(t_us)
+        num(e.major_m, 1),
+        num(e.minor_m, 1),
+        num(e.orientation_deg, 1),
+        cot_time(e.t_us)
     );
     let uid = cot_uid(&["pddf", tag, "estimate"]);
-    cot_event(&uid, "a-u-G", sent_us, COT_ESTIMATE_STALE_S, (lat, lon, major_m), &detail)
+    cot_event(&uid, "a-u-G", sent_us, COT_ESTIMATE_STALE_S, (e.lat, e.lon, e.major_m), &detail)
 }
 
 #[cfg(test)]
@@ -288,7 +278,17 @@ mod tests {
         assert!(b.contains("data time 2025-12-06T05:46:40.123Z"), "{b}");
         let uid = b.split("uid=\"").nth(1).unwrap().split('"').next().unwrap();
         assert_eq!(uid, "pddf-cart--1-----2--fox--1--bearing");
-        let e = cot_estimate("fox cub", r.t_us, 52.001, 5.002, 30.0, 10.0, 45.0, sent);
+        let ev = crate::output::live::EstimateEvent {
+            t_us: r.t_us,
+            lat: 52.001,
+            lon: 5.002,
+            sd_east_m: 10.0,
+            sd_north_m: 10.0,
+            major_m: 30.0,
+            minor_m: 10.0,
+            orientation_deg: 45.0,
+        };
+        let e = cot_estimate("fox cub", &ev, sent);
         assert!(e.contains("lat=\"52.0010000\"") && e.contains("ce=\"30.0\""), "{e}");
         assert!(e.contains("<ellipse major=\"30.0\" minor=\"10.0\" angle=\"45.0\"/>"), "{e}");
         assert!(e.contains("uid=\"pddf-fox-cub-estimate\"") && e.contains("stale=\"2025-12-06T06:47:40.123Z\""), "{e}");

@@ -191,16 +191,7 @@ impl<'a> Pipeline<'a> {
             && cot_due(self.last_cot)
         {
             let name = self.hub.live().tags.get(k).map(|t| t.name.clone()).unwrap_or_default();
-            cot.send(&pddf::output::feeds::cot_estimate(
-                &name,
-                e.t_us,
-                ev.lat,
-                ev.lon,
-                ev.major_m,
-                ev.minor_m,
-                ev.orientation_deg,
-                hub::now_us(),
-            ));
+            cot.send(&pddf::output::feeds::cot_estimate(&name, &ev, hub::now_us()));
             self.last_cot = Some(Instant::now());
         }
     }

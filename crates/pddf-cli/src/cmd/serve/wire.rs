@@ -120,12 +120,9 @@ pub struct Head {
 pub fn parse_head(buf: &[u8]) -> Result<Head, Refused> {
     let mut headers = [httparse::EMPTY_HEADER; MAX_HEADERS];
     let mut req = httparse::Request::new(&mut headers);
-    match req.parse(buf) {
-        Ok(httparse::Status::Complete(_)) => {}
-        Ok(httparse::Status::Partial) => return Err(Refused(400, "an incomplete request")),
-        Err(httparse::Error::Version) => return Err(Refused(505, "only HTTP/1.0 and HTTP/1.1")),
-        Err(httparse::Error::TooManyHeaders) => return Err(Refused(431, "too many headers")),
-        Err(_) => return Err(Refused(400, "a malformed request")),
+    match req.parse(buf).map_err(refusal)? {
+        httparse::Status::Complete(_) => {}
+        httparse::Status::Partial => return Err(Refused(400, "an incomplete request")),
     }
     for h in req.headers.iter() {
         if h.name.eq_ignore_ascii_case("content-length") {
@@ -167,11 +164,15 @@ fn head_end(buf: &[u8], from: usize) -> Option<usize> {
 /// version other than HTTP/1.x), so that junk is answered at once.
 fn early_refusal(buf: &[u8]) -> Result<(), Refused> {
     let mut headers = [httparse::EMPTY_HEADER; MAX_HEADERS];
-    match httparse::Request::new(&mut headers).parse(buf) {
-        Ok(_) => Ok(()),
-        Err(httparse::Error::Version) => Err(Refused(505, "only HTTP/1.0 and HTTP/1.1")),
-        Err(httparse::Error::TooManyHeaders) => Err(Refused(431, "too many headers")),
-        Err(_) => Err(Refused(400, "a malformed request")),
+    httparse::Request::new(&mut headers).parse(buf).map(|_| ()).map_err(refusal)
+}
+
+/// The answer to what httparse finds wrong with a head.
+fn refusal(e: httparse::Error) -> Refused {
+    match e {
+        httparse::Error::Version => Refused(505, "only HTTP/1.0 and HTTP/1.1"),
+        httparse::Error::TooManyHeaders => Refused(431, "too many headers"),
+        _ => Refused(400, "a malformed request"),
     }
 }
 
@@ -242,6 +243,23 @@ fn accept_request(mut stream: TcpStream) -> Option<Request> {
     Some(Request { head_only: head.method == "HEAD", path: path.to_string(), query: query.to_string(), stream })
 }
 
+/// One of the [`MAX_CONNECTIONS`] places, given back when dropped: when its connection
+/// ends, when its handler panics, or when no thread could be had for it.
+struct Slot(Arc<AtomicUsize>);
+
+impl Slot {
+    fn take(open: &Arc<AtomicUsize>) -> Slot {
+        open.fetch_add(1, Ordering::Relaxed);
+        Slot(open.clone())
+    }
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
 /// A bound listener.
 pub struct Server {
     listener: TcpListener,
@@ -284,16 +302,16 @@ impl Server {
                 let _ = send(&mut s, &Response::text(503, "too many connections").with("Retry-After", "1"), false);
                 continue;
             }
-            open.fetch_add(1, Ordering::Relaxed);
-            let (open, handle) = (open.clone(), handle.clone());
+            let slot = Slot::take(&open);
+            let handle = handle.clone();
             let spawned = std::thread::Builder::new().name("pddf-http".into()).spawn(move || {
+                let _slot = slot;
                 if let Some(req) = accept_request(stream) {
                     handle(req);
                 }
-                open.fetch_sub(1, Ordering::Relaxed);
             });
             if spawned.is_err() {
-                // No thread to be had: the connection is dropped, the count given back.
+                // No thread to be had: the connection (and its slot) went with the closure.
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
