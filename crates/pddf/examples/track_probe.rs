@@ -39,17 +39,21 @@ fn main() {
             return clock(&track, file, minutes, side, seeds);
         }
         let split = std::env::var("TP_SPLIT").is_ok_and(|v| v == "1");
-        let (mut lo, mut lr, mut within) = (0.0, 0.0, 0);
+        let (mut lo, mut lr, mut within, mut inside) = (0.0, 0.0, 0, 0u64);
         for seed in 1..=seeds {
             let survey = survey_along(&track, minutes, side, seed)?;
-            let (ours, reference) = against_reference(&survey, file, particles, seed)?;
+            let v = against_reference(&survey, file, particles, seed)?;
+            let (ours, reference) = (v.ours_m, v.reference_m);
+            inside += v.inside as u64;
             let ok = ours <= (2.0 * reference).max(reference + 2.0);
             within += ok as u64;
             (lo, lr) = (lo + ours.ln(), lr + reference.ln());
             println!(
-                "seed {seed}: {} fixes, {} bearings; pddf {ours:.2} m, reference (true heading) {reference:.2} m{}",
+                "seed {seed}: {} fixes, {} bearings; pddf {ours:.2} m{}{}, reference (true heading) {reference:.2} m{}",
                 survey.track.fixes.len(),
                 survey.relative.len(),
+                if v.inside { "" } else { " (outside its 95 % ellipse)" },
+                if v.range_unobserved { " (range unobserved)" } else { "" },
                 if ok { "" } else { "  OUTSIDE the bar" }
             );
             if split {
@@ -61,7 +65,8 @@ fn main() {
         }
         let k = seeds as f64;
         println!(
-            "{within} of {seeds} within the bar; geometric means pddf {:.2} m, reference {:.2} m",
+            "{within} of {seeds} within the bar, {inside} inside pddf's 95 % ellipse; geometric means pddf {:.2} m, \
+             reference {:.2} m",
             (lo / k).exp(),
             (lr / k).exp()
         );

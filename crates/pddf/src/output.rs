@@ -2,6 +2,7 @@
 //! (Google Earth), all in WGS84 degrees.
 
 use crate::geo::LocalFrame;
+use crate::localize::range::LineOfPosition;
 use crate::localize::{Ellipse, Estimate};
 use serde_json::json;
 use std::io::Write;
@@ -12,7 +13,8 @@ pub mod live;
 pub mod summary;
 
 /// The estimates CSV header.
-pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";
+pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess,\
+                                    range_observed,line_bearing_deg,range_min_m,range_max_m";
 
 /// True when an estimate has a finite position and covariance (a row worth writing).
 pub fn is_finite_estimate(e: &Estimate) -> bool {
@@ -21,16 +23,31 @@ pub fn is_finite_estimate(e: &Estimate) -> bool {
 
 /// Writes one estimates row. No output holds a NaN: a step without a finite position or
 /// covariance (a filter that has not yet seen a usable bearing) writes no row, and an
-/// unknown `ess` (the batch fit has none) is an empty field.
-pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+/// unknown `ess` (the batch fit has none) is an empty field. `lop` is the estimate's line
+/// of position from the platform ([`crate::localize::range`]): `range_observed` is
+/// `true` or `false`, and the line's bearing and range interval are written where the
+/// range is not observed (empty otherwise, and without `lop`).
+pub fn write_estimate(
+    w: &mut dyn Write,
+    frame: &LocalFrame,
+    e: &Estimate,
+    lop: Option<&LineOfPosition>,
+) -> std::io::Result<()> {
     if !is_finite_estimate(e) {
         return Ok(());
     }
     let (lat, lon) = frame.latlon(e.east_m, e.north_m);
     let ess = if e.ess.is_finite() { format!("{:.1}", e.ess) } else { String::new() };
+    let range = match lop {
+        Some(l) if !l.range_observed && l.range_max_m.is_finite() => {
+            format!("false,{:.2},{:.1},{:.1}", l.line_bearing_deg, l.range_min_m, l.range_max_m)
+        }
+        Some(_) => "true,,,".to_string(),
+        None => ",,,".to_string(),
+    };
     writeln!(
         w,
-        "{},{:.8},{:.8},{:.3},{:.3},{:.3},{:.3},{:.4},{}",
+        "{},{:.8},{:.8},{:.3},{:.3},{:.3},{:.3},{:.4},{},{range}",
         e.t_us,
         lat,
         lon,
@@ -45,14 +62,24 @@ pub fn write_estimate(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> st
 
 /// Writes one estimate as a JSON line (the estimates CSV's fields by the same names, plus
 /// the 95 % ellipse and the heading offset), for ground stations that draw it live.
-pub fn write_estimate_json(w: &mut dyn Write, frame: &LocalFrame, e: &Estimate) -> std::io::Result<()> {
+pub fn write_estimate_json(
+    w: &mut dyn Write,
+    frame: &LocalFrame,
+    e: &Estimate,
+    lop: Option<&LineOfPosition>,
+) -> std::io::Result<()> {
     if !is_finite_estimate(e) {
         return Ok(());
     }
     let (lat, lon) = frame.latlon(e.east_m, e.north_m);
     let el = e.ellipse95();
     let finite = |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::Value::Null };
+    let unobserved = lop.filter(|l| !l.range_observed && l.range_max_m.is_finite());
     let v = serde_json::json!({
+        "range_observed": lop.map(|l| l.range_observed),
+        "line_bearing_deg": unobserved.map(|l| l.line_bearing_deg),
+        "range_min_m": unobserved.map(|l| l.range_min_m),
+        "range_max_m": unobserved.map(|l| l.range_max_m),
         "timestamp_us": e.t_us,
         "lat_deg": lat,
         "lon_deg": lon,
@@ -232,7 +259,7 @@ mod tests {
         assert_eq!(ring[0], ring[72]);
         assert!(m.kml().contains("<name>estimate</name>"));
         let mut out = Vec::new();
-        write_estimate(&mut out, &frame, &est).unwrap();
+        write_estimate(&mut out, &frame, &est, None).unwrap();
         let row = String::from_utf8(out).unwrap();
         assert!(row.starts_with("1,52.0001") && row.contains(",10.000,20.000,2.000,1.000,"), "{row}");
     }

@@ -17,11 +17,20 @@ fn batch_is_near_the_bound_and_its_ellipse_is_honest() {
         let (_, s) = run_case(&case(name), 1000..1050, &cfg, &mut |_| {}).unwrap();
         assert!(s.ratio < 1.3, "{name}: RMS/CRLB {:.2}", s.ratio);
         assert!(s.coverage >= 0.82, "{name}: coverage {:.2}", s.coverage);
-        rms.insert(name, s.rms_m);
+        rms.insert(name, (s.rms_m, s.crlb_m));
     }
     // A pulsed tag (bearings only in 20 ms pulses every 1.1 s) on the same path as the
-    // continuous circle: within 1.2× its error.
-    assert!(rms["pulsed"] <= 1.2 * rms["circle"], "pulsed {:.2} m vs continuous {:.2} m", rms["pulsed"], rms["circle"]);
+    // continuous circle: within 1.2× its error, the two fitted with the same model (the
+    // heading offset estimated in both). Left to choose, both leave the offset out (the
+    // truth has none), and what remains is the bound's own ratio: 0.84 m against 0.67 m,
+    // where the bounds are 1.68 m and 1.41 m.
+    let always = LocateConfig { heading_offset_always: true, ..cfg.clone() };
+    let (_, p) = run_case(&case("pulsed"), 1000..1050, &always, &mut |_| {}).unwrap();
+    let (_, c) = run_case(&case("circle"), 1000..1050, &always, &mut |_| {}).unwrap();
+    assert!(p.rms_m <= 1.2 * c.rms_m, "pulsed {:.2} m vs continuous {:.2} m", p.rms_m, c.rms_m);
+    // Left to choose: within 1.2× of the continuous error times the bounds' ratio.
+    let ((rp, bp), (rc, bc)) = (rms["pulsed"], rms["circle"]);
+    assert!(rp <= 1.2 * (bp / bc) * rc, "pulsed {rp:.2} m (bound {bp:.2} m), circle {rc:.2} m (bound {bc:.2} m)");
 }
 
 #[test]
@@ -59,6 +68,24 @@ fn an_unobservable_range_shows_in_the_ellipse() {
     let (runs, _) = run_case(&case("far"), 300..310, &cfg, &mut |_| {}).unwrap();
     for r in &runs {
         assert!(r.major_m > 100.0, "seed {}: ellipse {:.0} m for a {:.0} m error", r.seed, r.major_m, r.error_m);
+    }
+    // Told the heading is exact (a good compass), the ellipse is a needle along the line
+    // of sight, and the run says so: a line of position, the truth on its stretch. (Left
+    // to choose, the offset the walk cannot fix stays in the ellipse as likely as not,
+    // and spreads it across the line as far as along it: 330 m by 185 m at 900 m.)
+    // The tag 2 km off the 200 m walk (at 800 m the range is known to about ±20 %, on
+    // the line between observed and not).
+    let exact = LocateConfig { heading_offset: false, grid_size_m: 8000.0, ..cfg.clone() };
+    let mut further = case("far");
+    further.survey.tag_north_m = 2000.0;
+    let (runs, _) = run_case(&further, 300..310, &exact, &mut |_| {}).unwrap();
+    for r in &runs {
+        assert!(!r.range_observed && r.on_line && r.inside, "seed {}: {r:?}", r.seed);
+    }
+    // Where the range is observed, no line is reported.
+    for name in ["circle", "line", "cart"] {
+        let (runs, _) = run_case(&case(name), 300..310, &cfg, &mut |_| {}).unwrap();
+        assert!(runs.iter().all(|r| r.range_observed), "{name}: {runs:?}");
     }
 }
 

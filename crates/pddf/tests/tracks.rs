@@ -79,7 +79,8 @@ fn real_tracks_against_a_reference_given_the_true_heading() {
         let t = load_track(&data(file)).unwrap();
         for seed in 1..=2 {
             let survey = survey_along(&t, minutes, side, seed).unwrap();
-            let (ours, reference) = against_reference(&survey, file, 10_000, seed).unwrap();
+            let v = against_reference(&survey, file, 10_000, seed).unwrap();
+            let (ours, reference) = (v.ours_m, v.reference_m);
             eprintln!("{file} seed {seed}: pddf {ours:.2} m, reference (true heading) {reference:.2} m");
             assert!(
                 ours <= (2.0 * reference).max(reference + 2.0),

@@ -114,10 +114,11 @@ impl Follower<'_> {
     /// Writes estimates as the chosen format has them, whole lines, flushed.
     fn write(&mut self, made: Vec<Estimate>, poses: &PoseTrack) -> Result<()> {
         for e in made {
+            let lop = poses.position_near(e.t_us).map(|from| pddf::localize::range::line_of_position(&e, from));
             if self.json {
-                write_estimate_json(&mut self.out, &poses.frame, &e)?
+                write_estimate_json(&mut self.out, &poses.frame, &e, lop.as_ref())?
             } else {
-                write_estimate(&mut self.out, &poses.frame, &e)?
+                write_estimate(&mut self.out, &poses.frame, &e, lop.as_ref())?
             }
             self.last = Some((e, poses.clone()));
         }

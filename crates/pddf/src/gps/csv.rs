@@ -4,7 +4,7 @@
 //! empty. A row that cannot be read (garbage, a NaN, a latitude beyond ±90°) is skipped
 //! with a warning naming the line.
 
-use super::{Fix, HeadingSample, Track};
+use super::{Accuracy, Fix, HeadingSample, Track};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -86,6 +86,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         ));
     };
     let (ialt, ihdg) = (find("alt_m"), find("heading_deg"));
+    // Optional: the receiver's own horizontal accuracy (m, RMS) or its HDOP.
+    let (iacc, ihdop) = (find("h_accuracy_m"), find("hdop"));
     let mut track = Track::default();
     for (i, line) in lines {
         let lineno = i + 1;
@@ -106,6 +108,10 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
         let alt = ialt.and_then(num);
         track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
         track.fix_lines.push((t, lineno));
+        let stated = iacc.and_then(num).map(Accuracy::Metres).or(ihdop.and_then(num).map(Accuracy::Hdop));
+        if let Some(sd) = stated.and_then(Accuracy::sd_m) {
+            track.fix_sd_m.push((t, sd));
+        }
         if let Some(k) = ihdg {
             match (get(k), num(k)) {
                 ("", _) => {}

@@ -10,7 +10,7 @@
 //! Garmin's TrackPointExtension v2 write them, else the fixes'. The parser expands no
 //! entities beyond XML's five, so an "XML bomb" stays small.
 
-use super::{CourseSample, Fix, Track};
+use super::{Accuracy, CourseSample, Fix, Track};
 use crate::error::{Error, Result};
 use crate::iq::{TIME_RANGE_US, parse_start_time};
 use std::path::Path;
@@ -28,6 +28,8 @@ struct Pending {
     time: Option<String>,
     course: Option<String>,
     speed: Option<String>,
+    hdop: Option<String>,
+    pdop: Option<String>,
 }
 
 /// Parses a GPX document held in memory.
@@ -77,6 +79,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
                         "time" => p.time = Some(t),
                         "course" => p.course = Some(t),
                         "speed" => p.speed = Some(t),
+                        "hdop" => p.hdop = Some(t),
+                        "pdop" => p.pdop = Some(t),
                         _ => {}
                     }
                 }
@@ -142,6 +146,10 @@ fn point(name: &str, p: Pending, track: &mut Track, untimed: &mut usize) {
     let alt = num(&p.ele);
     track.fixes.push(Fix { timestamp_us: t, lat_deg: lat, lon_deg: lon, alt_m: alt });
     track.fix_lines.push((t, p.line as usize));
+    let stated = num(&p.hdop).map(Accuracy::Hdop).or(num(&p.pdop).map(Accuracy::Pdop));
+    if let Some(sd) = stated.and_then(Accuracy::sd_m) {
+        track.fix_sd_m.push((t, sd));
+    }
     if let Some(speed) = num(&p.speed).filter(|v| *v >= 0.0) {
         let course_deg = num(&p.course).map(crate::angle::wrap_360);
         track.courses.push(CourseSample { timestamp_us: t, course_deg, speed_mps: speed });

@@ -78,6 +78,47 @@ pub struct Track {
     /// The file's line of each fix, by its time (where the reader knows it), for the
     /// warnings about fixes left out.
     pub fix_lines: Vec<(i64, usize)>,
+    /// The receiver's own statement of its horizontal error, by fix time, where the file
+    /// has one: 1-σ per axis, m ([`Accuracy`]). Sorted by time by [`Track::finish`].
+    pub fix_sd_m: Vec<(i64, f64)>,
+}
+
+/// The 1-σ range error (UERE) of a consumer code receiver, m: with it a dilution of
+/// precision becomes a position error (`HDOP × UERE` horizontal RMS, `/√2` per axis).
+/// u-blox and Garmin state 2.5 m CEP (50 % of fixes within) in open sky, which is 2.1 m
+/// per axis at HDOP 1; 3 m gives that.
+pub const CONSUMER_UERE_M: f64 = 3.0;
+
+/// A receiver's statement of its error for one fix, turned into a 1-σ per axis, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Accuracy {
+    /// NMEA GST: the standard deviations of the latitude and longitude errors, m.
+    Gst {
+        /// Latitude error 1-σ, m.
+        lat_sd_m: f64,
+        /// Longitude error 1-σ, m.
+        lon_sd_m: f64,
+    },
+    /// A horizontal dilution of precision (NMEA GGA, GPX `<hdop>`).
+    Hdop(f64),
+    /// A position dilution of precision (GPX `<pdop>` without `<hdop>`): it holds the
+    /// vertical too, so it overstates the horizontal error, about 1.5–2×.
+    Pdop(f64),
+    /// A horizontal accuracy in metres, as phones and flight logs give it (`eph`, the
+    /// track CSV's `h_accuracy_m`): taken as the horizontal RMS.
+    Metres(f64),
+}
+
+impl Accuracy {
+    /// The 1-σ per axis, m; `None` when not a positive finite number.
+    pub fn sd_m(self) -> Option<f64> {
+        let s = match self {
+            Accuracy::Gst { lat_sd_m, lon_sd_m } => ((lat_sd_m * lat_sd_m + lon_sd_m * lon_sd_m) / 2.0).sqrt(),
+            Accuracy::Hdop(d) | Accuracy::Pdop(d) => d * CONSUMER_UERE_M / std::f64::consts::SQRT_2,
+            Accuracy::Metres(m) => m / std::f64::consts::SQRT_2,
+        };
+        (s.is_finite() && s > 0.0).then_some(s)
+    }
 }
 
 /// The fastest a platform is taken to move between two fixes, m/s (540 km/h: faster than
@@ -206,6 +247,8 @@ impl Track {
         }
         self.courses.dedup_by_key(|c| c.timestamp_us);
         self.drop_strays(path);
+        self.fix_sd_m.sort_by_key(|a| a.0);
+        self.fix_sd_m.dedup_by_key(|a| a.0);
         if self.fixes.is_empty() {
             return Err(Error::format(path, "no usable position fix in the file"));
         }
@@ -221,6 +264,18 @@ impl Track {
         self.headings.extend(headings);
         self.headings.sort_by_key(|h| h.timestamp_us);
         self.heading_source = Some(source.to_string());
+    }
+
+    /// The median of the receiver's stated errors over the fixes between `span_us`
+    /// (all of them for `None`), 1-σ per axis, m; `None` where the file states none.
+    pub fn stated_sd_m(&self, span_us: Option<(i64, i64)>) -> Option<f64> {
+        let (a, b) = span_us.unwrap_or((i64::MIN, i64::MAX));
+        let mut v: Vec<f64> = self.fix_sd_m.iter().filter(|x| (a..=b).contains(&x.0)).map(|x| x.1).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[v.len() / 2])
     }
 
     /// Time span of the fixes, µs.

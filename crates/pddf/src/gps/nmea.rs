@@ -13,7 +13,7 @@
 //! between two timed sentences (RMC, GGA, ZDA) evenly over that interval, which is right
 //! for a 10 Hz compass between 1 Hz fixes to within one compass period.
 
-use super::{CourseSample, Fix, HeadingSample, Track};
+use super::{Accuracy, CourseSample, Fix, HeadingSample, Track};
 use crate::error::Result;
 use chrono::{NaiveDate, NaiveTime, Timelike};
 use nmea::sentences::FixType;
@@ -50,6 +50,8 @@ struct State {
     vtg_courses: Vec<CourseSample>,
     hdg_without_variation: usize,
     void_fixes: usize,
+    /// The receiver's stated errors (time, rank, 1-σ per axis m): GST rank 0, GGA's HDOP 1.
+    stated: Vec<(i64, u8, f64)>,
 }
 
 /// A latitude within ±90° and a longitude within ±180°, both finite.
@@ -96,7 +98,12 @@ impl State {
         }
         let wanted = matches!(
             framed.message_id,
-            SentenceType::RMC | SentenceType::GGA | SentenceType::ZDA | SentenceType::HDT | SentenceType::VTG
+            SentenceType::RMC
+                | SentenceType::GGA
+                | SentenceType::ZDA
+                | SentenceType::HDT
+                | SentenceType::VTG
+                | SentenceType::GST
         );
         if !wanted {
             return;
@@ -132,6 +139,14 @@ impl State {
                 let valid = !matches!(g.fix_type, None | Some(FixType::Invalid));
                 let alt = g.altitude.map(|a| a as f64 + g.geoid_separation.unwrap_or(0.0) as f64);
                 self.position(path, lineno, t, valid.then_some((g.latitude, g.longitude)), alt);
+                if valid {
+                    self.accuracy(t, Accuracy::Hdop(g.hdop.unwrap_or(f32::NAN) as f64), 1);
+                }
+            }
+            Ok(ParseResult::GST(g)) => {
+                if let (Some(t), Some(a), Some(b)) = (g.time.map(tod_us), g.lat_sd, g.long_sd) {
+                    self.accuracy(t, Accuracy::Gst { lat_sd_m: a as f64, lon_sd_m: b as f64 }, 0);
+                }
             }
             Ok(ParseResult::ZDA(z)) => {
                 if let Some(t) = z.utc_time.map(tod_us) {
@@ -171,6 +186,16 @@ impl State {
                 self.void_fixes += 1;
                 self.timed(t);
             }
+        }
+    }
+
+    /// A receiver's statement of its error at time of day `t` µs (dated ones only); `rank`
+    /// 0 beats 1 where one fix has both (GST over GGA's HDOP).
+    fn accuracy(&mut self, t: i64, a: Accuracy, rank: u8) {
+        if let Some(sd) = a.sd_m()
+            && let Some(t) = self.absolute(t)
+        {
+            self.stated.push((t, rank, sd));
         }
     }
 
@@ -288,6 +313,9 @@ impl State {
         if self.void_fixes > 0 {
             self.track.warnings.push(format!("{name}: {} sentences without a valid fix skipped", self.void_fixes));
         }
+        self.stated.sort_by_key(|a| (a.0, a.1));
+        self.stated.dedup_by_key(|a| a.0);
+        self.track.fix_sd_m = self.stated.iter().map(|&(t, _, sd)| (t, sd)).collect();
         self.track.courses = if self.rmc_courses.is_empty() { self.vtg_courses } else { self.rmc_courses };
         if !self.hdt.is_empty() {
             self.track.headings = self.hdt;

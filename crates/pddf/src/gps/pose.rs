@@ -121,6 +121,8 @@ pub struct PoseTrack {
     pub heading_use: HeadingUse,
     /// The latest time whose pose later fixes cannot change, UNIX µs.
     settled_us: i64,
+    /// The receiver's stated error by fix time, 1-σ per axis, m ([`Track::fix_sd_m`]).
+    stated_sd: Vec<(i64, f64)>,
 }
 
 impl PoseTrack {
@@ -204,7 +206,39 @@ impl PoseTrack {
             heading_note: note,
             heading_use,
             settled_us,
+            stated_sd: track.fix_sd_m.clone(),
         })
+    }
+
+    /// The median of the receiver's stated errors (1-σ per axis, m) over the fixes within
+    /// `span_us`; `None` where the track states none there.
+    pub fn stated_sd_m(&self, span_us: (i64, i64)) -> Option<f64> {
+        let mut v: Vec<f64> =
+            self.stated_sd.iter().filter(|x| (span_us.0..=span_us.1).contains(&x.0)).map(|x| x.1).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
+
+    /// The fixes within `span_us`: their white noise per axis ([`fix_noise_m`], m) and
+    /// their median interval, s (1 s with fewer than two).
+    pub fn fix_noise_within(&self, span_us: (i64, i64)) -> (f64, f64) {
+        let a = self.t_us.partition_point(|&t| t < span_us.0);
+        let b = self.t_us.partition_point(|&t| t <= span_us.1);
+        let (t, e, n) = (&self.t_us[a..b], &self.e[a..b], &self.n[a..b]);
+        let mut gaps: Vec<i64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        gaps.sort_unstable();
+        let interval = gaps.get(gaps.len() / 2).map_or(1.0, |&g| g as f64 * 1e-6);
+        (fix_noise_m(t, e, n, self.max_gap_us), interval)
+    }
+
+    /// Where the platform was at `t_us` (east, north, m): its pose there, else the last fix
+    /// at or before it (a gap, a time past the track), else the first fix.
+    pub fn position_near(&self, t_us: i64) -> Option<(f64, f64)> {
+        if let Some(p) = self.pose_at(t_us) {
+            return Some((p.east_m, p.north_m));
+        }
+        let k = self.t_us.partition_point(|&t| t <= t_us).saturating_sub(1);
+        Some((*self.e.get(k)?, *self.n.get(k)?))
     }
 
     /// Time span covered by fixes, µs.

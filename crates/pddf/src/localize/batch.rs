@@ -286,6 +286,48 @@ fn gauss_newton(windows: &[Window], noise: &NoiseModel, cfg: &BatchConfig, start
     (th, c, iters)
 }
 
+/// The log Bayes factor of "the array has a heading offset" over "it has none", from
+/// the two fits' Laplace evidences: `with` fitted by `cfg` (offset estimated, Gaussian
+/// prior of 1-σ `cfg.heading_offset_sd_rad`), `without` by the same configuration with
+/// the offset held at 0. With the tempered likelihood `λ·Σρ` scaled by the region's
+/// widening `region` (the covariance the region reports is `region` times the model's, so
+/// its likelihood is `1/region` as sharp):
+///
+/// `ln B = (L₁ − L₀)/region − ½ (b̂/σ_b)² + ½ ln(region · |F₀| / |F₁|) − ln σ_b`
+///
+/// where `L` is the fit's log likelihood (minus the tempered robust cost), `F₀` the 2×2
+/// information about the position alone and `F₁` the 3×3 one with the prior. The last
+/// two terms are the Occam factor: the prior's width over the posterior's. Where the
+/// geometry cannot tell an offset from a position shift (a far tag, a straight pass), the
+/// offset's posterior is barely narrower than its prior and the factor is near 1, so
+/// the likelihood decides; where it is well determined, an offset near 0 costs more than
+/// it buys. Positive: the offset earns its place.
+pub fn offset_log_bayes(
+    windows: &[Window],
+    noise: &NoiseModel,
+    cfg: &BatchConfig,
+    with: &BatchFit,
+    without: &BatchFit,
+    region: f64,
+) -> f64 {
+    let none = BatchConfig { heading_offset: false, ..*cfg };
+    let th1 = [with.east_m, with.north_m, with.heading_offset_rad];
+    let th0 = [without.east_m, without.north_m, 0.0];
+    let (c1, c0) = (cost(windows, noise, &none, th1), cost(windows, noise, &none, th0));
+    let sd = cfg.heading_offset_sd_rad;
+    let f1 = fisher(windows, noise, cfg, th1);
+    let f0 = fisher(windows, noise, &none, th0);
+    let det3 = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let (d1, d0) = (det3(&f1), f0[0][0] * f0[1][1] - f0[0][1] * f0[1][0]);
+    if !(d1 > 0.0 && d0 > 0.0 && region > 0.0) {
+        return f64::INFINITY;
+    }
+    (c0 - c1) / region - 0.5 * (with.heading_offset_rad / sd).powi(2) + 0.5 * (region * d0 / d1).ln() - sd.ln()
+}
+
 /// Learns the noise model from the residuals of a fit: the floor σ that makes the median
 /// squared standardised residual that of a χ²₁ (0.455), and the tempering λ from the
 /// sandwich inflation of the residuals across windows (`weights_inflation`), but never

@@ -14,10 +14,13 @@ use super::ambiguity::{resolve_rotation, rotate};
 use super::batch::{self, BatchConfig, BatchFit, Loss};
 use super::checks::{check_estimate, disagreement};
 use super::filter::{FilterConfig, ParticleFilter};
+use super::gps_error::{GpsConfig, GpsErrorModel, gps_steps, model_for};
 use super::model::{Likelihood, Moves, Prior};
 use super::motion::{MotionModel, PaperBrownian, RandomWalk, Stationary, walk_spread_m2};
 use super::observe::{Window, WindowOptions, WindowStats, build_windows};
+use super::range::{LineOfPosition, line_of_position};
 use super::resample::Scheme;
+use super::widen::Widening;
 use super::{Estimate, NoiseModel};
 use crate::bearing::BearingRecord;
 use crate::error::{Error, Result};
@@ -76,6 +79,9 @@ pub struct LocateConfig {
     pub heading_offset: bool,
     /// Its prior 1-σ, degrees.
     pub heading_offset_sd_deg: f64,
+    /// Estimate the heading offset even where the bearings do not call for one (by
+    /// default it is estimated only where its Bayes factor says so: [`learn`]).
+    pub heading_offset_always: bool,
     /// Outlier share of the likelihood.
     pub outlier: f64,
     /// A noise model to use instead of learning one.
@@ -86,6 +92,8 @@ pub struct LocateConfig {
     pub loss: Loss,
     /// The paper preset's Gaussian σ, degrees.
     pub paper_sigma_deg: f64,
+    /// The platform's position error ([`super::gps_error`]).
+    pub gps: GpsConfig,
     /// The bearings are known only up to a rotation by a multiple of 360°/`M` (a blind
     /// switch lock cannot tell which dwell is antenna 0): with `M` > 1 the rotation that
     /// the data fit best is found first. 1: no ambiguity.
@@ -105,12 +113,14 @@ impl Default for LocateConfig {
             wedge: false,
             heading_offset: true,
             heading_offset_sd_deg: 10.0,
+            heading_offset_always: false,
             outlier: 0.02,
             noise: None,
             windows: WindowOptions::default(),
             loss: Loss::Huber,
             paper_sigma_deg: 10.0,
             heading_ambiguity: 1,
+            gps: GpsConfig::default(),
         }
     }
 }
@@ -144,12 +154,29 @@ pub struct LocateResult {
     pub updates: u64,
     /// Things worth telling the user.
     pub notes: Vec<String>,
+    /// The platform's position error model used.
+    pub gps: GpsErrorModel,
+    /// The final estimate's line of position from the platform at its time
+    /// ([`super::range`]): where the range is not observed, that line is the answer.
+    pub line: Option<LineOfPosition>,
+    /// The variance per axis its slow part gives the final estimate, m² (each reported
+    /// covariance holds at least that beyond the windows' own: [`super::gps_error::apply_gps`]).
+    pub gps_var_m2: f64,
 }
 
 impl LocateResult {
     /// The final estimate.
     pub fn last(&self) -> Option<&Estimate> {
         self.estimates.last()
+    }
+
+    /// Sets the final estimate's line of position, seen from where `poses` had the
+    /// platform at its time, and says so in the notes where the range is not observed.
+    pub fn set_line(&mut self, poses: &PoseTrack) {
+        self.line = self.last().and_then(|e| poses.position_near(e.t_us).map(|from| line_of_position(e, from)));
+        if let Some(s) = self.line.and_then(|l| l.sentence()) {
+            self.notes.push(s);
+        }
     }
 }
 
@@ -194,7 +221,24 @@ pub fn locate_until(
     check_grid(cfg)?;
     let (windows, stats) = observe(bearings, poses, cfg)?;
     let first_fix = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
-    fuse(windows, stats, first_fix, cfg, Vec::new(), on_step, stop)
+    let span = (windows[0].t_us, windows[windows.len() - 1].t_us);
+    let (gps, from) = model_for(poses, &cfg.gps, span);
+    let notes = if gps.is_none() || cfg.preset == Preset::Paper { Vec::new() } else { vec![gps_note(&gps, from)] };
+    let mut r = fuse(windows, stats, first_fix, cfg, &gps, notes, on_step, stop)?;
+    r.set_line(poses);
+    Ok(r)
+}
+
+/// What the run says about the platform's error model.
+pub(crate) fn gps_note(m: &GpsErrorModel, from: &str) -> String {
+    format!(
+        "platform position error in the ellipse: {:.1} m per axis (from {from}), {:.1} m of it slow \
+         (time constant {:.0} s), {:.1} m the fixes' own white noise (--gps-sd, --gps-correlation)",
+        m.correlated_sd_m.hypot(m.white_sd_m),
+        m.correlated_sd_m,
+        m.correlated_s,
+        m.white_sd_m
+    )
 }
 
 /// The batch fit's configuration for a run: its loss, its heading offset (none for the
@@ -220,11 +264,13 @@ pub(crate) fn check_grid(cfg: &LocateConfig) -> Result<()> {
 /// The windows of a run (in time order) fused: the batch fit and the noise model it
 /// learns, then the filter (or the batch fit alone); `first_fix` is the default centre of
 /// the search square, and `notes` what the caller already has to say.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fuse(
     mut windows: Vec<Window>,
     stats: WindowStats,
     first_fix: (f64, f64),
     cfg: &LocateConfig,
+    gps: &GpsErrorModel,
     mut notes: Vec<String>,
     on_step: &mut dyn FnMut(&Estimate, usize, usize),
     stop: &dyn Fn() -> bool,
@@ -240,10 +286,26 @@ pub(crate) fn fuse(
         rotate(&mut windows, k, cfg.heading_ambiguity);
         notes.push(note);
     }
-    let (noise, fit, region) = learn(&windows, cfg, &bcfg);
-    // Every reported covariance is the region's: the windows' weights are the noise
-    // model's, the ellipse is sized for what the inflation is not known to.
-    let widen = |e: &Estimate| Estimate { cov: e.cov.map(|row| row.map(|c| c * region)), ..*e };
+    let learned = learn(&windows, cfg, &bcfg);
+    let (noise, fit, region) = (learned.noise, learned.fit, learned.region);
+    // The platform's error, propagated at the batch fit (the paper's preset has none).
+    let gps_series = match (&fit, cfg.preset) {
+        (Some(f), Preset::Default) if !gps.is_none() => {
+            let off = learned.heading_offset.then_some(cfg.heading_offset_sd_deg.to_radians());
+            gps_steps(&windows, &noise, [f.east_m, f.north_m, f.heading_offset_rad], off, gps)
+        }
+        _ => Vec::new(),
+    };
+    let gps_var = gps_series.last().map_or(0.0, |x| x.var_m2);
+    let widening = Widening { gps: gps_series, ..learned.widening() };
+    notes.extend(learned.offset_note());
+    // The run's configuration and the batch fit's, with the heading offset as chosen.
+    let cfg = &learned.config(cfg);
+    let bcfg = batch_config(cfg, center);
+    // Every reported covariance is widened (the region's factor: the windows' weights are
+    // the noise model's, the ellipse is sized for what the inflation is not known to; and
+    // the heading-offset model not chosen, as likely as it is).
+    let widen = |e: &Estimate| widening.apply(e);
     if cfg.method == Method::Batch {
         let f = fit.ok_or_else(|| {
             Error::config("the batch fit failed: the bearings do not fix a position (degenerate geometry)")
@@ -261,6 +323,9 @@ pub(crate) fn fuse(
             cloud: vec![],
             updates: 0,
             notes,
+            gps: *gps,
+            gps_var_m2: gps_var,
+            line: None,
         };
         return Ok(r);
     }
@@ -295,6 +360,9 @@ pub(crate) fn fuse(
         cloud,
         updates: pf.updates(),
         notes,
+        gps: *gps,
+        gps_var_m2: gps_var,
+        line: None,
     })
 }
 
@@ -328,14 +396,70 @@ pub(crate) fn too_few_windows(windows: usize, stats: &WindowStats, cfg: &LocateC
     ))
 }
 
+/// What [`learn`] found: the noise model, the batch fit, the factor the reported
+/// covariances take ([`batch::region_widening`]; 1 when the configuration gives the
+/// noise model), and whether the heading offset is estimated.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Learned {
+    /// The noise model.
+    pub noise: NoiseModel,
+    /// The batch fit (of the model chosen).
+    pub fit: Option<BatchFit>,
+    /// The region's widening.
+    pub region: f64,
+    /// Whether the heading offset is estimated: the configuration allows it and, unless
+    /// it says always, the data call for it ([`batch::offset_log_bayes`] above 0).
+    pub heading_offset: bool,
+    /// The log Bayes factor of the offset, where both models were fitted.
+    pub offset_log_bayes: Option<f64>,
+    /// The model not chosen: its fit and posterior probability (equal prior odds).
+    pub other: Option<(BatchFit, f64)>,
+}
+
+impl Learned {
+    /// `cfg` with the heading offset as chosen.
+    pub fn config(&self, cfg: &LocateConfig) -> LocateConfig {
+        LocateConfig { heading_offset: self.heading_offset, ..cfg.clone() }
+    }
+
+    /// What every reported covariance takes beyond the estimator's own (but the
+    /// platform's position error).
+    pub fn widening(&self) -> Widening {
+        Widening { region: self.region, other: self.other, gps: Vec::new() }
+    }
+
+    /// What to tell the user when the offset was left out.
+    pub fn offset_note(&self) -> Option<String> {
+        let lb = self.offset_log_bayes?;
+        (!self.heading_offset).then(|| {
+            format!(
+                "no heading offset estimated: the bearings do not call for one (log Bayes factor {lb:.1} against it; \
+                 --heading-offset-always estimates it anyway)"
+            )
+        })
+    }
+}
+
 /// The noise model and the batch fit: the fit learns the noise model from its residuals
 /// (twice: the floor changes the weights, the weights change the fit), unless `cfg`
 /// gives one. The paper's preset has neither (no floor, no tempering, no outliers).
-/// Third, the factor the reported covariances take ([`batch::region_widening`]; 1 when
-/// `cfg` gives the noise model).
-pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> (NoiseModel, Option<BatchFit>, f64) {
+///
+/// Then the heading offset's model selection: where `cfg` lets the offset be estimated
+/// (and does not ask for it always), the fit is made again with none, and the offset is
+/// kept only where its Bayes factor is above 1 ([`batch::offset_log_bayes`]). Learned
+/// where the data do not call for it, the offset trades against the position along a far
+/// tag's line: on a walk and a boat's straight leg with the tag 500 m off, it cost 5–30 m
+/// where the geometry without it gave 1–7 m.
+pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) -> Learned {
     if cfg.preset == Preset::Paper {
-        return (PAPER_NOISE, None, 1.0);
+        return Learned {
+            noise: PAPER_NOISE,
+            fit: None,
+            region: 1.0,
+            heading_offset: false,
+            offset_log_bayes: None,
+            other: None,
+        };
     }
     let base = NoiseModel { outlier: cfg.outlier, ..NoiseModel::default() };
     let mut noise = cfg.noise.unwrap_or(base);
@@ -356,7 +480,37 @@ pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) 
             region = batch::region_widening(windows, [f.east_m, f.north_m, f.heading_offset_rad], &noise, bcfg.loss);
         }
     }
-    (noise, fit, region)
+    let mut out =
+        Learned { noise, fit, region, heading_offset: bcfg.heading_offset, offset_log_bayes: None, other: None };
+    if bcfg.heading_offset
+        && !cfg.heading_offset_always
+        && let Some(f1) = &fit
+    {
+        let none = BatchConfig { heading_offset: false, ..*bcfg };
+        if let Some(f0) = batch::fit(windows, &noise, &none) {
+            let lb = batch::offset_log_bayes(windows, &noise, bcfg, f1, &f0, region.max(1.0));
+            out.offset_log_bayes = Some(lb);
+            // The probability of the model not chosen, at even prior odds. (Odds of 1:3
+            // against an offset, the heading taken as right unless the bearings show
+            // otherwise, dropped the figure-8's real 3° offset more often: its coverage
+            // fell from 0.82 to 0.70.)
+            let w = 1.0 / (1.0 + lb.abs().min(700.0).exp());
+            // A fit whose covariance is not positive (information too near singular to
+            // invert) is no credible alternative.
+            let credible = |f: &BatchFit| {
+                let c = f.cov_en();
+                c[0][0] > 0.0 && c[1][1] > 0.0 && c[0][0] * c[1][1] > c[0][1] * c[0][1] && c[0][0].is_finite()
+            };
+            if lb < 0.0 {
+                out.heading_offset = false;
+                out.fit = Some(f0);
+                out.other = credible(f1).then_some((*f1, w));
+            } else {
+                out.other = credible(&f0).then_some((f0, w));
+            }
+        }
+    }
+    out
 }
 
 /// How much better the bearings must fit as world azimuths than as bearings relative to
@@ -386,8 +540,8 @@ pub fn world_frame_hint(
     let floor = |poses: &PoseTrack| -> Option<f64> {
         let (w, _) = observe(bearings, poses, &cfg).ok()?;
         let center = cfg.grid_center_en.unwrap_or((0.0, 0.0));
-        let (noise, fit, _) = learn(&w, &cfg, &batch_config(&cfg, center));
-        fit.map(|_| noise.floor_rad.to_degrees())
+        let l = learn(&w, &cfg, &batch_config(&cfg, center));
+        l.fit.map(|_| l.noise.floor_rad.to_degrees())
     };
     let (rel, world) = (floor(relative)?, floor(north)?);
     (rel > 5.0 && world * WORLD_FRAME_RATIO < rel).then(|| {

@@ -1,8 +1,10 @@
 //! The localizer for inputs that are still growing (`pddf locate --follow`).
 
-use super::locate::{LocateConfig, Preset, batch_config, batch_estimate, filter_setup, learn, paper_windows};
+use super::gps_error::GpsStep;
+use super::locate::{Learned, LocateConfig, Preset, batch_config, batch_estimate, filter_setup, learn, paper_windows};
 use super::model::Prior;
 use super::observe::{Window, pool_windows};
+use super::widen::Widening;
 use super::{Estimate, NoiseModel, ParticleFilter};
 use crate::bearing::BearingRecord;
 use crate::gps::PoseTrack;
@@ -41,8 +43,11 @@ pub struct Online {
     /// The noise model the filter runs with, once it has started, and whether it was
     /// learned from the bearings (not a fixed model).
     noise: Option<(NoiseModel, bool)>,
-    /// The factor every covariance is widened by (the batch fit's region widening).
-    region: f64,
+    /// What every covariance is widened by (the batch fit's region widening, the
+    /// heading-offset model not chosen).
+    widening: Widening,
+    /// The newest filter step as the filter made it, before [`Widening::apply`].
+    last_raw: Option<Estimate>,
     /// Every window since the start, while the noise model is still to be learned again.
     kept: Vec<Window>,
     /// The data span (s) at which it is learned next.
@@ -72,7 +77,8 @@ impl Online {
             pending: Vec::new(),
             early: Vec::new(),
             noise: None,
-            region: 1.0,
+            widening: Widening::default(),
+            last_raw: None,
             kept: Vec::new(),
             next_learn_s: Self::RELEARN_FACTOR * Self::START_S,
         }
@@ -106,7 +112,7 @@ impl Online {
         self.pending.clear();
         self.early.clear();
         self.noise = None;
-        self.region = 1.0;
+        self.widening = Widening::default();
         self.kept.clear();
         self.next_learn_s = Self::RELEARN_FACTOR * Self::START_S;
     }
@@ -206,17 +212,33 @@ impl Online {
     /// otherwise.
     pub fn shown(&self, newest: &Estimate) -> Estimate {
         let Some(pf) = &self.pf else { return *newest };
-        let raw = Estimate { cov: newest.cov.map(|row| row.map(|c| c / self.region)), ..*newest };
+        let raw = match self.last_raw {
+            Some(r) if r.t_us == newest.t_us && r.east_m == newest.east_m && r.north_m == newest.north_m => r,
+            _ => self.widening.remove(newest),
+        };
         match pf.at_mode_of_history(&raw) {
-            Some(m) => Estimate { cov: m.cov.map(|row| row.map(|c| c * self.region)), ..m },
+            Some(m) => self.widening.apply(&m),
             None => *newest,
         }
     }
 
-    /// One filter step, its covariance widened by the region's factor.
+    /// One filter step, its covariance widened ([`Widening`]).
     fn step(&mut self, w: &Window) -> Estimate {
         let e = self.pf.as_mut().expect("started").step(w);
-        Estimate { cov: e.cov.map(|row| row.map(|c| c * self.region)), ..e }
+        self.last_raw = Some(e);
+        self.widening.apply(&e)
+    }
+
+    /// The platform's position error over `windows` ([`super::gps_error`]), as `locate`
+    /// adds it; afterwards the last value stands until the next learning.
+    fn gps_series(&self, windows: &[Window], poses: &PoseTrack, l: &Learned) -> Vec<GpsStep> {
+        let (Some(f), Some(a), Some(b)) = (l.fit, windows.first(), windows.last()) else { return Vec::new() };
+        let (m, _) = super::gps_error::model_for(poses, &self.cfg.gps, (a.t_us, b.t_us));
+        if m.is_none() {
+            return Vec::new();
+        }
+        let off = l.heading_offset.then_some(self.cfg.heading_offset_sd_deg.to_radians());
+        super::gps_error::gps_steps(windows, &l.noise, [f.east_m, f.north_m, f.heading_offset_rad], off, &m)
     }
 
     /// Starts the filter when the windows so far allow (see [`Online`]), or at once when
@@ -238,26 +260,31 @@ impl Online {
     fn start(&mut self, windows: &[Window], poses: &PoseTrack, fallback: bool) -> bool {
         let (fe, fn_) = poses.fixes_en().next().map(|(_, e, n)| (e, n)).unwrap_or((0.0, 0.0));
         let center = self.cfg.grid_center_en.unwrap_or((fe, fn_));
-        let (noise, region, learned) = if self.cfg.preset == Preset::Paper {
-            (super::locate::PAPER_NOISE, 1.0, false)
+        // The filter's configuration: the heading offset as the batch fit chose it.
+        let (noise, widening, learned, run) = if self.cfg.preset == Preset::Paper {
+            (super::locate::PAPER_NOISE, Widening::default(), false, self.cfg.clone())
         } else {
             let bcfg = batch_config(&self.cfg, center);
-            let (noise, fit, region) = learn(windows, &self.cfg, &bcfg);
-            let fits = fit.is_some_and(|f| {
-                let e = batch_estimate(&f, windows, &noise, self.cfg.motion);
+            let l = learn(windows, &self.cfg, &bcfg);
+            let fits = l.fit.is_some_and(|f| {
+                let e = batch_estimate(&f, windows, &l.noise, self.cfg.motion);
                 super::checks::check_estimate(&e, center, self.cfg.grid_size_m, "").is_ok()
             });
             match (fits, fallback) {
-                (true, _) => (noise, region.max(1.0), true),
-                (false, true) => (Self::NOISE, 1.0, false),
+                (true, _) => {
+                    let w = l.widening();
+                    let gps = self.gps_series(windows, poses, &l);
+                    (l.noise, Widening { region: w.region.max(1.0), gps, ..w }, true, l.config(&self.cfg))
+                }
+                (false, true) => (Self::NOISE, Widening::default(), false, self.cfg.clone()),
                 (false, false) => return false,
             }
         };
         let prior = Prior::Grid { east_m: center.0, north_m: center.1, size_m: self.cfg.grid_size_m };
-        let (fcfg, motion) = filter_setup(&self.cfg, prior);
+        let (fcfg, motion) = filter_setup(&run, prior);
         self.pf = Some(ParticleFilter::new(fcfg, noise, motion));
         self.noise = Some((noise, learned));
-        self.region = region;
+        self.widening = widening;
         true
     }
 }
@@ -329,6 +356,9 @@ mod tests {
     /// Monte-Carlo noise of two filters' means) at 98 % of the sampled times (measured:
     /// all but two of 150, both on a line before 25 s, at 2.2×, where the range is barely
     /// observed yet); its 95 % ellipse holding the truth at 90–98 % of them (145 of 150).
+    /// Both estimate the heading offset throughout: left to choose, each chooses from the
+    /// windows it learned from, and the online localizer keeps its choice until it learns
+    /// again (up to 1.5× the span later), while `locate` chooses from every row.
     #[test]
     fn the_online_estimate_keeps_up_with_locate_from_15_s() {
         use crate::localize::job::Search;
@@ -356,7 +386,10 @@ mod tests {
                 let sv = simulate_survey(&s);
                 let poses = PoseTrack::new(&sv.track, &TrackOptions::default(), "sim").unwrap();
                 let cfg = Search::default()
-                    .apply(&LocateConfig { particles: 5000, seed, ..Default::default() }, &poses)
+                    .apply(
+                        &LocateConfig { particles: 5000, seed, heading_offset_always: true, ..Default::default() },
+                        &poses,
+                    )
                     .unwrap();
                 let (lat, lon) = sv.frame.latlon(te, tn);
                 let truth = poses.frame.en(lat, lon);

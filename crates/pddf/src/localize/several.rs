@@ -185,7 +185,11 @@ pub fn locate_several(
     on_step: &mut dyn FnMut(&Estimate, usize, usize),
     stop: &dyn Fn() -> bool,
 ) -> Result<SeveralResult> {
-    let mut cfg = p.config.clone();
+    // Each platform's offset is aligned against the first's, and the first's kept: the
+    // choice of one platform's model ([`super::locate::learn`]) is not made for several
+    // (left to choose, two vehicles with 3° and −4° mounting biases dropped the common
+    // offset, and their 95 % ellipses held the tag in half of the runs).
+    let mut cfg = LocateConfig { heading_offset_always: true, ..p.config.clone() };
     check_grid(&cfg)?;
     if cfg.preset == Preset::Paper && p.platforms.len() + p.stations.len() > 1 {
         return Err(Error::config("the paper's preset has one platform: several platforms or stations need ours"));
@@ -227,9 +231,20 @@ pub fn locate_several(
         (0..2).for_each(|i| (0..2).for_each(|j| e.cov[i][j] += extra[i][j]));
         e
     };
-    let mut result = fuse(windows, stats, first_fix, &cfg, notes, &mut |e, i, n| on_step(&widen(e), i, n), stop)?;
+    // The first platform's receiver (towers stand still: their place is surveyed once).
+    let gps = match p.platforms.first() {
+        Some(pl) => {
+            let span = (windows[0].t_us, windows[windows.len() - 1].t_us);
+            super::gps_error::model_for(&pl.poses, &cfg.gps, span).0
+        }
+        None => super::gps_error::GpsErrorModel::none(),
+    };
+    let mut result = fuse(windows, stats, first_fix, &cfg, &gps, notes, &mut |e, i, n| on_step(&widen(e), i, n), stop)?;
     // What the relative offsets' uncertainty adds, which the aligned windows cannot show.
     result.estimates.iter_mut().for_each(|e| *e = widen(e));
+    if let Some(pl) = p.platforms.first() {
+        result.set_line(&pl.poses);
+    }
     let noise_groups = priors.iter().map(|q| q.noise_group).collect();
     Ok(SeveralResult { result, alignment, names, noise_groups })
 }

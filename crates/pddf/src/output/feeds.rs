@@ -287,6 +287,7 @@ mod tests {
             major_m: 30.0,
             minor_m: 10.0,
             orientation_deg: 45.0,
+            line: None,
         };
         let e = cot_estimate("fox cub", &ev, sent);
         assert!(e.contains("lat=\"52.0010000\"") && e.contains("ce=\"30.0\""), "{e}");

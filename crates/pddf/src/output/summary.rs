@@ -125,6 +125,45 @@ pub struct RunSummary {
     /// A run over several platforms or stations: each one, in order (absent for one).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub platforms: Vec<PlatformSummary>,
+    /// Whether the range is observed, and where it is not, the line of position.
+    pub range: Option<RangeSummary>,
+    /// The platform's position error put into the ellipse.
+    pub gps: GpsSummary,
+}
+
+/// The final estimate's range ([`crate::localize::range`]), seen from the platform at
+/// the estimate's time.
+#[derive(Debug, Clone, Serialize)]
+pub struct RangeSummary {
+    /// Whether the bearings fix the distance as well as the direction.
+    pub range_observed: bool,
+    /// Where the platform was, degrees.
+    pub from_lat_deg: f64,
+    pub from_lon_deg: f64,
+    /// The line from there through the estimate, degrees from true north.
+    pub line_bearing_deg: f64,
+    /// The estimate's distance along it, and the 95 % ellipse's stretch of it, m.
+    pub range_m: f64,
+    pub range_min_m: f64,
+    pub range_max_m: f64,
+    /// Where the range is not observed: the leg that would fix it, its length (m) and
+    /// the two headings square to the line (degrees).
+    pub fixing_leg_m: Option<f64>,
+    pub fixing_headings_deg: Option<[f64; 2]>,
+    /// In words, where the range is not observed.
+    pub sentence: Option<String>,
+}
+
+/// The platform's position error in the ellipse ([`crate::localize::gps_error`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct GpsSummary {
+    /// The slow part's 1-σ per axis (m) and time constant (s).
+    pub slow_sd_m: f64,
+    pub correlation_s: f64,
+    /// The fixes' own white noise per axis, m (in the bearings' noise already).
+    pub white_sd_m: f64,
+    /// The variance per axis the slow part gives the final estimate, m².
+    pub var_m2: f64,
 }
 
 /// One platform or station of a run over several ([`crate::localize::several`]).
@@ -253,6 +292,28 @@ impl RunSummary {
             truth: None,
             crlb: None,
             platforms: Vec::new(),
+            range: r.line.map(|l| {
+                let (from_lat_deg, from_lon_deg) = frame.latlon(l.from_en.0, l.from_en.1);
+                let leg = l.fixing_leg();
+                RangeSummary {
+                    range_observed: l.range_observed,
+                    from_lat_deg,
+                    from_lon_deg,
+                    line_bearing_deg: l.line_bearing_deg,
+                    range_m: l.range_m,
+                    range_min_m: l.range_min_m,
+                    range_max_m: l.range_max_m,
+                    fixing_leg_m: leg.map(|x| x.0),
+                    fixing_headings_deg: leg.map(|x| [x.1, x.2]),
+                    sentence: l.sentence(),
+                }
+            }),
+            gps: GpsSummary {
+                slow_sd_m: r.gps.correlated_sd_m,
+                correlation_s: r.gps.correlated_s,
+                white_sd_m: r.gps.white_sd_m,
+                var_m2: r.gps_var_m2,
+            },
         })
     }
 }

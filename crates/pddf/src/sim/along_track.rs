@@ -134,27 +134,45 @@ pub fn survey_along(track: &Track, minutes: f64, side_m: f64, seed: u64) -> Resu
     Ok(AlongTrack { track: sub, relative, world, tag_en: tag })
 }
 
-/// pddf against the reference on one [`survey_along`]: `(pddf's error, the reference's
-/// error)` in metres, each the final estimate's distance from the tag. pddf reads the
+/// pddf against the reference on one [`survey_along`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Versus {
+    /// pddf's error, m: its final estimate's distance from the tag.
+    pub ours_m: f64,
+    /// The reference's, m.
+    pub reference_m: f64,
+    /// Whether pddf's 95 % ellipse holds the tag.
+    pub inside: bool,
+    /// Whether pddf found the range unobserved ([`crate::localize::range`]).
+    pub range_unobserved: bool,
+}
+
+/// pddf against the reference on one [`survey_along`] ([`Versus`]). pddf reads the
 /// relative bearings with the track as a user's run would (the file's heading, or the
 /// course over ground where it has none), searching the region `pddf locate` derives from
 /// the track; the reference is the batch fit of the world azimuths, given the true heading
 /// and no heading offset to learn. `label` names the track in messages.
-pub fn against_reference(survey: &AlongTrack, label: &str, particles: usize, seed: u64) -> Result<(f64, f64)> {
+pub fn against_reference(survey: &AlongTrack, label: &str, particles: usize, seed: u64) -> Result<Versus> {
     let poses = PoseTrack::new(&survey.track, &TrackOptions::default(), label)?;
     let (center, size) = crate::localize::checks::search_region(&poses);
     let cfg = LocateConfig { particles, seed, grid_center_en: Some(center), grid_size_m: size, ..Default::default() };
     let tag = survey.tag_en;
-    let err = |r: &LocateResult| -> Result<f64> {
-        let e = r.last().ok_or_else(|| Error::config(format!("{label}: no estimate")))?;
-        Ok((e.east_m - tag.0).hypot(e.north_m - tag.1))
+    let last = |r: &LocateResult| -> Result<crate::localize::Estimate> {
+        r.last().copied().ok_or_else(|| Error::config(format!("{label}: no estimate")))
     };
-    let ours = err(&locate(&survey.relative, &poses, &cfg, &mut |_, _, _| {})?)?;
+    let ours = locate(&survey.relative, &poses, &cfg, &mut |_, _, _| {})?;
+    let e = last(&ours)?;
     let north = TrackOptions { heading: HeadingMode::North, ..Default::default() };
     let wposes = PoseTrack::new(&survey.track, &north, label)?;
     let refc = LocateConfig { method: Method::Batch, heading_offset: false, ..cfg };
-    let reference = err(&locate(&survey.world, &wposes, &refc, &mut |_, _, _| {})?)?;
-    Ok((ours, reference))
+    let r = last(&locate(&survey.world, &wposes, &refc, &mut |_, _, _| {})?)?;
+    let (dx, dy) = (e.east_m - tag.0, e.north_m - tag.1);
+    Ok(Versus {
+        ours_m: dx.hypot(dy),
+        reference_m: (r.east_m - tag.0).hypot(r.north_m - tag.1),
+        inside: crate::localize::Ellipse::contains(&e.cov, 0.95, dx, dy),
+        range_unobserved: ours.line.is_some_and(|l| !l.range_observed),
+    })
 }
 
 /// The clock offset recovered on one [`survey_along`]: the bearings' stamps moved by

@@ -139,6 +139,11 @@ pub struct Run {
     pub inside: bool,
     /// Semi-major axis of the 95 % ellipse, m.
     pub major_m: f64,
+    /// Whether the run found the range observed ([`crate::localize::range`]), and where
+    /// not, whether the truth lies on its line's stretch (within the 95 % ellipse across
+    /// the line, between its nearest and furthest range).
+    pub range_observed: bool,
+    pub on_line: bool,
 }
 
 /// A case's summary over its runs.
@@ -198,6 +203,18 @@ pub fn run_once(case: &Case, seed: u64, cfg: &LocateConfig) -> Result<Run> {
         crlb_m,
         inside: Ellipse::contains(&e.cov, 0.95, dx, dy),
         major_m: e.ellipse95().major_m,
+        range_observed: r.line.is_none_or(|l| l.range_observed),
+        on_line: r.line.is_some_and(|l| {
+            let (te_, tn_) = (te - l.from_en.0, tn - l.from_en.1);
+            let range = te_.hypot(tn_);
+            let off = crate::angle::diff_deg(te_.atan2(tn_).to_degrees(), l.line_bearing_deg).to_radians() * range;
+            let across = {
+                let th = l.line_bearing_deg.to_radians();
+                let u = (th.cos(), -th.sin());
+                (u.0 * u.0 * e.cov[0][0] + 2.0 * u.0 * u.1 * e.cov[0][1] + u.1 * u.1 * e.cov[1][1]).sqrt()
+            };
+            (l.range_min_m..=l.range_max_m).contains(&range) && off.abs() <= 2.45 * across
+        }),
     })
 }
 

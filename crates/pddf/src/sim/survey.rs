@@ -412,6 +412,8 @@ fn record_fix(
     let (fe, fn_) = (pe + s.gps_noise_m * g.sample(rng), pn + s.gps_noise_m * g.sample(rng));
     let (lat, lon) = frame.latlon(fe, fn_);
     track.fixes.push(Fix { timestamp_us: at.t_us, lat_deg: lat, lon_deg: lon, alt_m: Some(0.0) });
+    // The simulated receiver states its error, as one writing GST would: white, no slow part.
+    track.fix_sd_m.push((at.t_us, s.gps_noise_m));
     if s.write_heading {
         let h = wrap_360(at.heading.to_degrees() + s.heading_noise_deg * g.sample(rng));
         track.headings.push(HeadingSample { timestamp_us: at.t_us, heading_deg: h });

@@ -174,6 +174,20 @@ pub struct LocateArgs {
     /// mounted a few degrees off, a compass error); take the heading as exact.
     #[arg(long)]
     pub no_heading_offset: bool,
+    /// Estimate the heading offset even where the bearings do not call for one (by
+    /// default a batch fit without it is compared, and the offset kept only where its
+    /// Bayes factor is above 1).
+    #[arg(long, conflicts_with = "no_heading_offset")]
+    pub heading_offset_always: bool,
+    /// The GPS receiver's error, 1-σ per axis in metres, put into every ellipse (default:
+    /// the track's own, from NMEA GST or GGA HDOP, GPX hdop/pdop or a CSV h_accuracy_m or
+    /// hdop column; else 2.12 m, a consumer receiver's 2.5 m CEP). 0 leaves it out.
+    #[arg(long, value_parser = finite_in(0.0, 1000.0))]
+    pub gps_sd: Option<f64>,
+    /// The time constant of the GPS error's slow part, seconds (the fixes' own white noise
+    /// is measured from them; the rest of --gps-sd drifts this slowly).
+    #[arg(long, default_value_t = 120.0, value_parser = finite_in(0.001, 1e7))]
+    pub gps_correlation: f64,
     /// How far off the heading may plausibly be (1-σ of the heading offset), degrees.
     #[arg(long, default_value_t = 10.0, value_parser = finite_in(0.0, 180.0))]
     pub heading_offset_sd: f64,

@@ -18,6 +18,7 @@ use pddf::gps::pose::HeadingMode;
 use pddf::localize::batch::Loss;
 use pddf::localize::job::{LocateJob, Said, Search};
 use pddf::localize::locate::{LocateConfig, LocateResult, Method, Motion, Preset, locate_until};
+use pddf::localize::range::line_of_position;
 use pddf::output::{ESTIMATES_HEADER, write_estimate, write_estimate_json};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -75,6 +76,8 @@ pub(super) fn locate_config(a: &LocateArgs) -> Result<LocateConfig> {
         wedge: a.wedge,
         heading_offset: !a.no_heading_offset,
         heading_offset_sd_deg: a.heading_offset_sd,
+        heading_offset_always: a.heading_offset_always,
+        gps: pddf::localize::gps_error::GpsConfig { sd_m: a.gps_sd, correlation_s: a.gps_correlation },
         loss: match a.loss {
             LossArg::Andrews => Loss::Andrews,
             LossArg::Huber => Loss::Huber,
@@ -177,7 +180,7 @@ pub fn execute(job: &LocateJob, outs: &Outputs, quiet: bool) -> Result<Located> 
         Said::Note(n) if !quiet => eprintln!("pddf: {n}"),
         Said::Note(_) => {}
     })?;
-    let mut w = EstimateWriter::create(outs, p.poses.frame)?;
+    let mut w = EstimateWriter::create(outs, p.poses.clone())?;
     let t0 = std::time::Instant::now();
     let r = locate_until(&p.bearings, &p.poses, &p.config, &mut |e, i, n| w.step(e, i, n), &crate::interrupted)?;
     let out = w.finish()?;
@@ -198,30 +201,33 @@ pub fn execute(job: &LocateJob, outs: &Outputs, quiet: bool) -> Result<Located> 
 pub(super) struct EstimateWriter {
     out: AtomicFile,
     json: bool,
-    frame: pddf::geo::LocalFrame,
+    /// The platform's poses: each row's line of position is seen from where it was.
+    poses: pddf::gps::PoseTrack,
     werr: Option<std::io::Error>,
     pb: indicatif::ProgressBar,
 }
 
 impl EstimateWriter {
     /// Opens the estimates output of `outs` (standard output without one), header written.
-    pub(super) fn create(outs: &Outputs, frame: pddf::geo::LocalFrame) -> Result<EstimateWriter> {
+    pub(super) fn create(outs: &Outputs, poses: pddf::gps::PoseTrack) -> Result<EstimateWriter> {
         let pb = crate::progress::count_bar(0, "locating");
         let mut out = AtomicFile::create(outs.estimates.as_deref().unwrap_or(Path::new("-")))?;
         let json = outs.format == FormatArg::Jsonl;
         if !json {
             writeln!(out, "{ESTIMATES_HEADER}")?;
         }
-        Ok(EstimateWriter { out, json, frame, werr: None, pb })
+        Ok(EstimateWriter { out, json, poses, werr: None, pb })
     }
 
     /// Writes estimate `i` of `n`; the first write error is kept for [`Self::finish`].
     pub(super) fn step(&mut self, e: &pddf::localize::Estimate, i: usize, n: usize) {
+        let lop = self.poses.position_near(e.t_us).map(|from| line_of_position(e, from));
+        let frame = &self.poses.frame;
         if self.werr.is_none()
             && let Err(x) = if self.json {
-                write_estimate_json(&mut self.out, &self.frame, e).and_then(|_| self.out.flush())
+                write_estimate_json(&mut self.out, frame, e, lop.as_ref()).and_then(|_| self.out.flush())
             } else {
-                write_estimate(&mut self.out, &self.frame, e)
+                write_estimate(&mut self.out, frame, e, lop.as_ref())
             }
         {
             self.werr = Some(x);

@@ -73,7 +73,14 @@ pub fn report(cfg: &LocateConfig, crlb: bool, l: &Located, summary: Option<&Path
             ..Default::default()
         };
         let at = truth.map(|(x, y)| [x, y, 0.0]).unwrap_or([e.east_m, e.north_m, e.heading_offset_rad]);
-        s.crlb = Some(batch::crlb(&r.windows, &r.noise, &bcfg, at).map(|c| CrlbSummary::of(&c, truth.is_some())));
+        // The bound of the bearings, plus what the platform's slow position error adds
+        // (which no estimator of the tag from these bearings can take out).
+        let g = r.gps_var_m2;
+        s.crlb = Some(batch::crlb(&r.windows, &r.noise, &bcfg, at).map(|mut c| {
+            c[0][0] += g;
+            c[1][1] += g;
+            CrlbSummary::of(&c, truth.is_some())
+        }));
     }
     for n in &s.notes {
         eprintln!("pddf: note: {n}");

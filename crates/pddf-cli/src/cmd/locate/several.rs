@@ -101,7 +101,8 @@ pub fn run(a: &LocateArgs) -> Result<()> {
     if p.platforms.is_empty() {
         return walking_series(a, &p, &outs, truth_ll);
     }
-    let mut w = EstimateWriter::create(&outs, p.frame)?;
+    // Each row's line of position is seen from the first platform.
+    let mut w = EstimateWriter::create(&outs, p.platforms[0].poses.clone())?;
     let t0 = std::time::Instant::now();
     let r = locate_several(&p, &mut |e, i, n| w.step(e, i, n), &crate::interrupted)?;
     let out = w.finish()?;

@@ -174,7 +174,8 @@ impl<'a> Pipeline<'a> {
         if !pddf::output::is_finite_estimate(e) {
             return;
         }
-        let (ev, ring) = EstimateEvent::of(e, &poses.frame);
+        let line = poses.position_near(e.t_us).map(|from| pddf::localize::range::line_of_position(e, from));
+        let (ev, ring) = EstimateEvent::of(e, &poses.frame, line.as_ref());
         let cloud = online.map(|o| o.cloud(hub::CLOUD_POINTS)).unwrap_or_default();
         let cloud = cloud.into_iter().map(|p| hub::lonlat(&poses.frame, p)).collect();
         let noise = match online.and_then(|o| o.noise()) {

@@ -69,6 +69,49 @@ pub struct EstimateEvent {
     pub major_m: f64,
     pub minor_m: f64,
     pub orientation_deg: f64,
+    /// Where the range is not observed: the line of position that is the answer
+    /// ([`crate::localize::range`]); `None` where the range is observed.
+    pub line: Option<LineEvent>,
+}
+
+/// A line of position for the page: from the platform, at a bearing, the stretch the
+/// 95 % ellipse spans, and the leg that would fix the range.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct LineEvent {
+    /// Degrees clockwise from true north.
+    pub bearing_deg: f64,
+    /// The stretch, m from the platform.
+    pub range_min_m: f64,
+    pub range_max_m: f64,
+    /// The platform, and the stretch's ends, [lon, lat].
+    pub from: [f64; 2],
+    pub near: [f64; 2],
+    pub far: [f64; 2],
+    /// The fixing leg's length, m, and its two headings square to the line, degrees.
+    pub leg_m: f64,
+    pub leg_headings_deg: [f64; 2],
+}
+
+impl LineEvent {
+    /// `l` in `frame`; `None` where its range is observed (or its stretch has no end).
+    pub fn of(l: &crate::localize::range::LineOfPosition, frame: &crate::geo::LocalFrame) -> Option<LineEvent> {
+        let (leg_m, a, b) = l.fixing_leg()?;
+        if !l.range_max_m.is_finite() {
+            return None;
+        }
+        let th = l.line_bearing_deg.to_radians();
+        let at = |r: f64| lonlat(frame, (l.from_en.0 + r * th.sin(), l.from_en.1 + r * th.cos()));
+        Some(LineEvent {
+            bearing_deg: round2(l.line_bearing_deg),
+            range_min_m: round2(l.range_min_m),
+            range_max_m: round2(l.range_max_m),
+            from: lonlat(frame, l.from_en),
+            near: at(l.range_min_m),
+            far: at(l.range_max_m),
+            leg_m: round2(leg_m),
+            leg_headings_deg: [round2(a), round2(b)],
+        })
+    }
 }
 
 impl BearingEvent {
@@ -97,8 +140,13 @@ impl BearingEvent {
 }
 
 impl EstimateEvent {
-    /// Estimate `e` in `frame`, with its 95 % ellipse as a ring of [lon, lat].
-    pub fn of(e: &crate::localize::Estimate, frame: &crate::geo::LocalFrame) -> (Self, Vec<[f64; 2]>) {
+    /// Estimate `e` in `frame`, with its 95 % ellipse as a ring of [lon, lat], and its line
+    /// of position where the range is not observed.
+    pub fn of(
+        e: &crate::localize::Estimate,
+        frame: &crate::geo::LocalFrame,
+        line: Option<&crate::localize::range::LineOfPosition>,
+    ) -> (Self, Vec<[f64; 2]>) {
         let el = e.ellipse95();
         let (lat, lon) = frame.latlon(e.east_m, e.north_m);
         let ring = crate::output::ellipse_ring(e, &el, 72).into_iter().map(|p| lonlat(frame, p)).collect();
@@ -111,6 +159,7 @@ impl EstimateEvent {
             major_m: round2(el.major_m),
             minor_m: round2(el.minor_m),
             orientation_deg: round2(el.orientation_deg),
+            line: line.and_then(|l| LineEvent::of(l, frame)),
         };
         (ev, ring)
     }
@@ -178,7 +227,8 @@ pub struct TagLive {
 pub struct Guidance {
     /// Whether to show "go …": the 95 % ellipse's semi-major axis is at most
     /// [`Guidance::READY_M`] or half the distance (then the way is known to within about
-    /// 30°). Before that the page says "not yet".
+    /// 30°), and the range is observed. Before that the page says "not yet" (or, with a
+    /// line of position, where the tag is on it and which leg would fix the range).
     pub ready: bool,
     /// Distance to the estimate, m.
     pub distance_m: f64,
@@ -203,7 +253,7 @@ impl Guidance {
         let az = crate::angle::wrap_360(de.atan2(dn).to_degrees());
         let r2 = |x: f64| (x * 10.0).round() / 10.0;
         Guidance {
-            ready: e.major_m.is_finite() && (e.major_m <= Self::READY_M || e.major_m <= 0.5 * d),
+            ready: e.line.is_none() && e.major_m.is_finite() && (e.major_m <= Self::READY_M || e.major_m <= 0.5 * d),
             distance_m: r2(d),
             toward_deg: r2(az),
             from_bow_deg: r2(crate::angle::wrap_360(az - pose.heading_deg)),

@@ -642,6 +642,7 @@ mod tests {
             major_m,
             minor_m: 1.0,
             orientation_deg: 0.0,
+            line: None,
         };
         let g = Guidance::of(&at(100.0, 30.0), &pose);
         assert!(g.ready && (g.distance_m - 100.0).abs() < 0.5 && g.toward_deg.abs() < 0.1, "{g:?}");
