@@ -101,7 +101,15 @@ fn locate_filter_batch_and_paper_on_a_circle() {
     let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
     assert_eq!(last[0], e["timestamp_us"].to_string());
     assert!((last[3].parse::<f64>().unwrap() - e["east_m"].as_f64().unwrap()).abs() < 1e-3);
-    assert!(csv.starts_with("timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess\n"));
+    // DESIGN.md's nine columns in their places, then the line of position's four.
+    assert!(csv.starts_with(
+        "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess,\
+         range_observed,line_bearing_deg,range_min_m,range_max_m\n"
+    ));
+    assert_eq!(last.len(), 13, "{last:?}");
+    assert_eq!(last[9], "1", "a survey around the tag observes its range: {last:?}");
+    assert_eq!(s["range"]["range_observed"], true, "{s}");
+    assert!(s["gps"]["var_m2"].as_f64().is_some(), "{s}");
     assert!(csv.lines().count() > 100 && !csv.contains("NaN"));
     assert!(std::fs::metadata(&map).unwrap().len() > 10_000);
     assert!(dir.path().join("map-error.png").exists());
@@ -177,8 +185,10 @@ fn json_lines_carry_the_same_estimates_as_the_csv() {
     let lines: Vec<serde_json::Value> =
         std::fs::read_to_string(jsonl).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(rows.len(), lines.len());
-    let last: Vec<f64> = rows.last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    // (The line of position's columns are empty where the range is observed.)
+    let last: Vec<f64> = rows.last().unwrap().split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
     let j = lines.last().unwrap();
+    assert_eq!(j["range_observed"].as_bool(), Some(last[9] == 1.0), "{j}");
     assert_eq!(j["timestamp_us"].as_i64().unwrap(), last[0] as i64);
     assert!((j["east_m"].as_f64().unwrap() - last[3]).abs() < 1e-3);
     assert!((j["north_m"].as_f64().unwrap() - last[4]).abs() < 1e-3);
@@ -523,4 +533,59 @@ fn stray_fixes_are_left_out_in_every_format() {
             assert!(err.contains(&name) && err.contains("left out"), "{fmt} {kind} at {line}: no warning: {err}");
         }
     }
+}
+
+/// A tag 2 km off a 200 m line, the heading taken as exact: the range is not observed,
+/// and every output says so. The estimates CSV's last row gives the line (its bearing
+/// from the platform, the stretch that holds the tag), the summary the same with the
+/// leg that would fix it, the note the sentence; the truth lies on the stretch.
+#[test]
+fn a_far_tag_is_a_line_of_position_in_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(
+        dir.path(),
+        "far",
+        &["--path", "line", "--path-size", "200", "--tag", "0,2000", "--duration", "140", "--seed", "7"],
+    );
+    let est = dir.path().join("est.csv");
+    let sum = dir.path().join("run.json");
+    let out = pddf()
+        .args(["locate", "--method", "batch", "--no-heading-offset", "--summary"])
+        .arg(&sum)
+        .arg("--bearings")
+        .arg(f(&b, "bearings.csv"))
+        .arg("--track")
+        .arg(f(&b, "track.csv"))
+        .arg("--truth")
+        .arg(f(&b, "truth.csv"))
+        .arg("-o")
+        .arg(&est)
+        .assert()
+        .success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(stderr.contains("range unobserved: the tag is on the line at"), "{stderr}");
+    let s = read_summary(&sum);
+    let r = &s["range"];
+    assert_eq!(r["range_observed"], false, "{s}");
+    let (lo, hi) = (r["range_min_m"].as_f64().unwrap(), r["range_max_m"].as_f64().unwrap());
+    assert!(r["fixing_leg_m"].as_f64().unwrap() > 200.0, "{s}");
+    let csv = std::fs::read_to_string(&est).unwrap();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    assert_eq!(last[9], "0", "{last:?}");
+    assert!((last[11].parse::<f64>().unwrap() - lo).abs() < 0.1 && (last[12].parse::<f64>().unwrap() - hi).abs() < 0.1);
+    // The truth (2 km north of the origin) from the platform at the end: on the stretch,
+    // and along the line's bearing within the ellipse's width.
+    let (flat, flon) = (r["from_lat_deg"].as_f64().unwrap(), r["from_lon_deg"].as_f64().unwrap());
+    let truth = std::fs::read_to_string(f(&b, "truth.csv")).unwrap();
+    let row: Vec<f64> =
+        truth.lines().last().unwrap().split(',').filter_map(|x| x.parse::<f64>().ok()).collect::<Vec<_>>();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (tlat, tlon) = (row[col("tag_lat_deg")], row[col("tag_lon_deg")]);
+    let k = std::f64::consts::PI / 180.0;
+    let (dn, de) = ((tlat - flat) * k * 6_371_008.8, (tlon - flon) * k * 6_371_008.8 * (flat * k).cos());
+    let range = de.hypot(dn);
+    assert!((lo..=hi).contains(&range), "truth at {range:.0} m, stretch {lo:.0}–{hi:.0} m");
+    let off = pddf::angle::diff_deg(de.atan2(dn).to_degrees(), r["line_bearing_deg"].as_f64().unwrap());
+    assert!(off.abs() < 2.0, "the line is {off:.2}° off the truth");
 }

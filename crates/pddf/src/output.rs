@@ -12,7 +12,11 @@ pub mod fixes;
 pub mod live;
 pub mod summary;
 
-/// The estimates CSV header.
+/// The nine columns of an estimate (DESIGN.md's estimates CSV), which the fixes CSV of
+/// `--stations` starts with too.
+pub const ESTIMATE_COLUMNS: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess";
+
+/// The estimates CSV header: [`ESTIMATE_COLUMNS`], then the line of position's four.
 pub const ESTIMATES_HEADER: &str = "timestamp_us,lat_deg,lon_deg,east_m,north_m,sd_east_m,sd_north_m,cov_en_m2,ess,\
                                     range_observed,line_bearing_deg,range_min_m,range_max_m";
 
@@ -24,9 +28,9 @@ pub fn is_finite_estimate(e: &Estimate) -> bool {
 /// Writes one estimates row. No output holds a NaN: a step without a finite position or
 /// covariance (a filter that has not yet seen a usable bearing) writes no row, and an
 /// unknown `ess` (the batch fit has none) is an empty field. `lop` is the estimate's line
-/// of position from the platform ([`crate::localize::range`]): `range_observed` is
-/// `true` or `false`, and the line's bearing and range interval are written where the
-/// range is not observed (empty otherwise, and without `lop`).
+/// of position from the platform ([`crate::localize::range`]): `range_observed` is 1 or
+/// 0 (every field of the file is a number), and the line's bearing and range interval
+/// are written where the range is not observed (empty otherwise, and without `lop`).
 pub fn write_estimate(
     w: &mut dyn Write,
     frame: &LocalFrame,
@@ -40,9 +44,9 @@ pub fn write_estimate(
     let ess = if e.ess.is_finite() { format!("{:.1}", e.ess) } else { String::new() };
     let range = match lop {
         Some(l) if !l.range_observed && l.range_max_m.is_finite() => {
-            format!("false,{:.2},{:.1},{:.1}", l.line_bearing_deg, l.range_min_m, l.range_max_m)
+            format!("0,{:.2},{:.1},{:.1}", l.line_bearing_deg, l.range_min_m, l.range_max_m)
         }
-        Some(_) => "true,,,".to_string(),
+        Some(_) => "1,,,".to_string(),
         None => ",,,".to_string(),
     };
     writeln!(
@@ -232,6 +236,12 @@ impl MapData<'_> {
 mod tests {
     use super::*;
     use crate::geo::LatLon;
+
+    #[test]
+    fn the_estimates_header_keeps_designs_nine_columns_first() {
+        assert!(ESTIMATES_HEADER.starts_with(&format!("{ESTIMATE_COLUMNS},")));
+        assert_eq!(ESTIMATES_HEADER.split(',').count(), 13);
+    }
 
     #[test]
     fn geojson_and_kml_hold_the_estimate() {

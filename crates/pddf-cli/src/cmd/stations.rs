@@ -10,7 +10,7 @@ use pddf::localize::stations::{
     FixRow, FixWindow, StationBearing, UtmZone, apply_declination, burst_gap_s, fix_series, parse_station_bearings,
     parse_stations,
 };
-use pddf::output::ESTIMATES_HEADER;
+use pddf::output::ESTIMATE_COLUMNS;
 use pddf::output::fixes::FixMap;
 use std::io::Write;
 use std::path::Path;
@@ -234,7 +234,7 @@ pub(super) fn write_series(
     let mut out = AtomicFile::create(a.output.as_deref().unwrap_or(Path::new("-")))?;
     // Stations given in UTM: the fixes in the same zone too, as two more columns.
     let utm_cols = if utm.is_some() { ",utm_easting_m,utm_northing_m" } else { "" };
-    writeln!(out, "{ESTIMATES_HEADER},fix,n_bearings,status{utm_cols}")?;
+    writeln!(out, "{ESTIMATE_COLUMNS},fix,n_bearings,status{utm_cols}")?;
     let mut ok = 0;
     for r in rows {
         match &r.result {

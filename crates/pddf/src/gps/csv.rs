@@ -150,6 +150,22 @@ mod tests {
         assert!(w.contains("t.csv:4") && w.contains("t.csv:5") && w.contains("t.csv:6"), "{w}");
     }
 
+    /// The optional accuracy columns: `h_accuracy_m` (the horizontal RMS) before `hdop`;
+    /// an empty, garbage or negative value states nothing.
+    #[test]
+    fn the_accuracy_columns_are_read() {
+        let csv = "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg,h_accuracy_m,hdop\n\
+                   1000000,52.1,5.2,,,4.0,0.9\n\
+                   2000000,52.1,5.2,,,,1.2\n\
+                   3000000,52.1,5.2,,,x,\n\
+                   4000000,52.1,5.2,,,-1,\n";
+        let t = parse(Path::new("t.csv"), csv.as_bytes()).unwrap();
+        assert_eq!(t.fixes.len(), 4);
+        assert_eq!(t.fix_sd_m.len(), 2, "{:?}", t.fix_sd_m);
+        assert!((t.fix_sd_m[0].1 - 4.0 / std::f64::consts::SQRT_2).abs() < 1e-9);
+        assert!((t.fix_sd_m[1].1 - 1.2 * crate::gps::CONSUMER_UERE_M / std::f64::consts::SQRT_2).abs() < 1e-9);
+    }
+
     #[test]
     fn missing_column_is_an_error() {
         let e = parse(Path::new("t.csv"), b"timestamp_us,lat_deg\n1,2\n").unwrap_err().to_string();

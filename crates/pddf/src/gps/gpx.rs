@@ -195,6 +195,21 @@ mod tests {
         assert_eq!((t.courses[1].course_deg, t.courses[1].speed_mps), (None, 0.1));
     }
 
+    /// `<hdop>`, else `<pdop>`, as the receiver's accuracy; neither, none.
+    #[test]
+    fn hdop_and_pdop_are_the_receivers_accuracy() {
+        let doc = r#"<gpx version="1.1"><trk><trkseg>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:35Z</time><hdop>0.9</hdop><pdop>1.8</pdop></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:36Z</time><pdop>2.0</pdop></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:37Z</time></trkpt>
+<trkpt lat="37.5" lon="-122.0"><time>2017-07-29T14:46:38Z</time><hdop>nan</hdop></trkpt>
+</trkseg></trk></gpx>"#;
+        let t = parse(Path::new("w.gpx"), doc.as_bytes()).unwrap();
+        let k = crate::gps::CONSUMER_UERE_M / std::f64::consts::SQRT_2;
+        assert_eq!(t.fix_sd_m.len(), 2, "{:?}", t.fix_sd_m);
+        assert!((t.fix_sd_m[0].1 - 0.9 * k).abs() < 1e-9 && (t.fix_sd_m[1].1 - 2.0 * k).abs() < 1e-9);
+    }
+
     #[test]
     fn bad_points_are_skipped_with_their_place() {
         let doc = r#"<gpx version="1.1">

@@ -362,6 +362,31 @@ mod tests {
         format!("${body}*{c:02X}")
     }
 
+    /// The receiver's stated error: GST's latitude and longitude σ where it writes GST,
+    /// else GGA's HDOP at a consumer receiver's range error; a GGA without HDOP states none.
+    #[test]
+    fn gst_and_hdop_give_the_receivers_accuracy() {
+        let lines = [
+            with_checksum("GPRMC,120000,A,5251.0094,N,00518.8172,E,5.6,230.5,210818,1.4,E,A"),
+            with_checksum("GPGGA,120000,5251.0094,N,00518.8172,E,1,12,0.80,-4,M,46.8,M,,"),
+            with_checksum("GPGST,120000,1.5,2.0,1.0,30.0,1.2,1.6,2.5"),
+            with_checksum("GPRMC,120001,A,5251.0095,N,00518.8172,E,5.6,230.5,210818,1.4,E,A"),
+            with_checksum("GPGGA,120001,5251.0095,N,00518.8172,E,1,12,1.50,-4,M,46.8,M,,"),
+            with_checksum("GPRMC,120002,A,5251.0096,N,00518.8172,E,5.6,230.5,210818,1.4,E,A"),
+            with_checksum("GPGGA,120002,5251.0096,N,00518.8172,E,1,12,,-4,M,46.8,M,,"),
+        ]
+        .join("\n");
+        let t = parse(Path::new("acc.nmea"), lines.as_bytes()).unwrap();
+        assert_eq!(t.fixes.len(), 3);
+        assert_eq!(t.fix_sd_m.len(), 2, "{:?}", t.fix_sd_m);
+        let gst = ((1.2f64 * 1.2 + 1.6 * 1.6) / 2.0).sqrt();
+        assert!((t.fix_sd_m[0].1 - gst).abs() < 1e-6, "{:?}", t.fix_sd_m);
+        let hdop = 1.5 * crate::gps::CONSUMER_UERE_M / std::f64::consts::SQRT_2;
+        assert!((t.fix_sd_m[1].1 - hdop).abs() < 1e-6, "{:?}", t.fix_sd_m);
+        assert_eq!(t.fix_sd_m[0].0, t.fixes[0].timestamp_us);
+        assert_eq!(t.fix_sd_m[1].0, t.fixes[1].timestamp_us);
+    }
+
     #[test]
     fn rmc_gga_hdg_with_variation() {
         let lines = [

@@ -182,20 +182,26 @@ pub fn gps_steps(
 /// 1.4 times too large (coverage 96–100 %); left out, 0.8–0.93 times and 72–86 %.
 pub fn apply_gps(cov: [[f64; 2]; 2], step: &GpsStep) -> [[f64; 2]; 2] {
     let v = step.var_m2;
-    if v.is_nan() || v <= 0.0 || !step.white_en[0][0].is_finite() {
+    if v.is_nan() || v <= 0.0 {
         return cov;
     }
+    // The excess over the windows' own; where that is not finite, or larger than the
+    // reported covariance (a cloud the prior holds in, bearings that fix nothing), none.
     let w = step.white_en;
-    let x = [[cov[0][0] - w[0][0], cov[0][1] - w[0][1]], [cov[1][0] - w[1][0], cov[1][1] - w[1][1]]];
-    // Eigen-decomposition of the symmetric 2×2 excess.
+    let x = if w.iter().flatten().all(|c| c.is_finite()) {
+        [[cov[0][0] - w[0][0], cov[0][1] - w[0][1]], [cov[1][0] - w[1][0], cov[1][1] - w[1][1]]]
+    } else {
+        [[0.0; 2]; 2]
+    };
+    // Eigen-decomposition of the symmetric 2×2 excess; each direction raised to `v`.
     let (a, b, c) = (x[0][0], 0.5 * (x[0][1] + x[1][0]), x[1][1]);
     let mid = 0.5 * (a + c);
     let r = (0.25 * (a - c) * (a - c) + b * b).sqrt();
     let (l1, l2) = (mid + r, mid - r);
     let th = 0.5 * (2.0 * b).atan2(a - c);
     let (u, q) = ([th.cos(), th.sin()], [-th.sin(), th.cos()]);
-    let (m1, m2) = (l1.max(v), l2.max(v));
-    let mut out = w;
+    let (m1, m2) = ((v - l1.max(0.0)).max(0.0), (v - l2.max(0.0)).max(0.0));
+    let mut out = cov;
     for i in 0..2 {
         for j in 0..2 {
             out[i][j] += m1 * u[i] * u[j] + m2 * q[i] * q[j];
@@ -279,6 +285,12 @@ mod tests {
         assert!(close(got, [[13.0, 8.0], [8.0, 13.0]]), "{got:?}");
         // No slow error: as it was.
         assert_eq!(apply_gps(long, &GpsStep { var_m2: 0.0, ..step }), long);
+        // Windows that fix nothing (their own covariance beyond the reported one, or not
+        // finite): the whole variance added.
+        for w in [[[1e30, 0.0], [0.0, 1e30]], [[f64::INFINITY, 0.0], [0.0, 1.0]]] {
+            let got = apply_gps([[2.0, 0.5], [0.5, 3.0]], &GpsStep { white_en: w, ..step });
+            assert!(close(got, [[6.0, 0.5], [0.5, 7.0]]), "{got:?}");
+        }
     }
 
     /// The model from a receiver's total and its fixes' white noise.

@@ -396,6 +396,10 @@ pub(crate) fn too_few_windows(windows: usize, stats: &WindowStats, cfg: &LocateC
     ))
 }
 
+/// The heading offset counts as unfixed by the bearings where its posterior 1-σ is more
+/// than its prior's over this ([`learn`]).
+pub const UNFIXED_SHARE: f64 = 3.0;
+
 /// What [`learn`] found: the noise model, the batch fit, the factor the reported
 /// covariances take ([`batch::region_widening`]; 1 when the configuration gives the
 /// noise model), and whether the heading offset is estimated.
@@ -408,7 +412,8 @@ pub(crate) struct Learned {
     /// The region's widening.
     pub region: f64,
     /// Whether the heading offset is estimated: the configuration allows it and, unless
-    /// it says always, the data call for it ([`batch::offset_log_bayes`] above 0).
+    /// it says always, the data call for it ([`batch::offset_log_bayes`] above 0) or fix
+    /// it ([`UNFIXED_SHARE`]).
     pub heading_offset: bool,
     /// The log Bayes factor of the offset, where both models were fitted.
     pub offset_log_bayes: Option<f64>,
@@ -446,7 +451,8 @@ impl Learned {
 ///
 /// Then the heading offset's model selection: where `cfg` lets the offset be estimated
 /// (and does not ask for it always), the fit is made again with none, and the offset is
-/// kept only where its Bayes factor is above 1 ([`batch::offset_log_bayes`]). Learned
+/// left out where its Bayes factor is below 1 ([`batch::offset_log_bayes`]) and the
+/// bearings do not fix it either (its posterior 1-σ above a third of its prior's). Learned
 /// where the data do not call for it, the offset trades against the position along a far
 /// tag's line: on a walk and a boat's straight leg with the tag 500 m off, it cost 5–30 m
 /// where the geometry without it gave 1–7 m.
@@ -496,12 +502,26 @@ pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) 
             // fell from 0.82 to 0.70.)
             let w = 1.0 / (1.0 + lb.abs().min(700.0).exp());
             // A fit whose covariance is not positive (information too near singular to
-            // invert) is no credible alternative.
+            // invert), or wider than the search square, or outside it, is no credible
+            // alternative (bearings that meet nowhere gave one 10⁸ km long).
             let credible = |f: &BatchFit| {
                 let c = f.cov_en();
-                c[0][0] > 0.0 && c[1][1] > 0.0 && c[0][0] * c[1][1] > c[0][1] * c[0][1] && c[0][0].is_finite()
+                let inside = (f.east_m - bcfg.center_en.0).abs() <= bcfg.size_m
+                    && (f.north_m - bcfg.center_en.1).abs() <= bcfg.size_m;
+                c[0][0] > 0.0
+                    && c[1][1] > 0.0
+                    && c[0][0] * c[1][1] > c[0][1] * c[0][1]
+                    && (c[0][0] + c[1][1]).sqrt() < bcfg.size_m
+                    && inside
             };
-            if lb < 0.0 {
+            // Dropped only where the bearings leave it unfixed as well as uncalled for:
+            // its posterior no narrower than a third of its prior. Where they fix it (a
+            // circle about the tag: ±1–2.6° against the prior's 10°), estimating it costs
+            // little and a real offset left out costs its whole bias (a 90 s circle with
+            // a 3° mount: 4.4 m off, against 1.4 m with it; the figure-8 case's median
+            // 2.6 m against 1.4 m), whatever the Bayes factor's Occam penalty says.
+            let unfixed = f1.cov[2][2].max(0.0).sqrt() > bcfg.heading_offset_sd_rad / UNFIXED_SHARE;
+            if lb < 0.0 && unfixed {
                 out.heading_offset = false;
                 out.fit = Some(f0);
                 out.other = credible(f1).then_some((*f1, w));

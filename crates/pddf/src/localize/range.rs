@@ -15,12 +15,12 @@ use super::{CHI2_2DOF_95, Estimate};
 /// The ellipse's major axis must lie within this of the line of sight, degrees.
 pub const ALIGNED_DEG: f64 = 30.0;
 /// ... and its semi-major axis be at least this share of the range (the 95 % stretch
-/// then spans a factor of 1.5 or more, furthest over nearest) ...
-pub const LONG_SHARE: f64 = 0.2;
+/// then spans a factor of 5/3 or more, furthest over nearest) ...
+pub const LONG_SHARE: f64 = 0.25;
 /// ... and at least this many times its semi-minor axis, for the range to count as not
-/// observed. (Where the heading offset is not fixed either, the needle is wide: 800 m off
-/// a 200 m walk, 330 m long and more than a quarter of that across.)
-pub const THIN_RATIO: f64 = 2.0;
+/// observed. (A 90 s circle about a tag 47 m off gave a 9.7 m by 4.2 m ellipse pointing
+/// back along the line: its range is observed, to ±20 %.)
+pub const THIN_RATIO: f64 = 4.0;
 /// The parallax a leg square to the line should give, degrees: its length is the range
 /// times `2·tan(PARALLAX/2)`.
 pub const PARALLAX_DEG: f64 = 20.0;
@@ -123,8 +123,9 @@ mod tests {
         assert!(near.range_observed && near.fixing_leg().is_none() && near.sentence().is_none());
         assert!((near.line_bearing_deg - 36.87).abs() < 0.01 && (near.range_m - 50.0).abs() < 1e-9);
         // Long but not long against its range (a 100 m tag with a 10 m needle), or long
-        // and nearly as wide: observed.
+        // and not thin: observed.
         assert!(line_of_position(&est(0.0, 800.0, [[10_000.0, 0.0], [0.0, 22_500.0]]), (0.0, 0.0)).range_observed);
+        assert!(line_of_position(&est(0.0, 47.0, [[2.9, 0.0], [0.0, 15.6]]), (0.0, 0.0)).range_observed);
         assert!(line_of_position(&est(0.0, 100.0, [[0.25, 0.0], [0.0, 16.0]]), (0.0, 0.0)).range_observed);
         // On the platform, or NaN: observed, nothing to draw.
         assert!(line_of_position(&est(0.0, 0.0, [[25.0, 0.0], [0.0, 22_500.0]]), (0.0, 0.0)).range_observed);
