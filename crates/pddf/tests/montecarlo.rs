@@ -21,9 +21,9 @@ fn batch_is_near_the_bound_and_its_ellipse_is_honest() {
     }
     // A pulsed tag (bearings only in 20 ms pulses every 1.1 s) on the same path as the
     // continuous circle: within 1.2× its error, the two fitted with the same model (the
-    // heading offset estimated in both). Left to choose, both leave the offset out (the
-    // truth has none), and what remains is the bound's own ratio: 0.84 m against 0.67 m,
-    // where the bounds are 1.68 m and 1.41 m.
+    // heading offset estimated in both). Left to choose, each may make its own choice
+    // (with the Bayes factor alone, both left it out, and what remained was the bounds'
+    // own ratio: 0.84 m against 0.67 m, the bounds 1.68 m and 1.41 m).
     let always = LocateConfig { heading_offset_always: true, ..cfg.clone() };
     let (_, p) = run_case(&case("pulsed"), 1000..1050, &always, &mut |_| {}).unwrap();
     let (_, c) = run_case(&case("circle"), 1000..1050, &always, &mut |_| {}).unwrap();

@@ -518,8 +518,9 @@ pub(crate) fn learn(windows: &[Window], cfg: &LocateConfig, bcfg: &BatchConfig) 
             // its posterior no narrower than a third of its prior. Where they fix it (a
             // circle about the tag: ±1–2.6° against the prior's 10°), estimating it costs
             // little and a real offset left out costs its whole bias (a 90 s circle with
-            // a 3° mount: 4.4 m off, against 1.4 m with it; the figure-8 case's median
-            // 2.6 m against 1.4 m), whatever the Bayes factor's Occam penalty says.
+            // a 3° mount: 4.4 m off, where with it the test asks under 3 m; the figure-8
+            // case's median 2.6 m against 1.4 m), whatever the Bayes factor's Occam
+            // penalty says.
             let unfixed = f1.cov[2][2].max(0.0).sqrt() > bcfg.heading_offset_sd_rad / UNFIXED_SHARE;
             if lb < 0.0 && unfixed {
                 out.heading_offset = false;

@@ -101,9 +101,9 @@ pub fn run_platform_case(case: &PlatformCase, seed: u64, cfg: &LocateConfig) -> 
         let sv = simulate_survey(&SurveyScenario { seed: seed * 16 + k as u64, ..v.clone() });
         let poses = PoseTrack::new(&sv.track, &opts, case.name)?;
         // Alone as together: its heading offset estimated (a run over several keeps every
-        // platform's; alone, left to choose, one of these vehicles drops it and errs
-        // less than with it, 23 m against 39 m over seeds 100–105, where together gives
-        // 18 m).
+        // platform's). Alone and left to choose by the Bayes factor only, these vehicles
+        // dropped it and erred less than with it, 23 m against 39 m over seeds 100–105,
+        // where together gave 18 m: a comparison of models, not of fusion.
         let as_together = LocateConfig { heading_offset_always: true, ..cfg.clone() };
         let one = locate(&sv.bearings, &poses, &as_together, &mut |_, _, _| {});
         alone_m.push(one.ok().and_then(|r| r.last().map(err)).unwrap_or(f64::NAN));
