@@ -182,17 +182,28 @@ fn the_gps_error_is_in_every_ellipse_per_shape() {
     }
 }
 
-/// The particle filter's ellipse, on fewer surveys (40 each: a standard error near 3.5 %).
-/// Measured: coverage 95, 95 and 92 %, size ratios 1.57, 1.49 and 1.02, its errors as
-/// large as the batch fit's (which gave 1.08, 1.08 and 1.19 over 100): on the circles and
-/// figure-8s the tempered cloud is wider about its mode than the batch fit's curvature
-/// says (1.27 and 1.37 with no GPS term at all, the heading offset estimated). The bar
-/// here is that it holds the tag and grows no wider; the 0.8–1.25 is the batch
-/// fit's, and the filter's is left open.
+/// The particle filter's ellipse, on fewer surveys (40 each: a standard error of
+/// coverage near 3.5 %, so its floor here is 87.5 %, a standard error under the issue's
+/// 90 %; and a size ratio as uncertain, so it is held to the batch fit's on the same
+/// surveys, within 15 %, the batch fit being held to the 0.8–1.25 over 100
+/// above). Measured on these: coverage 95, 92 and 92 %, size ratios 1.29, 1.11 and 1.00
+/// against the batch fit's 1.28, 1.03 and 1.00; over surveys 1–100
+/// (`PDDF_FILTER_SEEDS=1..101`) 97, 96 and 95 %, 1.08, 1.12 and 1.19. Before its final
+/// covariance was the batch fit's where the two agree (`locate::calibrate`), the cloud's
+/// gave 1.57, 1.49 and 1.02 here.
 #[test]
 fn the_filters_ellipse_holds_the_gps_error_too() {
-    for (shape, cover, ratio) in per_shape(Method::Filter, 200..240) {
-        assert!((0.85..=1.0).contains(&cover), "{shape:?}: coverage {cover:.2}");
-        assert!((0.75..=1.7).contains(&ratio), "{shape:?}: size ratio {ratio:.2}");
+    let seeds = std::env::var("PDDF_FILTER_SEEDS").ok().and_then(|s| {
+        let (a, b) = s.split_once("..")?;
+        Some(a.parse().ok()?..b.parse().ok()?)
+    });
+    let seeds = seeds.unwrap_or(200..240);
+    let batch = per_shape(Method::Batch, seeds.clone());
+    for ((shape, cover, ratio), (_, _, batch_ratio)) in per_shape(Method::Filter, seeds).into_iter().zip(batch) {
+        assert!((0.875..=1.0).contains(&cover), "{shape:?}: coverage {cover:.2}");
+        assert!(
+            (ratio / batch_ratio - 1.0).abs() <= 0.15,
+            "{shape:?}: size ratio {ratio:.2}, the batch fit's {batch_ratio:.2}"
+        );
     }
 }

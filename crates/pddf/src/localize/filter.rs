@@ -29,7 +29,7 @@
 //! motion noise alone.
 
 use super::history::{Group, History};
-use super::mh::MhKernel;
+use super::mh::{GUIDE_WIDER, IS_DRAWS, MhKernel, importance_covariance};
 use super::model::{Likelihood, Moves, Prior, Target, WindowLik, window_lik};
 use super::motion::{FilterRng, MotionModel, Particles};
 use super::normals::Normals;
@@ -225,7 +225,10 @@ impl ParticleFilter {
     /// seeds then agree more closely). The sweeps target the history's pooled groups, not
     /// the windows: where the pooling had to be coarse, that target is off, and a mean
     /// moved by more than `max_shift` of the cloud's spread (Mahalanobis) declines the
-    /// polish: the cloud is put back as it was and `None` returned.
+    /// polish, and so does a cloud made more than [`GUIDE_WIDER`] times wider (trace):
+    /// the pooled target is then wider than the posterior the weights had (a 600 s
+    /// circle at 5,000 particles: 0.3 m² before, 13 m² after). The cloud is put back as
+    /// it was and `None` returned.
     pub fn polish(&mut self, sweeps: usize, max_shift: f64) -> Option<Estimate> {
         let t_us = self.last_t_us?;
         if !self.moves() || !matches!(self.cfg.likelihood, Likelihood::VonMises) {
@@ -236,7 +239,8 @@ impl ParticleFilter {
         self.resample_and_move(None, sweeps);
         let est = self.estimate(t_us, self.p.len() as f64);
         let m2 = super::mahalanobis2(&was.cov, est.east_m - was.east_m, est.north_m - was.north_m);
-        if m2 < max_shift * max_shift {
+        let trace = |e: &Estimate| e.cov[0][0] + e.cov[1][1];
+        if m2 < max_shift * max_shift && trace(&est) <= GUIDE_WIDER * trace(&was) {
             return Some(est);
         }
         (self.p, self.w, self.logw, self.mh.scale) = before;
@@ -246,7 +250,11 @@ impl ParticleFilter {
     /// The final estimate of a stationary tag at the mode of the posterior over every
     /// window in `windows` (groups pooled within 2 m of platform motion only, not into the
     /// history's `history_groups`), climbed from `est` ([`Target::mode`]); its covariance
-    /// the cloud's second moment about that mode. A tempered posterior is wide, and
+    /// that target's own about the mode, importance-sampled with the cloud's second
+    /// moment about it as the scale ([`importance_covariance`]; the cloud's where too few
+    /// draws count): the cloud is the posterior only as far as its sweeps mixed, and a
+    /// small cloud over a long run had kept 22 times the variance (a 600 s circle at
+    /// 5,000 particles: 6.7 m² against 0.3 m²). A tempered posterior is wide, and
     /// where bearing geometry bends it (a banana along the range) its mean sits off its
     /// mode by a share of that width: on a 120 s line without a heading (a 12° floor from
     /// the course over ground) the mean was 1.4 m off on average (geometric mean over ten
@@ -282,14 +290,31 @@ impl ParticleFilter {
     /// The mode of `t` climbed from `est`, with `est`'s covariance about it; `None` where
     /// the climb fails or ends outside `est`'s 95 % ellipse.
     fn mode_of(&self, t: &Target, est: &Estimate) -> Option<Estimate> {
-        let (m, _) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
+        let (m, lap) = t.mode([est.east_m, est.north_m, est.heading_offset_rad])?;
         let (de, dn) = (m[0] - est.east_m, m[1] - est.north_m);
         if !m.iter().all(|x| x.is_finite()) || !super::Ellipse::contains(&est.cov, 0.95, de, dn) {
             return None;
         }
+        // The cloud's second moment about the mode, and the target's own measured with
+        // it (and the Laplace covariance) as the proposal's scale: the cloud's spread is
+        // the posterior's only as far as its sweeps mixed.
+        let (mean, c3) = moments(&self.p, &self.w);
+        let d: [f64; 3] = std::array::from_fn(|r| mean[r] - m[r]);
+        let scale: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| c3[r][c] + d[r] * d[c] + lap[r][c]));
+        let dims = if self.cfg.heading_offset { 3 } else { 2 };
+        let mut rng = FilterRng::seed_from_u64(self.cfg.seed ^ 0x5eed_15c0);
         let c = est.cov;
-        let cov = [[c[0][0] + de * de, c[0][1] + de * dn], [c[1][0] + de * dn, c[1][1] + dn * dn]];
-        Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, ..*est })
+        let about = [[c[0][0] + de * de, c[0][1] + de * dn], [c[1][0] + de * dn, c[1][1] + dn * dn]];
+        // Where the cloud is so much wider than the target that too few draws count,
+        // the target's own Laplace covariance, doubled, sets the scale instead.
+        let doubled = lap.map(|row| row.map(|v| 2.0 * v));
+        let measured = importance_covariance(t, m, &scale, dims, IS_DRAWS, &mut rng)
+            .or_else(|| importance_covariance(t, m, &doubled, dims, IS_DRAWS, &mut rng));
+        let (cov, heading_offset_sd_rad) = match measured {
+            Some((c, _)) => ([[c[0][0], c[0][1]], [c[1][0], c[1][1]]], if dims == 3 { c[2][2].sqrt() } else { 0.0 }),
+            None => (about, est.heading_offset_sd_rad),
+        };
+        Some(Estimate { east_m: m[0], north_m: m[1], heading_offset_rad: m[2], cov, heading_offset_sd_rad, ..*est })
     }
 
     /// One filter step on window `win`: move, reweight, summarise, resample if needed.
@@ -478,7 +503,7 @@ mod tests {
     /// Exact bearings from a 60 m line to a tag 150 m off it, at λ = 0.05: the tempered
     /// posterior is a banana along the range, its mode at the tag (every residual 0) and
     /// its mean pulled off (1.5–3.3 m over these seeds); the final estimate is the mode
-    /// (2 mm off), with the cloud's spread about it. A walking tag keeps its mean.
+    /// (2 mm off), with the posterior's spread about it. A walking tag keeps its mean.
     #[test]
     fn the_final_estimate_is_the_mode_not_the_bent_mean() {
         let noise = NoiseModel { floor_rad: 0.0, temper: 0.05, outlier: 0.02 };
@@ -510,7 +535,19 @@ mod tests {
                 off(&mean),
                 off(&mode)
             );
-            assert!(mode.cov[1][1] >= mean.cov[1][1] && mode.cov[0][0] >= mean.cov[0][0]);
+            // The target's spread about the mode, importance-sampled, against the cloud's
+            // second moment about it (the cloud has had its sweeps: the two measure the
+            // same posterior, each to a few per cent).
+            let (de, dn) = (mean.east_m - mode.east_m, mean.north_m - mode.north_m);
+            for (got, cloud) in [(mode.cov[0][0], mean.cov[0][0] + de * de), (mode.cov[1][1], mean.cov[1][1] + dn * dn)]
+            {
+                assert!(
+                    (got / cloud - 1.0).abs() < 0.15,
+                    "seed {seed}: {:?} against the cloud's {:?}",
+                    mode.cov,
+                    mean.cov
+                );
+            }
             let walking = FilterConfig { moves: Moves::ResampleMove { walk_speed_mps: 0.1 }, ..cfg };
             assert!(ParticleFilter::new(walking, noise, Box::new(Stationary)).at_mode(&ws, &mean).is_none());
         }

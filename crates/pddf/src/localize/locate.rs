@@ -21,7 +21,7 @@ use super::observe::{Window, WindowOptions, WindowStats, build_windows};
 use super::range::{LineOfPosition, line_of_position};
 use super::resample::Scheme;
 use super::widen::Widening;
-use super::{Estimate, NoiseModel};
+use super::{Ellipse, Estimate, NoiseModel};
 use crate::bearing::BearingRecord;
 use crate::error::{Error, Result};
 use crate::gps::PoseTrack;
@@ -332,8 +332,14 @@ pub(crate) fn fuse(
     let prior = start_prior(&windows, cfg, &noise, center);
     let (fcfg, motion) = filter_setup(cfg, prior);
     let mut pf = ParticleFilter::new(fcfg, noise, motion);
-    let (mut estimates, stopped) =
-        run_filter(&mut pf, &windows, &mut |e, i, n| on_step(&widen(e), i, n), stop, &mut notes);
+    let (mut estimates, stopped) = run_filter(
+        &mut pf,
+        &windows,
+        fit.as_ref().map(|f| (f, region)),
+        &mut |e, i, n| on_step(&widen(e), i, n),
+        stop,
+        &mut notes,
+    );
     estimates.iter_mut().for_each(|e| *e = widen(e));
     let cloud = pf.thinned_cloud(3000);
     let Some(last) = estimates.last() else {
@@ -652,6 +658,7 @@ pub fn filter_setup(cfg: &LocateConfig, prior: Prior) -> (FilterConfig, Box<dyn 
 fn run_filter(
     pf: &mut ParticleFilter,
     windows: &[Window],
+    fit: Option<(&BatchFit, f64)>,
     on_step: &mut dyn FnMut(&Estimate, usize, usize),
     stop: &dyn Fn() -> bool,
     notes: &mut Vec<String>,
@@ -683,11 +690,32 @@ fn run_filter(
         && let Some(m) = pf.at_mode(windows, last)
     {
         *last = m;
+        if let Some((f, region)) = fit {
+            calibrate(last, f, region);
+        }
     }
     if let Some(last) = estimates.last() {
         on_step(last, total, total);
     }
     (estimates, false)
+}
+
+/// The final estimate's covariance where the filter's mode is the batch fit's optimum
+/// (inside its 95 % ellipse, widened by `region` as reported): the batch fit's own,
+/// which the region's sandwich calibrates. The cloud's spread is the tempered
+/// posterior's, and the tempered mixture's posterior is wider than its Gauss–Newton
+/// curvature (each window's outlier floor flattens it away from the mode), which is what
+/// the region's factor was measured against: widened by it, the cloud's ellipse came out
+/// 1.3–1.6 times the error it should hold on circles and figure-8s (an independent
+/// generator's, 2–3 m of drifting GPS error), the batch fit's 1.0–1.1. Where the two
+/// disagree (another mode, a posterior the fit's curvature does not describe), the
+/// cloud's stands.
+fn calibrate(last: &mut Estimate, f: &BatchFit, region: f64) {
+    let (de, dn) = (last.east_m - f.east_m, last.north_m - f.north_m);
+    if Ellipse::contains(&f.cov_en().map(|row| row.map(|c| c * region)), 0.95, de, dn) {
+        last.cov = f.cov_en();
+        last.heading_offset_sd_rad = f.cov[2][2].max(0.0).sqrt();
+    }
 }
 
 /// The filter cannot leave its starting square: a note when the estimate is pressed

@@ -202,6 +202,75 @@ impl MhKernel {
     }
 }
 
+/// Draws for [`importance_covariance`].
+pub const IS_DRAWS: usize = 4000;
+
+/// The effective sample size below which [`importance_covariance`] gives up.
+pub const IS_MIN_ESS: f64 = 100.0;
+
+/// The target's covariance over (E, N, b) (m² and rad) about `mode` by self-normalised
+/// importance sampling: `draws` from a Student-t of [`GUIDE_DOF`] degrees of freedom
+/// about `mode` with the scale matrix `scale` over the first `d` coordinates, each
+/// weighted by `π(y)/q(y)`. Consistent for any scale no narrower than the target's bulk,
+/// and the t's tails cover a target wider or more skewed than it; so, given the cloud's
+/// own second moment as `scale`, it measures the target's spread where the cloud may be
+/// over-dispersed (a run whose history was pooled coarsely, or a few particles that
+/// mixed slowly), and keeps a banana's length where the cloud has it. Also the effective
+/// sample size; `None` when the scale is degenerate or fewer than [`IS_MIN_ESS`]
+/// draws count.
+pub fn importance_covariance(
+    target: &Target,
+    mode: [f64; 3],
+    scale: &[[f64; 3]; 3],
+    d: usize,
+    draws: usize,
+    rng: &mut FilterRng,
+) -> Option<([[f64; 3]; 3], f64)> {
+    if (0..d).any(|r| !(scale[r][r] > 0.0 && scale[r][r].is_finite())) {
+        return None;
+    }
+    let l = cholesky3(scale, d);
+    if (0..d).any(|r| !(l[r][r] > 0.0 && l[r][r].is_finite())) {
+        return None;
+    }
+    let ln_t = t_ln_density(d);
+    let chi2 = ChiSquared::new(GUIDE_DOF).expect("ν > 0");
+    let mut lw = Vec::with_capacity(draws);
+    let mut at = Vec::with_capacity(draws);
+    for _ in 0..draws {
+        let g: [f64; 3] = std::array::from_fn(|r| if r < d { StandardNormal.sample(rng) } else { 0.0 });
+        let w = (chi2.sample(rng) / GUIDE_DOF).max(1e-12).sqrt();
+        let mut y = mode;
+        for r in 0..d {
+            y[r] += (0..=r).map(|c| l[r][c] * g[c]).sum::<f64>() / w;
+        }
+        // The Mahalanobis distance of y from the mode is |g|/w by construction.
+        let m2 = g.iter().map(|v| v * v).sum::<f64>() / (w * w);
+        let lt = target.ln(y[0], y[1], y[2]);
+        if lt.is_finite() {
+            lw.push(lt - ln_t(m2));
+            at.push([y[0] - mode[0], y[1] - mode[1], y[2] - mode[2]]);
+        }
+    }
+    let max = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return None;
+    }
+    let (mut sw, mut sw2, mut c) = (0.0, 0.0, [[0.0f64; 3]; 3]);
+    for (&l, x) in lw.iter().zip(&at) {
+        let w = (l - max).exp();
+        sw += w;
+        sw2 += w * w;
+        for r in 0..3 {
+            for k in 0..3 {
+                c[r][k] += w * x[r] * x[k];
+            }
+        }
+    }
+    let ess = sw * sw / sw2;
+    (ess >= IS_MIN_ESS).then(|| (c.map(|row| row.map(|v| v / sw)), ess))
+}
+
 /// Degrees of freedom of the guided sweep's Student-t proposal: tails heavier than the
 /// Laplace approximation's, so a posterior wider or more skewed than it is still covered.
 pub const GUIDE_DOF: f64 = 4.0;
@@ -259,6 +328,53 @@ mod tests {
     fn var(x: &[f64]) -> f64 {
         let m = mean(x);
         x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
+    }
+
+    /// Two crossing bearings with a 1 % outlier floor, tempered by ½, in a 20 m square:
+    /// the importance-sampled covariance against the target's own moments summed over a
+    /// 2 cm grid, from a scale ten times too wide and from the Laplace covariance itself.
+    #[test]
+    fn importance_sampling_measures_the_target_from_a_wrong_scale() {
+        let mut h = History::default();
+        let south = Window::at(0.0, 0.0, 0.0, 0.01);
+        let west = Window { east_m: -100.0, north_m: 100.0, z_rad: std::f64::consts::FRAC_PI_2, ..south };
+        h.push(&south, 0.01, 0.01, 8);
+        h.push(&west, 0.02, 0.01, 8);
+        let bounds = Some((-10.0, 10.0, 90.0, 110.0));
+        let t = Target { bounds, heading_sd_rad: None, temper: 0.5, groups: &h.groups, current: None };
+        let (mode, lap) = t.mode([0.5, 99.0, 0.0]).unwrap();
+        assert!(mode[0].abs() < 1e-3 && (mode[1] - 100.0).abs() < 1e-3, "{mode:?}");
+        // The moments by summation over the square.
+        let (mut s0, mut s) = (0.0, [0.0; 3]);
+        let step = 0.02;
+        for i in 0..1000 {
+            for j in 0..1000 {
+                let (e, n) = (-10.0 + (i as f64 + 0.5) * step, 90.0 + (j as f64 + 0.5) * step);
+                let p = t.ln(e, n, 0.0).exp();
+                let (de, dn) = (e - mode[0], n - mode[1]);
+                s0 += p;
+                s[0] += p * de * de;
+                s[1] += p * de * dn;
+                s[2] += p * dn * dn;
+            }
+        }
+        let truth = [s[0] / s0, s[1] / s0, s[2] / s0];
+        assert!(truth[0] > 1.5 * lap[0][0], "the floor should widen the target: {truth:?} against {lap:?}");
+        let wide = lap.map(|row| row.map(|v| 100.0 * v));
+        for (scale, seed) in [(wide, 1), (lap, 2), (wide, 3)] {
+            let (c, ess) =
+                importance_covariance(&t, mode, &scale, 2, 20_000, &mut FilterRng::seed_from_u64(seed)).unwrap();
+            assert!(ess > IS_MIN_ESS, "{ess}");
+            for (got, want) in [(c[0][0], truth[0]), (c[1][1], truth[2])] {
+                assert!((got / want - 1.0).abs() < 0.15, "seed {seed}: {c:?} against {truth:?} (ESS {ess:.0})");
+            }
+        }
+        // A degenerate scale, and one whose every draw lies outside the square.
+        let flat = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(importance_covariance(&t, mode, &flat, 2, 2000, &mut FilterRng::seed_from_u64(4)).is_none());
+        let tiny = [[1e-6, 0.0, 0.0], [0.0, 1e-6, 0.0], [0.0, 0.0, 1.0]];
+        let outside = [mode[0] + 30.0, mode[1], 0.0];
+        assert!(importance_covariance(&t, outside, &tiny, 2, 2000, &mut FilterRng::seed_from_u64(5)).is_none());
     }
 
     /// Started all at one point, MH sweeps towards two crossing bearings spread the cloud
