@@ -335,3 +335,79 @@ fn follow_survives_truncation_replacement_and_a_dropped_source() {
     let last = last_time_us(&p.join("tcp.csv"));
     assert!(last > last_bearing - 2_000_000, "{last} vs {last_bearing}: {err}");
 }
+
+/// `pddf live --fake REC --track T --serve ADDR`: samples to position in one process.
+/// The recording's bearing sweeps 8° a second for 15 s; the track (written here, from
+/// the geometry alone) circles a tag 40 m away so that the tag lies at exactly that
+/// bearing from it, heading north. The page's estimate (`/estimate.geojson`) lands on
+/// the tag while the bearings CSV is still written whole; the rows the station took are
+/// the CSV's.
+#[test]
+fn live_serves_the_position_from_samples_in_one_process() {
+    use std::io::{BufRead, BufReader, Read, Write as _};
+    let dir = tempfile::tempdir().unwrap();
+    let (secs, rate) = (15.0, 8.0);
+    let base = dir.path().join("sweep");
+    pddf()
+        .args(["simulate", "recording", "--out"])
+        .arg(&base)
+        .args(["--duration", "15", "--snr", "25", "--schedule", "sweep", "--bearing", "0", "--sweep-rate", "8"])
+        .args(["--datatype", "ci8"])
+        .assert()
+        .success();
+    let start_us = 1_765_702_800_000_000i64;
+    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: 47.3, lon_deg: 8.5, alt_m: 0.0 });
+    let track = dir.path().join("circle.track.csv");
+    let mut t = std::fs::File::create(&track).unwrap();
+    writeln!(t, "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg").unwrap();
+    for k in 0..=(secs as i64 * 10) {
+        let b = (rate * k as f64 / 10.0).to_radians();
+        let (lat, lon) = frame.latlon(-40.0 * b.sin(), -40.0 * b.cos());
+        writeln!(t, "{},{lat:.8},{lon:.8},,0.0", start_us + k * 100_000).unwrap();
+    }
+    drop(t);
+    let out = dir.path().join("live.csv");
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pddf"))
+        .args(["live", "--fake"])
+        .arg(f(&base, "sigmf-meta"))
+        .args(["--serve", "127.0.0.1:0", "--linger", "120", "--particles", "5000", "--track"])
+        .arg(&track)
+        .arg("-o")
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut said = String::new();
+    let addr = loop {
+        let mut line = String::new();
+        assert!(err.read_line(&mut line).unwrap() > 0, "no address: {said}");
+        said.push_str(&line);
+        if let Some(a) = line.split("http://").nth(1).and_then(|s| s.split('/').next()) {
+            break a.to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in err.lines() {});
+    let get = |path: &str| -> serde_json::Value {
+        let mut s = std::net::TcpStream::connect(&addr).unwrap();
+        write!(s, "GET {path} HTTP/1.0\r\nHost: x\r\n\r\n").unwrap();
+        let mut buf = Vec::new();
+        s.read_to_end(&mut buf).unwrap();
+        let at = buf.windows(4).position(|w| w == b"\r\n\r\n").unwrap() + 4;
+        serde_json::from_slice(&buf[at..]).unwrap()
+    };
+    let ended = wait_for(300.0, || get("/state.json")["status"]["ended"] == true);
+    let state = get("/state.json");
+    let gj = get("/estimate.geojson");
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(ended, "the station did not end: {}", state["status"]);
+    let est = gj["features"].as_array().unwrap().iter().find(|f| f["properties"]["kind"] == "estimate").cloned();
+    let c = &est.expect("an estimate on the page")["geometry"]["coordinates"];
+    let (e, n) = frame.en(c[1].as_f64().unwrap(), c[0].as_f64().unwrap());
+    eprintln!("live --serve: the estimate {:.2} m from the tag; {}", e.hypot(n), state["status"]);
+    assert!(e.hypot(n) < 3.0, "the estimate is {:.1} m from the tag", e.hypot(n));
+    assert_whole_csv(&out, pddf::bearing::BEARINGS_HEADER);
+    let csv = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(state["status"]["rows_in"].as_u64(), Some(rows(&csv).len() as u64), "{}", state["status"]);
+}

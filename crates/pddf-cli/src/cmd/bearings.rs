@@ -161,7 +161,7 @@ pub fn run(a: BearingsArgs) -> Result<()> {
     let known = a.rec.switch_offset.is_some()
         || cal.switch_offset_samples.is_some()
         || stored.as_ref().is_some_and(|p| p.switch_offset_samples.is_some());
-    run_locked(&a, &cal, &rec, Box::new(src), !known, None)
+    run_locked(&a, &cal, &rec, Box::new(src), !known, None, None)
 }
 
 /// [`run_source`], with the switch phase found blind and kept ([`SwitchLock`]) when
@@ -175,18 +175,26 @@ pub fn run_locked(
     src: Box<dyn IqSource>,
     blind: bool,
     transfer_samples: Option<u64>,
+    tap: Option<super::rows::Tap>,
 ) -> Result<()> {
     if a.pipe.track_carrier && a.rec.tag_freq.len() > 1 {
         anyhow::bail!("--track-carrier follows one tag's carrier; give one --tag-freq");
     }
     let fe = FrontEnd { track_carrier: a.pipe.track_carrier, blind, transfer_samples };
     let (mut src, rec) = front_end(src, rec, &fe, &mut |m| eprintln!("pddf: {m}"))?;
-    run_source(a, cal, &rec, &mut *src)
+    run_source(a, cal, &rec, &mut *src, tap)
 }
 
 /// The bearing pipeline on any source (a file, standard input, a live radio): one
-/// estimator per tag, the CSV row by row, the pulses file, progress, Ctrl-C.
-pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mut dyn IqSource) -> Result<()> {
+/// estimator per tag, the CSV row by row, the pulses file, progress, Ctrl-C; each row
+/// also into `tap` where given.
+pub fn run_source(
+    a: &BearingsArgs,
+    cal: &Calibration,
+    rec: &Recording,
+    src: &mut dyn IqSource,
+    tap: Option<super::rows::Tap>,
+) -> Result<()> {
     // Several tags in one capture: one estimator per tag frequency on the same stream.
     let tags: Vec<f64> = if a.rec.tag_freq.len() > 1 { a.rec.tag_freq.clone() } else { vec![rec.tag_freq_hz] };
     let mut ests = Vec::new();
@@ -207,7 +215,7 @@ pub fn run_source(a: &BearingsArgs, cal: &Calibration, rec: &Recording, src: &mu
     for n in ests[0].notes() {
         eprintln!("pddf: {n}");
     }
-    let sinks = std::cell::RefCell::new(RowSinks::open(&a.pipe, &tags)?);
+    let sinks = std::cell::RefCell::new(RowSinks::open(&a.pipe, &tags)?.with_tap(tap));
     let (_, total) = src.progress();
     let pb = crate::progress::bytes_bar(total, "bearings");
     let mut refs: Vec<&mut dyn pddf::doa::BearingEstimator> =

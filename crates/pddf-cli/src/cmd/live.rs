@@ -19,6 +19,7 @@
 
 use super::RecordingArgs;
 use super::bearings::{BearingsArgs, PipelineArgs};
+use super::rows::Tap;
 use anyhow::{Result, bail};
 use clap::Args;
 use std::path::PathBuf;
@@ -58,6 +59,63 @@ pub struct LiveArgs {
     /// With --fake: deliver at the sample rate (with jitter), not as fast as possible.
     #[arg(long)]
     pub fake_realtime: bool,
+    /// Serve the field station on this address (as `pddf serve`; loopback unless told
+    /// otherwise, port 0 picks a free one), the bearings fused as they are made, in this
+    /// process: the position on the page without waiting for the bearings file.
+    #[arg(long, requires = "track")]
+    pub serve: Option<String>,
+    /// With --serve: the platform's track, a CSV, GPX or NMEA file that may grow, or a
+    /// live NMEA source tcp://HOST:PORT.
+    #[arg(long)]
+    pub track: Option<PathBuf>,
+    /// With --serve: particles of the online localizer.
+    #[arg(long, default_value_t = 20_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=2_000_000), |v| v as usize))]
+    pub particles: usize,
+    /// With --serve: the tags' names on the page, in the order of --tag-freq.
+    #[arg(long)]
+    pub name: Vec<String>,
+    /// With --serve: seconds to go on serving once the samples have ended (default:
+    /// until Ctrl-C).
+    #[arg(long, value_parser = super::finite_in(0.0, 1e7))]
+    pub linger: Option<f64>,
+}
+
+/// Runs `bearings` (the bearing pipeline, given where its rows also go), with the field
+/// station beside it on a thread of its own where `--serve` asks for one: the rows reach
+/// the online localizer in memory ([`super::serve::Source::Fed`]), and the bearings CSV is
+/// still written. The station ends when the rows do (and `--linger` has passed).
+fn with_station(
+    a: &LiveArgs,
+    tags: &[f64],
+    source: &str,
+    bearings: impl FnOnce(Option<Tap>) -> Result<()>,
+) -> Result<()> {
+    let (Some(listen), Some(track)) = (&a.serve, &a.track) else { return bearings(None) };
+    let serve = super::serve::ServeArgs {
+        replay: None,
+        bearings: None,
+        track: track.clone(),
+        speed: 1.0,
+        listen: listen.clone(),
+        tiles: None,
+        cot: None,
+        name: a.name.clone(),
+        station: "pddf".into(),
+        tag_freq: if tags.len() > 1 { tags.to_vec() } else { Vec::new() },
+        bearing_frame: super::locate::FrameArg::Relative,
+        particles: a.particles,
+        seed: 1,
+        follow_timeout: None,
+        linger: a.linger,
+    };
+    let (tx, rx) = std::sync::mpsc::channel();
+    let label = format!("pddf live: bearings from {source} as they are made");
+    let station = std::thread::spawn(move || super::serve::run_from(&serve, super::serve::Source::Fed { rx, label }));
+    // The sender goes with the pipeline and is dropped when it ends, which ends the
+    // station's input.
+    let made = bearings(Some(tx));
+    let served = station.join().map_err(|_| anyhow::anyhow!("the field station's thread panicked"))?;
+    made.and(served)
 }
 
 /// Opera Cake port names A1–A4, B1–B4 as the driver's numbers 0–7.
@@ -105,8 +163,9 @@ pub fn run(a: LiveArgs) -> Result<()> {
         bail!("pddf live needs --center-freq and --tag-freq (Hz, or with a unit: 150.1M)");
     }
     // The calibration is the one input: never an output.
-    let inputs: Vec<(&std::path::Path, &str)> =
+    let mut inputs: Vec<(&std::path::Path, &str)> =
         b.pipe.calibration.iter().map(|c| (c.as_path(), "calibration")).collect();
+    inputs.extend(a.track.iter().map(|t| (t.as_path(), "track")));
     super::rows::check_pipeline_outputs(&b.pipe, &inputs)?;
     device::run(&a, &b, &ports)
 }
@@ -130,6 +189,7 @@ fn run_fake(a: &LiveArgs, path: &std::path::Path) -> Result<()> {
     if let Some(c) = &a.pipe.calibration {
         inputs.push((c, "calibration"));
     }
+    inputs.extend(a.track.iter().map(|t| (t.as_path(), "track")));
     super::rows::check_pipeline_outputs(&b.pipe, &inputs)?;
     let transfer = 1usize << 16;
     let file = pddf::iq::FileSource::open(&rec)?.with_chunk_samples(transfer);
@@ -151,7 +211,11 @@ fn run_fake(a: &LiveArgs, path: &std::path::Path) -> Result<()> {
     );
     let blind = b.rec.switch_offset.is_none() && cal.switch_offset_samples.is_none();
     use pddf::iq::IqSource as _;
-    super::bearings::run_locked(&b, &cal, &rec, Box::new(fake), blind, Some(transfer as u64))
+    let tags = if b.rec.tag_freq.len() > 1 { b.rec.tag_freq.clone() } else { vec![rec.tag_freq_hz] };
+    let source = format!("a fake HackRF ({})", path.display());
+    with_station(a, &tags, &source, |tap| {
+        super::bearings::run_locked(&b, &cal, &rec, Box::new(fake), blind, Some(transfer as u64), tap)
+    })
 }
 
 #[cfg(not(feature = "hackrf"))]
@@ -199,6 +263,9 @@ mod device {
         // Without a calibration or --switch-offset the switch phase is found from the
         // signal and kept through dropped transfers (whole ones: ci8, two bytes a sample).
         let blind = b.rec.switch_offset.is_none() && cal.switch_offset_samples.is_none();
-        run_locked(b, &cal, &rec, Box::new(src), blind, Some(TRANSFER_BYTES as u64 / 2))
+        let tags = if b.rec.tag_freq.len() > 1 { b.rec.tag_freq.clone() } else { vec![rec.tag_freq_hz] };
+        with_station(a, &tags, "the HackRF", |tap| {
+            run_locked(b, &cal, &rec, Box::new(src), blind, Some(TRANSFER_BYTES as u64 / 2), tap)
+        })
     }
 }

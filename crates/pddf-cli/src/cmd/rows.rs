@@ -20,7 +20,13 @@ pub struct RowSinks {
     found: Vec<PulseRecord>,
     /// Pulses written so far.
     pub n_pulses: usize,
+    /// Where each row also goes in memory (`pddf live --serve`: the localizer in the same
+    /// process), as the bearings CSV gives it back.
+    tap: Option<Tap>,
 }
+
+/// The rows of a run as they are made, for a consumer in the same process.
+pub type Tap = std::sync::mpsc::Sender<pddf::bearing::BearingRecord>;
 
 impl RowSinks {
     /// Opens the outputs `pipe` names for the tags at `tags` Hz (a `tag_hz` column when
@@ -49,7 +55,15 @@ impl RowSinks {
             detectors: vec![PulseDetector::new(PulseOptions::default()); tags.len().max(1)],
             found: Vec::new(),
             n_pulses: 0,
+            tap: None,
         })
+    }
+
+    /// Sends every row also to `tap` ([`pddf::bearing::BearingRecord::from_estimate`]; a
+    /// consumer that has gone is no error: the CSV is still written).
+    pub fn with_tap(mut self, tap: Option<Tap>) -> Self {
+        self.tap = tap;
+        self
     }
 
     /// One bearing of tag `k` (its tone level for KN5R's quality, from audio).
@@ -59,7 +73,14 @@ impl RowSinks {
         if let (Some(f), Some(line)) = (self.kn5r.as_mut(), pddf::bearing::kn5r::c_sentence(b, level)) {
             writeln!(f, "{line}")?;
         }
-        self.bearings.write_tag(b, self.tags.get(k).copied().unwrap_or(f64::NAN))
+        let tag_hz = self.tags.get(k).copied().filter(|_| self.tags.len() > 1);
+        if let Some(tx) = &self.tap
+            && let Some(r) = pddf::bearing::BearingRecord::from_estimate(b, tag_hz)
+            && tx.send(r).is_err()
+        {
+            self.tap = None;
+        }
+        self.bearings.write_tag(b, tag_hz.unwrap_or(f64::NAN))
     }
 
     /// Flushes every output (whole lines).

@@ -36,6 +36,25 @@ pub struct BearingRecord {
 }
 
 impl BearingRecord {
+    /// An estimator's bearing as the row the localizer reads, so that a run chains in
+    /// memory (IQ → bearings → position) and gets what it would get through the bearings
+    /// CSV: every field rounded as [`super::BearingWriter`] writes it (its decimal text,
+    /// parsed back), `tag_hz` the tag's frequency where the capture holds several. `None`
+    /// for a row the writer skips (a non-finite bearing or confidence).
+    pub fn from_estimate(b: &crate::doa::BearingEstimate, tag_hz: Option<f64>) -> Option<BearingRecord> {
+        if !(b.bearing_deg.is_finite() && b.confidence.is_finite()) {
+            return None;
+        }
+        Some(BearingRecord {
+            timestamp_us: b.timestamp_us,
+            bearing_deg: as_written(b.bearing_deg, 3)?,
+            confidence: as_written(b.confidence, 4)?,
+            sigma_deg: as_written(b.sigma_deg, 3),
+            tag_hz: tag_hz.and_then(|f| as_written(f, 0)),
+            snr_db: as_written(b.snr_db_1khz, 2),
+        })
+    }
+
     /// The row as an estimator's bearing (for the stages that take those, such as the
     /// pulse detector): σ from the confidence where the file has none, no stream position.
     pub fn as_estimate(&self) -> crate::doa::BearingEstimate {
@@ -48,6 +67,20 @@ impl BearingRecord {
             snr_db_1khz: self.snr_db.unwrap_or(f64::NAN),
         }
     }
+}
+
+/// `x` as `{:.decimals$}` writes it, read back (`None` for a value not finite): formatted
+/// into a buffer on the stack, so a bearing's conversion allocates nothing.
+fn as_written(x: f64, decimals: usize) -> Option<f64> {
+    use std::io::Write;
+    if !x.is_finite() {
+        return None;
+    }
+    let mut buf = [0u8; 400];
+    let mut cur = std::io::Cursor::new(&mut buf[..]);
+    write!(cur, "{x:.decimals$}").ok()?;
+    let n = cur.position() as usize;
+    std::str::from_utf8(&buf[..n]).ok()?.parse().ok()
 }
 
 /// Reads a bearings CSV from `r`; `path` names it in messages.
@@ -304,6 +337,51 @@ pub fn select_tag(rows: Vec<BearingRecord>, tag_hz: Option<f64>, path: &Path) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A bearing converted in memory is the row the bearings CSV gives back, field for
+    /// field, over random values and the edges (a bearing that rounds up to 360, σ at its
+    /// cap, no SNR, several tags).
+    #[test]
+    fn an_estimate_converts_to_the_row_its_csv_reads_back() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut ests: Vec<crate::doa::BearingEstimate> = (0..2000)
+            .map(|k| crate::doa::BearingEstimate {
+                timestamp_us: 1_700_000_000_000_000 + k * 3_333,
+                center_sample: k as f64,
+                bearing_deg: rng.random_range(0.0..360.0),
+                confidence: rng.random_range(0.0..=1.0),
+                sigma_deg: rng.random_range(0.1..180.0),
+                snr_db_1khz: rng.random_range(-99.0..60.0),
+            })
+            .collect();
+        let first = ests[0];
+        let edge = |k: i64| crate::doa::BearingEstimate { timestamp_us: 1_700_000_100_000_000 + k, ..first };
+        ests.push(crate::doa::BearingEstimate {
+            bearing_deg: 359.9996,
+            sigma_deg: 180.0,
+            snr_db_1khz: -99.0,
+            ..edge(1)
+        });
+        ests.push(crate::doa::BearingEstimate { snr_db_1khz: f64::NAN, sigma_deg: f64::INFINITY, ..edge(2) });
+        ests.push(crate::doa::BearingEstimate { bearing_deg: f64::NAN, ..edge(3) });
+        for tag in [None, Some(150_120_400.4)] {
+            let mut w = match tag {
+                None => super::super::BearingWriter::new(Vec::new()).unwrap(),
+                Some(_) => super::super::BearingWriter::with_tag_column(Vec::new()).unwrap(),
+            };
+            for e in &ests {
+                w.write_tag(e, tag.unwrap_or(f64::NAN)).unwrap();
+            }
+            let text = w.into_inner();
+            let (read, _) = read_bearings(Path::new("mem.csv"), &text[..]).unwrap();
+            let made: Vec<BearingRecord> = ests.iter().filter_map(|e| BearingRecord::from_estimate(e, tag)).collect();
+            assert_eq!(read.len(), made.len());
+            for (r, m) in read.iter().zip(&made) {
+                assert_eq!(format!("{r:?}"), format!("{m:?}"));
+            }
+        }
+    }
 
     /// A "line" of megabytes (a file of NULs, a binary dumped into a CSV) is read through
     /// without being held and skipped with a warning that gives its length; the rows

@@ -36,7 +36,7 @@ pub(super) fn bearings_to_csv(
         audio_channel: crate::cmd::bearings::AudioChannelArg::Left,
         rec: Default::default(),
     };
-    run_source(&args, &Calibration::default(), rec, src)?;
+    run_source(&args, &Calibration::default(), rec, src, None)?;
     let f = std::fs::File::open(csv).with_context(|| format!("reading back {}", csv.display()))?;
     Ok(read_bearings(csv, std::io::BufReader::new(f))?.0)
 }

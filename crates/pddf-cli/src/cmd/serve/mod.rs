@@ -78,21 +78,44 @@ pub struct ServeArgs {
     pub linger: Option<f64>,
 }
 
+/// Where the station's rows come from.
+pub enum Source {
+    /// A recorded bearings CSV, replayed at its own pace (`--replay`).
+    Replay(PathBuf),
+    /// A bearings CSV another program appends to, followed (`--bearings`; `-` for
+    /// standard input).
+    Follow(PathBuf),
+    /// Rows made in this process (`pddf live --serve`), until the sender is dropped;
+    /// `label` says what makes them.
+    Fed { rx: std::sync::mpsc::Receiver<pddf::bearing::BearingRecord>, label: String },
+}
+
 /// Runs `pddf serve`.
 pub fn run(a: ServeArgs) -> Result<()> {
+    let source = match (&a.replay, &a.bearings) {
+        (Some(p), _) => Source::Replay(p.clone()),
+        (_, Some(p)) => Source::Follow(p.clone()),
+        _ => unreachable!("clap requires one"),
+    };
+    run_from(&a, source)
+}
+
+/// The field station on `source`: the page and its feeds served while the rows are fused,
+/// then served on (`--linger`, or until Ctrl-C) once they end.
+pub fn run_from(a: &ServeArgs, source: Source) -> Result<()> {
     let server = wire::Server::bind(&a.listen).map_err(|e| anyhow::anyhow!("--listen {}: {e}", a.listen))?;
     let addr = server.local_addr().context("--listen: not an IP address")?;
-    let source = match (&a.replay, &a.bearings) {
-        (Some(p), _) => format!("replay of {} at {}×", p.display(), a.speed),
-        (_, Some(p)) => format!("following {}", p.display()),
-        _ => unreachable!("clap requires one"),
+    let label = match &source {
+        Source::Replay(p) => format!("replay of {} at {}×", p.display(), a.speed),
+        Source::Follow(p) => format!("following {}", p.display()),
+        Source::Fed { label, .. } => label.clone(),
     };
     let tags: Vec<(String, f64)> = if a.tag_freq.is_empty() {
         vec![(a.name.first().cloned().unwrap_or_else(|| "tag".into()), 0.0)]
     } else {
         a.tag_freq.iter().enumerate().map(|(i, &f)| (tag_name(&a.name, i, f), f)).collect()
     };
-    let hub = Hub::new(&tags, &a.station, &source);
+    let hub = Hub::new(&tags, &a.station, &label);
     hub.live().tiles = a.tiles.is_some();
     let stop = Arc::new(AtomicBool::new(false));
     let tiles = a.tiles.as_deref().map(http::Tiles::open).transpose()?;
@@ -100,12 +123,13 @@ pub fn run(a: ServeArgs) -> Result<()> {
     let web = std::thread::spawn(move || http::serve(server, site));
     let (h2, s2) = (hub.clone(), stop.clone());
     let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
-    eprintln!("pddf serve: http://{addr}/ ({source}; Ctrl-C ends)");
+    eprintln!("pddf serve: http://{addr}/ ({label}; Ctrl-C ends)");
     let cot = a.cot.as_deref().map(Cot::new).transpose()?;
-    let mut p = Pipeline::new(&a, hub.clone(), cot);
-    let result = match &a.replay {
-        Some(path) => p.replay(path),
-        None => p.follow(a.bearings.as_deref().unwrap_or(std::path::Path::new("-"))),
+    let mut p = Pipeline::new(a, hub.clone(), cot);
+    let result = match source {
+        Source::Replay(path) => p.replay(&path),
+        Source::Follow(path) => p.follow(&path),
+        Source::Fed { rx, .. } => p.fed(rx),
     };
     hub.ended();
     if result.is_ok() && !crate::interrupted() {

@@ -246,6 +246,50 @@ impl<'a> Pipeline<'a> {
         Ok(())
     }
 
+    /// Rows made in this process (`pddf live --serve`), with a track file that may grow
+    /// or a live NMEA source (re-read every poll, as [`Pipeline::follow`] does), until
+    /// their sender is dropped or Ctrl-C; then every tag's last estimate.
+    pub(super) fn fed(&mut self, rx: std::sync::mpsc::Receiver<BearingRecord>) -> Result<()> {
+        use std::sync::mpsc::RecvTimeoutError;
+        let name = self.a.track.display().to_string();
+        let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
+        let load = |p: &Self| {
+            let track = match &feed {
+                Some(f) => f.track(&p.a.track).ok(),
+                None => load_track(&p.a.track).ok(),
+            };
+            track.and_then(|t| PoseTrack::new(&t, &p.track_options(), &name).ok())
+        };
+        let mut rows = Vec::new();
+        let mut poses = load(self);
+        let mut polled = Instant::now();
+        let mut open = true;
+        while open && !crate::interrupted() {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(r) => rows.push(r),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => open = false,
+            }
+            rows.extend(rx.try_iter());
+            if polled.elapsed() >= Duration::from_millis(100) || !open {
+                poses = load(self).or(poses);
+                polled = Instant::now();
+                self.take(std::mem::take(&mut rows), poses.as_ref(), true)?;
+            }
+        }
+        if crate::interrupted() {
+            return Ok(());
+        }
+        let Some(poses) = poses else {
+            bail!("{name}: no track to fuse the bearings with");
+        };
+        for k in 0..self.tags.len() {
+            let made = self.online(k, &poses)?.finish(&poses);
+            self.publish(k, &made, &poses);
+        }
+        Ok(())
+    }
+
     /// A bearings file that grows, with a track file or a live NMEA source: read on
     /// after any pause, and from the top again when the file is replaced or truncated
     /// ([`pddf::bearing::tail::BearingsTail`]); ends at Ctrl-C, or after
