@@ -129,10 +129,15 @@ fn main() {
     }
 }
 
-/// A closed pipe downstream (`pddf bearings … | head`) is not an error.
+/// A closed pipe downstream (`pddf bearings … | head`) is not an error: an
+/// `io::Error` of that kind anywhere in the chain, bare or inside the library's
+/// [`pddf::Error::Io`] (by its kind, not its message's text).
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-            || c.to_string().contains("Broken pipe")
+        let io = c.downcast_ref::<std::io::Error>().or_else(|| match c.downcast_ref::<pddf::Error>() {
+            Some(pddf::Error::Io { error, .. }) => Some(error),
+            _ => None,
+        });
+        io.is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
     })
 }

@@ -589,3 +589,26 @@ fn a_far_tag_is_a_line_of_position_in_every_output() {
     let off = pddf::angle::diff_deg(de.atan2(dn).to_degrees(), r["line_bearing_deg"].as_f64().unwrap());
     assert!(off.abs() < 2.0, "the line is {off:.2}° off the truth");
 }
+
+/// The estimates written to standard output into a pipe that is closed at once
+/// (`pddf locate … | head -0`): no error and exit 0, as for `head`, where a closed pipe
+/// is no fault of the run's (the library's `Error::Io` recognised by its kind).
+#[test]
+fn a_closed_pipe_downstream_is_not_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = survey(dir.path(), "pipe", &["--duration", "60"]);
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("pddf"))
+        .args(["locate", "--particles", "2000", "--bearings"])
+        .arg(f(&b, "bearings.csv"))
+        .arg("--track")
+        .arg(f(&b, "track.csv"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("error"), "{err}");
+}
