@@ -69,6 +69,9 @@ fn live_without_a_radio_says_so() {
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!out.exists());
     fails_with(&["live", "--ports", "A1,Z9", "--center-freq", "150M", "--tag-freq", "150.1M"], &["Z9", "--ports"]);
+    // The station needs a track, and a track is for the station.
+    fails_with(&["live", "--center-freq", "150M", "--tag-freq", "150.1M", "--serve", "127.0.0.1:0"], &["--track"]);
+    fails_with(&["live", "--center-freq", "150M", "--tag-freq", "150.1M", "--track", "t.csv"], &["--serve"]);
 }
 
 /// `pddf live` end to end without hardware: a fake HackRF from a recording, its switch

@@ -66,7 +66,7 @@ pub struct LiveArgs {
     pub serve: Option<String>,
     /// With --serve: the platform's track, a CSV, GPX or NMEA file that may grow, or a
     /// live NMEA source tcp://HOST:PORT.
-    #[arg(long)]
+    #[arg(long, requires = "serve")]
     pub track: Option<PathBuf>,
     /// With --serve: particles of the online localizer.
     #[arg(long, default_value_t = 20_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=2_000_000), |v| v as usize))]
