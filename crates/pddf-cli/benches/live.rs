@@ -15,7 +15,12 @@
 //! The recording's bearing sweeps 8°/s; the track circles the tag 40 m away so that it
 //! lies at that bearing (as the test `live_serves_the_position_from_samples_in_one_process`).
 //!
-//! `cargo bench -p pddf-cli --bench live` (about a minute). Arguments `2`, `10` or `20`
+//! Measured here (2-core machine, idle): lag p50 1.15/1.14/1.13 s, p99 1.87/2.28/1.86 s;
+//! CPU 11/22/27 % of one core (8.9, 4.6 and 3.7 times headroom) at 2/10/20 MS/s. Most
+//! of the lag is the estimator's look-ahead (up to two 0.5 s windows) and the
+//! station's quarter second of rows.
+//!
+//! `cargo bench -p pddf-cli --bench live` (about three minutes). Arguments `2`, `10` or `20`
 //! run one rate (MS/s).
 
 use std::io::{BufRead, BufReader, Read, Write};
@@ -27,7 +32,9 @@ const BIN: &str = env!("CARGO_BIN_EXE_pddf");
 const START_US: i64 = 1_765_702_800_000_000;
 
 /// A sweeping recording of `secs` s at `rate` S/s (ci8) and the circle track that goes
-/// with it.
+/// with it. The fake radio starts at a random point of the switch cycle, so which dwell
+/// is antenna 0 is found blind, up to a multiple of 90° ([`blind_turn_deg`]): the track
+/// puts the tag where the bearings, so turned, say it is.
 fn inputs(dir: &Path, rate: f64, secs: f64) -> (PathBuf, PathBuf) {
     let base = dir.join(format!("sweep-{}", rate as u64));
     let dwell = ((1515.0 * rate / 2e6).round() as u64).to_string();
@@ -39,16 +46,33 @@ fn inputs(dir: &Path, rate: f64, secs: f64) -> (PathBuf, PathBuf) {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rec = PathBuf::from(format!("{}.sigmf-meta", base.display()));
+    let turn = blind_turn_deg(dir, &rec);
     let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: 47.3, lon_deg: 8.5, alt_m: 0.0 });
     let track = dir.join(format!("circle-{}.track.csv", rate as u64));
     let mut t = std::fs::File::create(&track).unwrap();
     writeln!(t, "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg").unwrap();
     for k in 0..=(secs as i64 * 10) {
-        let b = (8.0 * k as f64 / 10.0f64).to_radians();
+        let b = (8.0 * k as f64 / 10.0 + turn).to_radians();
         let (lat, lon) = frame.latlon(-40.0 * b.sin(), -40.0 * b.cos());
         writeln!(t, "{},{lat:.8},{lon:.8},,0.0", START_US + k * 100_000).unwrap();
     }
-    (PathBuf::from(format!("{}.sigmf-meta", base.display())), track)
+    (rec, track)
+}
+
+/// The multiple of 90° by which the blind switch lock turns this recording's bearings
+/// on the fake radio (its default seed, as the timed run uses): from an accelerated run,
+/// the first confident bearing against the sweep's 0° start.
+fn blind_turn_deg(dir: &Path, rec: &Path) -> f64 {
+    let out = dir.join("pre.csv");
+    let o = Command::new(BIN).args(["live", "--fake"]).arg(rec).arg("-o").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let first = csv.lines().skip(1).find_map(|l| {
+        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        (f.get(2).is_some_and(|&c| c >= 0.5)).then(|| f[1])
+    });
+    (first.unwrap_or(0.0) / 90.0).round() * 90.0
 }
 
 fn get_json(addr: &str, path: &str) -> Option<serde_json::Value> {
@@ -145,7 +169,9 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let want = |k: &str| args.is_empty() || args.iter().any(|a| a == k);
     let dir = tempfile::tempdir().unwrap();
-    for (k, rate, secs) in [("2", 2e6, 20.0), ("10", 10e6, 10.0), ("20", 20e6, 10.0)] {
+    // 30 s each: the online localizer starts after 10 s of windows (and learns again at
+    // 15 s), so a shorter run shows an estimate only once it has ended.
+    for (k, rate, secs) in [("2", 2e6, 30.0), ("10", 10e6, 30.0), ("20", 20e6, 30.0)] {
         if want(k) {
             run(dir.path(), rate, secs);
         }
