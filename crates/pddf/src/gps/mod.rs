@@ -10,6 +10,7 @@
 //! (see [`Track::warnings`]); a file with no usable fix, or a CSV without the required
 //! columns, is an error. Fixes out of time order are sorted, with a warning.
 
+pub mod course;
 pub mod csv;
 pub mod gpx;
 pub mod live;
