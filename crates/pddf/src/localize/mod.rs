@@ -152,6 +152,13 @@ pub fn mahalanobis2(cov: &[[f64; 2]; 2], de: f64, dn: f64) -> f64 {
     (c * de * de - 2.0 * b * de * dn + a * dn * dn) / det
 }
 
+/// An estimate at (`e`, `n`) m with covariance `cov`, at time 0 with no heading offset
+/// (for the tests of what is made from estimates).
+#[cfg(test)]
+pub(crate) fn test_estimate(e: f64, n: f64, cov: [[f64; 2]; 2]) -> Estimate {
+    Estimate { t_us: 0, east_m: e, north_m: n, cov, ess: 1.0, heading_offset_rad: 0.0, heading_offset_sd_rad: 0.0 }
+}
+
 impl Estimate {
     /// The 95 % ellipse of this estimate.
     pub fn ellipse95(&self) -> Ellipse {

@@ -99,9 +99,7 @@ pub fn line_of_position(e: &Estimate, from: (f64, f64)) -> LineOfPosition {
 mod tests {
     use super::*;
 
-    fn est(e: f64, n: f64, cov: [[f64; 2]; 2]) -> Estimate {
-        Estimate { t_us: 0, east_m: e, north_m: n, cov, ess: 1.0, heading_offset_rad: 0.0, heading_offset_sd_rad: 0.0 }
-    }
+    use crate::localize::test_estimate as est;
 
     /// A needle along the line of sight (the tag 800 m north, 150 m of range 1-σ, 5 m
     /// across) is a line of position: north, its stretch ±2.45σ about 800 m, the fixing

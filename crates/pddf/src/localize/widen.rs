@@ -96,9 +96,7 @@ impl Widening {
 mod tests {
     use super::*;
 
-    fn est(e: f64, n: f64, cov: [[f64; 2]; 2]) -> Estimate {
-        Estimate { t_us: 0, east_m: e, north_m: n, cov, ess: 1.0, heading_offset_rad: 0.0, heading_offset_sd_rad: 0.0 }
-    }
+    use crate::localize::test_estimate as est;
 
     /// The mixture's second moment about the reported point, checked against the
     /// moments of samples drawn from it; and `remove` undoes `apply`.
