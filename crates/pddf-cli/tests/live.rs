@@ -414,3 +414,32 @@ fn live_serves_the_position_from_samples_in_one_process() {
     let csv = std::fs::read_to_string(&out).unwrap();
     assert_eq!(state["status"]["rows_in"].as_u64(), Some(rows(&csv).len() as u64), "{}", state["status"]);
 }
+
+/// A station that cannot start (its address taken) ends `pddf live --serve` at once with
+/// that error, not after the whole recording, and with no serving on; the rows made up
+/// to then are whole lines.
+#[test]
+fn live_serve_on_a_taken_address_fails_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = simulate(dir.path(), "taken", &["--bearing", "100", "--tag-freq", "149950000"]);
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let track = dir.path().join("t.csv");
+    std::fs::write(&track, "timestamp_us,lat_deg,lon_deg,alt_m,heading_deg\n1765702800000000,47.3,8.5,,0\n").unwrap();
+    let out = dir.path().join("b.csv");
+    let o = pddf()
+        .args(["live", "--fake"])
+        .arg(f(&base, "sigmf-meta"))
+        .args(["--serve", &addr, "--track"])
+        .arg(&track)
+        .arg("-o")
+        .arg(&out)
+        .timeout(Duration::from_secs(300))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--listen") && err.contains(&addr), "{err}");
+    assert_whole_csv(&out, pddf::bearing::BEARINGS_HEADER);
+    drop(taken);
+}

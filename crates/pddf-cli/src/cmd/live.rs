@@ -23,6 +23,8 @@ use super::rows::Tap;
 use anyhow::{Result, bail};
 use clap::Args;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Options of `pddf live`.
 #[derive(Args, Debug)]
@@ -110,12 +112,19 @@ fn with_station(
     };
     let (tx, rx) = std::sync::mpsc::channel();
     let label = format!("pddf live: bearings from {source} as they are made");
-    let station = std::thread::spawn(move || super::serve::run_from(&serve, super::serve::Source::Fed { rx, label }));
+    let failed = Arc::new(AtomicBool::new(false));
+    let fed = super::serve::Source::Fed { rx, label, failed: failed.clone() };
+    let station = std::thread::spawn(move || super::serve::run_from(&serve, fed));
     // The sender goes with the pipeline and is dropped when it ends, which ends the
-    // station's input.
+    // station's input. A pipeline that failed ends the station too (no serving on); a
+    // station that failed (its address taken, its NMEA source gone) ends the pipeline,
+    // and its error is the one told.
     let made = bearings(Some(tx));
+    if made.is_err() {
+        failed.store(true, Ordering::Relaxed);
+    }
     let served = station.join().map_err(|_| anyhow::anyhow!("the field station's thread panicked"))?;
-    made.and(served)
+    served.and(made)
 }
 
 /// Opera Cake port names A1–A4, B1–B4 as the driver's numbers 0–7.

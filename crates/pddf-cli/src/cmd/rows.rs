@@ -59,8 +59,9 @@ impl RowSinks {
         })
     }
 
-    /// Sends every row also to `tap` ([`pddf::bearing::BearingRecord::from_estimate`]; a
-    /// consumer that has gone is no error: the CSV is still written).
+    /// Sends every row also to `tap` ([`pddf::bearing::BearingRecord::from_estimate`]). A
+    /// consumer that has gone (the field station failed) ends the run with an error, the
+    /// rows made so far written.
     pub fn with_tap(mut self, tap: Option<Tap>) -> Self {
         self.tap = tap;
         self
@@ -74,13 +75,15 @@ impl RowSinks {
             writeln!(f, "{line}")?;
         }
         let tag_hz = self.tags.get(k).copied().filter(|_| self.tags.len() > 1);
+        self.bearings.write_tag(b, tag_hz.unwrap_or(f64::NAN))?;
         if let Some(tx) = &self.tap
             && let Some(r) = pddf::bearing::BearingRecord::from_estimate(b, tag_hz)
             && tx.send(r).is_err()
         {
             self.tap = None;
+            return Err(std::io::Error::other("the field station has stopped"));
         }
-        self.bearings.write_tag(b, tag_hz.unwrap_or(f64::NAN))
+        Ok(())
     }
 
     /// Flushes every output (whole lines).

@@ -86,8 +86,9 @@ pub enum Source {
     /// standard input).
     Follow(PathBuf),
     /// Rows made in this process (`pddf live --serve`), until the sender is dropped;
-    /// `label` says what makes them.
-    Fed { rx: std::sync::mpsc::Receiver<pddf::bearing::BearingRecord>, label: String },
+    /// `label` says what makes them; `failed`, set by their maker when it failed, ends
+    /// the station then instead of serving on.
+    Fed { rx: std::sync::mpsc::Receiver<pddf::bearing::BearingRecord>, label: String, failed: Arc<AtomicBool> },
 }
 
 /// Runs `pddf serve`.
@@ -126,16 +127,19 @@ pub fn run_from(a: &ServeArgs, source: Source) -> Result<()> {
     eprintln!("pddf serve: http://{addr}/ ({label}; Ctrl-C ends)");
     let cot = a.cot.as_deref().map(Cot::new).transpose()?;
     let mut p = Pipeline::new(a, hub.clone(), cot);
-    let result = match source {
-        Source::Replay(path) => p.replay(&path),
-        Source::Follow(path) => p.follow(&path),
-        Source::Fed { rx, .. } => p.fed(rx),
+    let (result, failed) = match source {
+        Source::Replay(path) => (p.replay(&path), Arc::new(AtomicBool::new(false))),
+        Source::Follow(path) => (p.follow(&path), Arc::new(AtomicBool::new(false))),
+        Source::Fed { rx, failed, .. } => (p.fed(rx), failed),
     };
     hub.ended();
-    if result.is_ok() && !crate::interrupted() {
+    if result.is_ok() && !crate::interrupted() && !failed.load(Ordering::Relaxed) {
         eprintln!("pddf serve: the input has ended; still serving");
         let t = Instant::now();
-        while !crate::interrupted() && a.linger.is_none_or(|l| t.elapsed().as_secs_f64() < l) {
+        while !crate::interrupted()
+            && !failed.load(Ordering::Relaxed)
+            && a.linger.is_none_or(|l| t.elapsed().as_secs_f64() < l)
+        {
             std::thread::sleep(Duration::from_millis(100));
         }
     }
