@@ -9,4 +9,6 @@ cd "$(dirname "$0")/.."
 bash scripts/install-test-tools.sh
 # The browser test fails, rather than skips, when the browser is missing here.
 export PDDF_REQUIRE_BROWSER=1
+# The flight-log tests fail, rather than skip, when pyulog or pymavlink is missing.
+export PDDF_REQUIRE_PEERS=1
 cargo test --workspace --release --no-fail-fast

@@ -126,6 +126,9 @@ const TRACK: &[u8] = b"timestamp_us,lat_deg,lon_deg,alt_m,heading_deg\n\
 const HEADINGS: &[u8] =
     b"timestamp_us,heading_deg\n1765702800000000,90.5\n1765702800100000,91.0\n1765702800200000,359.5\n";
 
+const ATTITUDES: &[u8] = b"timestamp_us,heading_deg,roll_deg,pitch_deg\n1765702800000000,90.5,-30.0,5.0\n\
+    1765702800020000,91.0,-29.5,5.1\n1765702800040000,359.5,12.0,-8.0\n";
+
 const GPX: &[u8] = br#"<?xml version="1.0" encoding="UTF-8"?>
 <gpx version="1.1" creator="test" xmlns="http://www.topografix.com/GPX/1/1">
 <trk><name>walk</name><trkseg>
@@ -310,10 +313,12 @@ proptest! {
     fn nmea_mutated(b in mutated(NMEA)) { check_track("fz.nmea", &b, pddf::gps::nmea::parse) }
 
     #[test]
-    fn heading_csv(b in prop_oneof![mutated(HEADINGS), proptest::collection::vec(any::<u8>(), 0..300)]) {
+    fn heading_csv(b in prop_oneof![mutated(HEADINGS), mutated(ATTITUDES), proptest::collection::vec(any::<u8>(), 0..300)]) {
         let p = Path::new("fz-heading.csv");
         match pddf::gps::csv::parse_headings(p, &b) {
-            Ok((h, w)) => {
+            Ok(pddf::gps::csv::Headings { headings: h, attitudes: a, warnings: w }) => {
+                prop_assert!(a.iter().all(|x| x.q.0.iter().all(|v| v.is_finite())
+                    && (x.q.0.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-9));
                 prop_assert!(!h.is_empty());
                 prop_assert!(h.iter().all(|x| x.heading_deg.is_finite() && in_time_range(x.timestamp_us)));
                 prop_assert!(h.windows(2).all(|x| x[0].timestamp_us < x[1].timestamp_us));

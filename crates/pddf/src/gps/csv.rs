@@ -4,6 +4,7 @@
 //! empty. A row that cannot be read (garbage, a NaN, a latitude beyond ±90°) is skipped
 //! with a warning naming the line.
 
+use super::attitude::{AttitudeSample, Quat};
 use super::{Accuracy, Fix, HeadingSample, Track};
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -26,16 +27,40 @@ pub fn write_track(w: &mut dyn std::io::Write, track: &Track) -> std::io::Result
     Ok(())
 }
 
+/// What a heading CSV held: its heading samples, and the whole attitude where it has
+/// `roll_deg` and `pitch_deg` columns too (an IMU or an autopilot's attitude at its own
+/// rate; `heading_deg` is then the yaw).
+#[derive(Debug, Clone, Default)]
+pub struct Headings {
+    /// The heading samples, in time order.
+    pub headings: Vec<HeadingSample>,
+    /// The attitude samples (empty without roll and pitch columns), in time order.
+    pub attitudes: Vec<AttitudeSample>,
+    /// Rows skipped.
+    pub warnings: crate::error::Warnings,
+}
+
 /// Reads a heading CSV (`timestamp_us,heading_deg`, degrees clockwise from true north:
-/// a compass, an IMU, an autopilot log), sorted by time; bad rows are skipped with their
-/// line, and a file with none usable is an error.
-pub fn load_headings(path: &Path) -> Result<(Vec<HeadingSample>, crate::error::Warnings)> {
+/// a compass, an IMU, an autopilot log; optional `roll_deg,pitch_deg`, docs/reference.md),
+/// sorted by time; bad rows are skipped with their line, and a file with none usable is
+/// an error.
+pub fn load_headings(path: &Path) -> Result<Headings> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     parse_headings(path, &bytes)
 }
 
+/// The attitude of a row's heading, roll and pitch (degrees), or `None` when a roll or
+/// pitch is unreadable or beyond ±90°.
+fn attitude_of(t: i64, heading_deg: f64, roll: Option<f64>, pitch: Option<f64>) -> Option<AttitudeSample> {
+    let (r, p) = (roll?, pitch?);
+    (r.abs() <= 180.0 && p.abs() <= 90.0).then(|| AttitudeSample {
+        timestamp_us: t,
+        q: Quat::from_euler(r.to_radians(), p.to_radians(), heading_deg.to_radians()),
+    })
+}
+
 /// [`load_headings`] of bytes held in memory.
-pub fn parse_headings(path: &Path, bytes: &[u8]) -> Result<(Vec<HeadingSample>, crate::error::Warnings)> {
+pub fn parse_headings(path: &Path, bytes: &[u8]) -> Result<Headings> {
     let name = path.display();
     let text = String::from_utf8_lossy(bytes);
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
@@ -50,23 +75,36 @@ pub fn parse_headings(path: &Path, bytes: &[u8]) -> Result<(Vec<HeadingSample>, 
             format!("line 1: header must name timestamp_us and heading_deg (found '{header}')"),
         ));
     };
+    let tilt = find("roll_deg").zip(find("pitch_deg"));
     let mut w = crate::error::Warnings::default();
     let mut out = Vec::new();
+    let mut att = Vec::new();
     for (i, line) in lines {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |k: usize| f.get(k).and_then(|s| s.parse::<f64>().ok()).filter(|v| v.is_finite());
         let t = f.get(it).and_then(|s| crate::iq::parse_timestamp_us(s));
-        let h = f.get(ih).and_then(|s| s.parse::<f64>().ok()).filter(|h| h.is_finite() && (-360.0..=720.0).contains(h));
-        match (t, h) {
-            (Some(t), Some(h)) => out.push(HeadingSample { timestamp_us: t, heading_deg: h }),
-            _ => w.push(format!("{name}:{}: cannot read time or heading; row skipped", i + 1)),
+        let h = num(ih).filter(|h| (-360.0..=720.0).contains(h));
+        let (Some(t), Some(h)) = (t, h) else {
+            w.push(format!("{name}:{}: cannot read time or heading; row skipped", i + 1));
+            continue;
+        };
+        if let Some((ir, ip)) = tilt {
+            let Some(a) = attitude_of(t, h, num(ir), num(ip)) else {
+                w.push(format!("{name}:{}: cannot read roll or pitch (or beyond ±90° of pitch); row skipped", i + 1));
+                continue;
+            };
+            att.push(a);
         }
+        out.push(HeadingSample { timestamp_us: t, heading_deg: h });
     }
     if out.is_empty() {
         return Err(Error::format(path, "no usable heading row"));
     }
     out.sort_by_key(|h| h.timestamp_us);
     out.dedup_by_key(|h| h.timestamp_us);
-    Ok((out, w))
+    att.sort_by_key(|a| a.timestamp_us);
+    att.dedup_by_key(|a| a.timestamp_us);
+    Ok(Headings { headings: out, attitudes: att, warnings: w })
 }
 
 /// Parses a track CSV held in memory.
@@ -88,6 +126,8 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
     let (ialt, ihdg) = (find("alt_m"), find("heading_deg"));
     // Optional: the receiver's own horizontal accuracy (m, RMS) or its HDOP.
     let (iacc, ihdop) = (find("h_accuracy_m"), find("hdop"));
+    // Optional: the attitude at each fix (heading_deg is then the yaw).
+    let tilt = find("roll_deg").zip(find("pitch_deg")).zip(ihdg);
     let mut track = Track::default();
     for (i, line) in lines {
         let lineno = i + 1;
@@ -116,7 +156,15 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
             match (get(k), num(k)) {
                 ("", _) => {}
                 (_, Some(h)) if (-360.0..=720.0).contains(&h) => {
-                    track.headings.push(HeadingSample { timestamp_us: t, heading_deg: h })
+                    track.headings.push(HeadingSample { timestamp_us: t, heading_deg: h });
+                    if let Some(((ir, ip), _)) = tilt {
+                        match attitude_of(t, h, num(ir), num(ip)) {
+                            Some(a) => track.attitudes.push(a),
+                            None => track
+                                .warnings
+                                .push(format!("{name}:{lineno}: roll or pitch unreadable or out of range; ignored")),
+                        }
+                    }
                 }
                 (s, _) => {
                     track.warnings.push(format!("{name}:{lineno}: heading '{s}' unreadable or out of range; ignored"))
@@ -126,6 +174,9 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Track> {
     }
     if !track.headings.is_empty() {
         track.heading_source = Some("heading_deg column".into());
+    }
+    if !track.attitudes.is_empty() {
+        track.attitude_source = Some("the roll_deg, pitch_deg and heading_deg columns".into());
     }
     Ok(track)
 }

@@ -10,12 +10,14 @@
 //! (see [`Track::warnings`]); a file with no usable fix, or a CSV without the required
 //! columns, is an error. Fixes out of time order are sorted, with a warning.
 
+pub mod attitude;
 pub mod course;
 pub mod csv;
 pub mod gpx;
 pub mod live;
 pub mod nmea;
 pub mod pose;
+pub mod ulog;
 
 pub use pose::{Pose, PoseTrack, TrackOptions};
 
@@ -82,6 +84,15 @@ pub struct Track {
     /// The receiver's own statement of its horizontal error, by fix time, where the file
     /// has one: 1-σ per axis, m ([`Accuracy`]). Sorted by time by [`Track::finish`].
     pub fix_sd_m: Vec<(i64, f64)>,
+    /// The platform's whole attitude at its own rate (a flight log, an attitude CSV), in
+    /// time order; empty when the file has none. Where present, the heading and the
+    /// array's tilt come from it ([`pose`]).
+    pub attitudes: Vec<attitude::AttitudeSample>,
+    /// Where the attitude came from, for messages ("ULog vehicle_attitude, 200 Hz").
+    pub attitude_source: Option<String>,
+    /// The altitude of the log's home position, m above mean sea level, where it has one:
+    /// the ground the aircraft took off from.
+    pub home_alt_m: Option<f64>,
 }
 
 /// The 1-σ range error (UERE) of a consumer code receiver, m: with it a dilution of
@@ -247,6 +258,10 @@ impl Track {
             self.courses.sort_by_key(|c| c.timestamp_us);
         }
         self.courses.dedup_by_key(|c| c.timestamp_us);
+        if self.attitudes.windows(2).any(|w| w[1].timestamp_us < w[0].timestamp_us) {
+            self.attitudes.sort_by_key(|a| a.timestamp_us);
+        }
+        self.attitudes.dedup_by_key(|a| a.timestamp_us);
         self.drop_strays(path);
         self.fix_sd_m.sort_by_key(|a| a.0);
         self.fix_sd_m.dedup_by_key(|a| a.0);
@@ -265,6 +280,17 @@ impl Track {
         self.headings.extend(headings);
         self.headings.sort_by_key(|h| h.timestamp_us);
         self.heading_source = Some(source.to_string());
+    }
+
+    /// Replaces the track's attitude within the span of `attitudes` by them, as
+    /// [`Track::override_headings`] does the headings; nothing when `attitudes` is empty.
+    pub fn override_attitudes(&mut self, attitudes: Vec<attitude::AttitudeSample>, source: &str) {
+        let (Some(a), Some(b)) = (attitudes.first(), attitudes.last()) else { return };
+        let (a, b) = (a.timestamp_us, b.timestamp_us);
+        self.attitudes.retain(|h| h.timestamp_us < a || h.timestamp_us > b);
+        self.attitudes.extend(attitudes);
+        self.attitudes.sort_by_key(|h| h.timestamp_us);
+        self.attitude_source = Some(source.to_string());
     }
 
     /// The median of the receiver's stated errors over the fixes between `span_us`
@@ -296,6 +322,8 @@ pub enum TrackFormat {
     Nmea,
     /// A KrakenSDR DoA CSV: the station's position and heading on every row.
     Kraken,
+    /// A PX4 ULog flight log (recognised by its header, whatever its name).
+    Ulog,
 }
 
 impl TrackFormat {
@@ -305,6 +333,9 @@ impl TrackFormat {
         let text = String::from_utf8_lossy(head);
         let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
         let kraken = crate::bearing::kraken::starts_like_kraken(first);
+        if ulog::starts_like_ulog(head) {
+            return TrackFormat::Ulog;
+        }
         match ext.as_str() {
             "gpx" => return TrackFormat::Gpx,
             "nmea" | "nma" | "log" => return TrackFormat::Nmea,
@@ -326,6 +357,14 @@ impl TrackFormat {
 
 /// Reads a track file of any supported format.
 pub fn load_track(path: &Path) -> Result<Track> {
+    let mut head = [0u8; 16];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .map_err(|e| Error::io(path, e))?;
+    if ulog::starts_like_ulog(&head[..n]) {
+        // Binary and large: read as a stream.
+        return ulog::load(path)?.finish(path);
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let head = &bytes[..bytes.len().min(4096)];
     let track = match TrackFormat::detect(path, head) {
@@ -333,6 +372,7 @@ pub fn load_track(path: &Path) -> Result<Track> {
         TrackFormat::Gpx => gpx::parse(path, &bytes)?,
         TrackFormat::Nmea => nmea::parse(path, &bytes)?,
         TrackFormat::Kraken => crate::bearing::kraken::track(path, &String::from_utf8_lossy(&bytes))?,
+        TrackFormat::Ulog => ulog::read(path, &bytes[..])?,
     };
     track.finish(path)
 }

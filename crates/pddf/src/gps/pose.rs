@@ -21,6 +21,7 @@
 //! platform was.
 
 use super::Track;
+use super::attitude::{Quat, Tilt};
 pub use super::course::{COG_WIDENINGS, Course, course_over_ground, fix_noise_m, receiver_course};
 use crate::error::{Error, Result};
 use crate::geo::{LatLon, LocalFrame};
@@ -63,6 +64,16 @@ pub struct TrackOptions {
     /// for world azimuths read off a magnetic compass (the pose's heading is then the
     /// declination, so heading + bearing is a true azimuth). 0 for true azimuths.
     pub declination_deg: f64,
+    /// How the array sits on the body, roll, pitch and yaw in degrees (`--mount`): the
+    /// rotation from the array's frame to the body's. Used with an attitude.
+    pub mount_deg: [f64; 3],
+    /// The tag's altitude, m above mean sea level (`--tag-alt`); by default the track's
+    /// home position where the log has one, else its first fix's altitude (the ground a
+    /// drone takes off from). Used with an attitude.
+    pub tag_alt_m: Option<f64>,
+    /// Use only the yaw of an attitude, as if the array were level (what trackers that
+    /// ignore roll and pitch do; for comparison).
+    pub yaw_only: bool,
 }
 
 impl Default for TrackOptions {
@@ -74,6 +85,9 @@ impl Default for TrackOptions {
             heading: HeadingMode::Auto,
             origin: None,
             declination_deg: 0.0,
+            mount_deg: [0.0; 3],
+            tag_alt_m: None,
+            yaw_only: false,
         }
     }
 }
@@ -85,8 +99,42 @@ pub struct Pose {
     pub east_m: f64,
     /// North of the origin, m.
     pub north_m: f64,
-    /// Heading of the array's forward axis, radians clockwise from true north, `[0, 2π)`.
+    /// Heading of the array's forward axis, radians clockwise from true north, `[0, 2π)`
+    /// (with a tilted array, that of the axis projected on the ground).
     pub heading_rad: f64,
+    /// The array's whole attitude, where the track has one and it is used: a bearing is
+    /// then a ray from a displaced start ([`Pose::ray`]).
+    pub tilt: Option<Tilt>,
+}
+
+impl Pose {
+    /// A bearing `bearing_rad` (in the array's frame) as a ray on the tag's plane: its
+    /// start (east, north, m), its azimuth (radians clockwise from true north, zero
+    /// heading offset) and the scale of its noise against the bearing's
+    /// ([`super::attitude`]). A level array's starts at the platform, along heading +
+    /// bearing, at scale 1.
+    pub fn ray(&self, bearing_rad: f64) -> (f64, f64, f64, f64) {
+        match &self.tilt {
+            None => (self.east_m, self.north_m, self.heading_rad + bearing_rad, 1.0),
+            Some(t) => {
+                let r = t.ray(bearing_rad);
+                (self.east_m + r.de_m, self.north_m + r.dn_m, r.azimuth_rad, r.scale)
+            }
+        }
+    }
+}
+
+/// The attitude series of a pose track: samples at their own rate, the mount, the tag's
+/// height.
+#[derive(Debug, Clone)]
+struct AttitudeTrack {
+    t_us: Vec<i64>,
+    q: Vec<Quat>,
+    mount: Quat,
+    /// The tag's altitude, m (`None`: the track has no altitude; the tag is taken level
+    /// with the array).
+    tag_alt_m: Option<f64>,
+    yaw_only: bool,
 }
 
 /// Where a pose track's heading comes from.
@@ -108,6 +156,8 @@ pub struct PoseTrack {
     t_us: Vec<i64>,
     e: Vec<f64>,
     n: Vec<f64>,
+    /// Altitude of each fix, m (NaN where the file gives none).
+    u: Vec<f64>,
     hd_t_us: Vec<i64>,
     /// Unwrapped heading, radians.
     hd: Vec<f64>,
@@ -124,6 +174,8 @@ pub struct PoseTrack {
     settled_us: i64,
     /// The receiver's stated error by fix time, 1-σ per axis, m ([`Track::fix_sd_m`]).
     stated_sd: Vec<(i64, f64)>,
+    /// The attitude, where the track has one and the heading comes from it.
+    attitude: Option<AttitudeTrack>,
 }
 
 impl PoseTrack {
@@ -139,15 +191,28 @@ impl PoseTrack {
         let t_us: Vec<i64> = track.fixes.iter().map(|f| f.timestamp_us).collect();
         let (e, n): (Vec<f64>, Vec<f64>) = track.fixes.iter().map(|f| frame.en(f.lat_deg, f.lon_deg)).unzip();
         let max_gap_us = (opts.max_gap_s * 1e6) as i64;
+        let u: Vec<f64> = track.fixes.iter().map(|f| f.alt_m.unwrap_or(f64::NAN)).collect();
+        let has_attitude = !track.attitudes.is_empty();
         let use_file = match opts.heading {
-            HeadingMode::File if track.headings.is_empty() => {
+            HeadingMode::File if track.headings.is_empty() && !has_attitude => {
                 return Err(Error::format(name, "the track has no heading and --heading file was asked"));
             }
             HeadingMode::File => true,
-            HeadingMode::Auto => !track.headings.is_empty(),
+            HeadingMode::Auto => !track.headings.is_empty() || has_attitude,
             HeadingMode::Cog | HeadingMode::North => false,
         };
         let mut heading_use = HeadingUse::File;
+        let attitude = (use_file && has_attitude).then(|| {
+            let [r, p, y] = opts.mount_deg.map(f64::to_radians);
+            let tag_alt_m = opts.tag_alt_m.or(track.home_alt_m).or(first.alt_m);
+            AttitudeTrack {
+                t_us: track.attitudes.iter().map(|a| a.timestamp_us).collect(),
+                q: track.attitudes.iter().map(|a| a.q).collect(),
+                mount: Quat::from_euler(r, p, y),
+                tag_alt_m,
+                yaw_only: opts.yaw_only,
+            }
+        });
         let (hd_t_us, raw, note, hd_gap, slow) = if opts.heading == HeadingMode::North {
             let d = opts.declination_deg;
             let note = if d == 0.0 {
@@ -157,6 +222,13 @@ impl PoseTrack {
             };
             heading_use = HeadingUse::World;
             (t_us.clone(), vec![d.to_radians(); t_us.len()], note, i64::MAX, Vec::new())
+        } else if let Some(a) = &attitude {
+            // The heading of the array's forward axis at each attitude sample (the yaw
+            // plus the mount's, for a level array).
+            let h: Vec<f64> = a.q.iter().map(|q| a.heading_of(*q)).collect();
+            let src = track.attitude_source.clone().unwrap_or_else(|| "the file's attitude".into());
+            let how = if a.yaw_only { "its yaw only, the array taken as level" } else { "roll, pitch and yaw" };
+            (a.t_us.clone(), h, format!("heading and tilt from {src} ({how})"), max_gap_us, Vec::new())
         } else if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
             let h: Vec<f64> = track.headings.iter().map(|h| h.heading_deg.to_radians()).collect();
@@ -208,6 +280,8 @@ impl PoseTrack {
             heading_use,
             settled_us,
             stated_sd: track.fix_sd_m.clone(),
+            u,
+            attitude,
         })
     }
 
@@ -280,7 +354,53 @@ impl PoseTrack {
         }
         let (e, n) = interp2(&self.t_us, &self.e, &self.n, t_us, self.max_gap_us)?;
         let (h, _) = interp2(&self.hd_t_us, &self.hd, &self.hd, t_us, self.hd_max_gap_us)?;
-        Some(Pose { east_m: e, north_m: n, heading_rad: h.rem_euclid(TAU) })
+        let tilt = match &self.attitude {
+            Some(a) if !a.yaw_only => {
+                let q = a.at(t_us)?;
+                let dz = match a.tag_alt_m {
+                    Some(tag) => interp2(&self.t_us, &self.u, &self.u, t_us, self.max_gap_us)
+                        .map(|(u, _)| tag - u)
+                        .filter(|d| d.is_finite())
+                        .unwrap_or(0.0),
+                    None => 0.0,
+                };
+                // Steeper than MAX_TILT_RAD: no pose (the bearing is not fused).
+                Some(Tilt::new(q, a.mount, dz)?)
+            }
+            _ => None,
+        };
+        let heading_rad = tilt.map_or(h.rem_euclid(TAU), |t| t.heading_rad());
+        Some(Pose { east_m: e, north_m: n, heading_rad, tilt })
+    }
+}
+
+impl AttitudeTrack {
+    /// The heading of the array's forward axis at the attitude `q`, radians: of the axis
+    /// projected on the ground, or with [`TrackOptions::yaw_only`] the body's yaw plus
+    /// the mount's.
+    fn heading_of(&self, q: Quat) -> f64 {
+        let level = || q.to_euler().2 + self.mount.to_euler().2;
+        if self.yaw_only {
+            return level();
+        }
+        Tilt::new(q, self.mount, 0.0).map_or_else(level, |t| t.heading_rad())
+    }
+
+    /// The attitude at `t_us`, slerped between the samples either side; the end samples
+    /// held up to half a second beyond the ends; `None` beyond.
+    fn at(&self, t_us: i64) -> Option<Quat> {
+        const EDGE_US: i64 = 500_000;
+        let k = self.t_us.len();
+        if k == 0 || t_us < self.t_us[0] - EDGE_US || t_us > self.t_us[k - 1] + EDGE_US {
+            return None;
+        }
+        if k == 1 {
+            return Some(self.q[0]);
+        }
+        let i = self.t_us.partition_point(|&x| x <= t_us).clamp(1, k - 1);
+        let (t0, t1) = (self.t_us[i - 1], self.t_us[i]);
+        let u = ((t_us - t0) as f64 / (t1 - t0).max(1) as f64).clamp(0.0, 1.0);
+        Some(self.q[i - 1].slerp(self.q[i], u))
     }
 }
 

@@ -126,9 +126,10 @@ impl LocateJob {
         let mut track = load_track(&self.track)?;
         warn_all(say, &track.warnings);
         if let Some(p) = &self.heading_file {
-            let (h, warns) = crate::gps::csv::load_headings(p)?;
-            warn_all(say, &warns);
-            track.override_headings(h, &format!("heading file {}", p.display()));
+            let h = crate::gps::csv::load_headings(p)?;
+            warn_all(say, &h.warnings);
+            track.override_headings(h.headings, &format!("heading file {}", p.display()));
+            track.override_attitudes(h.attitudes, &format!("heading file {}", p.display()));
         }
         let poses = PoseTrack::new(&track, &self.track_options, &self.track.display().to_string())?;
         say(Said::Note(format!("{}: {} fixes; {}", self.track.display(), track.fixes.len(), poses.heading_note)));

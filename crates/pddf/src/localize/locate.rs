@@ -184,13 +184,13 @@ impl LocateResult {
 pub fn paper_windows(bearings: &[BearingRecord], poses: &PoseTrack, sigma_rad: f64) -> Vec<Window> {
     crate::bearing::first_each_second(bearings, |b| poses.pose_at(b.timestamp_us).is_some())
         .filter_map(|b| {
-            let p = poses.pose_at(b.timestamp_us)?;
+            let (east_m, north_m, z, scale) = poses.pose_at(b.timestamp_us)?.ray(b.bearing_deg.to_radians());
             Some(Window {
                 t_us: b.timestamp_us,
-                east_m: p.east_m,
-                north_m: p.north_m,
-                z_rad: crate::angle::wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
-                sigma_rad,
+                east_m,
+                north_m,
+                z_rad: crate::angle::wrap_pi(z),
+                sigma_rad: sigma_rad * scale,
                 n: 1,
                 confidence: b.confidence,
                 platform: 0,

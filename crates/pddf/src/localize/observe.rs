@@ -122,25 +122,21 @@ pub fn pool_windows(
             continue;
         }
         let sigma_deg = b.sigma_deg.unwrap_or_else(|| sigma_from_confidence(b.confidence)).max(opts.min_sigma_deg);
-        let sigma = sigma_deg.to_radians().min(std::f64::consts::PI);
+        // A tilted array's bearing is a ray from a displaced start, its noise scaled
+        // (gps::attitude); a level array's starts at the platform.
+        let (re, rn, z, scale) = p.ray(b.bearing_deg.to_radians());
+        let sigma = (sigma_deg.to_radians() * scale).min(std::f64::consts::PI);
         if let Some(&(t0, e0, n0)) = acc.start.as_ref() {
-            let moved = (p.east_m - e0).hypot(p.north_m - n0);
+            let moved = (re - e0).hypot(rn - n0);
             if !opts.pool || b.timestamp_us - t0 >= max_us || moved >= opts.window_max_move_m {
                 acc.flush(&mut out, &mut stats);
             }
         }
         if acc.start.is_none() {
-            acc.start = Some((b.timestamp_us, p.east_m, p.north_m));
+            acc.start = Some((b.timestamp_us, re, rn));
             open_from = i;
         }
-        acc.push(
-            b.timestamp_us,
-            p.east_m,
-            p.north_m,
-            wrap_pi(p.heading_rad + b.bearing_deg.to_radians()),
-            sigma,
-            b.confidence,
-        );
+        acc.push(b.timestamp_us, re, rn, wrap_pi(z), sigma, b.confidence);
         stats.used += 1;
     }
     if close_last || acc.start.is_none() {

@@ -127,7 +127,7 @@ impl BearingEvent {
             world_deg: match (&pose, world) {
                 (_, true) => Some(round2(r.bearing_deg)),
                 (Some((_, q)), false) => {
-                    Some(round2(crate::angle::wrap_360(q.heading_rad.to_degrees() + r.bearing_deg)))
+                    Some(round2(crate::angle::wrap_360(q.ray(r.bearing_deg.to_radians()).2.to_degrees())))
                 }
                 _ => None,
             },
