@@ -66,10 +66,12 @@ pub struct LiveArgs {
     /// process: the position on the page without waiting for the bearings file.
     #[arg(long, requires = "track")]
     pub serve: Option<String>,
-    /// With --serve: the platform's track, a CSV, GPX or NMEA file that may grow, or a
-    /// live NMEA source tcp://HOST:PORT.
+    /// With --serve: the platform's track, a CSV, GPX, NMEA file or flight log that may
+    /// grow, or a live NMEA source tcp://HOST:PORT.
     #[arg(long, requires = "serve")]
     pub track: Option<PathBuf>,
+    #[command(flatten)]
+    pub attitude: super::AttitudeArgs,
     /// With --serve: particles of the online localizer.
     #[arg(long, default_value_t = 20_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=2_000_000), |v| v as usize))]
     pub particles: usize,
@@ -105,6 +107,7 @@ fn with_station(
         station: "pddf".into(),
         tag_freq: if tags.len() > 1 { tags.to_vec() } else { Vec::new() },
         bearing_frame: super::locate::FrameArg::Relative,
+        attitude: a.attitude.clone(),
         particles: a.particles,
         seed: 1,
         follow_timeout: None,

@@ -72,6 +72,45 @@ impl RecordingArgs {
     }
 }
 
+/// How a flight log's attitude is used (docs/reference.md, "Attitude"): where the array
+/// sits on the body, and how high the tag is.
+#[derive(Args, Debug, Clone, Default)]
+pub struct AttitudeArgs {
+    /// With a track that has the whole attitude (a flight log, an attitude CSV): the
+    /// array's mounting rotation on the body, roll,pitch,yaw in degrees (array frame to
+    /// body frame; default 0,0,0: the array's forward axis is the body's x).
+    #[arg(long, value_name = "ROLL,PITCH,YAW", value_parser = mount_arg, allow_hyphen_values = true)]
+    pub mount: Option<[f64; 3]>,
+    /// The tag's altitude, m above mean sea level, for a tilted array (default: the log's
+    /// home position, else the track's first fix: the ground the aircraft took off from).
+    #[arg(long, value_name = "METRES", value_parser = finite_in(-1000.0, 20_000.0), allow_hyphen_values = true)]
+    pub tag_alt: Option<f64>,
+    /// Use only the attitude's yaw, as if the array were level (for comparison with
+    /// trackers that ignore roll and pitch).
+    #[arg(long)]
+    pub yaw_only: bool,
+}
+
+impl AttitudeArgs {
+    /// These options in `t`.
+    pub fn apply(&self, t: pddf::gps::TrackOptions) -> pddf::gps::TrackOptions {
+        pddf::gps::TrackOptions {
+            mount_deg: self.mount.unwrap_or([0.0; 3]),
+            tag_alt_m: self.tag_alt,
+            yaw_only: self.yaw_only,
+            ..t
+        }
+    }
+}
+
+fn mount_arg(s: &str) -> Result<[f64; 3], String> {
+    let v = floats(s, "--mount", 3..=3).map_err(|e| e.to_string())?;
+    if v.iter().any(|x| x.abs() > 360.0) {
+        return Err(format!("--mount: angles within ±360°, got '{s}'"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
 /// Comma-separated finite numbers, between `n.start()` and `n.end()` of them; `what`
 /// names the option in the error.
 pub fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> anyhow::Result<Vec<f64>> {

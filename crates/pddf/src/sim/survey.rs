@@ -120,6 +120,43 @@ pub struct SurveyScenario {
     /// way round, as `pddf locate` reads the same file (the heading sentences at their own
     /// times; a course over ground kept along a long leg). Empty: `timed_path`'s column.
     pub timed_headings: Vec<[f64; 2]>,
+    /// A flying platform, its array tilting with it (`None`: a level array on the ground).
+    pub flight: Option<Flight>,
+}
+
+/// An aircraft carrying the array: its height over the tag, its bank in turns, its pitch.
+/// The array is fixed to the body (no mount rotation); the bearings are what a tilted
+/// array measures (the direction to the tag projected on its plane,
+/// [`crate::gps::attitude::Tilt::bearing_of`]), and the track holds the attitude at
+/// `attitude_rate_hz`, the fixes' altitude, and a home position at the tag's altitude.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Flight {
+    /// Height above the tag, m (the tag is at altitude 0).
+    pub altitude_m: f64,
+    /// The steepest bank, degrees: in a turn at rate ω and speed v the aircraft rolls by
+    /// `atan(v·ω/g)` (a coordinated turn), up to this. 0: no bank.
+    pub max_bank_deg: f64,
+    /// Pitch along the path, degrees (negative: nose down, as a multirotor flies forward).
+    pub pitch_deg: f64,
+    /// Attitude samples per second in the track.
+    pub attitude_rate_hz: f64,
+}
+
+impl Default for Flight {
+    fn default() -> Self {
+        Flight { altitude_m: 60.0, max_bank_deg: 30.0, pitch_deg: 0.0, attitude_rate_hz: 50.0 }
+    }
+}
+
+impl Flight {
+    /// The attitude (body to NED) at heading `yaw` (radians) turning at `rate` (rad/s)
+    /// at `speed_mps`.
+    pub fn attitude(&self, yaw: f64, rate: f64, speed_mps: f64) -> crate::gps::attitude::Quat {
+        let lim = self.max_bank_deg.to_radians();
+        let roll = (speed_mps * rate / 9.80665).atan().clamp(-lim, lim);
+        crate::gps::attitude::Quat::from_euler(roll, self.pitch_deg.to_radians(), yaw)
+    }
 }
 
 impl SurveyScenario {
@@ -234,6 +271,7 @@ impl Default for SurveyScenario {
             heading_noise_deg: 1.0,
             timed_path: Vec::new(),
             timed_headings: Vec::new(),
+            flight: None,
         }
     }
 }
@@ -324,6 +362,7 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
     let mut schedule = Vec::with_capacity(n);
     let timed = s.timed_path.len() >= 2;
     let mut next_fix = 0usize;
+    let mut next_att = 0.0;
     for k in 0..n {
         let t = k as f64 * dt;
         let t_us = s.start_us + (t * 1e6).round() as i64;
@@ -344,7 +383,35 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
             tn += s.tag_speed_mps * dt.sqrt() * g.sample(&mut rng);
         }
         let az = (te - pe).atan2(tn - pn).to_degrees();
-        let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
+        let mut rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
+        if let Some(f) = &s.flight {
+            // An aircraft's yaw turns smoothly, not segment by segment of the polyline:
+            // the direction of its motion over ±0.1 s; its rate over ±0.2 s, for the bank.
+            let at = |t: f64| {
+                if timed {
+                    on_timed_path(&s.timed_path, &s.timed_headings, t)
+                } else {
+                    along(&pts, &cum, s.speed_mps * t)
+                }
+            };
+            let yaw = |t: f64| {
+                let (a, b) = (at(t - 0.1), at(t + 0.1));
+                (b.0 - a.0).atan2(b.1 - a.1)
+            };
+            let q_at =
+                |t: f64| f.attitude(yaw(t), crate::angle::wrap_pi(yaw(t + 0.2) - yaw(t - 0.2)) / 0.4, s.speed_mps);
+            // The attitude samples at their own rate, up to this bearing.
+            while next_att <= t + 1e-9 {
+                let ts = s.start_us + (next_att * 1e6).round() as i64;
+                track.attitudes.push(crate::gps::attitude::AttitudeSample { timestamp_us: ts, q: q_at(next_att) });
+                next_att += 1.0 / f.attitude_rate_hz.max(1e-3);
+            }
+            let q = q_at(t);
+            let tilt = crate::gps::attitude::Tilt::new(q, crate::gps::attitude::Quat::IDENTITY, -f.altitude_m);
+            if let Some(tl) = tilt {
+                rel = wrap_360(tl.bearing_of(te - pe, tn - pn).to_degrees() - s.bias_deg);
+            }
+        }
         if gps_due {
             next_gps += gps_dt;
             let at = Truth { t_us, tag: (te, tn), platform: (pe, pn), heading, rel };
@@ -375,6 +442,13 @@ pub fn simulate_survey(s: &SurveyScenario) -> Survey {
         let rel = wrap_360(az - heading.to_degrees() - s.bias_deg);
         let at = Truth { t_us: t_last_us, tag: (te, tn), platform: (pe, pn), heading, rel };
         record_fix(s, &frame, &at, &mut rng, &mut track, &mut truth);
+    }
+    if let Some(f) = &s.flight {
+        for x in &mut track.fixes {
+            x.alt_m = Some(f.altitude_m);
+        }
+        track.home_alt_m = Some(0.0);
+        track.attitude_source = Some(format!("the simulated flight's attitude ({} Hz)", f.attitude_rate_hz));
     }
     if !s.write_heading {
         track.heading_source = None;

@@ -210,6 +210,8 @@ pub struct LocateArgs {
     /// Longest GPS gap bridged, s.
     #[arg(long, default_value_t = 15.0, value_parser = finite_in(0.0, 1e6))]
     pub max_gap: f64,
+    #[command(flatten)]
+    pub attitude: crate::cmd::AttitudeArgs,
     /// The tag to locate, in a bearings file of several (a `tag_hz` column, or a
     /// KrakenSDR file's channels): its frequency, e.g. 150.1M.
     #[arg(long, value_parser = crate::cmd::radio_freq)]

@@ -122,7 +122,7 @@ pub(super) fn track_options(a: &LocateArgs) -> TrackOptions {
         None => HeadingMode::Auto,
     };
     let declination_deg = if heading == HeadingMode::North { a.declination } else { 0.0 };
-    TrackOptions { max_gap_s: a.max_gap, heading, declination_deg, ..Default::default() }
+    a.attitude.apply(TrackOptions { max_gap_s: a.max_gap, heading, declination_deg, ..Default::default() })
 }
 
 /// The files the options name.

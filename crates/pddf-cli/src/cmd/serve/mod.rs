@@ -63,6 +63,8 @@ pub struct ServeArgs {
     /// What the bearings are measured from.
     #[arg(long, value_enum, default_value_t = FrameArg::Relative)]
     pub bearing_frame: FrameArg,
+    #[command(flatten)]
+    pub attitude: crate::cmd::AttitudeArgs,
     /// Particles of the online localizer.
     #[arg(long, default_value_t = 20_000, value_parser = clap::builder::TypedValueParser::map(clap::value_parser!(u64).range(100..=2_000_000), |v| v as usize))]
     pub particles: usize,

@@ -53,7 +53,7 @@ impl<'a> Pipeline<'a> {
 
     fn track_options(&self) -> TrackOptions {
         let heading = if self.a.bearing_frame == FrameArg::World { HeadingMode::North } else { HeadingMode::Auto };
-        TrackOptions { heading, ..Default::default() }
+        self.a.attitude.apply(TrackOptions { heading, ..Default::default() })
     }
 
     /// Tag `k`'s share of the loop (made when the tag is first heard).
