@@ -8,7 +8,7 @@ use super::locate::{FormatArg, LocateArgs, MethodArg, PresetArg, check_locate_ou
 use crate::outfile::LineFile;
 use anyhow::{Result, bail};
 use pddf::bearing::tail::BearingsTail;
-use pddf::gps::live::NmeaFeed;
+use pddf::gps::live::LiveTrack;
 use pddf::gps::{PoseTrack, load_track};
 use pddf::localize::Estimate;
 use pddf::localize::job::{LocateJob, TimeOffset, shift_bearings};
@@ -27,9 +27,10 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
     }
     let job = super::locate::job(a)?;
     check_locate_outputs(&job, &super::locate::outputs(a))?;
-    // The track: a growing file, or a live NMEA stream from tcp://HOST:PORT.
+    // The track: a growing file, a live NMEA stream from tcp://HOST:PORT, or an autopilot
+    // on mavlink:ADDRESS.
     let name = a.track().display().to_string();
-    let feed = name.strip_prefix("tcp://").map(NmeaFeed::connect).transpose()?;
+    let feed = LiveTrack::open(&name)?;
     // A stream read while it grows: written in place, whole lines, flushed every poll.
     let mut out = LineFile::create(a.output.as_deref())?;
     let json = a.format == FormatArg::Jsonl;
@@ -37,7 +38,7 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
         writeln!(out, "{ESTIMATES_HEADER}")?;
         out.flush()?;
     }
-    let mut f = Follower { a, job, feed, json, out, online: None, last: None };
+    let mut f = Follower { a, job, feed, json, out, online: None, last: None, reported: None };
     let (mut tail, mut idle, mut feed_len, poll) = (BearingsTail::new(a.bearings()), 0.0, 0usize, 0.25);
     eprintln!("pddf: following {} and {} (Ctrl-C ends)", a.bearings().display(), a.track().display());
     loop {
@@ -68,11 +69,13 @@ pub fn follow(a: &LocateArgs) -> Result<()> {
 struct Follower<'a> {
     a: &'a LocateArgs,
     job: LocateJob,
-    feed: Option<NmeaFeed>,
+    feed: Option<LiveTrack>,
     json: bool,
     out: LineFile,
     online: Option<Online>,
     last: Option<(Estimate, PoseTrack)>,
+    /// When the estimate last went back over the MAVLink link.
+    reported: Option<std::time::Instant>,
 }
 
 impl Follower<'_> {
@@ -123,7 +126,18 @@ impl Follower<'_> {
             self.last = Some((e, poses.clone()));
         }
         self.out.flush()?;
+        if self.reported.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {
+            self.report_back();
+        }
         Ok(())
+    }
+
+    /// The latest estimate to the autopilot's link, for its ground station (a track from
+    /// `mavlink:ADDRESS`; docs/reference.md, "Live from the autopilot").
+    fn report_back(&mut self) {
+        let (Some(m), Some((e, poses))) = (self.feed.as_ref().and_then(|f| f.mavlink()), &self.last) else { return };
+        m.send_estimate(&crate::cmd::tag_report(0, e, poses, self.a.tag_freq, self.job.track_options.tag_alt_m));
+        self.reported = Some(std::time::Instant::now());
     }
 
     /// The input has ended (or a signal came): the windows still open are closed and
@@ -134,6 +148,8 @@ impl Follower<'_> {
             self.write(made, &poses)?;
         }
         self.out.flush()?;
+        // The final estimate goes back too, whenever the last one went.
+        self.report_back();
         let Some((e, poses)) = self.last else {
             bail!("--follow: no estimate was made (no bearings covered by the track)")
         };

@@ -111,6 +111,26 @@ fn mount_arg(s: &str) -> Result<[f64; 3], String> {
     Ok([v[0], v[1], v[2]])
 }
 
+/// Tag `index`'s estimate `e` as the MAVLink link sends it back to a ground station.
+pub fn tag_report(
+    index: usize,
+    e: &pddf::localize::Estimate,
+    poses: &pddf::gps::PoseTrack,
+    tag_hz: Option<f64>,
+    tag_alt_m: Option<f64>,
+) -> pddf::gps::mavlink::TagReport {
+    let (lat_deg, lon_deg) = poses.frame.latlon(e.east_m, e.north_m);
+    let el = pddf::localize::Ellipse::from_cov(&e.cov, 0.95);
+    pddf::gps::mavlink::TagReport {
+        index,
+        lat_deg,
+        lon_deg,
+        alt_m: tag_alt_m,
+        ellipse_m: (el.major_m, el.minor_m, el.orientation_deg),
+        tag_hz,
+    }
+}
+
 /// Comma-separated finite numbers, between `n.start()` and `n.end()` of them; `what`
 /// names the option in the error.
 pub fn floats(s: &str, what: &str, n: std::ops::RangeInclusive<usize>) -> anyhow::Result<Vec<f64>> {

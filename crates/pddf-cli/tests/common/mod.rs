@@ -184,3 +184,30 @@ pub fn civil_date(day: i64) -> (i64, i64, i64) {
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
+
+/// The Python with pyulog and pymavlink (target/test-venv from scripts/install-test-tools.sh,
+/// or `$PDDF_PEER_PYTHON`), or `None` after saying so when there is none and none is
+/// required (`PDDF_REQUIRE_PEERS`, set by scripts/test.sh, makes it a failure).
+pub fn peer_python() -> Option<PathBuf> {
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/test-venv/bin/python");
+    let py = std::env::var_os("PDDF_PEER_PYTHON").map(PathBuf::from).unwrap_or(venv);
+    let ok = std::process::Command::new(&py)
+        .args(["-c", "import pyulog, pymavlink"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    let msg = format!(
+        "NO PEERS: {} cannot import pyulog and pymavlink (run scripts/install-test-tools.sh); the peer test did NOT run",
+        py.display()
+    );
+    assert!(std::env::var_os("PDDF_REQUIRE_PEERS").is_none(), "{msg}");
+    eprintln!("{msg}");
+    None
+}
+
+/// A peer script of crates/pddf/tests/peers/.
+pub fn peer_script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/peers").join(name)
+}

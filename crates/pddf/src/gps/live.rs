@@ -1,5 +1,6 @@
 //! A live track: NMEA 0183 sentences from a TCP source (a chartplotter, a GPS bridge,
-//! gpsd's NMEA port), read on a thread of its own and reconnected when it drops.
+//! gpsd's NMEA port), or a MAVLink link to an autopilot ([`super::mavlink::MavFeed`]),
+//! read on a thread of its own and reconnected when it drops ([`LiveTrack`]).
 
 use crate::error::{Error, Result};
 
@@ -89,5 +90,64 @@ impl NmeaFeed {
     /// Connection news since the last call.
     pub fn take_messages(&self) -> Vec<String> {
         self.messages.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
+    }
+}
+
+/// A track that arrives while the run goes on: `tcp://HOST:PORT` (NMEA, [`NmeaFeed`]) or
+/// `mavlink:ADDRESS` (an autopilot, [`super::mavlink::MavFeed`]).
+pub enum LiveTrack {
+    /// NMEA sentences over TCP.
+    Nmea(NmeaFeed),
+    /// A MAVLink link.
+    Mavlink(super::mavlink::MavFeed),
+}
+
+impl LiveTrack {
+    /// The live source `name` names (`tcp://…`, `mavlink:…`), connected; `None` for a file.
+    pub fn open(name: &str) -> Result<Option<LiveTrack>> {
+        if let Some(a) = name.strip_prefix("tcp://") {
+            return Ok(Some(LiveTrack::Nmea(NmeaFeed::connect(a)?)));
+        }
+        if let Some(a) = name.strip_prefix("mavlink:") {
+            return Ok(Some(LiveTrack::Mavlink(super::mavlink::MavFeed::connect(a)?)));
+        }
+        Ok(None)
+    }
+
+    /// What has arrived so far, as a track.
+    pub fn track(&self, name: &std::path::Path) -> Result<super::Track> {
+        match self {
+            LiveTrack::Nmea(f) => f.track(name),
+            LiveTrack::Mavlink(f) => f.track(name),
+        }
+    }
+
+    /// Bytes or messages received so far (activity).
+    pub fn len(&self) -> usize {
+        match self {
+            LiveTrack::Nmea(f) => f.len(),
+            LiveTrack::Mavlink(f) => f.len(),
+        }
+    }
+
+    /// Nothing received yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Connection news since the last call.
+    pub fn take_messages(&self) -> Vec<String> {
+        match self {
+            LiveTrack::Nmea(f) => f.take_messages(),
+            LiveTrack::Mavlink(f) => f.take_messages(),
+        }
+    }
+
+    /// The MAVLink link, where the track is one (to send the estimate back).
+    pub fn mavlink(&self) -> Option<&super::mavlink::MavFeed> {
+        match self {
+            LiveTrack::Mavlink(f) => Some(f),
+            LiveTrack::Nmea(_) => None,
+        }
     }
 }

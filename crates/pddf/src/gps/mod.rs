@@ -15,6 +15,7 @@ pub mod course;
 pub mod csv;
 pub mod gpx;
 pub mod live;
+pub mod mavlink;
 pub mod nmea;
 pub mod pose;
 pub mod ulog;
@@ -324,6 +325,8 @@ pub enum TrackFormat {
     Kraken,
     /// A PX4 ULog flight log (recognised by its header, whatever its name).
     Ulog,
+    /// A MAVLink telemetry log (`.tlog`: each message after its 8-byte UNIX time stamp).
+    Tlog,
 }
 
 impl TrackFormat {
@@ -335,6 +338,9 @@ impl TrackFormat {
         let kraken = crate::bearing::kraken::starts_like_kraken(first);
         if ulog::starts_like_ulog(head) {
             return TrackFormat::Ulog;
+        }
+        if mavlink::starts_like_tlog(head) {
+            return TrackFormat::Tlog;
         }
         match ext.as_str() {
             "gpx" => return TrackFormat::Gpx,
@@ -373,6 +379,7 @@ pub fn load_track(path: &Path) -> Result<Track> {
         TrackFormat::Nmea => nmea::parse(path, &bytes)?,
         TrackFormat::Kraken => crate::bearing::kraken::track(path, &String::from_utf8_lossy(&bytes))?,
         TrackFormat::Ulog => ulog::read(path, &bytes[..])?,
+        TrackFormat::Tlog => mavlink::read_tlog(path, &bytes)?,
     };
     track.finish(path)
 }

@@ -135,6 +135,8 @@ struct AttitudeTrack {
     /// with the array).
     tag_alt_m: Option<f64>,
     yaw_only: bool,
+    /// Where the tag's altitude came from, for the note.
+    tag_alt_note: String,
 }
 
 /// Where a pose track's heading comes from.
@@ -205,12 +207,24 @@ impl PoseTrack {
         let attitude = (use_file && has_attitude).then(|| {
             let [r, p, y] = opts.mount_deg.map(f64::to_radians);
             let tag_alt_m = opts.tag_alt_m.or(track.home_alt_m).or(first.alt_m);
+            let from = if opts.tag_alt_m.is_some() {
+                "--tag-alt"
+            } else if track.home_alt_m.is_some() {
+                "the log's home position"
+            } else {
+                "the first fix's altitude; give --tag-alt where the track starts in the air"
+            };
+            let tag_alt_note = match tag_alt_m {
+                Some(a) => format!("the tag at {a:.1} m ({from})"),
+                None => "the tag level with the array (the track has no altitude; give --tag-alt)".to_string(),
+            };
             AttitudeTrack {
                 t_us: track.attitudes.iter().map(|a| a.timestamp_us).collect(),
                 q: track.attitudes.iter().map(|a| a.q).collect(),
                 mount: Quat::from_euler(r, p, y),
                 tag_alt_m,
                 yaw_only: opts.yaw_only,
+                tag_alt_note,
             }
         });
         let (hd_t_us, raw, note, hd_gap, slow) = if opts.heading == HeadingMode::North {
@@ -227,8 +241,12 @@ impl PoseTrack {
             // plus the mount's, for a level array).
             let h: Vec<f64> = a.q.iter().map(|q| a.heading_of(*q)).collect();
             let src = track.attitude_source.clone().unwrap_or_else(|| "the file's attitude".into());
-            let how = if a.yaw_only { "its yaw only, the array taken as level" } else { "roll, pitch and yaw" };
-            (a.t_us.clone(), h, format!("heading and tilt from {src} ({how})"), max_gap_us, Vec::new())
+            let note = if a.yaw_only {
+                format!("heading from {src} (its yaw only, the array taken as level)")
+            } else {
+                format!("heading and tilt from {src} (roll, pitch and yaw; {})", a.tag_alt_note)
+            };
+            (a.t_us.clone(), h, note, max_gap_us, Vec::new())
         } else if use_file {
             let t: Vec<i64> = track.headings.iter().map(|h| h.timestamp_us).collect();
             let h: Vec<f64> = track.headings.iter().map(|h| h.heading_deg.to_radians()).collect();

@@ -161,8 +161,9 @@ pub fn run(a: LocateArgs) -> Result<()> {
              relative bearings and a track's heading are taken as true"
         );
     }
-    if a.track().to_string_lossy().starts_with("tcp://") {
-        bail!("a live NMEA track ({}) needs --follow", a.track().display());
+    let track = a.track().to_string_lossy();
+    if track.starts_with("tcp://") || track.starts_with("mavlink:") {
+        bail!("a live track ({}) needs --follow", a.track().display());
     }
     let (job, outs) = (job(&a)?, outputs(&a));
     let l = execute(&job, &outs, false)?;

@@ -39,6 +39,9 @@ pub(super) struct Pipeline<'a> {
     /// each a second, at any replay speed).
     last_cot: Option<Instant>,
     last_cot_bearing: Option<Instant>,
+    /// With a track from `mavlink:ADDRESS`: the link, to send each tag's estimate back
+    /// (once a second at most per tag).
+    gcs: Option<(pddf::gps::mavlink::MavFeed, Vec<Option<Instant>>)>,
 }
 
 /// Whether a CoT event of a kind last sent at `last` may go now (one a second at most).
@@ -48,7 +51,7 @@ fn cot_due(last: Option<Instant>) -> bool {
 
 impl<'a> Pipeline<'a> {
     pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>) -> Self {
-        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: None, last_cot_bearing: None }
+        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: None, last_cot_bearing: None, gcs: None }
     }
 
     fn track_options(&self) -> TrackOptions {
@@ -188,6 +191,14 @@ impl<'a> Pipeline<'a> {
             None => "no estimate yet".into(),
         };
         self.hub.estimate(k, ev, ring, cloud, noise);
+        if let Some((link, sent)) = &mut self.gcs {
+            sent.resize(sent.len().max(k + 1), None);
+            if sent[k].is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {
+                let hz = self.a.tag_freq.get(k).copied();
+                link.send_estimate(&crate::cmd::tag_report(k, e, poses, hz, self.a.attitude.tag_alt));
+                sent[k] = Some(Instant::now());
+            }
+        }
         if let Some(cot) = &self.cot
             && cot_due(self.last_cot)
         {
@@ -200,7 +211,7 @@ impl<'a> Pipeline<'a> {
     /// A recorded run, at its own pace times `--speed`.
     pub(super) fn replay(&mut self, path: &std::path::Path) -> Result<()> {
         let name = self.a.track.display().to_string();
-        if name.starts_with("tcp://") {
+        if name.starts_with("tcp://") || name.starts_with("mavlink:") {
             bail!("--replay takes a track file, not a live source ({name})");
         }
         let track = load_track(&self.a.track)?;
@@ -252,7 +263,8 @@ impl<'a> Pipeline<'a> {
     pub(super) fn fed(&mut self, rx: std::sync::mpsc::Receiver<BearingRecord>) -> Result<()> {
         use std::sync::mpsc::RecvTimeoutError;
         let name = self.a.track.display().to_string();
-        let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
+        let feed = pddf::gps::live::LiveTrack::open(&name)?;
+        self.gcs = feed.as_ref().and_then(|f| f.mavlink()).map(|m| (m.clone(), Vec::new()));
         let load = |p: &Self| {
             let track = match &feed {
                 Some(f) => f.track(&p.a.track).ok(),
@@ -296,7 +308,8 @@ impl<'a> Pipeline<'a> {
     /// `--follow-timeout` s without a new row where that is given.
     pub(super) fn follow(&mut self, path: &std::path::Path) -> Result<()> {
         let name = self.a.track.display().to_string();
-        let feed = name.strip_prefix("tcp://").map(pddf::gps::live::NmeaFeed::connect).transpose()?;
+        let feed = pddf::gps::live::LiveTrack::open(&name)?;
+        self.gcs = feed.as_ref().and_then(|f| f.mavlink()).map(|m| (m.clone(), Vec::new()));
         let mut tail = pddf::bearing::tail::BearingsTail::new(path);
         let mut last_row = Instant::now();
         let poll = Duration::from_millis(100);

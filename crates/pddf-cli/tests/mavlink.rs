@@ -1,0 +1,234 @@
+//! MAVLink with pymavlink on the other side (issue 30): a simulated UAS flight written as
+//! a telemetry log by pymavlink and read by pddf, and the same flight played by pymavlink
+//! as a vehicle over loopback UDP at 10× its pace, to `pddf locate --follow --track
+//! mavlink:udpin:…`, which fuses it live, asks for the streams, and sends the estimate back.
+
+mod common;
+
+use common::{peer_python, peer_script};
+use pddf::sim::survey::{Flight, PathKind, SurveyScenario, simulate_survey};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> PathBuf {
+    assert_cmd::cargo::cargo_bin("pddf")
+}
+
+/// A UAS flight (a figure-8 at 12 m/s, 60 m above a tag 150 m off, banking to 30°),
+/// written as the peer's message CSV and a bearings CSV in `dir`; returns the tag's
+/// position (lat, lon).
+fn flight(dir: &Path) -> (f64, f64) {
+    let s = SurveyScenario {
+        seed: 3,
+        duration_s: 120.0,
+        path: PathKind::Figure8,
+        path_size_m: 120.0,
+        speed_mps: 12.0,
+        tag_east_m: 0.0,
+        tag_north_m: 60.0 + 150.0,
+        bearing_rate_hz: 50.0,
+        white_deg: 5.0,
+        corr_deg: 0.0,
+        outlier_rate: 0.0,
+        gps_rate_hz: 10.0,
+        gps_noise_m: 0.0,
+        write_heading: false,
+        heading_noise_deg: 0.0,
+        flight: Some(Flight::default()),
+        ..Default::default()
+    };
+    let sv = simulate_survey(&s);
+    // The autopilot booted 100 s before the flight; SYSTEM_TIME once a second.
+    let boot0 = s.start_us - 100_000_000;
+    let ms = |t: i64| (t - boot0) / 1000;
+    let mut lines: Vec<(i64, String)> = Vec::new();
+    for f in &sv.track.fixes {
+        let alt = (f.alt_m.unwrap() * 1e3).round() as i64;
+        lines.push((
+            f.timestamp_us,
+            format!(
+                "pos,{},{},{},{},{alt},{alt},0",
+                f.timestamp_us,
+                ms(f.timestamp_us),
+                (f.lat_deg * 1e7).round() as i64,
+                (f.lon_deg * 1e7).round() as i64
+            ),
+        ));
+    }
+    for a in &sv.track.attitudes {
+        let (r, p, y) = a.q.to_euler();
+        lines.push((a.timestamp_us, format!("att,{},{},{r},{p},{y}", a.timestamp_us, ms(a.timestamp_us))));
+    }
+    let (t0, t1) = sv.track.span_us();
+    let mut t = t0;
+    while t <= t1 {
+        lines.push((t, format!("sys,{t},{}", ms(t))));
+        t += 1_000_000;
+    }
+    // The home position (the ground the aircraft took off from, at the tag's altitude),
+    // as autopilots send it, first.
+    let (hlat, hlon) = sv.frame.latlon(0.0, 0.0);
+    lines.push((
+        t0 - 1,
+        format!("home,{},{},{},{},0", t0, ms(t0), (hlat * 1e7).round() as i64, (hlon * 1e7).round() as i64),
+    ));
+    lines.sort_by_key(|l| l.0);
+    let mut f = std::fs::File::create(dir.join("flight.csv")).unwrap();
+    for (_, l) in &lines {
+        writeln!(f, "{l}").unwrap();
+    }
+    let mut b = std::fs::File::create(dir.join("b.csv")).unwrap();
+    writeln!(b, "timestamp_us,bearing_deg,confidence,sigma_deg").unwrap();
+    for r in &sv.bearings {
+        writeln!(b, "{},{:.3},{:.4},{:.3}", r.timestamp_us, r.bearing_deg, r.confidence, r.sigma_deg.unwrap()).unwrap();
+    }
+    sv.frame.latlon(s.tag_east_m, s.tag_north_m)
+}
+
+/// The last row of an estimates CSV: (lat, lon).
+fn last_estimate(p: &Path) -> (f64, f64) {
+    let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let last = text.lines().last().unwrap();
+    let f: Vec<&str> = last.split(',').collect();
+    (f[1].parse().unwrap(), f[2].parse().unwrap())
+}
+
+fn metres(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let k = std::f64::consts::PI / 180.0;
+    let dn = (a.0 - b.0) * k * 6_371_008.8;
+    let de = (a.1 - b.1) * k * 6_371_008.8 * (a.0 * k).cos();
+    de.hypot(dn)
+}
+
+fn run_ok(c: &mut Command) -> String {
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{c:?}: {err}");
+    err
+}
+
+/// pymavlink's tlog of a flight, read by pddf: every fix and attitude, the boot clock on
+/// UTC by SYSTEM_TIME, and the tag found from it as from the simulator's own track.
+#[test]
+fn a_tlog_written_by_pymavlink_localizes_the_tag() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tag = flight(dir.path());
+    let tlog = dir.path().join("flight.tlog");
+    let o = Command::new(&py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args(["tlog", dir.path().join("flight.csv").to_str().unwrap(), tlog.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let track = pddf::gps::load_track(&tlog).unwrap();
+    assert_eq!(track.fixes.len(), 1201, "every GLOBAL_POSITION_INT");
+    assert_eq!(track.attitudes.len(), 6000, "every ATTITUDE");
+    assert!(track.attitude_source.as_deref().unwrap().contains("SYSTEM_TIME"), "{:?}", track.attitude_source);
+    let est = dir.path().join("est.csv");
+    let err = run_ok(
+        Command::new(bin())
+            .args(["locate", "--bearings"])
+            .arg(dir.path().join("b.csv"))
+            .arg("--track")
+            .arg(&tlog)
+            .arg("--output")
+            .arg(&est),
+    );
+    let e = last_estimate(&est);
+    let m = metres(e, tag);
+    eprintln!("{err}\ntlog: {m:.2} m from the tag");
+    assert!(m < 3.0, "{m:.2} m");
+}
+
+/// The flight played over loopback UDP at 10× its pace, pddf listening as a ground station
+/// does (`udpin`): the same estimate as from the flight's tlog, followed the same way,
+/// within 1 m; the vehicle's side asked for the streams and received the estimate as an
+/// ADS-B vehicle and a status text.
+#[test]
+fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tag = flight(dir.path());
+    let tlog = dir.path().join("flight.tlog");
+    let o = Command::new(&py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args(["tlog", dir.path().join("flight.csv").to_str().unwrap(), tlog.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    // The tlog, followed as a file.
+    let from_file = dir.path().join("file.csv");
+    run_ok(
+        Command::new(bin())
+            .args(["locate", "--follow", "--follow-timeout", "1", "--bearings"])
+            .arg(dir.path().join("b.csv"))
+            .arg("--track")
+            .arg(&tlog)
+            .arg("--output")
+            .arg(&from_file),
+    );
+    // Live: a free loopback port for pddf to listen on.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let live = dir.path().join("live.csv");
+    let pddf = Command::new(bin())
+        .args(["locate", "--follow", "--follow-timeout", "6", "--bearings"])
+        .arg(dir.path().join("b.csv"))
+        .arg("--track")
+        .arg(format!("mavlink:udpin:127.0.0.1:{port}"))
+        .arg("--output")
+        .arg(&live)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let got = dir.path().join("got.json");
+    // The vehicle plays the flight, then listens on until pddf has ended (at most 10 min).
+    let mut vehicle = Command::new(&py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args([
+            "play",
+            dir.path().join("flight.csv").to_str().unwrap(),
+            &format!("udpout:127.0.0.1:{port}"),
+            "10",
+            "600",
+            got.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = pddf.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    // What pddf sent last has had time to arrive and be written.
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let _ = vehicle.kill();
+    let v = vehicle.wait_with_output().unwrap();
+    assert!(out.status.success(), "{err}\nvehicle: {}", String::from_utf8_lossy(&v.stderr));
+    let (a, b) = (last_estimate(&from_file), last_estimate(&live));
+    let d = metres(a, b);
+    eprintln!(
+        "{err}\nlive against the tlog: {d:.2} m; from the tag: {:.2} m (tlog {:.2} m)",
+        metres(b, tag),
+        metres(a, tag)
+    );
+    assert!(d < 1.0, "live {b:?} against the tlog's {a:?}: {d:.2} m");
+    let got: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&got).unwrap()).unwrap();
+    if std::env::var_os("PDDF_KEEP").is_some() {
+        let _ = std::fs::create_dir_all("/tmp/mvt/keep");
+        for f in ["got.json", "live.csv", "file.csv", "flight.csv", "b.csv"] {
+            let _ = std::fs::copy(dir.path().join(f), Path::new("/tmp/mvt/keep").join(f));
+        }
+    }
+    let adsb = got["ADSB_VEHICLE"].as_array().unwrap();
+    assert!(!adsb.is_empty(), "no estimate came back: {got}");
+    let lastb = adsb.last().unwrap();
+    let back = (lastb["lat"].as_f64().unwrap() * 1e-7, lastb["lon"].as_f64().unwrap() * 1e-7);
+    assert!(metres(back, b) < 0.1, "the last estimate sent back {back:?} against the written {b:?}");
+    assert_eq!(lastb["callsign"].as_str().unwrap(), "TAG1");
+    assert!(got["STATUSTEXT"].as_array().unwrap().iter().any(|t| t.as_str().unwrap().starts_with("pddf TAG1")));
+    let asked: Vec<f64> =
+        got["COMMAND_LONG"].as_array().unwrap().iter().map(|c| c["param1"].as_f64().unwrap()).collect();
+    assert!(asked.contains(&33.0) && asked.contains(&30.0), "SET_MESSAGE_INTERVAL for 33 and 30: {asked:?}");
+    assert!(got["HEARTBEAT"].as_u64().unwrap() >= 3);
+}
