@@ -13,6 +13,7 @@
 pub mod attitude;
 pub mod course;
 pub mod csv;
+pub mod dataflash;
 pub mod gpx;
 pub mod live;
 pub mod mavlink;
@@ -327,6 +328,8 @@ pub enum TrackFormat {
     Ulog,
     /// A MAVLink telemetry log (`.tlog`: each message after its 8-byte UNIX time stamp).
     Tlog,
+    /// An ArduPilot DataFlash log (`.bin`: an FMT message first).
+    Dataflash,
 }
 
 impl TrackFormat {
@@ -341,6 +344,9 @@ impl TrackFormat {
         }
         if mavlink::starts_like_tlog(head) {
             return TrackFormat::Tlog;
+        }
+        if dataflash::starts_like_dataflash(head) {
+            return TrackFormat::Dataflash;
         }
         match ext.as_str() {
             "gpx" => return TrackFormat::Gpx,
@@ -380,6 +386,7 @@ pub fn load_track(path: &Path) -> Result<Track> {
         TrackFormat::Kraken => crate::bearing::kraken::track(path, &String::from_utf8_lossy(&bytes))?,
         TrackFormat::Ulog => ulog::read(path, &bytes[..])?,
         TrackFormat::Tlog => mavlink::read_tlog(path, &bytes)?,
+        TrackFormat::Dataflash => dataflash::read(path, &bytes)?,
     };
     track.finish(path)
 }

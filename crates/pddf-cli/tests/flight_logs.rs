@@ -1,7 +1,9 @@
-//! MAVLink with pymavlink on the other side (issue 30): a simulated UAS flight written as
-//! a telemetry log by pymavlink and read by pddf, and the same flight played by pymavlink
-//! as a vehicle over loopback UDP at 10× its pace, to `pddf locate --follow --track
-//! mavlink:udpin:…`, which fuses it live, asks for the streams, and sends the estimate back.
+//! Flight logs and MAVLink with peers on the other side (issue 30): a simulated UAS flight
+//! written as a telemetry log by pymavlink, and as an ArduPilot DataFlash log by a writer
+//! of its own that pymavlink's DFReader reads back, each read by pddf; and the same flight
+//! played by pymavlink as a vehicle over loopback UDP at 10× its pace, to `pddf locate
+//! --follow --track mavlink:udpin:…`, which fuses it live, asks for the streams, and
+//! sends the estimate back.
 
 mod common;
 
@@ -231,4 +233,51 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
         got["COMMAND_LONG"].as_array().unwrap().iter().map(|c| c["param1"].as_f64().unwrap()).collect();
     assert!(asked.contains(&33.0) && asked.contains(&30.0), "SET_MESSAGE_INTERVAL for 33 and 30: {asked:?}");
     assert!(got["HEARTBEAT"].as_u64().unwrap() >= 3);
+}
+
+/// A DataFlash log of the flight, laid out as ArduPilot writes it (GPS with week and ms,
+/// ATT in centidegrees, ORGN home) by a writer that pymavlink's DFReader reads back: pddf
+/// reads every message, puts the boot clock on UTC by GPS time less the 18 leap seconds,
+/// and finds the tag as from the tlog.
+#[test]
+fn a_dataflash_log_localizes_the_tag() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tag = flight(dir.path());
+    let log = dir.path().join("flight.bin");
+    let peer = peer_script("dataflash_peer.py");
+    let o = Command::new(&py)
+        .arg(&peer)
+        .args(["write", dir.path().join("flight.csv").to_str().unwrap(), log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(&py).arg(&peer).args(["check", log.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let theirs: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let track = pddf::gps::load_track(&log).unwrap();
+    assert_eq!(theirs["GPS"].as_u64().unwrap() as usize, track.fixes.len(), "{theirs}");
+    assert_eq!(theirs["ATT"].as_u64().unwrap() as usize, track.attitudes.len(), "{theirs}");
+    assert_eq!(track.home_alt_m, Some(0.0));
+    // The first fix at the simulator's own first fix time, exactly.
+    let first_pos: i64 = std::fs::read_to_string(dir.path().join("flight.csv"))
+        .unwrap()
+        .lines()
+        .find(|l| l.starts_with("pos,"))
+        .and_then(|l| l.split(',').nth(1).map(|v| v.parse().unwrap()))
+        .unwrap();
+    assert_eq!(track.fixes[0].timestamp_us, first_pos);
+    let est = dir.path().join("est.csv");
+    let err = run_ok(
+        Command::new(bin())
+            .args(["locate", "--bearings"])
+            .arg(dir.path().join("b.csv"))
+            .arg("--track")
+            .arg(&log)
+            .arg("--output")
+            .arg(&est),
+    );
+    let m = metres(last_estimate(&est), tag);
+    eprintln!("{err}\nDataFlash: {m:.2} m from the tag");
+    assert!(m < 3.0, "{m:.2} m");
 }
