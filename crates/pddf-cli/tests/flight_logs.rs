@@ -281,3 +281,47 @@ fn a_dataflash_log_localizes_the_tag() {
     eprintln!("{err}\nDataFlash: {m:.2} m from the tag");
     assert!(m < 3.0, "{m:.2} m");
 }
+
+/// A ULog of the flight written by pyulog (`ULog.write_ulog`, the real log's PX4 formats,
+/// the quaternions computed by the peer): pddf reads every sample, and finds the tag with
+/// the attitude as from the other logs; with the yaw only, far worse.
+#[test]
+fn a_ulog_written_by_pyulog_localizes_the_tag() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tag = flight(dir.path());
+    let log = dir.path().join("flight.ulg");
+    let template = Path::new(env!("CARGO_MANIFEST_DIR")).join("../pddf/tests/data/px4-ulog/sample_log_small.ulg");
+    let o = Command::new(&py)
+        .arg(peer_script("ulog_peer.py"))
+        .args([
+            "write",
+            dir.path().join("flight.csv").to_str().unwrap(),
+            template.to_str().unwrap(),
+            log.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let track = pddf::gps::load_track(&log).unwrap();
+    assert_eq!((track.fixes.len(), track.attitudes.len()), (1201, 6000));
+    let mut errs = Vec::new();
+    for extra in [&[][..], &["--yaw-only"][..]] {
+        let est = dir.path().join("est.csv");
+        let err = run_ok(
+            Command::new(bin())
+                .args(["locate", "--tag-alt", "0", "--bearings"])
+                .arg(dir.path().join("b.csv"))
+                .arg("--track")
+                .arg(&log)
+                .args(extra)
+                .arg("--output")
+                .arg(&est),
+        );
+        let m = metres(last_estimate(&est), tag);
+        eprintln!("{err}\nULog {extra:?}: {m:.2} m from the tag");
+        errs.push(m);
+    }
+    assert!(errs[0] < 3.0, "with the attitude: {:.2} m", errs[0]);
+    assert!(errs[1] > 3.0 * errs[0], "yaw only {:.2} m against {:.2} m", errs[1], errs[0]);
+}
