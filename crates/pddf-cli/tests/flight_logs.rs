@@ -88,6 +88,18 @@ fn flight(dir: &Path) -> (f64, f64) {
     sv.frame.latlon(s.tag_east_m, s.tag_north_m)
 }
 
+/// pymavlink's tlog of the flight in `dir` (`flight.csv`), as `dir/flight.tlog`.
+fn write_tlog(py: &Path, dir: &Path) -> PathBuf {
+    let tlog = dir.join("flight.tlog");
+    let o = Command::new(py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args(["tlog", dir.join("flight.csv").to_str().unwrap(), tlog.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    tlog
+}
+
 /// The last row of an estimates CSV: (lat, lon).
 fn last_estimate(p: &Path) -> (f64, f64) {
     let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
@@ -117,13 +129,7 @@ fn a_tlog_written_by_pymavlink_localizes_the_tag() {
     let Some(py) = peer_python() else { return };
     let dir = tempfile::tempdir().unwrap();
     let tag = flight(dir.path());
-    let tlog = dir.path().join("flight.tlog");
-    let o = Command::new(&py)
-        .arg(peer_script("mavlink_peer.py"))
-        .args(["tlog", dir.path().join("flight.csv").to_str().unwrap(), tlog.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tlog = write_tlog(&py, dir.path());
     let track = pddf::gps::load_track(&tlog).unwrap();
     assert_eq!(track.fixes.len(), 1201, "every GLOBAL_POSITION_INT");
     assert_eq!(track.attitudes.len(), 6000, "every ATTITUDE");
@@ -153,13 +159,7 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
     let Some(py) = peer_python() else { return };
     let dir = tempfile::tempdir().unwrap();
     let tag = flight(dir.path());
-    let tlog = dir.path().join("flight.tlog");
-    let o = Command::new(&py)
-        .arg(peer_script("mavlink_peer.py"))
-        .args(["tlog", dir.path().join("flight.csv").to_str().unwrap(), tlog.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success());
+    let tlog = write_tlog(&py, dir.path());
     // The tlog, followed as a file.
     let from_file = dir.path().join("file.csv");
     run_ok(
@@ -216,12 +216,6 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
     );
     assert!(d < 1.0, "live {b:?} against the tlog's {a:?}: {d:.2} m");
     let got: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&got).unwrap()).unwrap();
-    if std::env::var_os("PDDF_KEEP").is_some() {
-        let _ = std::fs::create_dir_all("/tmp/mvt/keep");
-        for f in ["got.json", "live.csv", "file.csv", "flight.csv", "b.csv"] {
-            let _ = std::fs::copy(dir.path().join(f), Path::new("/tmp/mvt/keep").join(f));
-        }
-    }
     let adsb = got["ADSB_VEHICLE"].as_array().unwrap();
     assert!(!adsb.is_empty(), "no estimate came back: {got}");
     let lastb = adsb.last().unwrap();

@@ -276,23 +276,17 @@ impl Track {
     /// Replaces the track's headings within the span of `headings` by them (a separate
     /// heading source overrides the track's where both exist); `source` names it.
     pub fn override_headings(&mut self, headings: Vec<HeadingSample>, source: &str) {
-        let (Some(a), Some(b)) = (headings.first(), headings.last()) else { return };
-        let (a, b) = (a.timestamp_us, b.timestamp_us);
-        self.headings.retain(|h| h.timestamp_us < a || h.timestamp_us > b);
-        self.headings.extend(headings);
-        self.headings.sort_by_key(|h| h.timestamp_us);
-        self.heading_source = Some(source.to_string());
+        if override_span(&mut self.headings, headings, |h| h.timestamp_us) {
+            self.heading_source = Some(source.to_string());
+        }
     }
 
     /// Replaces the track's attitude within the span of `attitudes` by them, as
     /// [`Track::override_headings`] does the headings; nothing when `attitudes` is empty.
     pub fn override_attitudes(&mut self, attitudes: Vec<attitude::AttitudeSample>, source: &str) {
-        let (Some(a), Some(b)) = (attitudes.first(), attitudes.last()) else { return };
-        let (a, b) = (a.timestamp_us, b.timestamp_us);
-        self.attitudes.retain(|h| h.timestamp_us < a || h.timestamp_us > b);
-        self.attitudes.extend(attitudes);
-        self.attitudes.sort_by_key(|h| h.timestamp_us);
-        self.attitude_source = Some(source.to_string());
+        if override_span(&mut self.attitudes, attitudes, |a| a.timestamp_us) {
+            self.attitude_source = Some(source.to_string());
+        }
     }
 
     /// The median of the receiver's stated errors over the fixes between `span_us`
@@ -311,6 +305,16 @@ impl Track {
     pub fn span_us(&self) -> (i64, i64) {
         (self.fixes.first().map_or(0, |f| f.timestamp_us), self.fixes.last().map_or(0, |f| f.timestamp_us))
     }
+}
+
+/// Replaces the samples of `old` within the span of `new` (in time order) by `new`, and
+/// sorts by time; false (nothing done) when `new` is empty.
+fn override_span<T>(old: &mut Vec<T>, new: Vec<T>, t: impl Fn(&T) -> i64) -> bool {
+    let (Some(a), Some(b)) = (new.first().map(&t), new.last().map(&t)) else { return false };
+    old.retain(|x| t(x) < a || t(x) > b);
+    old.extend(new);
+    old.sort_by_key(&t);
+    true
 }
 
 /// Which parser reads a file.
