@@ -615,6 +615,99 @@ mod tests {
         assert!(read_tlog(Path::new("f.tlog"), &b[..0]).is_err());
     }
 
+    /// Without SYSTEM_TIME, the TIMESYNC round trips map the boot clock (half the round
+    /// trip as the delay), before the receive times; with it, SYSTEM_TIME wins.
+    #[test]
+    fn the_boot_clock_is_mapped_by_the_best_time_there_is() {
+        let pos = |ms: u32| {
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms,
+                lat: 520_000_000,
+                lon: 50_000_000,
+                alt: 0,
+                relative_alt: 0,
+                vx: 0,
+                vy: 0,
+                vz: 0,
+                hdg: 0,
+            })
+        };
+        let host0: i64 = 1_765_000_000_000_000;
+        let mut g = MavTrack::default();
+        // Received 40 ms late: boot 10 000 ms is host0 + 40 ms by the receive times.
+        g.take(1, &pos(10_000), Some(host0 + 40_000));
+        assert_eq!(g.track(Path::new("l")).unwrap().fixes[0].timestamp_us, host0 + 40_000);
+        // A round trip of 30 ms whose answer says boot 10 000 ms at its middle.
+        g.timesync(10_000_000_000, host0 - 15_000, host0 + 15_000);
+        let t = g.track(Path::new("l")).unwrap();
+        assert_eq!(t.fixes[0].timestamp_us, host0);
+        assert!(t.attitude_source.is_none());
+        // A round trip over a second is not believed.
+        let mut h = MavTrack::default();
+        h.take(1, &pos(10_000), Some(host0 + 40_000));
+        h.timesync(10_000_000_000, host0 - 800_000, host0 + 800_000);
+        assert_eq!(h.track(Path::new("l")).unwrap().fixes[0].timestamp_us, host0 + 40_000);
+        // SYSTEM_TIME with a UNIX time wins over both; one before GPS time (0) is not used.
+        g.take(1, &MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: 0, time_boot_ms: 9_000 }), None);
+        assert_eq!(g.track(Path::new("l")).unwrap().fixes[0].timestamp_us, host0);
+        let unix = (host0 + 5_000_000) as u64;
+        g.take(1, &MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: unix, time_boot_ms: 10_000 }), None);
+        assert_eq!(g.track(Path::new("l")).unwrap().fixes[0].timestamp_us, host0 + 5_000_000);
+        // Another system's positions are not this vehicle's.
+        g.take(2, &pos(20_000), None);
+        assert_eq!(g.track(Path::new("l")).unwrap().fixes.len(), 1);
+    }
+
+    /// A TCP link that drops is reopened, said both ways, and what arrives after is read:
+    /// an autopilot on a loopback port sends two positions, closes, then accepts again and
+    /// sends two more.
+    #[test]
+    fn a_dropped_tcp_link_is_reopened_and_nothing_after_is_lost() {
+        use std::io::Write;
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = l.local_addr().unwrap().port();
+        let h = ::mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+        let server = std::thread::spawn(move || {
+            for round in 0..2u32 {
+                let (mut s, _) = l.accept().unwrap();
+                for k in 0..2u32 {
+                    let ms = 1000 * (round * 2 + k + 1);
+                    let mut b = Vec::new();
+                    let m = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                        time_boot_ms: ms,
+                        lat: 520_000_000 + ms as i32,
+                        lon: 50_000_000,
+                        alt: 0,
+                        relative_alt: 0,
+                        vx: 0,
+                        vy: 0,
+                        vz: 0,
+                        hdg: 0,
+                    });
+                    ::mavlink::write_versioned_msg(&mut b, ::mavlink::MavlinkVersion::V2, h, &m).unwrap();
+                    s.write_all(&b).unwrap();
+                }
+                std::thread::sleep(std::time::Duration::from_millis(300));
+            }
+        });
+        let feed = MavFeed::connect(&format!("tcpout:127.0.0.1:{port}")).unwrap();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        let mut said = Vec::new();
+        while std::time::Instant::now() < deadline {
+            said.extend(feed.take_messages());
+            if feed.track(Path::new("l")).is_ok_and(|t| t.fixes.len() == 4) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        server.join().unwrap();
+        said.extend(feed.take_messages());
+        let t = feed.track(Path::new("l")).unwrap();
+        assert_eq!(t.fixes.len(), 4, "{said:?}");
+        let all = said.join("\n");
+        assert!(all.contains("failed") && all.contains("reopened"), "{all}");
+    }
+
     /// The estimate as a ground station receives it: an ADS-B vehicle at the estimate with
     /// the tag's call sign, and a status text with the ellipse, within 50 characters.
     #[test]
