@@ -319,3 +319,46 @@ fn a_ulog_written_by_pyulog_localizes_the_tag() {
     assert!(errs[0] < 3.0, "with the attitude: {:.2} m", errs[0]);
     assert!(errs[1] > 3.0 * errs[0], "yaw only {:.2} m against {:.2} m", errs[1], errs[0]);
 }
+
+/// `simulate survey --fly` writes the attitude CSV beside the track; `locate --heading`
+/// with it fuses the tilted bearings (the truth inside the ellipse, metres off), and
+/// `--yaw-only` does not (tens of metres): the whole chain from the command line.
+#[test]
+fn a_simulated_flight_is_located_with_its_attitude_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f");
+    let args = ["--fly", "60", "--path", "figure8", "--path-size", "120", "--speed", "12", "--duration", "120"];
+    run_ok(
+        Command::new(bin())
+            .args(["simulate", "survey", "--out"])
+            .arg(&out)
+            .args(args)
+            .args(["--rate", "50", "--tag", "0,210", "--corr", "0", "--seed", "4"]),
+    );
+    let p = |ext: &str| dir.path().join(format!("f.{ext}"));
+    let att = std::fs::read_to_string(p("attitude.csv")).unwrap();
+    assert!(att.starts_with("timestamp_us,heading_deg,roll_deg,pitch_deg\n"));
+    let rolls: Vec<f64> = att.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
+    assert!(rolls.iter().cloned().fold(0.0, f64::max) > 29.0 && rolls.iter().cloned().fold(0.0, f64::min) < -29.0);
+    let mut errs = Vec::new();
+    for extra in [&[][..], &["--yaw-only"][..]] {
+        let err = run_ok(
+            Command::new(bin())
+                .args(["locate", "--tag-alt", "0", "--bearings"])
+                .arg(p("bearings.csv"))
+                .arg("--track")
+                .arg(p("track.csv"))
+                .arg("--heading")
+                .arg(p("attitude.csv"))
+                .arg("--truth")
+                .arg(p("truth.csv"))
+                .args(extra),
+        );
+        let line = err.lines().find(|l| l.contains("error against truth")).unwrap().to_string();
+        let m: f64 = line.split("truth: ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        eprintln!("{extra:?}: {line}");
+        errs.push((m, line.contains("truth inside")));
+    }
+    assert!(errs[0].0 < 4.0 && errs[0].1, "with the attitude: {errs:?}");
+    assert!(errs[1].0 > 3.0 * errs[0].0, "{errs:?}");
+}

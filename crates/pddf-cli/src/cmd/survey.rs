@@ -89,6 +89,18 @@ pub struct SurveyArgs {
     /// Leave the heading column empty (course over ground).
     #[arg(long)]
     pub no_heading: bool,
+    /// Fly: the platform is an aircraft this many metres above the tag (at altitude 0),
+    /// banking into its turns (up to --max-bank) and pitched by --pitch; its array tilts
+    /// with it. Also writes PREFIX.attitude.csv (the attitude at 50 Hz), for `pddf locate
+    /// --heading PREFIX.attitude.csv --tag-alt 0`.
+    #[arg(long, value_name = "METRES", value_parser = crate::cmd::finite_in(0.0, 5000.0))]
+    pub fly: Option<f64>,
+    /// With --fly: the steepest bank, degrees (a coordinated turn's atan(v·ω/g) up to it).
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cmd::finite_in(0.0, 60.0))]
+    pub max_bank: f64,
+    /// With --fly: the pitch along the path, degrees (negative: nose down).
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cmd::finite_in(-45.0, 45.0), allow_hyphen_values = true)]
+    pub pitch: f64,
     /// Seed [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
@@ -167,6 +179,14 @@ pub fn scenario(a: &SurveyArgs) -> Result<SurveyScenario> {
     if a.no_heading {
         s.write_heading = false;
     }
+    if let Some(h) = a.fly {
+        s.flight = Some(pddf::sim::survey::Flight {
+            altitude_m: h,
+            max_bank_deg: a.max_bank,
+            pitch_deg: a.pitch,
+            ..Default::default()
+        });
+    }
     s.validate()?;
     Ok(s)
 }
@@ -229,6 +249,8 @@ pub fn run(a: SurveyArgs) -> Result<()> {
     let outs = survey_paths(&a.out);
     let inputs: Vec<(&Path, &str)> = a.track.iter().map(|t| (t.as_path(), "--track")).collect();
     crate::outfile::check_outputs(&inputs, &[(&outs[0], "--out"), (&outs[1], "--out"), (&outs[2], "--out")])?;
+    let attitude = PathBuf::from(format!("{}.attitude.csv", a.out.display()));
+    crate::outfile::check_outputs(&inputs, &[(&attitude, "--out")])?;
     let s = scenario(&a)?;
     let sv = simulate_survey(&s);
     let paths = write_survey(&sv, &a.out)?;
@@ -239,6 +261,15 @@ pub fn run(a: SurveyArgs) -> Result<()> {
         sv.bearings.len(),
         paths[2].display()
     );
+    if s.flight.is_some() {
+        write_with(&attitude, &|w| pddf::gps::csv::write_attitudes(w, &sv.track.attitudes))?;
+        eprintln!(
+            "wrote {} ({} attitude samples): locate with --heading {} --tag-alt 0",
+            attitude.display(),
+            sv.track.attitudes.len(),
+            attitude.display()
+        );
+    }
     Ok(())
 }
 

@@ -40,6 +40,21 @@ pub struct Headings {
     pub warnings: crate::error::Warnings,
 }
 
+/// The attitude CSV header: a heading CSV with the roll and pitch (docs/reference.md).
+pub const ATTITUDE_HEADER: &str = "timestamp_us,heading_deg,roll_deg,pitch_deg";
+
+/// Writes attitude samples as an attitude CSV ([`ATTITUDE_HEADER`]; the heading is the
+/// yaw, degrees `[0, 360)`), read back by [`load_headings`].
+pub fn write_attitudes(w: &mut dyn std::io::Write, att: &[AttitudeSample]) -> std::io::Result<()> {
+    writeln!(w, "{ATTITUDE_HEADER}")?;
+    for a in att {
+        let (r, p, y) = a.q.to_euler();
+        let y = y.to_degrees().rem_euclid(360.0);
+        writeln!(w, "{},{y:.4},{:.4},{:.4}", a.timestamp_us, r.to_degrees(), p.to_degrees())?;
+    }
+    Ok(())
+}
+
 /// Reads a heading CSV (`timestamp_us,heading_deg`, degrees clockwise from true north:
 /// a compass, an IMU, an autopilot log; optional `roll_deg,pitch_deg`, docs/reference.md),
 /// sorted by time; bad rows are skipped with their line, and a file with none usable is
