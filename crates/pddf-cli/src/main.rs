@@ -36,6 +36,8 @@ enum Command {
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Bearings from a HackRF One + Opera Cake as it records (needs `--features hackrf`).
     Live(Box<cmd::live::LiveArgs>),
+    /// The next leg for the vehicle, from the bearings and track so far, to find the tag sooner.
+    Plan(Box<cmd::plan::PlanArgs>),
     /// The live field station in a browser: compass, strip chart, map; KrakenSDR, GeoJSON and CoT feeds.
     Serve(Box<cmd::serve::ServeArgs>),
     /// Monte-Carlo evaluation of the localizer: error, ratio to the Cramér–Rao bound, coverage.
@@ -113,6 +115,7 @@ fn main() {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Live(a) => cmd::live::run(*a),
         Command::Serve(a) => cmd::serve::run(*a),
+        Command::Plan(a) => cmd::plan::run(*a),
     };
     // Exit codes: 0 done; 1 an error (one line naming the file and place, or the option);
     // 2 a usage error (from clap); 128 + N after signal N, once everything made is written.

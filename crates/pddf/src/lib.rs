@@ -50,6 +50,7 @@ pub mod gps;
 pub mod iq;
 pub mod localize;
 pub mod output;
+pub mod plan;
 pub mod sim;
 pub mod simd;
 pub mod stage;

@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod follow;
 pub mod live;
 pub mod locate;
+pub mod plan;
 pub mod rows;
 pub mod serve;
 pub mod simulate;
