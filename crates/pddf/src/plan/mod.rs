@@ -28,6 +28,8 @@
 //!
 //! Units: metres in the local east-north frame, radians clockwise from north, seconds.
 
+pub mod closed_loop;
+
 use crate::error::{Error, Result};
 
 /// Candidate headings for a leg (every 22.5°).
