@@ -8,23 +8,12 @@
 //! for the planner's runs: stopping at the first small ellipse picks the optimistic fits),
 //! 100 m and 1.5 km, pulsed tags, the noise presets, 50 seeds.
 
+use pddf::plan::Criterion;
 use pddf::plan::closed_loop::{Case, Pattern, Run, fly};
-use pddf::plan::{Criterion, Limits};
 
-/// The tag `range_m` away, in a direction that turns with the seed (golden-angle steps):
-/// a fixed pattern cannot know where it is.
+/// The evaluation's case ([`pddf::plan::closed_loop::case`]), at most 600 s.
 fn case(range_m: f64, seed: u64) -> Case {
-    let az = (seed as f64 * 2.399_963_229_728_653).rem_euclid(std::f64::consts::TAU);
-    Case {
-        tag: (range_m * az.sin(), range_m * az.cos()),
-        limits: Limits { speed_mps: 10.0, turn_radius_m: 20.0, geofence: Vec::new(), keep_out: Vec::new() },
-        heading_rad: 0.0,
-        sigma_deg: 3.0,
-        offset_deg: 3.0,
-        target_m: 20.0,
-        leg_s: 15.0,
-        max_s: 600.0,
-    }
+    Case { max_s: 600.0, ..pddf::plan::closed_loop::case(range_m, seed) }
 }
 
 fn quantile(v: &[f64], q: f64) -> f64 {

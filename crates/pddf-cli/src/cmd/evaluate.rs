@@ -50,6 +50,11 @@ pub struct EvaluateArgs {
     /// vehicles, and a cart beside three towers, each platform alone and all together.
     #[arg(long, conflicts_with = "towers")]
     pub platforms: bool,
+    /// The planner in a closed loop (docs/reference.md, "Plan JSON"): a simulated vehicle
+    /// flies the planned legs, or a line, circle or lawnmower, until a fix under 20 m;
+    /// tags at 100 m, 500 m and 1.5 km, --runs seeds each.
+    #[arg(long, conflicts_with_all = ["towers", "platforms"])]
+    pub planner: bool,
 }
 
 /// Runs `pddf evaluate`.
@@ -61,6 +66,17 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         print!("{}", pddf::sim::tower_eval::tower_table(a.first_seed..a.first_seed + a.runs)?);
         println!(
             "coverage = fixes whose 95 % ellipse holds the animal; the last two over the fixes every method located"
+        );
+        return Ok(());
+    }
+    if a.planner {
+        if a.runs == 0 {
+            bail!("--runs must be at least 1");
+        }
+        print!("{}", pddf::plan::closed_loop::table(a.first_seed..a.first_seed + a.runs));
+        println!(
+            "time and path until the batch fit's 95 % ellipse and its error are both under 20 m (checked each 15 s \
+             leg); covered = the truth inside the ellipse at the end"
         );
         return Ok(());
     }

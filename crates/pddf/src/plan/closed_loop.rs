@@ -186,3 +186,68 @@ pub fn fly(case: &Case, pattern: Pattern, seed: u64) -> Run {
     });
     Run { time_s: None, path_m, error_m, covered, predicted_s: predicted }
 }
+
+/// The case `pddf evaluate --planner` flies: a tag `range_m` away in a direction that
+/// turns with the seed (golden-angle steps, so no fixed pattern knows it), a vehicle at
+/// 10 m/s with a 20 m turn radius, 1 Hz windows of 3° with a 3° array offset, 15 s legs,
+/// a fix under 20 m, at most 1,800 s.
+pub fn case(range_m: f64, seed: u64) -> Case {
+    let az = (seed as f64 * 2.399_963_229_728_653).rem_euclid(std::f64::consts::TAU);
+    Case {
+        tag: (range_m * az.sin(), range_m * az.cos()),
+        limits: Limits { speed_mps: 10.0, turn_radius_m: 20.0, geofence: Vec::new(), keep_out: Vec::new() },
+        heading_rad: 0.0,
+        sigma_deg: 3.0,
+        offset_deg: 3.0,
+        target_m: 20.0,
+        leg_s: 15.0,
+        max_s: 1800.0,
+    }
+}
+
+/// The patterns compared: the planner under both criteria, a straight line, a circle of
+/// 150 m about the start, lanes 100 m apart.
+pub const PATTERNS: [(&str, Pattern); 5] = [
+    ("planner (fisher)", Pattern::Planner(Criterion::Fisher)),
+    ("planner (entropy)", Pattern::Planner(Criterion::Entropy)),
+    ("line", Pattern::Line),
+    ("circle 150 m", Pattern::Circle(150.0)),
+    ("lawnmower 100 m", Pattern::Lawnmower(100.0)),
+];
+
+/// The closed-loop table over `seeds` for tags at 100 m, 500 m and 1.5 km: per pattern the
+/// median and 90th percentile of the time and of the path to the fix (runs not fixed
+/// counted as never), how many were fixed, how many ellipses held the truth at the end,
+/// and for the planner the median of its first predicted time over the time taken.
+pub fn table(seeds: std::ops::Range<u64>) -> String {
+    let q = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v.get(((v.len().max(1) - 1) as f64 * p).round() as usize).copied().unwrap_or(f64::NAN)
+    };
+    let show = |x: f64| if x.is_finite() { format!("{x:.0}") } else { "never".into() };
+    let mut out = String::from(
+        "| tag | pattern | time p50 (s) | time p90 (s) | path p50 (m) | path p90 (m) | fixed | covered | predicted / taken |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for range in [100.0, 500.0, 1500.0] {
+        for (name, p) in PATTERNS {
+            let runs: Vec<Run> = seeds.clone().map(|s| fly(&case(range, s), p, s)).collect();
+            let mut t: Vec<f64> = runs.iter().map(|r| r.time_s.unwrap_or(f64::INFINITY)).collect();
+            let mut d: Vec<f64> =
+                runs.iter().map(|r| if r.time_s.is_some() { r.path_m } else { f64::INFINITY }).collect();
+            let mut ratio: Vec<f64> = runs.iter().filter_map(|r| Some(r.predicted_s? / r.time_s?)).collect();
+            let fixed = runs.iter().filter(|r| r.time_s.is_some()).count();
+            let covered = runs.iter().filter(|r| r.covered).count();
+            let pred = if ratio.is_empty() { "".to_string() } else { format!("{:.2}", q(&mut ratio, 0.5)) };
+            out += &format!(
+                "| {range:.0} m | {name} | {} | {} | {} | {} | {fixed}/{n} | {covered}/{n} | {pred} |\n",
+                show(q(&mut t, 0.5)),
+                show(q(&mut t, 0.9)),
+                show(q(&mut d, 0.5)),
+                show(q(&mut d, 0.9)),
+                n = runs.len()
+            );
+        }
+    }
+    out
+}
