@@ -100,6 +100,23 @@ fn write_tlog(py: &Path, dir: &Path) -> PathBuf {
     tlog
 }
 
+/// `pddf locate` on the flight's bearings in `dir` along `track`, with `extra` options:
+/// its final estimate's distance from `tag`, m, and what it said.
+fn locate_error(dir: &Path, track: &Path, extra: &[&str], tag: (f64, f64)) -> (f64, String) {
+    let est = dir.join("est.csv");
+    let err = run_ok(
+        Command::new(bin())
+            .args(["locate", "--bearings"])
+            .arg(dir.join("b.csv"))
+            .arg("--track")
+            .arg(track)
+            .args(extra)
+            .arg("--output")
+            .arg(&est),
+    );
+    (metres(last_estimate(&est), tag), err)
+}
+
 /// The last row of an estimates CSV: (lat, lon).
 fn last_estimate(p: &Path) -> (f64, f64) {
     let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
@@ -134,18 +151,7 @@ fn a_tlog_written_by_pymavlink_localizes_the_tag() {
     assert_eq!(track.fixes.len(), 1201, "every GLOBAL_POSITION_INT");
     assert_eq!(track.attitudes.len(), 6000, "every ATTITUDE");
     assert!(track.attitude_source.as_deref().unwrap().contains("SYSTEM_TIME"), "{:?}", track.attitude_source);
-    let est = dir.path().join("est.csv");
-    let err = run_ok(
-        Command::new(bin())
-            .args(["locate", "--bearings"])
-            .arg(dir.path().join("b.csv"))
-            .arg("--track")
-            .arg(&tlog)
-            .arg("--output")
-            .arg(&est),
-    );
-    let e = last_estimate(&est);
-    let m = metres(e, tag);
+    let (m, err) = locate_error(dir.path(), &tlog, &[], tag);
     eprintln!("{err}\ntlog: {m:.2} m from the tag");
     assert!(m < 3.0, "{m:.2} m");
 }
@@ -261,17 +267,7 @@ fn a_dataflash_log_localizes_the_tag() {
         .and_then(|l| l.split(',').nth(1).map(|v| v.parse().unwrap()))
         .unwrap();
     assert_eq!(track.fixes[0].timestamp_us, first_pos);
-    let est = dir.path().join("est.csv");
-    let err = run_ok(
-        Command::new(bin())
-            .args(["locate", "--bearings"])
-            .arg(dir.path().join("b.csv"))
-            .arg("--track")
-            .arg(&log)
-            .arg("--output")
-            .arg(&est),
-    );
-    let m = metres(last_estimate(&est), tag);
+    let (m, err) = locate_error(dir.path(), &log, &[], tag);
     eprintln!("{err}\nDataFlash: {m:.2} m from the tag");
     assert!(m < 3.0, "{m:.2} m");
 }
@@ -300,19 +296,8 @@ fn a_ulog_written_by_pyulog_localizes_the_tag() {
     let track = pddf::gps::load_track(&log).unwrap();
     assert_eq!((track.fixes.len(), track.attitudes.len()), (1201, 6000));
     let mut errs = Vec::new();
-    for extra in [&[][..], &["--yaw-only"][..]] {
-        let est = dir.path().join("est.csv");
-        let err = run_ok(
-            Command::new(bin())
-                .args(["locate", "--tag-alt", "0", "--bearings"])
-                .arg(dir.path().join("b.csv"))
-                .arg("--track")
-                .arg(&log)
-                .args(extra)
-                .arg("--output")
-                .arg(&est),
-        );
-        let m = metres(last_estimate(&est), tag);
+    for extra in [&["--tag-alt", "0"][..], &["--tag-alt", "0", "--yaw-only"][..]] {
+        let (m, err) = locate_error(dir.path(), &log, extra, tag);
         eprintln!("{err}\nULog {extra:?}: {m:.2} m from the tag");
         errs.push(m);
     }

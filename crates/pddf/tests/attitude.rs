@@ -63,6 +63,16 @@ fn crb_m(sv: &pddf::sim::survey::Survey, poses: &PoseTrack, tag: (f64, f64), sig
     (inv[0][0] + inv[1][1]).sqrt()
 }
 
+/// The localizer's final error on `sv`'s bearings along `poses` (5,000 particles, the
+/// search region the track gives), m.
+fn final_error(sv: &pddf::sim::survey::Survey, poses: &PoseTrack, seed: u64, tag: (f64, f64)) -> f64 {
+    let (center, size) = pddf::localize::checks::search_region(poses);
+    let cfg =
+        LocateConfig { particles: 5000, seed, grid_center_en: Some(center), grid_size_m: size, ..Default::default() };
+    let e = *locate(&sv.bearings, poses, &cfg, &mut |_, _, _| {}).unwrap().last().unwrap();
+    (e.east_m - tag.0).hypot(e.north_m - tag.1)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -81,17 +91,7 @@ fn errors(seeds: std::ops::Range<u64>, pitch_deg: f64) -> (Vec<f64>, Vec<f64>, V
         for (yaw_only, out) in [(false, &mut with), (true, &mut yaw)] {
             let opts = TrackOptions { yaw_only, ..Default::default() };
             let poses = PoseTrack::new(&sv.track, &opts, "flight").unwrap();
-            let (center, size) = pddf::localize::checks::search_region(&poses);
-            let cfg = LocateConfig {
-                particles: 5000,
-                seed,
-                grid_center_en: Some(center),
-                grid_size_m: size,
-                ..Default::default()
-            };
-            let r = locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap();
-            let e = r.last().unwrap();
-            out.push((e.east_m - tag.0).hypot(e.north_m - tag.1));
+            out.push(final_error(&sv, &poses, seed, tag));
             if !yaw_only {
                 bound.push(crb_m(&sv, &poses, tag, s.white_deg));
             }
@@ -167,16 +167,7 @@ fn attitude_at_its_own_rate_against_two_hertz_nearest() {
         thinned.attitudes = nearest;
         for (track, out) in [(&sv.track, &mut fast), (&thinned, &mut slow)] {
             let poses = PoseTrack::new(track, &TrackOptions::default(), "circle").unwrap();
-            let (center, size) = pddf::localize::checks::search_region(&poses);
-            let cfg = LocateConfig {
-                particles: 5000,
-                seed,
-                grid_center_en: Some(center),
-                grid_size_m: size,
-                ..Default::default()
-            };
-            let e = *locate(&sv.bearings, &poses, &cfg, &mut |_, _, _| {}).unwrap().last().unwrap();
-            out.push((e.east_m - tag.0).hypot(e.north_m - tag.1));
+            out.push(final_error(&sv, &poses, seed, tag));
         }
     }
     let (mf, ms) = (median(fast.clone()), median(slow.clone()));

@@ -532,6 +532,21 @@ mod tests {
     use super::*;
     use ::mavlink::dialects::common::*;
 
+    /// A GLOBAL_POSITION_INT at boot time `ms`, latitude `lat` (1e-7 degrees), 5° E.
+    fn position(ms: u32, lat: i32) -> MavMessage {
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: ms,
+            lat,
+            lon: 50_000_000,
+            alt: 0,
+            relative_alt: 0,
+            vx: 0,
+            vy: 0,
+            vz: 0,
+            hdg: 0,
+        })
+    }
+
     /// A tlog of `n` seconds: a position at 10 Hz, an attitude at 50 Hz, SYSTEM_TIME at
     /// 1 Hz, the boot clock 100 s behind a UNIX start.
     fn tlog(n: u32) -> Vec<u8> {
@@ -619,19 +634,7 @@ mod tests {
     /// trip as the delay), before the receive times; with it, SYSTEM_TIME wins.
     #[test]
     fn the_boot_clock_is_mapped_by_the_best_time_there_is() {
-        let pos = |ms: u32| {
-            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-                time_boot_ms: ms,
-                lat: 520_000_000,
-                lon: 50_000_000,
-                alt: 0,
-                relative_alt: 0,
-                vx: 0,
-                vy: 0,
-                vz: 0,
-                hdg: 0,
-            })
-        };
+        let pos = |ms: u32| position(ms, 520_000_000);
         let host0: i64 = 1_765_000_000_000_000;
         let mut g = MavTrack::default();
         // Received 40 ms late: boot 10 000 ms is host0 + 40 ms by the receive times.
@@ -673,17 +676,7 @@ mod tests {
                 for k in 0..2u32 {
                     let ms = 1000 * (round * 2 + k + 1);
                     let mut b = Vec::new();
-                    let m = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-                        time_boot_ms: ms,
-                        lat: 520_000_000 + ms as i32,
-                        lon: 50_000_000,
-                        alt: 0,
-                        relative_alt: 0,
-                        vx: 0,
-                        vy: 0,
-                        vz: 0,
-                        hdg: 0,
-                    });
+                    let m = position(ms, 520_000_000 + ms as i32);
                     ::mavlink::write_versioned_msg(&mut b, ::mavlink::MavlinkVersion::V2, h, &m).unwrap();
                     s.write_all(&b).unwrap();
                 }
