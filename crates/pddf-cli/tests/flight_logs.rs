@@ -180,8 +180,9 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
     // Live: a free loopback port for pddf to listen on.
     let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let live = dir.path().join("live.csv");
-    let pddf = Command::new(bin())
-        .args(["locate", "--follow", "--follow-timeout", "6", "--bearings"])
+    // The follow ends 20 s after the last row or message: far longer than any stall.
+    let mut pddf = Command::new(bin())
+        .args(["locate", "--follow", "--follow-timeout", "20", "--bearings"])
         .arg(dir.path().join("b.csv"))
         .arg("--track")
         .arg(format!("mavlink:udpin:127.0.0.1:{port}"))
@@ -190,7 +191,25 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    // The vehicle starts once pddf listens: it says "following" after opening the link.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = pddf.stderr.take().unwrap();
+    let said = std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut all = String::new();
+        for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(l.clone());
+            all += &l;
+            all.push('\n');
+        }
+        all
+    });
+    loop {
+        let l = rx.recv_timeout(std::time::Duration::from_secs(300)).expect("pddf never said it follows the link");
+        if l.contains("following") {
+            break;
+        }
+    }
     let got = dir.path().join("got.json");
     // The vehicle plays the flight, then listens on until pddf has ended (at most 10 min).
     let mut vehicle = Command::new(&py)
@@ -206,14 +225,24 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let out = pddf.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    // What pddf sent last has had time to arrive and be written.
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = pddf.wait().unwrap();
+    let err = said.join().unwrap();
+    assert!(status.success(), "{err}");
+    let (a, b) = (last_estimate(&from_file), last_estimate(&live));
+    // Wait (up to 2 min) until the vehicle side has written the final estimate it got.
+    let read_got = || -> Option<serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(&got).ok()?).ok() };
+    let last_back = |g: &serde_json::Value| {
+        let l = g["ADSB_VEHICLE"].as_array()?.last()?.clone();
+        Some((l["lat"].as_f64()? * 1e-7, l["lon"].as_f64()? * 1e-7))
+    };
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while std::time::Instant::now() < deadline
+        && !read_got().as_ref().and_then(last_back).is_some_and(|x| metres(x, b) < 0.1)
+    {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
     let _ = vehicle.kill();
     let v = vehicle.wait_with_output().unwrap();
-    assert!(out.status.success(), "{err}\nvehicle: {}", String::from_utf8_lossy(&v.stderr));
-    let (a, b) = (last_estimate(&from_file), last_estimate(&live));
     let d = metres(a, b);
     eprintln!(
         "{err}\nlive against the tlog: {d:.2} m; from the tag: {:.2} m (tlog {:.2} m)",
@@ -221,11 +250,11 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
         metres(a, tag)
     );
     assert!(d < 1.0, "live {b:?} against the tlog's {a:?}: {d:.2} m");
-    let got: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&got).unwrap()).unwrap();
+    let got = read_got().unwrap_or_else(|| panic!("vehicle: {}", String::from_utf8_lossy(&v.stderr)));
     let adsb = got["ADSB_VEHICLE"].as_array().unwrap();
     assert!(!adsb.is_empty(), "no estimate came back: {got}");
     let lastb = adsb.last().unwrap();
-    let back = (lastb["lat"].as_f64().unwrap() * 1e-7, lastb["lon"].as_f64().unwrap() * 1e-7);
+    let back = last_back(&got).unwrap();
     assert!(metres(back, b) < 0.1, "the last estimate sent back {back:?} against the written {b:?}");
     assert_eq!(lastb["callsign"].as_str().unwrap(), "TAG1");
     assert!(got["STATUSTEXT"].as_array().unwrap().iter().any(|t| t.as_str().unwrap().starts_with("pddf TAG1")));
