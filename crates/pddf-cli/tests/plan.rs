@@ -38,7 +38,7 @@ fn the_plan_is_json_inside_the_fence_and_beats_holding_the_course() {
     let fence = dir.path().join("fence.csv");
     std::fs::write(&fence, "lat_deg,lon_deg\n51.99946,4.99781\n51.99946,5.00219\n52.0054,5.00219\n52.0054,4.99781\n")
         .unwrap();
-    for criterion in ["fisher", "entropy"] {
+    for criterion in ["time-to-fix", "fisher", "entropy"] {
         let out = dir.path().join(format!("plan-{criterion}.json"));
         let o = plan(
             dir.path(),

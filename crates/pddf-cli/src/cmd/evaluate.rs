@@ -55,6 +55,13 @@ pub struct EvaluateArgs {
     /// tags at 100 m, 500 m and 1.5 km, --runs seeds each.
     #[arg(long, conflicts_with_all = ["towers", "platforms"])]
     pub planner: bool,
+    /// With --planner: the tags' distances from the start, m.
+    #[arg(long, value_delimiter = ',', default_values_t = [100.0, 500.0, 1500.0], requires = "planner",
+          value_parser = super::finite_in(10.0, 20_000.0))]
+    pub ranges: Vec<f64>,
+    /// With --planner: only these patterns (by the table's names; default: all).
+    #[arg(long, value_delimiter = ',', requires = "planner")]
+    pub patterns: Vec<String>,
 }
 
 /// Runs `pddf evaluate`.
@@ -73,10 +80,15 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         if a.runs == 0 {
             bail!("--runs must be at least 1");
         }
-        print!("{}", pddf::plan::closed_loop::table(a.first_seed..a.first_seed + a.runs));
+        let known: Vec<&str> = pddf::plan::closed_loop::PATTERNS.iter().map(|p| p.0).collect();
+        if let Some(p) = a.patterns.iter().find(|p| !known.contains(&p.as_str())) {
+            bail!("--patterns: no pattern '{p}' (there are: {})", known.join(", "));
+        }
+        let patterns: Vec<&str> = a.patterns.iter().map(String::as_str).collect();
+        print!("{}", pddf::plan::closed_loop::table(a.first_seed..a.first_seed + a.runs, &a.ranges, &patterns));
         println!(
-            "time and path until the batch fit's 95 % ellipse and its error are both under 20 m (checked each 15 s \
-             leg); covered = the truth inside the ellipse at the end"
+            "time and path until the live localizer's 95 % ellipse and its error are both under 20 m (checked each \
+             15 s leg); covered = the truth inside the ellipse at the end"
         );
         return Ok(());
     }

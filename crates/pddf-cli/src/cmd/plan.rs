@@ -16,6 +16,8 @@ pub enum CriterionArg {
     Fisher,
     /// The expected entropy of the cloud after the leg, by simulation.
     Entropy,
+    /// The expected time to a fix: the leg, then homing on the estimate.
+    TimeToFix,
 }
 
 /// Options of `pddf plan`.
@@ -48,7 +50,7 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 15.0, value_parser = super::finite_in(1.0, 3600.0))]
     pub leg_s: f64,
     /// How legs are scored.
-    #[arg(long, value_enum, default_value_t = CriterionArg::Fisher)]
+    #[arg(long, value_enum, default_value_t = CriterionArg::TimeToFix)]
     pub criterion: CriterionArg,
     /// Particles of the localizer run first.
     #[arg(long, default_value_t = 5000)]
@@ -150,6 +152,7 @@ pub fn run(a: PlanArgs) -> Result<()> {
     let criterion = match a.criterion {
         CriterionArg::Fisher => Criterion::Fisher,
         CriterionArg::Entropy => Criterion::Entropy,
+        CriterionArg::TimeToFix => Criterion::TimeToFix,
     };
     let plan = plan(&input, criterion)?;
     let frame = &p.poses.frame;
@@ -159,7 +162,11 @@ pub fn run(a: PlanArgs) -> Result<()> {
     let r2 = |x: f64| (x * 100.0).round() / 100.0;
     let r7 = |x: f64| (x * 1e7).round() / 1e7;
     let json = serde_json::json!({
-        "criterion": match criterion { Criterion::Fisher => "fisher", Criterion::Entropy => "entropy" },
+        "criterion": match criterion {
+            Criterion::Fisher => "fisher",
+            Criterion::Entropy => "entropy",
+            Criterion::TimeToFix => "time-to-fix",
+        },
         "criterion_value": r2(plan.value * 100.0) / 100.0,
         "heading_deg": r2(plan.heading_rad.to_degrees().rem_euclid(360.0)),
         "speed_mps": r2(speed),

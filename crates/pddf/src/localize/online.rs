@@ -52,12 +52,17 @@ pub struct Online {
     kept: Vec<Window>,
     /// The data span (s) at which it is learned next.
     next_learn_s: f64,
+    /// The newest windows stepped (time, µs, and 1-σ, radians), over
+    /// [`Online::INFO_SPAN_S`], for [`Online::information_rate`].
+    recent: std::collections::VecDeque<(i64, f64)>,
 }
 
 impl Online {
     /// The noise model of a run that cannot learn its own.
     pub const NOISE: NoiseModel =
         NoiseModel { floor_rad: 2.0 * std::f64::consts::PI / 180.0, temper: 0.3, outlier: 0.02 };
+    /// The span of recent windows [`Online::information_rate`] measures, s.
+    pub const INFO_SPAN_S: f64 = 30.0;
     /// Data seconds of windows the filter waits for before its start is tried.
     pub const START_S: f64 = 10.0;
     /// After this many data seconds it starts whatever the fit says.
@@ -81,6 +86,7 @@ impl Online {
             last_raw: None,
             kept: Vec::new(),
             next_learn_s: Self::RELEARN_FACTOR * Self::START_S,
+            recent: std::collections::VecDeque::new(),
         }
     }
 
@@ -88,6 +94,22 @@ impl Online {
     /// was learned from the data (not the fixed fallback).
     pub fn noise(&self) -> Option<(NoiseModel, bool)> {
         self.noise
+    }
+
+    /// The information one second of the newest windows carries about the bearing, as the
+    /// reported covariances count it: `Σ λ / (σ² + floor²)` over the windows of the last
+    /// [`Online::INFO_SPAN_S`] data seconds, over their span and the region's widening,
+    /// rad⁻² s⁻¹ (what [`crate::plan`] plans with). `None` before the filter has started
+    /// or over less than a second of windows.
+    pub fn information_rate(&self) -> Option<f64> {
+        let (noise, _) = self.noise?;
+        let (a, b) = (self.recent.front()?, self.recent.back()?);
+        let span_s = (b.0 - a.0) as f64 * 1e-6;
+        if span_s < 1.0 {
+            return None;
+        }
+        let sum: f64 = self.recent.iter().map(|&(_, s)| noise.temper / (s * s + noise.floor_rad.powi(2))).sum();
+        Some(sum / span_s / self.widening.region.max(1.0))
     }
 
     /// Windows waiting for the filter's start, and their data span, s.
@@ -115,6 +137,7 @@ impl Online {
         self.widening = Widening::default();
         self.kept.clear();
         self.next_learn_s = Self::RELEARN_FACTOR * Self::START_S;
+        self.recent.clear();
     }
 
     /// Takes newly arrived bearings (any order), and steps the filter on every window that
@@ -224,6 +247,15 @@ impl Online {
 
     /// One filter step, its covariance widened ([`Widening`]).
     fn step(&mut self, w: &Window) -> Estimate {
+        // A run again over the kept windows (after a learning) starts the span over.
+        if self.recent.back().is_some_and(|&(t, _)| t >= w.t_us) {
+            self.recent.clear();
+        }
+        self.recent.push_back((w.t_us, w.sigma_rad));
+        let cut = w.t_us - (Self::INFO_SPAN_S * 1e6) as i64;
+        while self.recent.front().is_some_and(|&(t, _)| t < cut) {
+            self.recent.pop_front();
+        }
         let e = self.pf.as_mut().expect("started").step(w);
         self.last_raw = Some(e);
         self.widening.apply(&e)

@@ -59,6 +59,10 @@ pub enum Criterion {
     Fisher,
     /// Expected entropy of the cloud after the leg (by simulation).
     Entropy,
+    /// The expected time to a fix: the leg, then homing on the posterior's mean, until
+    /// the 95 % ellipse of the information gathered is under the target, averaged over
+    /// posterior samples taken as the truth (negated: larger is better).
+    TimeToFix,
 }
 
 /// What the planner starts from.
@@ -310,12 +314,56 @@ fn best_leg(
                     / pts.len() as f64
             }
             Criterion::Entropy => entropy_value(&path, pts, input.info_per_s, k as u64),
+            Criterion::TimeToFix => -rollout_time(input, at, j0, &path, pts),
         };
         if best.as_ref().is_none_or(|b| value > b.0) {
             best = Some((value, path, to));
         }
     }
     best.map(|(v, p, to)| (v, p, to, refused))
+}
+
+/// Samples of the posterior a [`Criterion::TimeToFix`] rollout takes as the truth.
+const ROLLOUT_TRUTHS: usize = 12;
+
+/// The mean over a few samples of `pts` taken as the truth of the seconds to a fix
+/// flying `path` from `at`, then homing on the samples' mean (a leg of the homing refused
+/// by the fence: the best Fisher leg instead); beyond [`MAX_FIX_S`]: that.
+fn rollout_time(input: &PlanInput, at: (f64, f64, f64), j0: Info, path: &Path, pts: &[(f64, f64)]) -> f64 {
+    let l = &input.limits;
+    let m = mean(pts);
+    let truths = thin(pts, ROLLOUT_TRUTHS);
+    let fpts = thin(pts, 24);
+    let end = match path.as_slice() {
+        [.., q, p] => (p.1, p.2, (p.1 - q.1).atan2(p.2 - q.2)),
+        [p] => (p.1, p.2, (p.1 - at.0).atan2(p.2 - at.1)),
+        [] => at,
+    };
+    let leg_s = path.last().map_or(0.0, |p| p.0);
+    let mut total = 0.0;
+    for &x in &truths {
+        let mut j = j0;
+        let mut done = None;
+        for &(dt, e, n) in path {
+            j = add(j, path_info(&[(dt, e, n)], x, input.info_per_s));
+            if position_cov(&j).is_some_and(|c| major95(&c) < input.target_m) {
+                done = Some(dt);
+                break;
+            }
+        }
+        let t = done.or_else(|| {
+            time_to_fix(input, end, j, x, &mut |at, j| {
+                let home = leg_path(at, (m.0 - at.0).atan2(m.1 - at.1), l.speed_mps, l.turn_radius_m, input.leg_s);
+                if home.iter().all(|&(_, e, n)| l.allows(e, n)) {
+                    return Some(home);
+                }
+                best_leg(input, at, j, &fpts, Criterion::Fisher).map(|b| b.1)
+            })
+            .map(|t| t + leg_s)
+        });
+        total += t.unwrap_or(MAX_FIX_S);
+    }
+    total / truths.len().max(1) as f64
 }
 
 /// Seconds until the information at `x` reaches a 95 % semi-major axis under `target_m`,
@@ -372,8 +420,11 @@ pub fn plan(input: &PlanInput, criterion: Criterion) -> Result<Plan> {
     // The planned legs: the Fisher criterion's best from each leg's end (cheap, and what
     // the planner will do again each leg).
     let fpts = thin(input.samples, 50);
-    let time_to_fix_s =
-        time_to_fix(input, input.at, j0, x, &mut |at, j| best_leg(input, at, j, &fpts, Criterion::Fisher).map(|b| b.1));
+    let time_to_fix_s = if criterion == Criterion::TimeToFix {
+        (-value < MAX_FIX_S).then_some(-value)
+    } else {
+        time_to_fix(input, input.at, j0, x, &mut |at, j| best_leg(input, at, j, &fpts, Criterion::Fisher).map(|b| b.1))
+    };
     let l = &input.limits;
     let time_to_fix_holding_s = time_to_fix(input, input.at, j0, x, &mut |at, _| {
         let straight = leg_path(at, at.2, l.speed_mps, l.turn_radius_m, input.leg_s);
