@@ -92,3 +92,30 @@ fn bad_plans_are_refused_clearly() {
     let err = String::from_utf8_lossy(&plan(dir.path(), &["--output", track.to_str().unwrap()]).stderr).into_owned();
     assert!(err.contains("--output"), "{err}");
 }
+
+/// `pddf evaluate --planner`: a row per noise preset and signal for the patterns asked
+/// for, a tag 100 m off found by the greedy baseline; an unknown pattern named.
+#[test]
+fn the_closed_loop_table_prints_its_rows() {
+    let o = pddf()
+        .args(["evaluate", "--planner", "--runs", "2", "--ranges", "100", "--patterns", "homing (greedy)"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8(o.stdout).unwrap();
+    let rows: Vec<&str> = out.lines().filter(|l| l.starts_with("| 100 m |")).collect();
+    assert_eq!(rows.len(), 4, "{out}");
+    for r in &rows {
+        let cells: Vec<&str> = r.split('|').map(str::trim).collect();
+        assert_eq!(cells[4], "homing (greedy)", "{r}");
+        let t: f64 = cells[5].parse().unwrap_or_else(|_| panic!("no median time: {r}"));
+        // 100 m at 10 m/s: found within a few legs, and not before the localizer starts.
+        assert!((5.0..300.0).contains(&t), "{r}");
+    }
+    let o = pddf().args(["evaluate", "--planner", "--patterns", "spiral"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--patterns") && err.contains("spiral") && err.contains("homing (greedy)"),
+        "{err}"
+    );
+}

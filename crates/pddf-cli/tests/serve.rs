@@ -182,6 +182,24 @@ fn the_feeds_point_at_the_tag() {
     assert!(errs[errs.len() / 2] < 8.0, "median feed error {:.1}°: {errs:?}", errs[errs.len() / 2]);
     let st = wait_ended(&s.addr, 300.0);
     assert!(st["status"]["rows_in"].as_u64().unwrap() > 10_000);
+    // The planner's next leg: 15 s of waypoints from the vehicle, in time order, at the
+    // cart's own speed (it circles at about 1.4 m/s), and the time to a fix.
+    let (code, _, body) = get(&s.addr, "/plan.json");
+    assert_eq!(code, 200, "{}", String::from_utf8_lossy(&body));
+    let plan: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(plan["criterion"], "time-to-fix");
+    let wps = plan["waypoints"].as_array().unwrap();
+    let ts: Vec<f64> = wps.iter().map(|w| w["t_offset_s"].as_f64().unwrap()).collect();
+    assert!(ts.windows(2).all(|w| w[1] > w[0]) && (ts[ts.len() - 1] - 15.0).abs() < 1e-9, "{ts:?}");
+    let speed = plan["speed_mps"].as_f64().unwrap();
+    assert!((0.8..2.5).contains(&speed), "speed {speed}");
+    let from = (plan["from"]["lat_deg"].as_f64().unwrap(), plan["from"]["lon_deg"].as_f64().unwrap());
+    let end = (wps[wps.len() - 1]["lat_deg"].as_f64().unwrap(), wps[wps.len() - 1]["lon_deg"].as_f64().unwrap());
+    let (leg, _) = towards(from, end);
+    assert!(leg <= speed * 15.0 + 1.0, "a 15 s leg of {leg:.1} m at {speed} m/s");
+    assert!(plan["time_to_fix_s"].as_f64().is_some_and(|t| t >= 0.0), "{plan}");
+    let (code, _, _) = get(&s.addr, "/plan.json?tag=3");
+    assert_eq!(code, 404);
     let gj = json(&s.addr, "/estimate.geojson");
     let feats = gj["features"].as_array().unwrap();
     let est = feats.iter().find(|f| f["properties"]["kind"] == "estimate").expect("an estimate");
@@ -486,6 +504,12 @@ fn the_page_shows_the_bearing_and_the_estimate_in_a_real_browser() {
     let go = text("go");
     let major: f64 = el.trim_start_matches('±').split(" m × ").next().unwrap().parse().unwrap();
     assert!(go.starts_with("go ") || go.starts_with("not yet: ") && major > 20.0, "{go} with the ellipse {el}");
+    // The planner's next leg, with the time to a fix.
+    let plan = text("plan");
+    assert!(
+        plan.starts_with("steer ") && plan.contains("° true for 15 s") && plan.contains("fix under 20 m in "),
+        "{plan}"
+    );
     // What is drawn: a screenshot of the same page, read back. The map panel (the right
     // column's upper part) holds the estimate's cross and ellipse in the tag's red and
     // the rays in blue; the compass (the left column) its blue needle.

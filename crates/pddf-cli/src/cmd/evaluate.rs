@@ -85,7 +85,11 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             bail!("--patterns: no pattern '{p}' (there are: {})", known.join(", "));
         }
         let patterns: Vec<&str> = a.patterns.iter().map(String::as_str).collect();
-        print!("{}", pddf::plan::closed_loop::table(a.first_seed..a.first_seed + a.runs, &a.ranges, &patterns));
+        pddf::plan::closed_loop::table(a.first_seed..a.first_seed + a.runs, &a.ranges, &patterns, &mut |r| {
+            use std::io::Write;
+            print!("{r}");
+            let _ = std::io::stdout().flush();
+        });
         println!(
             "time and path until the live localizer's 95 % ellipse and its error are both under 20 m (checked each \
              15 s leg); covered = the truth inside the ellipse at the end"

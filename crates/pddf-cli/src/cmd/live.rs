@@ -82,6 +82,9 @@ pub struct LiveArgs {
     /// until Ctrl-C).
     #[arg(long, value_parser = super::finite_in(0.0, 1e7))]
     pub linger: Option<f64>,
+    /// With --serve: the planner's next leg on the page and at /plan.json.
+    #[command(flatten)]
+    pub plan: super::serve::PlanOptions,
 }
 
 /// Runs `bearings` (the bearing pipeline, given where its rows also go), with the field
@@ -112,6 +115,7 @@ fn with_station(
         seed: 1,
         follow_timeout: None,
         linger: a.linger,
+        plan: a.plan.clone(),
     };
     let (tx, rx) = std::sync::mpsc::channel();
     let label = format!("pddf live: bearings from {source} as they are made");

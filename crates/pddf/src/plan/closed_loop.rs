@@ -407,10 +407,11 @@ pub fn summarize(runs: &[Run]) -> Summary {
 
 /// The closed-loop table over `seeds` for tags at `ranges` (m), each noise preset,
 /// continuous and pulsed: a row per pattern ([`Summary`]); `patterns` picks from
-/// [`PATTERNS`] by name (all when empty).
-pub fn table(seeds: std::ops::Range<u64>, ranges: &[f64], patterns: &[&str]) -> String {
+/// [`PATTERNS`] by name (all when empty). Each row goes to `row` as it is done (a full
+/// table takes hours).
+pub fn table(seeds: std::ops::Range<u64>, ranges: &[f64], patterns: &[&str], row: &mut dyn FnMut(&str)) {
     let show = |x: f64| if x.is_finite() { format!("{x:.0}") } else { "never".into() };
-    let mut out = String::from(
+    row(
         "| tag | noise | signal | pattern | time p50 (s) | time p90 (s) | path p50 (m) | path p90 (m) | fixed | covered | predicted / taken |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
@@ -421,7 +422,7 @@ pub fn table(seeds: std::ops::Range<u64>, ranges: &[f64], patterns: &[&str]) -> 
                     let runs = fly_seeds(seeds.clone(), |s| fly(&case(range, noise, pulsed, s), *p, s));
                     let s = summarize(&runs);
                     let pred = s.predicted_over_taken.map_or(String::new(), |r| format!("{r:.2}"));
-                    out += &format!(
+                    row(&format!(
                         "| {range:.0} m | {noise_name} | {} | {name} | {} | {} | {} | {} | {}/{n} | {}/{n} | {pred} |\n",
                         if pulsed { "pulsed" } else { "continuous" },
                         show(s.time_p50_s),
@@ -431,10 +432,9 @@ pub fn table(seeds: std::ops::Range<u64>, ranges: &[f64], patterns: &[&str]) -> 
                         s.fixed,
                         s.covered,
                         n = s.runs
-                    );
+                    ));
                 }
             }
         }
     }
-    out
 }

@@ -155,6 +155,13 @@ fn respond(req: &Request, site: &Site) -> Response {
         "/state.json" => Response::new(200, "application/json", hub.snapshot_json()),
         "/doa.xml" => feed(&|r| (doa_xml(r), "application/xml")),
         "/doa.json" => feed(&|r| (doa_json(r).to_string(), "application/json")),
+        "/plan.json" => match tag_of(&req.query, site) {
+            Err(r) => r,
+            Ok(k) => match hub.plan_of(k) {
+                Some(p) => Response::new(200, "application/json", p.to_string()),
+                None => Response::text(503, "no plan yet").with("Retry-After", "2"),
+            },
+        },
         "/estimate.geojson" => Response::new(200, "application/geo+json", estimate_geojson(hub).to_string()),
         u if u.starts_with("/tiles/") => tile(u, site),
         _ => Response::text(404, "not found"),

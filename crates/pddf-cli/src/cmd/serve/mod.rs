@@ -78,6 +78,22 @@ pub struct ServeArgs {
     /// Seconds to go on serving once the input has ended (default: until Ctrl-C).
     #[arg(long, value_parser = super::finite_in(0.0, 1e7))]
     pub linger: Option<f64>,
+    #[command(flatten)]
+    pub plan: PlanOptions,
+}
+
+/// The planner on a station (`serve` and `live`): the next leg for each tag, on the page
+/// and at `/plan.json`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlanOptions {
+    /// Plan no next leg.
+    #[arg(long)]
+    pub no_plan: bool,
+    /// The vehicle's speed for the plan, m/s (default: its speed over the track's last 10 s).
+    #[arg(long, value_parser = super::finite_in(0.1, 200.0))]
+    pub vehicle_speed: Option<f64>,
+    #[command(flatten)]
+    pub planner: super::plan::PlannerArgs,
 }
 
 /// Where the station's rows come from.
@@ -128,7 +144,8 @@ pub fn run_from(a: &ServeArgs, source: Source) -> Result<()> {
     let ticker = std::thread::spawn(move || hub::broadcast(h2, s2));
     eprintln!("pddf serve: http://{addr}/ ({label}; Ctrl-C ends)");
     let cot = a.cot.as_deref().map(Cot::new).transpose()?;
-    let mut p = Pipeline::new(a, hub.clone(), cot);
+    let fence = a.plan.planner.fence()?;
+    let mut p = Pipeline::new(a, hub.clone(), cot, fence);
     let (result, failed) = match source {
         Source::Replay(path) => (p.replay(&path), Arc::new(AtomicBool::new(false))),
         Source::Follow(path) => (p.follow(&path), Arc::new(AtomicBool::new(false))),

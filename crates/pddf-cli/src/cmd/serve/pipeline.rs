@@ -42,7 +42,13 @@ pub(super) struct Pipeline<'a> {
     /// With a track from `mavlink:ADDRESS`: the link, to send each tag's estimate back
     /// (once a second at most per tag).
     gcs: Option<(pddf::gps::mavlink::MavFeed, Vec<Option<Instant>>)>,
+    /// The planner's geofence (lat, lon), and when each tag's plan was last made.
+    fence: Option<Vec<(f64, f64)>>,
+    planned: Vec<Option<Instant>>,
 }
+
+/// A tag's next leg is planned again at most this often (the host's clock).
+const PLAN_EVERY: Duration = Duration::from_secs(2);
 
 /// Whether a CoT event of a kind last sent at `last` may go now (one a second at most).
 fn cot_due(last: Option<Instant>) -> bool {
@@ -50,8 +56,55 @@ fn cot_due(last: Option<Instant>) -> bool {
 }
 
 impl<'a> Pipeline<'a> {
-    pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>) -> Self {
-        Pipeline { a, hub, cot, tags: Vec::new(), last_cot: None, last_cot_bearing: None, gcs: None }
+    pub(super) fn new(a: &'a ServeArgs, hub: Arc<Hub>, cot: Option<Cot>, fence: Option<Vec<(f64, f64)>>) -> Self {
+        Pipeline {
+            a,
+            hub,
+            cot,
+            tags: Vec::new(),
+            last_cot: None,
+            last_cot_bearing: None,
+            gcs: None,
+            fence,
+            planned: Vec::new(),
+        }
+    }
+
+    /// Plans tag `k`'s next leg from its localizer's estimate `e` (at most every
+    /// [`PLAN_EVERY`]): into the hub for the page and `/plan.json`. A plan that cannot be
+    /// made (no leg inside the fence, the vehicle outside it) takes the old one off the
+    /// page, and says why once.
+    fn plan(&mut self, k: usize, e: &Estimate, poses: &PoseTrack) {
+        if self.a.plan.no_plan {
+            return;
+        }
+        self.planned.resize(self.planned.len().max(k + 1), None);
+        if self.planned[k].is_some_and(|t| t.elapsed() < PLAN_EVERY) {
+            return;
+        }
+        let Some(online) = self.tags.get(k).and_then(|t| t.online.as_ref()) else { return };
+        let Some(info_per_s) = online.information_rate() else { return };
+        let first = self.planned[k].is_none();
+        self.planned[k] = Some(Instant::now());
+        let cloud = online.cloud(400);
+        let from = crate::cmd::plan::PlanFrom {
+            estimate: e,
+            cloud: &cloud,
+            info_per_s,
+            heading_offset: true,
+            poses,
+            now_us: e.t_us,
+            speed: self.a.plan.vehicle_speed,
+        };
+        match crate::cmd::plan::plan_json(&from, &self.a.plan.planner, self.fence.as_deref()) {
+            Ok((json, _)) => self.hub.plan(k, Some(json)),
+            Err(err) => {
+                if first || self.hub.plan_of(k).is_some() {
+                    eprintln!("pddf serve: no plan for tag {k}: {err:#}");
+                }
+                self.hub.plan(k, None);
+            }
+        }
     }
 
     fn track_options(&self) -> TrackOptions {
@@ -191,6 +244,7 @@ impl<'a> Pipeline<'a> {
             None => "no estimate yet".into(),
         };
         self.hub.estimate(k, ev, ring, cloud, noise);
+        self.plan(k, e, poses);
         if let Some((link, sent)) = &mut self.gcs {
             sent.resize(sent.len().max(k + 1), None);
             if sent[k].is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {

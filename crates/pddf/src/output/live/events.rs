@@ -217,6 +217,9 @@ pub struct TagLive {
     pub needle: Option<Needle>,
     /// Where to go, and whether the estimate deserves it yet (refreshed every tick).
     pub guidance: Option<Guidance>,
+    /// The planner's next leg (docs/reference.md, "Plan JSON"), refreshed with the
+    /// estimate every few seconds; `None` before the first, or where it failed.
+    pub plan: Option<serde_json::Value>,
     /// Its rows so far.
     pub rows: u64,
 }
@@ -269,9 +272,10 @@ impl TagLive {
             "needle": self.needle, "guidance": self.guidance, "rows": self.rows})
     }
 
-    /// Its shapes: ellipse, cloud, pulses (sent when they change, at most once a second).
+    /// Its shapes: ellipse, cloud, pulses, the planned leg (sent when they change, at
+    /// most once a second).
     pub fn shapes_json(&self) -> serde_json::Value {
-        serde_json::json!({"ellipse": self.ellipse, "cloud": self.cloud, "pulses": self.pulses})
+        serde_json::json!({"ellipse": self.ellipse, "cloud": self.cloud, "pulses": self.pulses, "plan": self.plan})
     }
 }
 

@@ -301,6 +301,21 @@ impl Hub {
         l.shapes_changed = true;
     }
 
+    /// Tag `k`'s planned next leg (`None`: none any more).
+    pub fn plan(&self, k: usize, plan: Option<serde_json::Value>) {
+        let mut l = self.live();
+        if let Some(t) = l.tags.get_mut(k) {
+            t.plan = plan;
+        }
+        l.changed = true;
+        l.shapes_changed = true;
+    }
+
+    /// Tag `k`'s planned leg, as `/plan.json` serves it.
+    pub fn plan_of(&self, k: usize) -> Option<serde_json::Value> {
+        self.live().tags.get(k).and_then(|t| t.plan.clone())
+    }
+
     /// The input has ended.
     pub fn ended(&self) {
         let mut l = self.live();
