@@ -264,6 +264,116 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
     assert!(got["HEARTBEAT"].as_u64().unwrap() >= 3);
 }
 
+/// `pddf serve --guide`: the flight played over MAVLink UDP as in the test above, a
+/// station following it with a geofence that leaves the tag outside (the fence stops
+/// 60 m short of it). The vehicle's side gets guided targets
+/// (`SET_POSITION_TARGET_GLOBAL_INT`: position only, above home, to its autopilot), every
+/// one inside the fence, at the aircraft's 60 m; and `--guide` without a fence, or without
+/// a MAVLink track, is refused before anything runs.
+#[test]
+fn guided_targets_reach_the_autopilot_only_inside_the_fence() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tag = flight(dir.path());
+    // The fence: 300 m east and west of the origin, 150 m south and north (the tag is
+    // 210 m north), as lat,lon vertices.
+    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: 52.0, lon_deg: 5.0, alt_m: 0.0 });
+    let corners = [(-300.0, -150.0), (300.0, -150.0), (300.0, 150.0), (-300.0, 150.0)];
+    let mut fence_csv = String::from("lat_deg,lon_deg\n");
+    for &(e, n) in &corners {
+        let (lat, lon) = frame.latlon(e, n);
+        fence_csv += &format!("{lat:.8},{lon:.8}\n");
+    }
+    let fence = dir.path().join("fence.csv");
+    std::fs::write(&fence, fence_csv).unwrap();
+    let bearings = dir.path().join("b.csv");
+    for (args, needle) in [
+        (vec!["--track", "track.csv"], "--guide needs --geofence"),
+        (vec!["--track", "track.csv", "--geofence", fence.to_str().unwrap()], "--track mavlink:"),
+    ] {
+        let o = Command::new(bin())
+            .args(["serve", "--listen", "127.0.0.1:0", "--guide", "--bearings", bearings.to_str().unwrap()])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(needle), "{err}");
+    }
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut pddf = Command::new(bin())
+        .args(["serve", "--listen", "127.0.0.1:0", "--follow-timeout", "20", "--linger", "0", "--particles", "5000"])
+        .arg("--bearings")
+        .arg(&bearings)
+        .arg("--track")
+        .arg(format!("mavlink:udpin:127.0.0.1:{port}"))
+        .arg("--guide")
+        .arg("--geofence")
+        .arg(&fence)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = pddf.stderr.take().unwrap();
+    let said = std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut all = String::new();
+        for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(l.clone());
+            all += &l;
+            all.push('\n');
+        }
+        all
+    });
+    loop {
+        let l = rx.recv_timeout(std::time::Duration::from_secs(300)).expect("pddf serve never started");
+        if l.contains("pddf serve: http://") {
+            break;
+        }
+    }
+    let got = dir.path().join("got.json");
+    let mut vehicle = Command::new(&py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args([
+            "play",
+            dir.path().join("flight.csv").to_str().unwrap(),
+            &format!("udpout:127.0.0.1:{port}"),
+            "10",
+            "600",
+            got.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = pddf.wait().unwrap();
+    let err = said.join().unwrap();
+    assert!(status.success(), "{err}");
+    // Wait (up to 2 min) until the vehicle side has written what it got after pddf ended.
+    let read_got = || -> Option<serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(&got).ok()?).ok() };
+    let ended = std::time::Instant::now();
+    let targets = loop {
+        let t = read_got().and_then(|g| g["SET_POSITION_TARGET_GLOBAL_INT"].as_array().cloned()).unwrap_or_default();
+        if (!t.is_empty() && ended.elapsed().as_secs_f64() > 1.0) || ended.elapsed().as_secs() > 120 {
+            break t;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    };
+    let _ = vehicle.kill();
+    let v = vehicle.wait_with_output().unwrap();
+    assert!(!targets.is_empty(), "no guided target came: {err}\nvehicle: {}", String::from_utf8_lossy(&v.stderr));
+    let poly: Vec<(f64, f64)> = corners.to_vec();
+    for t in &targets {
+        let (lat, lon) = (t["lat_int"].as_f64().unwrap() * 1e-7, t["lon_int"].as_f64().unwrap() * 1e-7);
+        let (e, n) = frame.en(lat, lon);
+        assert!(pddf::plan::inside(&poly, e, n), "a target outside the fence: ({e:.1}, {n:.1}) m");
+        assert_eq!(t["frame"].as_u64(), Some(3), "{t}");
+        // Position only: velocity, acceleration, yaw and yaw rate ignored.
+        assert_eq!(t["type_mask"].as_u64(), Some(0b1101_1111_1000), "{t}");
+        assert_eq!((t["target_system"].as_u64(), t["target_component"].as_u64()), (Some(1), Some(1)), "{t}");
+        assert!((t["alt"].as_f64().unwrap() - 60.0).abs() < 1.0, "{t}");
+    }
+    eprintln!("{} guided targets, the tag at {tag:?}", targets.len());
+}
+
 /// A DataFlash log of the flight, laid out as ArduPilot writes it (GPS with week and ms,
 /// ATT in centidegrees, ORGN home) by a writer that pymavlink's DFReader reads back: pddf
 /// reads every message, puts the boot clock on UTC by GPS time less the 18 leap seconds,

@@ -54,6 +54,8 @@ pub struct MavTrack {
     /// Receive time − boot, µs.
     recv_offsets: Vec<i64>,
     home_alt_m: Option<f64>,
+    /// The newest `GLOBAL_POSITION_INT`'s altitude above home, m.
+    relative_alt_m: Option<f64>,
     /// Messages read, and those from another system.
     pub messages: usize,
 }
@@ -75,6 +77,7 @@ impl MavTrack {
                 let (lat, lon) = (p.lat as f64 * 1e-7, p.lon as f64 * 1e-7);
                 if (lat != 0.0 || lon != 0.0) && lat.abs() <= 90.0 && lon.abs() <= 180.0 {
                     self.fixes.push((p.time_boot_ms, lat, lon, p.alt as f64 * 1e-3));
+                    self.relative_alt_m = Some(p.relative_alt as f64 * 1e-3);
                 }
                 Some(p.time_boot_ms)
             }
@@ -239,6 +242,41 @@ pub struct TagReport {
     pub ellipse_m: (f64, f64, f64),
     /// The tag's frequency, Hz, where known.
     pub tag_hz: Option<f64>,
+}
+
+/// A guided target for the autopilot of system `target_system`: fly to (`lat_deg`,
+/// `lon_deg`) at `rel_alt_m` above home (`SET_POSITION_TARGET_GLOBAL_INT` in
+/// `MAV_FRAME_GLOBAL_RELATIVE_ALT` (the `_INT` name is deprecated), position only: velocity, acceleration and yaw
+/// ignored), to its autopilot component (1). ArduPilot and PX4 follow it in their guided
+/// (offboard) modes only; in any other mode they ignore it.
+pub fn guided_target_message(target_system: u8, lat_deg: f64, lon_deg: f64, rel_alt_m: f64) -> MavMessage {
+    use ::mavlink::dialects::common::{MavFrame, PositionTargetTypemask as M, SET_POSITION_TARGET_GLOBAL_INT_DATA};
+    let ignore = M::POSITION_TARGET_TYPEMASK_VX_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_AX_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_AY_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        | M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+    MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
+        time_boot_ms: 0,
+        lat_int: (lat_deg * 1e7).round() as i32,
+        lon_int: (lon_deg * 1e7).round() as i32,
+        alt: rel_alt_m as f32,
+        vx: 0.0,
+        vy: 0.0,
+        vz: 0.0,
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.0,
+        yaw_rate: 0.0,
+        type_mask: ignore,
+        target_system,
+        target_component: 1,
+        coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    })
 }
 
 /// The messages that carry a tag's estimate to a stock ground station: an `ADSB_VEHICLE`
@@ -519,6 +557,21 @@ impl MavFeed {
         for m in report_messages(r) {
             let _ = ::mavlink::MavConnection::send(&*c, &h, &m);
         }
+    }
+
+    /// The vehicle's newest altitude above home, m (`None` before its first position).
+    pub fn relative_alt_m(&self) -> Option<f64> {
+        self.got.lock().ok().and_then(|g| g.relative_alt_m)
+    }
+
+    /// Sends the vehicle a guided target ([`guided_target_message`]); nothing while the
+    /// link is down. The caller keeps it inside the geofence.
+    pub fn send_guided_target(&self, lat_deg: f64, lon_deg: f64, rel_alt_m: f64) {
+        use std::sync::atomic::Ordering;
+        let Some(c) = self.conn.lock().ok().and_then(|c| c.clone()) else { return };
+        let sys = self.sysid.load(Ordering::Relaxed);
+        let h = ::mavlink::MavHeader { system_id: sys, component_id: COMPONENT, sequence: 0 };
+        let _ = ::mavlink::MavConnection::send(&*c, &h, &guided_target_message(sys as u8, lat_deg, lon_deg, rel_alt_m));
     }
 
     /// The address, as given.

@@ -112,6 +112,12 @@ impl Online {
         Some(sum / span_s / self.widening.region.max(1.0))
     }
 
+    /// Bearings taken but not yet in a closed window (waiting for their poses, or for
+    /// their window to end).
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
     /// Windows waiting for the filter's start, and their data span, s.
     pub fn waiting(&self) -> (usize, f64) {
         let span = match (self.early.first(), self.early.last()) {

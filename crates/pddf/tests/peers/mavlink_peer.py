@@ -13,8 +13,8 @@ The flight is a CSV of the messages, one a line, in time order (made by the Rust
         records it (20 ms after it was sent)
     python mavlink_peer.py play FLIGHT.csv udpout:HOST:PORT SPEED LINGER_S OUT.json
         sends the messages at SPEED times their pace, then listens LINGER_S more, writing
-        what came back to OUT.json every 0.2 s: ADSB_VEHICLE, STATUSTEXT, COMMAND_LONG and
-        HEARTBEAT messages
+        what came back to OUT.json every 0.2 s: ADSB_VEHICLE, STATUSTEXT, COMMAND_LONG,
+        SET_POSITION_TARGET_GLOBAL_INT and HEARTBEAT messages
 """
 import json
 import os
@@ -52,7 +52,8 @@ def tlog(inp, out):
 
 def play(inp, addr, speed, linger, out):
     conn = mavutil.mavlink_connection(addr, source_system=1, source_component=1, dialect="common")
-    got = {"ADSB_VEHICLE": [], "STATUSTEXT": [], "COMMAND_LONG": [], "HEARTBEAT": 0}
+    got = {"ADSB_VEHICLE": [], "STATUSTEXT": [], "COMMAND_LONG": [], "HEARTBEAT": 0,
+           "SET_POSITION_TARGET_GLOBAL_INT": []}
 
     def listen():
         while True:
@@ -66,6 +67,10 @@ def play(inp, addr, speed, linger, out):
                 got[t].append(m.text)
             elif t == "COMMAND_LONG":
                 got[t].append({"command": m.command, "param1": m.param1, "param2": m.param2})
+            elif t == "SET_POSITION_TARGET_GLOBAL_INT":
+                got[t].append({"lat_int": m.lat_int, "lon_int": m.lon_int, "alt": m.alt,
+                               "frame": m.coordinate_frame, "type_mask": m.type_mask,
+                               "target_system": m.target_system, "target_component": m.target_component})
             elif t == "HEARTBEAT":
                 got[t] += 1
             elif t == "TIMESYNC" and m.tc1 == 0:

@@ -89,6 +89,12 @@ pub struct PlanOptions {
     /// Plan no next leg.
     #[arg(long)]
     pub no_plan: bool,
+    /// Send each plan's leg end to the autopilot as a guided target
+    /// (`SET_POSITION_TARGET_GLOBAL_INT`, at its altitude above home), over the
+    /// `--track mavlink:ADDRESS` link; needs --geofence, and nothing outside it is ever
+    /// sent. Never by default. The autopilot follows it in its guided (offboard) mode only.
+    #[arg(long)]
+    pub guide: bool,
     /// The vehicle's speed for the plan, m/s (default: its speed over the track's last 10 s).
     #[arg(long, value_parser = super::finite_in(0.1, 200.0))]
     pub vehicle_speed: Option<f64>,
@@ -122,6 +128,19 @@ pub fn run(a: ServeArgs) -> Result<()> {
 /// The field station on `source`: the page and its feeds served while the rows are fused,
 /// then served on (`--linger`, or until Ctrl-C) once they end.
 pub fn run_from(a: &ServeArgs, source: Source) -> Result<()> {
+    if a.plan.guide {
+        if a.plan.no_plan {
+            anyhow::bail!("--guide follows the plan: it cannot go with --no-plan");
+        }
+        if a.plan.planner.geofence.is_none() {
+            anyhow::bail!("--guide needs --geofence: a guided target is only ever sent inside one");
+        }
+        if !a.track.to_str().is_some_and(|t| t.starts_with("mavlink:")) {
+            anyhow::bail!(
+                "--guide needs the track from the autopilot's link (--track mavlink:ADDRESS), to send the target on"
+            );
+        }
+    }
     let server = wire::Server::bind(&a.listen).map_err(|e| anyhow::anyhow!("--listen {}: {e}", a.listen))?;
     let addr = server.local_addr().context("--listen: not an IP address")?;
     let label = match &source {

@@ -70,6 +70,27 @@ impl<'a> Pipeline<'a> {
         }
     }
 
+    /// Sends the plan's leg end to the autopilot as a guided target (`--guide`; the first
+    /// tag's plan only): where the link, the vehicle's altitude above home and the
+    /// geofence allow, and the point is inside the fence (checked again here, in the
+    /// track's frame, whatever the planner said).
+    fn guide(&mut self, plan: &serde_json::Value, poses: &PoseTrack) {
+        let Some((link, _)) = &self.gcs else { return };
+        let Some(fence) = &self.fence else { return };
+        let end = plan["waypoints"].as_array().and_then(|w| w.last());
+        let Some((lat, lon)) = end.and_then(|w| Some((w["lat_deg"].as_f64()?, w["lon_deg"].as_f64()?))) else {
+            return;
+        };
+        let poly: Vec<(f64, f64)> = fence.iter().map(|&(la, lo)| poses.frame.en(la, lo)).collect();
+        let (e, n) = poses.frame.en(lat, lon);
+        if !pddf::plan::inside(&poly, e, n) {
+            eprintln!("pddf serve: guided target {lat:.7},{lon:.7} is outside the geofence: not sent");
+            return;
+        }
+        let Some(alt) = link.relative_alt_m() else { return };
+        link.send_guided_target(lat, lon, alt);
+    }
+
     /// Plans tag `k`'s next leg from its localizer's estimate `e` (at most every
     /// [`PLAN_EVERY`]): into the hub for the page and `/plan.json`. A plan that cannot be
     /// made (no leg inside the fence, the vehicle outside it) takes the old one off the
@@ -97,7 +118,12 @@ impl<'a> Pipeline<'a> {
             speed: self.a.plan.vehicle_speed,
         };
         match crate::cmd::plan::plan_json(&from, &self.a.plan.planner, self.fence.as_deref()) {
-            Ok((json, _)) => self.hub.plan(k, Some(json)),
+            Ok((json, _)) => {
+                if self.a.plan.guide && k == 0 {
+                    self.guide(&json, poses);
+                }
+                self.hub.plan(k, Some(json))
+            }
             Err(err) => {
                 if first || self.hub.plan_of(k).is_some() {
                     eprintln!("pddf serve: no plan for tag {k}: {err:#}");
@@ -188,7 +214,10 @@ impl<'a> Pipeline<'a> {
         for k in 0..self.tags.len() {
             let q = &self.tags[k].queue;
             let due = q.last().zip(q.first()).is_some_and(|(l, f)| l.timestamp_us - f.timestamp_us >= 250_000);
-            if (flush || due) && !q.is_empty() {
+            // Rows the localizer holds for poses still to come are fused as the track grows,
+            // with no new row (a whole bearings file ahead of a live track).
+            let held = self.tags[k].online.as_ref().is_some_and(|o| o.pending() > 0);
+            if (flush || due) && (!q.is_empty() || flush && held) {
                 let batch = std::mem::take(&mut self.tags[k].queue);
                 let made = self.online(k, p)?.push(&batch, p);
                 self.publish(k, &made, p);
@@ -366,6 +395,7 @@ impl<'a> Pipeline<'a> {
         self.gcs = feed.as_ref().and_then(|f| f.mavlink()).map(|m| (m.clone(), Vec::new()));
         let mut tail = pddf::bearing::tail::BearingsTail::new(path);
         let mut last_row = Instant::now();
+        let mut messages = 0;
         let poll = Duration::from_millis(100);
         while !crate::interrupted() {
             let track = match &feed {
@@ -377,8 +407,11 @@ impl<'a> Pipeline<'a> {
             for w in warns.lines() {
                 eprintln!("pddf: warning: {w}");
             }
-            if !rows.is_empty() {
+            // A MAVLink link that keeps sending counts as activity, as rows do.
+            let heard = feed.as_ref().and_then(|f| f.mavlink()).map_or(0, |m| m.len());
+            if !rows.is_empty() || heard > messages {
                 last_row = Instant::now();
+                messages = heard;
             }
             self.take(rows, poses.as_ref(), true)?;
             if self.a.follow_timeout.is_some_and(|t| last_row.elapsed().as_secs_f64() >= t) {
