@@ -69,6 +69,28 @@ fn the_plan_is_json_inside_the_fence_and_beats_holding_the_course() {
     }
 }
 
+/// A keep-out circle across the way the planner took: the new leg keeps out of it.
+#[test]
+fn a_keep_out_circle_is_kept_out_of() {
+    let dir = tempfile::tempdir().unwrap();
+    survey(dir.path());
+    let first: serde_json::Value = serde_json::from_slice(&plan(dir.path(), &[]).stdout).unwrap();
+    let wps = first["waypoints"].as_array().unwrap();
+    let mid = &wps[wps.len() / 2];
+    let (lat, lon) = (mid["lat_deg"].as_f64().unwrap(), mid["lon_deg"].as_f64().unwrap());
+    let circle = format!("{lat},{lon},25");
+    let o = plan(dir.path(), &["--keep-out", &circle]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let frame = pddf::geo::LocalFrame::new(pddf::geo::LatLon { lat_deg: lat, lon_deg: lon, alt_m: 0.0 });
+    for w in j["waypoints"].as_array().unwrap() {
+        let (e, n) = frame.en(w["lat_deg"].as_f64().unwrap(), w["lon_deg"].as_f64().unwrap());
+        assert!(e.hypot(n) > 25.0, "{w} is {:.1} m from the keep-out circle's centre", e.hypot(n));
+    }
+    let o = plan(dir.path(), &["--keep-out", "52,5"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--keep-out"));
+}
+
 #[test]
 fn bad_plans_are_refused_clearly() {
     let dir = tempfile::tempdir().unwrap();

@@ -38,6 +38,18 @@ pub struct PlannerArgs {
     /// How legs are scored.
     #[arg(long, value_enum, default_value_t = CriterionArg::TimeToFix)]
     pub criterion: CriterionArg,
+    /// A circle the vehicle must not enter: its centre and radius, `LAT,LON,METRES`
+    /// (repeatable: a nest, a mast, a road).
+    #[arg(long, value_name = "LAT,LON,METRES", value_parser = keep_out_arg, allow_hyphen_values = true)]
+    pub keep_out: Vec<[f64; 3]>,
+}
+
+fn keep_out_arg(s: &str) -> Result<[f64; 3], String> {
+    let v = super::floats(s, "--keep-out", 3..=3).map_err(|e| e.to_string())?;
+    if v[0].abs() > 90.0 || v[1].abs() > 180.0 || !(v[2] > 0.0 && v[2] < 100_000.0) {
+        return Err(format!("--keep-out: LAT,LON within range and a radius above 0 m, got '{s}'"));
+    }
+    Ok([v[0], v[1], v[2]])
 }
 
 impl PlannerArgs {
@@ -159,7 +171,19 @@ pub fn plan_json(
         at: (ve, vn, course),
         info_per_s: from.info_per_s,
         offset_sd_rad: from.heading_offset.then_some(e.heading_offset_sd_rad),
-        limits: Limits { speed_mps: speed, turn_radius_m: opts.turn_radius, geofence, keep_out: Vec::new() },
+        limits: Limits {
+            speed_mps: speed,
+            turn_radius_m: opts.turn_radius,
+            geofence,
+            keep_out: opts
+                .keep_out
+                .iter()
+                .map(|&[la, lo, r]| {
+                    let (e, n) = poses.frame.en(la, lo);
+                    (e, n, r)
+                })
+                .collect(),
+        },
         leg_s: opts.leg_s,
         target_m: opts.target_m,
     };
