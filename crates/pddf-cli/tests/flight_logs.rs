@@ -125,6 +125,47 @@ fn last_estimate(p: &Path) -> (f64, f64) {
     (f[1].parse().unwrap(), f[2].parse().unwrap())
 }
 
+/// Waits (at most 5 min) until `child` says a line containing `start` on standard error;
+/// the thread that gathers everything it says.
+fn said_after(child: &mut std::process::Child, start: &str) -> std::thread::JoinHandle<String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    let said = std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut all = String::new();
+        for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(l.clone());
+            all += &l;
+            all.push('\n');
+        }
+        all
+    });
+    loop {
+        let l = rx.recv_timeout(std::time::Duration::from_secs(300)).unwrap_or_else(|_| panic!("never said '{start}'"));
+        if l.contains(start) {
+            return said;
+        }
+    }
+}
+
+/// The vehicle: pymavlink plays `dir`'s flight at 10× to pddf on loopback `port`, then
+/// listens on (at most 10 min), writing what came back to `got`.
+fn play_flight(py: &Path, dir: &Path, port: u16, got: &Path) -> std::process::Child {
+    Command::new(py)
+        .arg(peer_script("mavlink_peer.py"))
+        .args([
+            "play",
+            dir.join("flight.csv").to_str().unwrap(),
+            &format!("udpout:127.0.0.1:{port}"),
+            "10",
+            "600",
+            got.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 fn metres(a: (f64, f64), b: (f64, f64)) -> f64 {
     let k = std::f64::consts::PI / 180.0;
     let dn = (a.0 - b.0) * k * 6_371_008.8;
@@ -192,39 +233,9 @@ fn a_flight_played_over_mavlink_udp_gives_the_tlog_s_estimate_and_gets_it_back()
         .spawn()
         .unwrap();
     // The vehicle starts once pddf listens: it says "following" after opening the link.
-    let (tx, rx) = std::sync::mpsc::channel();
-    let stderr = pddf.stderr.take().unwrap();
-    let said = std::thread::spawn(move || {
-        use std::io::BufRead;
-        let mut all = String::new();
-        for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(l.clone());
-            all += &l;
-            all.push('\n');
-        }
-        all
-    });
-    loop {
-        let l = rx.recv_timeout(std::time::Duration::from_secs(300)).expect("pddf never said it follows the link");
-        if l.contains("following") {
-            break;
-        }
-    }
+    let said = said_after(&mut pddf, "following");
     let got = dir.path().join("got.json");
-    // The vehicle plays the flight, then listens on until pddf has ended (at most 10 min).
-    let mut vehicle = Command::new(&py)
-        .arg(peer_script("mavlink_peer.py"))
-        .args([
-            "play",
-            dir.path().join("flight.csv").to_str().unwrap(),
-            &format!("udpout:127.0.0.1:{port}"),
-            "10",
-            "600",
-            got.to_str().unwrap(),
-        ])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut vehicle = play_flight(&py, dir.path(), port, &got);
     let status = pddf.wait().unwrap();
     let err = said.join().unwrap();
     assert!(status.success(), "{err}");
@@ -312,38 +323,9 @@ fn guided_targets_reach_the_autopilot_only_inside_the_fence() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let stderr = pddf.stderr.take().unwrap();
-    let said = std::thread::spawn(move || {
-        use std::io::BufRead;
-        let mut all = String::new();
-        for l in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(l.clone());
-            all += &l;
-            all.push('\n');
-        }
-        all
-    });
-    loop {
-        let l = rx.recv_timeout(std::time::Duration::from_secs(300)).expect("pddf serve never started");
-        if l.contains("pddf serve: http://") {
-            break;
-        }
-    }
+    let said = said_after(&mut pddf, "pddf serve: http://");
     let got = dir.path().join("got.json");
-    let mut vehicle = Command::new(&py)
-        .arg(peer_script("mavlink_peer.py"))
-        .args([
-            "play",
-            dir.path().join("flight.csv").to_str().unwrap(),
-            &format!("udpout:127.0.0.1:{port}"),
-            "10",
-            "600",
-            got.to_str().unwrap(),
-        ])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut vehicle = play_flight(&py, dir.path(), port, &got);
     let status = pddf.wait().unwrap();
     let err = said.join().unwrap();
     assert!(status.success(), "{err}");
