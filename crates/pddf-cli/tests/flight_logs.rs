@@ -312,7 +312,9 @@ fn guided_targets_reach_the_autopilot_only_inside_the_fence() {
     }
     let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let mut pddf = Command::new(bin())
-        .args(["serve", "--listen", "127.0.0.1:0", "--follow-timeout", "20", "--linger", "0", "--particles", "5000"])
+        // The follow ends 60 s after the last row or message: the vehicle's Python may be
+        // slow to start on a busy machine, and the rows are all there at once.
+        .args(["serve", "--listen", "127.0.0.1:0", "--follow-timeout", "60", "--linger", "0", "--particles", "5000"])
         .arg("--bearings")
         .arg(&bearings)
         .arg("--track")

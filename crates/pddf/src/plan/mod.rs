@@ -18,9 +18,16 @@
 //!   simulation: for each of a few samples taken as the truth, the bearings the leg would
 //!   see are drawn with their noise, the whole cloud is weighted by them, and the weighted
 //!   cloud's Gaussian entropy is averaged. It needs no linearisation, at a few thousand
-//!   times the cost.
+//!   times the cost;
+//! - [`Criterion::TimeToFix`] (what `pddf plan` uses by default): the expected seconds to
+//!   a fix, flying the leg and then homing on the posterior's mean, the Fisher
+//!   information gathered along the way, averaged over a few samples taken as the truth.
+//!   It scores the user's aim (a small ellipse soon) and looks past the one leg, where
+//!   the log-determinant values information along the range and across it alike and so
+//!   flies at the tag.
 //!
-//! The time to a fix is predicted by flying the best leg, then the best from where it
+//! The time to a fix is, under [`Criterion::TimeToFix`], the chosen leg's own score;
+//! under the others it is predicted by flying the best leg, then the best from where it
 //! ends, and so on, until the 95 % ellipse of the information gathered (at the posterior's
 //! mean) has its semi-major axis under `target_m`; it is also given for the current
 //! heading held (flown straight on, or circled at the turn radius where the fence stops
@@ -417,8 +424,8 @@ pub fn plan(input: &PlanInput, criterion: Criterion) -> Result<Plan> {
     };
     let x = mean(input.samples);
     let cov_after = position_cov(&add(j0, path_info(&path, x, input.info_per_s))).unwrap_or(input.cov);
-    // The planned legs: the Fisher criterion's best from each leg's end (cheap, and what
-    // the planner will do again each leg).
+    // The planned legs: the chosen leg's own rollout under TimeToFix; else the Fisher
+    // criterion's best from each leg's end (cheap, and what the planner will do again).
     let fpts = thin(input.samples, 50);
     let time_to_fix_s = if criterion == Criterion::TimeToFix {
         (-value < MAX_FIX_S).then_some(-value)
